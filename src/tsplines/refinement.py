@@ -20,8 +20,9 @@ homogeneous control points at the end.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -31,7 +32,7 @@ from .blending import Coef, Key, Terms
 from .errors import InternalError, RefinementError
 from .knots import knot_vector_defects, to_knot
 from .surface import Anchor, TSpline
-from .tmesh import TMesh
+from .tmesh import AnchorSplice, TMesh
 from .workspace import Workspace
 
 _MAX_STEPS = 200_000
@@ -62,7 +63,12 @@ class Insertion:
     inserted: tuple[Anchor, ...]
     added: tuple[Anchor, ...]
     added_by_refinement: tuple[Anchor, ...]
-    matrix: sp.csr_array
+    _matrix_of: Callable[[], sp.csr_array] = field(repr=False, compare=False)
+
+    @cached_property
+    def matrix(self) -> sp.csr_array:
+        # built on first use: it has a row per anchor, the insertion itself is local
+        return self._matrix_of()
 
 
 # ---------------------------------------------------------------------- the loop
@@ -161,61 +167,116 @@ class _Refiner:
             if not self.violation2_fix(skip):
                 return
 
-    def assemble(self, old: TSpline, new_mesh: TMesh, residue_keys=(),
-                 missing_ok: bool = False) -> tuple[np.ndarray, sp.csr_array]:
-        """Homogeneous control points of ``new_mesh`` and the exact-valued matrix
-        ``new = M @ old`` (as floats).
+    def assemble(self, old: TSpline, new_mesh: TMesh, splice: AnchorSplice | None = None,
+                 residue_keys=(), missing_ok: bool = False) -> "_Assembled":
+        """Homogeneous control points of ``new_mesh`` (and the exact-valued matrix
+        ``new = M @ old`` on demand).
 
-        Anchors that did not take part are copied (vectorised); only the active ones are
-        looked up in the terms. An anchor without a term (violation 3) is an internal
-        error, or a zero row with ``missing_ok``.
+        ``splice`` (from :meth:`Workspace.edited`) says where the base anchors went;
+        without it, they are found by searching. Only the block of anchors between the
+        edit's window and the active anchors is computed: anchors that did not take part
+        are copied, the active ones are looked up in the terms. An anchor without a term
+        (violation 3) is an internal error, or a zero row with ``missing_ok``.
         """
         anchors = new_mesh.anchors
-        n1 = new_mesh.N + 1
-        new_keys = anchors[:, 0] * n1 + anchors[:, 1]
-        base_keys = self._anc[:, 0] * n1 + self._anc[:, 1]
+        n_base = len(self._anc)
+        if splice is None:
+            n1 = new_mesh.N + 1
+            new_keys = anchors[:, 0] * n1 + anchors[:, 1]
+            base_keys = self._anc[:, 0] * n1 + self._anc[:, 1]
+            pos = np.clip(np.searchsorted(base_keys, new_keys), 0, max(n_base - 1, 0))
+            hit = base_keys[pos] == new_keys if n_base else np.zeros(len(new_keys), bool)
+            splice = AnchorSplice(0, n_base, np.where(hit, pos, -1), n_base)
         # a term may have landed on an anchor that took no part: that anchor's own
         # function joins it (its support is untouched, so its key is unchanged)
         for key in self.terms:
-            k = self.base.anchor_position(key[0][2], key[1][2]) if len(base_keys) else None
+            k = self.base.anchor_position(key[0][2], key[1][2]) if n_base else None
             if k is not None and k not in self.active:
                 self.active.add(k)
                 self.terms.add(self.base_key(k), {k: Fraction(1)})
-        pos = np.clip(np.searchsorted(base_keys, new_keys), 0, max(len(base_keys) - 1, 0))
-        present = base_keys[pos] == new_keys if len(base_keys) else np.zeros(len(new_keys), bool)
-        active = np.zeros(len(base_keys), dtype=bool)
-        active[list(self.active)] = True
-        plain = present & ~active[pos]
+        act = np.array(sorted(self.active), dtype=np.int64)
+        act_new = splice.new_positions(act)
+        act_new = act_new[act_new >= 0]
+        w_lo, w_hi = splice.lo, splice.lo + len(splice.window)
+        a = int(min(w_lo, act_new.min(initial=w_lo)))
+        b = int(max(w_hi, act_new.max(initial=w_hi - 1) + 1))
+        orig = splice.origins(a, b)
+        plain = (orig >= 0) & ~np.isin(orig, act)
         h_old = old.homogeneous_control_points
-        h_new = np.zeros((len(anchors), h_old.shape[1]))
-        h_new[plain] = h_old[pos[plain]]
-        rows = [np.flatnonzero(plain)]
-        cols = [pos[plain]]
-        vals = [np.ones(int(plain.sum()))]
+        mid = np.zeros((b - a, h_old.shape[1]))
+        mid[plain] = h_old[orig[plain]]
         used = set()
         r_extra, c_extra, v_extra = [], [], []
-        for a in np.flatnonzero(~plain).tolist():
-            key = self.ws.infer(*anchors[a].tolist())
+        for r in np.flatnonzero(~plain).tolist():
+            key = self.ws.infer(*anchors[a + r].tolist())
             coef = self.terms.get(key)
             if coef is None:
                 if not missing_ok:
-                    raise InternalError(f"violation 3: anchor {tuple(anchors[a].tolist())} "
+                    raise InternalError(f"violation 3: anchor {tuple(anchors[a + r].tolist())} "
                                         "has no blending function")
                 coef = {}
             used.add(key)
             for k, x in coef.items():
-                r_extra.append(a)
+                r_extra.append(a + r)
                 c_extra.append(k)
                 v_extra.append(float(x))
-                h_new[a] += float(x) * h_old[k]
+                mid[r] += float(x) * h_old[k]
         left = [key for key in self.terms if key not in used and key not in residue_keys]
         if left:
             raise InternalError(f"{len(left)} terms match no anchor after refinement, e.g. {left[0]}")
-        mat = sp.csr_array((np.concatenate(vals + [np.array(v_extra)]),
-                            (np.concatenate(rows + [np.array(r_extra, dtype=np.int64)]),
-                             np.concatenate(cols + [np.array(c_extra, dtype=np.int64)]))),
-                           shape=(len(anchors), len(old)))
-        return h_new, mat
+        return _Assembled(old, a, b - splice.shift, mid, splice, a + np.flatnonzero(~plain),
+                          (np.array(r_extra, dtype=np.int64), np.array(c_extra, dtype=np.int64),
+                           np.array(v_extra)))
+
+
+@dataclass(frozen=True)
+class _Assembled:
+    """New homogeneous control points as a block edit of the old ones: new anchors
+    ``a : a + len(mid)`` get ``mid``; the others are the old ones before ``a`` and from
+    ``b_old`` on."""
+
+    old: TSpline
+    a: int
+    b_old: int
+    mid: np.ndarray
+    splice: AnchorSplice
+    computed: np.ndarray                     # new positions looked up in the terms
+    extra: tuple[np.ndarray, np.ndarray, np.ndarray]  # their matrix entries
+
+    def homogeneous(self) -> np.ndarray:
+        h_old = self.old.homogeneous_control_points
+        return np.concatenate([h_old[:self.a], self.mid, h_old[self.b_old:]])
+
+    def first_bad_weight(self) -> int | None:
+        """New position of the first anchor whose weight is not positive (the others are
+        old weights, positive)."""
+        bad = np.flatnonzero(~(self.mid[:, -1] > 0))
+        return int(self.a + bad[0]) if len(bad) else None
+
+    def surface(self, mesh: TMesh) -> TSpline:
+        """The new surface on ``mesh`` (the edited mesh, or it without empty lines);
+        weights must be positive (:meth:`first_bad_weight`)."""
+        old = self.old
+        w_mid = self.mid[:, -1]
+        cp = np.concatenate([old.control_points[:self.a], self.mid[:, :-1] / w_mid[:, None],
+                             old.control_points[self.b_old:]])
+        w = np.concatenate([old.weights[:self.a], w_mid, old.weights[self.b_old:]])
+        out = TSpline._trusted(mesh, cp, w, copy=False)
+        h = self.homogeneous()
+        h.flags.writeable = False
+        out.__dict__["homogeneous_control_points"] = h  # already at hand
+        return out
+
+    def matrix(self) -> sp.csr_array:
+        """``new_homogeneous = matrix @ old_homogeneous`` (as floats)."""
+        origin = self.splice.origin()
+        plain = origin >= 0
+        plain[self.computed] = False
+        rows = np.flatnonzero(plain)
+        r, c, v = self.extra
+        return sp.csr_array((np.concatenate([np.ones(len(rows)), v]),
+                             (np.concatenate([rows, r]), np.concatenate([origin[rows], c]))),
+                            shape=(self.splice.n_new, len(self.old)))
 
 
 def _first_cross(ws: Workspace, axis: int, i: int, j: int, step: int) -> int:
@@ -282,13 +343,6 @@ def _add_crossing(ws, axis, k, c, si, ti, S, T) -> None:
 
 
 # ---------------------------------------------------------------------- assembling results
-def _surface_from_homogeneous(mesh: TMesh, h: np.ndarray) -> TSpline:
-    w = h[:, -1]
-    if not np.all(w > 0):
-        raise InternalError("refinement produced a non-positive weight")
-    return TSpline._trusted(mesh, h[:, :-1] / w[:, None], w)
-
-
 def _line_index(knots, value) -> list[int]:
     return [k for k, x in enumerate(knots) if x == value]
 
@@ -443,9 +497,11 @@ def _finish(surface: TSpline, base: TMesh, ws: Workspace, requested) -> Insertio
     ref.activate(ws.modified_points)
     topological = set(ws.modified_points)
     ref.settle()
-    new_mesh = ws.to_tmesh()
-    h, mat = ref.assemble(surface, new_mesh)
-    new = _surface_from_homogeneous(new_mesh, h)
+    new_mesh, splice = ws.edited()
+    asm = ref.assemble(surface, new_mesh, splice)
+    if asm.first_bad_weight() is not None:
+        raise InternalError("refinement produced a non-positive weight")
+    new = asm.surface(new_mesh)
     req = {tuple(p) for p in requested}
     base_ws = Workspace(base)
     fresh = sorted(p for p in ws.modified_points if ws.is_anchor(*p) and not base_ws.is_anchor(*p))
@@ -453,7 +509,7 @@ def _finish(surface: TSpline, base: TMesh, ws: Workspace, requested) -> Insertio
     inserted = tuple(Anchor(p, (S[p[0]], T[p[1]])) for p in fresh if p in req)
     added = tuple(Anchor(p, (S[p[0]], T[p[1]])) for p in fresh if p not in req)
     by_loop = tuple(a for a in added if a.index not in topological)
-    return Insertion(new, inserted, added, by_loop, mat)
+    return Insertion(new, inserted, added, by_loop, asm.matrix)
 
 
 # ---------------------------------------------------------------------- refinement matrix

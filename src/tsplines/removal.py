@@ -389,14 +389,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                        f"topology {name!r} is not valid: {defect}", removed)
     if completion:
         # keep a copy of the pure topology edit for the projection fallback
-        topo_ws = Workspace(ws.base)
-        for j in ws.mod_rows:
-            topo_ws._rows[j] = [list(x) for x in ws.row(j)]
-            topo_ws.mod_rows.add(j)
-        for i in ws.mod_cols:
-            topo_ws._cols[i] = [list(x) for x in ws.col(i)]
-            topo_ws.mod_cols.add(i)
-        topo_ws.modified_points = set(ws.modified_points)
+        topo_ws = ws.copy()
         result = _finish_removal(surface, ws, base_ws, gone, name, tol, cands, compact, False)
         if result.removable or tol is not None:
             return result
@@ -469,15 +462,14 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                         for t in terms) / floor
         if not bound <= tol:
             return fail(f"the deviation bound {bound:.3e} exceeds tol = {tol:.3e}", bound)
-    new_mesh = ws.to_tmesh()
-    h_new, _ = rem.assemble(surface, new_mesh, residue_keys=set(residue_keys), missing_ok=True)
-    w = h_new[:, -1]
-    if not np.all(w > 0):  # an anchor without a term (violation 3) gets a zero point
-        bad = int(np.flatnonzero(~(w > 0))[0])
+    new_mesh, splice = ws.edited()
+    asm = rem.assemble(surface, new_mesh, splice, residue_keys=set(residue_keys),
+                       missing_ok=True)
+    bad = asm.first_bad_weight()
+    if bad is not None:  # an anchor without a term (violation 3) gets a zero point
         return fail(f"the new control point at anchor {tuple(new_mesh.anchors[bad].tolist())} "
-                    f"would get the non-positive weight {w[bad]:.3e}")
-    new = TSpline._trusted(new_mesh.without_empty_lines() if compact else new_mesh,
-                           h_new[:, :-1] / w[:, None], w)
+                    f"would get the non-positive weight {asm.mid[bad - asm.a, -1]:.3e}")
+    new = asm.surface(new_mesh.without_empty_lines() if compact else new_mesh)
     return Removal(True, new, main, tuple(terms), bound, added, name, cands, None, removed)
 
 

@@ -101,11 +101,14 @@ class TSpline:
         object.__setattr__(self, "weights", w)
 
     @classmethod
-    def _trusted(cls, tmesh: TMesh, control_points: np.ndarray, weights: np.ndarray) -> "TSpline":
-        """Internal fast path: no checks; the arrays must not be shared with callers."""
+    def _trusted(cls, tmesh: TMesh, control_points: np.ndarray, weights: np.ndarray, *,
+                 copy: bool = True) -> "TSpline":
+        """Internal fast path: no checks. With ``copy=False`` the float arrays are adopted
+        (made read-only); the caller must not keep writing to them."""
         self = cls.__new__(cls)
-        cp = np.array(control_points, dtype=np.float64)
-        w = np.array(weights, dtype=np.float64)
+        as_array = np.array if copy else np.asarray
+        cp = as_array(control_points, dtype=np.float64)
+        w = as_array(weights, dtype=np.float64)
         cp.flags.writeable = False
         w.flags.writeable = False
         object.__setattr__(self, "tmesh", tmesh)

@@ -136,6 +136,101 @@ def _maximal(units: np.ndarray) -> np.ndarray:
     return np.stack([units[starts, 0], units[starts, 1], units[ends, 1] + 1], axis=1)
 
 
+
+def _is_vertex_bits(bits: np.ndarray) -> np.ndarray:
+    return (_POPCOUNT[bits] >= 3) | np.isin(bits, _L_CORNERS)
+
+
+def _locate_sorted(keys: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Insertion positions of the sorted ``query`` in the sorted ``keys`` and whether
+    each is present there."""
+    pos = np.searchsorted(keys, query)
+    if not len(keys):
+        return pos, np.zeros(len(query), dtype=bool)
+    return pos, (pos < len(keys)) & (keys[np.minimum(pos, len(keys) - 1)] == query)
+
+
+def _patch_window(keys, upd, pos, hit, keep, *columns):
+    """Edit of the sorted ``keys``: the entries ``upd`` (sorted, located by ``pos`` and
+    ``hit``) are deleted, then ``upd[keep]`` are put back; each ``(old, new)`` column pair
+    gets the same edit, ``new`` holding the values of the ``upd`` entries (``old=None``
+    stands for the positions ``0, 1, ...`` of ``keys``).
+
+    Returns ``(lo, hi, windows)``: the edit replaces ``keys[lo:hi]`` (and the same rows of
+    the columns) by ``windows[0]`` (and ``windows[1:]``). Only the window is computed.
+    """
+    if not len(upd):
+        return 0, 0, [keys[:0]] + [old[:0] for old, _ in columns]
+    lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
+    stay = np.ones(hi - lo, dtype=bool)
+    stay[pos[hit] - lo] = False
+    at = (pos - lo - (np.cumsum(hit) - hit))[keep]  # positions after the deletions
+    out = [np.insert(keys[lo:hi][stay], at, upd[keep])]
+    for old, new in columns:
+        old_win = np.arange(lo, hi) if old is None else old[lo:hi]  # None: the positions
+        out.append(np.insert(old_win[stay], at, new[keep], axis=0))
+    return lo, hi, out
+
+
+def _spliced(old: np.ndarray, lo: int, hi: int, window: np.ndarray) -> np.ndarray:
+    return np.concatenate([old[:lo], window, old[hi:]])
+
+
+def _patch_sorted(keys, upd, pos, hit, keep, *columns):
+    """:func:`_patch_window` applied: the whole new keys and columns."""
+    lo, hi, wins = _patch_window(keys, upd, pos, hit, keep, *columns)
+    out = [_spliced(keys, lo, hi, wins[0])]
+    out += [_spliced(old, lo, hi, w) for (old, _), w in zip(columns, wins[1:])]
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class AnchorSplice:
+    """How the anchor list of an edited mesh follows from the base mesh's: base positions
+    ``lo:hi`` are replaced by ``len(window)`` anchors whose base positions are ``window``
+    (-1 for an anchor the edit created); every other anchor keeps its place (shifted by
+    :attr:`shift` after the window). Internal: lets local edits copy arrays in blocks."""
+
+    lo: int
+    hi: int
+    window: np.ndarray
+    n_base: int
+
+    @property
+    def shift(self) -> int:
+        return len(self.window) - (self.hi - self.lo)
+
+    @property
+    def n_new(self) -> int:
+        return self.n_base + self.shift
+
+    def new_positions(self, base_positions) -> np.ndarray:
+        """New position of each base position (-1 for an anchor that is gone)."""
+        p = np.asarray(base_positions, dtype=np.int64)
+        out = np.where(p < self.lo, p, p + self.shift)
+        inside = (p >= self.lo) & (p < self.hi)
+        if inside.any():
+            inv = np.full(self.hi - self.lo, -1, dtype=np.int64)
+            kept = self.window >= 0
+            inv[self.window[kept] - self.lo] = self.lo + np.flatnonzero(kept)
+            out[inside] = inv[p[inside] - self.lo]
+        return out
+
+    def origins(self, a: int, b: int) -> np.ndarray:
+        """Base positions of the new anchors ``a:b`` (-1 for new ones); ``a <= lo`` and
+        ``b >= lo + len(window)``."""
+        return np.concatenate([np.arange(a, self.lo), self.window,
+                               np.arange(self.hi, b - self.shift)])
+
+    def origin(self) -> np.ndarray:
+        """Base position of every new anchor (-1 for new ones)."""
+        return self.origins(0, self.n_new)
+
+    @classmethod
+    def identity(cls, n: int) -> "AnchorSplice":
+        return cls(0, 0, np.empty(0, dtype=np.int64), n)
+
+
 class TMesh:
     """An index-space T-mesh with exact, global clamped knot vectors.
 
@@ -438,6 +533,79 @@ class TMesh:
         p = int(np.searchsorted(akeys, key))
         return p if p < len(akeys) and akeys[p] == key else None
 
+    # ------------------------------------------------------------------ local edits
+    def _derive_edited(self, new: "TMesh", points, bits) -> "AnchorSplice":
+        """Seed the tables of ``new`` -- this mesh with the edges at index ``points``
+        (sorted, distinct) changed so that their edge flags are ``bits`` -- by patching
+        this mesh's tables at those points.
+
+        Everything costs array copies of the mesh size plus O(len(points) log n) searches;
+        only the knot indices of the anchors whose support contains an edited point are
+        recomputed (an edge added or removed elsewhere is not met by their rays). Returns
+        the :class:`AnchorSplice` from this mesh's anchors to those of ``new``.
+        """
+        n1 = self.N + 1
+        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        mod = pts[:, 0] * n1 + pts[:, 1]  # sorted: points are (i, j)-lexicographic
+        nbits = np.asarray(bits, dtype=np.int8).reshape(-1)
+        keys, fl = self._flags_grid_sparse
+        pos, hit = _locate_sorted(keys, mod)
+        obits = np.where(hit, fl[np.minimum(pos, len(fl) - 1)] if len(fl) else 0, 0).astype(np.int8)
+        d = new.__dict__
+        d["_flags_grid_sparse"] = _patch_sorted(keys, mod, pos, hit, nbits != 0, (fl, nbits))
+
+        old_vx, new_vx = _is_vertex_bits(obits), _is_vertex_bits(nbits)
+        vkeys, vfl = self._vertex_keys
+        vpos, vhit = _locate_sorted(vkeys, mod)
+        d["_vertex_keys"] = _patch_sorted(vkeys, mod, vpos, vhit, new_vx, (vfl, nbits))
+
+        region = ((pts[:, 0] >= 2) & (pts[:, 0] <= self.M - 2)
+                  & (pts[:, 1] >= 2) & (pts[:, 1] <= self.N - 2))
+        akeys = self._anchor_keys
+        amod = mod[region]
+        apos, ahit = _locate_sorted(akeys, amod)
+        fresh = region & new_vx & ~old_vx
+        origin_mod = np.where(ahit, apos, -1)
+        lo, hi, (wkeys, worigin) = _patch_window(akeys, amod, apos, ahit, new_vx[region],
+                                                 (None, origin_mod))
+        new_akeys = _spliced(akeys, lo, hi, wkeys)
+        splice = AnchorSplice(lo, hi, worigin, len(akeys))
+        anchors = _spliced(self.anchors, lo, hi, np.stack([wkeys // n1, wkeys % n1], axis=1))
+        anchors.flags.writeable = False
+        d["_anchor_keys"], d["anchors"] = new_akeys, anchors
+
+        if "_crossings" in self.__dict__:
+            vrow, hcol = self._crossings
+            m1 = self.M + 1
+            rkeys = pts[:, 1] * m1 + pts[:, 0]
+            order = np.argsort(rkeys)
+            onv = (nbits & (UP | DOWN)) != 0
+            onh = (nbits & (LEFT | RIGHT)) != 0
+            p_v, h_v = _locate_sorted(vrow, rkeys[order])
+            p_h, h_h = _locate_sorted(hcol, mod)
+            d["_crossings"] = (_patch_sorted(vrow, rkeys[order], p_v, h_v, onv[order])[0],
+                               _patch_sorted(hcol, mod, p_h, h_h, onh)[0])
+
+        if "anchor_knot_indices" in self.__dict__:
+            si_b, ti_b = self.anchor_knot_indices
+            z = np.zeros((len(amod), 5), dtype=np.int64)
+            _, si, ti = _patch_sorted(akeys, amod, apos, ahit, new_vx[region], (si_b, z), (ti_b, z))
+            touched = akeys[self.anchors_supporting(pts)]
+            t_pos, t_hit = _locate_sorted(new_akeys, touched)
+            f_pos, _ = _locate_sorted(new_akeys, mod[fresh])
+            redo = np.union1d(t_pos[t_hit], f_pos)
+            if len(redo):
+                si[redo], ti[redo] = new.knot_indices(anchors[redo])
+            si.flags.writeable = False
+            ti.flags.writeable = False
+            d["anchor_knot_indices"] = (si, ti)
+            left, right = self._support_reach
+            if len(redo):
+                left = max(left, int((si[redo, 2] - si[redo, 0]).max()))
+                right = max(right, int((si[redo, 4] - si[redo, 2]).max()))
+            d["_support_reach"] = (left, right)  # an upper bound serves as a search window
+        return splice
+
     # ------------------------------------------------------------------ knot inference
     @cached_property
     def _crossings(self) -> tuple[np.ndarray, np.ndarray]:
@@ -674,8 +842,8 @@ class TMesh:
         The new line has no edge of its own: old points move by one index, and the
         points where edges cross the new line (straight through) are added.
         """
-        if "_flags_grid_sparse" not in self.__dict__:
-            return
+        # the tables are built here once (and kept on this mesh) even if they were not
+        # yet: every insertion on the new mesh needs them, and shifting is cheaper
         keys, fl = self._flags_grid_sparse
         n1 = self.N + 1
         ii, jj = keys // n1, keys % n1
@@ -698,13 +866,47 @@ class TMesh:
         nk = np.insert(k_old, at, k_add)
         nf = np.insert(fl, at, np.full(len(k_add), add_bits, dtype=fl.dtype))
         out.__dict__["_flags_grid_sparse"] = (nk, nf)
-        if "anchor_knot_indices" in self.__dict__:
-            si, ti = self.anchor_knot_indices
-            si, ti = si.copy(), ti.copy()
-            if axis == 0:
-                si += si >= idx
-            else:
-                ti += ti >= idx
-            si.flags.writeable = False
-            ti.flags.writeable = False
-            out.__dict__["anchor_knot_indices"] = (si, ti)
+        # vertices and anchors only move (the crossings of the new line are no vertices)
+        vkeys, vfl = self._vertex_keys
+        out.__dict__["_vertex_keys"] = (self._shift_keys(vkeys, axis, idx, n1n), vfl)
+        akeys = self._shift_keys(self._anchor_keys, axis, idx, n1n)
+        anchors = np.stack([akeys // n1n, akeys % n1n], axis=1)
+        anchors.flags.writeable = False
+        out.__dict__["_anchor_keys"], out.__dict__["anchors"] = akeys, anchors
+        vrow, hcol = self._crossings
+        m1, m1n = self.M + 1, out.M + 1
+        vi, vj = vrow[2:-2] % m1, vrow[2:-2] // m1
+        hi, hj = hcol[2:-2] // n1, hcol[2:-2] % n1
+        if axis == 0:
+            vi, hi = vi + (vi >= idx), hi + (hi >= idx)
+        else:
+            vj, hj = vj + (vj >= idx), hj + (hj >= idx)
+        v_in, h_in = vj * m1n + vi, hi * n1n + hj
+        if axis == 0:  # the new column is crossed by horizontal edges only
+            h_in = np.insert(h_in, np.searchsorted(h_in, k_add), k_add)
+        else:
+            r_add = np.sort(add_j * m1n + add_i)
+            v_in = np.insert(v_in, np.searchsorted(v_in, r_add), r_add)
+        out.__dict__["_crossings"] = (np.concatenate([vrow[:2], v_in, vrow[-2:]]),
+                                      np.concatenate([hcol[:2], h_in, hcol[-2:]]))
+        si, ti = self.anchor_knot_indices
+        si, ti = si.copy(), ti.copy()
+        if axis == 0:
+            si += si >= idx
+        else:
+            ti += ti >= idx
+        si.flags.writeable = False
+        ti.flags.writeable = False
+        out.__dict__["anchor_knot_indices"] = (si, ti)
+        left, right = self._support_reach
+        out.__dict__["_support_reach"] = (left + 1, right + 1)  # upper bounds
+
+    def _shift_keys(self, keys: np.ndarray, axis: int, idx: int, n1_new: int) -> np.ndarray:
+        """Point keys ``i * (N + 1) + j`` after inserting index line ``idx`` (sorted stays sorted)."""
+        n1 = self.N + 1
+        ii, jj = keys // n1, keys % n1
+        if axis == 0:
+            ii = ii + (ii >= idx)
+        else:
+            jj = jj + (jj >= idx)
+        return ii * n1_new + jj

@@ -9,10 +9,12 @@ the touched lines; nothing is rebuilt for the whole mesh until :meth:`to_tmesh`.
 
 from __future__ import annotations
 
+from bisect import bisect_left, bisect_right, insort
+
 import numpy as np
 
 from .errors import InternalError
-from .tmesh import DOWN, LEFT, RIGHT, TMesh, UP, _POPCOUNT, _L_CORNERS
+from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, _POPCOUNT, _L_CORNERS
 
 
 def _merge(intervals: list[list[int]]) -> list[list[int]]:
@@ -44,45 +46,73 @@ class Workspace:
     def __init__(self, base: TMesh):
         self.base = base
         self.M, self.N = base.M, base.N
+        # per touched line: sorted disjoint intervals [a, b] and their starts (for bisect)
         self._rows: dict[int, list[list[int]]] = {}
         self._cols: dict[int, list[list[int]]] = {}
+        self._row_starts: dict[int, list[int]] = {}
+        self._col_starts: dict[int, list[int]] = {}
         self.mod_rows: set[int] = set()
         self.mod_cols: set[int] = set()
+        self._mod_rows_sorted: list[int] = []
+        self._mod_cols_sorted: list[int] = []
         self.modified_points: set[tuple[int, int]] = set()
         self._vrow, self._hcol = base._crossings
 
+    def copy(self) -> "Workspace":
+        """An independent workspace with the same edits (on the same base)."""
+        out = Workspace(self.base)
+        for name in ("_rows", "_cols"):
+            getattr(out, name).update({k: [list(x) for x in v] for k, v in getattr(self, name).items()})
+        out._row_starts.update(self._row_starts)  # lists are replaced, never changed
+        out._col_starts.update(self._col_starts)
+        out.mod_rows, out.mod_cols = set(self.mod_rows), set(self.mod_cols)
+        out._mod_rows_sorted = list(self._mod_rows_sorted)
+        out._mod_cols_sorted = list(self._mod_cols_sorted)
+        out.modified_points = set(self.modified_points)
+        return out
+
     # ------------------------------------------------------------------ edges
     @staticmethod
-    def _load(store, segs, line):
+    def _load(store, starts, segs, line):
         got = store.get(line)
         if got is None:
             lo = np.searchsorted(segs[:, 0], line, side="left")
             hi = np.searchsorted(segs[:, 0], line, side="right")
             got = store[line] = [[a, b] for _, a, b in segs[lo:hi].tolist()]
+            starts[line] = [a for a, _ in got]
         return got
 
     def row(self, j: int) -> list[list[int]]:
-        """Horizontal edge intervals ``[i0, i1]`` on row ``j``."""
-        return self._load(self._rows, self.base._h, j)
+        """Horizontal edge intervals ``[i0, i1]`` on row ``j`` (sorted, disjoint)."""
+        return self._load(self._rows, self._row_starts, self.base._h, j)
 
     def col(self, i: int) -> list[list[int]]:
-        """Vertical edge intervals ``[j0, j1]`` on column ``i``."""
-        return self._load(self._cols, self.base._v, i)
+        """Vertical edge intervals ``[j0, j1]`` on column ``i`` (sorted, disjoint)."""
+        return self._load(self._cols, self._col_starts, self.base._v, i)
+
+    def _interval_end(self, horizontal: bool, line: int, x: int) -> int:
+        """End of the interval on ``line`` starting at or before ``x`` (-1 if none)."""
+        if horizontal:
+            ivs, starts = self.row(line), self._row_starts[line]
+        else:
+            ivs, starts = self.col(line), self._col_starts[line]
+        k = bisect_right(starts, x) - 1
+        return ivs[k][1] if k >= 0 else -1
 
     def has_h(self, i: int, j: int) -> bool:
         """Unit edge from ``(i, j)`` to ``(i + 1, j)``."""
-        return any(a <= i and i + 1 <= b for a, b in self.row(j))
+        return self._interval_end(True, j, i) >= i + 1
 
     def has_v(self, i: int, j: int) -> bool:
         """Unit edge from ``(i, j)`` to ``(i, j + 1)``."""
-        return any(a <= j and j + 1 <= b for a, b in self.col(i))
+        return self._interval_end(False, i, j) >= j + 1
 
     def on_vertical(self, i: int, j: int) -> bool:
         """``(i, j)`` lies on a vertical edge (closed)."""
-        return any(a <= j <= b for a, b in self.col(i))
+        return self._interval_end(False, i, j) >= j
 
     def on_horizontal(self, i: int, j: int) -> bool:
-        return any(a <= i <= b for a, b in self.row(j))
+        return self._interval_end(True, j, i) >= i
 
     def flags(self, i: int, j: int) -> int:
         return ((LEFT if self.has_h(i - 1, j) else 0) | (RIGHT if self.has_h(i, j) else 0)
@@ -101,6 +131,11 @@ class Workspace:
     # ------------------------------------------------------------------ edits
     def _touch(self, horizontal: bool, line: int, a: int, b: int):
         self.__dict__.pop("_memo", None)  # an edit can change any inference nearby
+        mods, ordered = ((self.mod_rows, self._mod_rows_sorted) if horizontal
+                         else (self.mod_cols, self._mod_cols_sorted))
+        if line not in mods:
+            mods.add(line)
+            insort(ordered, line)
         for x in range(a, b + 1):
             self.modified_points.add((x, line) if horizontal else (line, x))
 
@@ -109,71 +144,76 @@ class Workspace:
         # strip, so that no T-junction points into it (TMesh validity)
         return (2 if a == 3 else a), (last - 2 if b == last - 3 else b)
 
+    def _set_row(self, j: int, ivs: list[list[int]]):
+        self._rows[j], self._row_starts[j] = ivs, [a for a, _ in ivs]
+
+    def _set_col(self, i: int, ivs: list[list[int]]):
+        self._cols[i], self._col_starts[i] = ivs, [a for a, _ in ivs]
+
     def add_h(self, j: int, a: int, b: int):
         a, b = self._across_strip(a, b, self.M)
-        self._rows[j] = _merge(self.row(j) + [[a, b]])
-        self.mod_rows.add(j)
+        self._set_row(j, _merge(self.row(j) + [[a, b]]))
         self._touch(True, j, a, b)
 
     def add_v(self, i: int, a: int, b: int):
         a, b = self._across_strip(a, b, self.N)
-        self._cols[i] = _merge(self.col(i) + [[a, b]])
-        self.mod_cols.add(i)
+        self._set_col(i, _merge(self.col(i) + [[a, b]]))
         self._touch(False, i, a, b)
 
     def remove_h(self, j: int, a: int, b: int):
-        self._rows[j] = _subtract(self.row(j), a, b)
-        self.mod_rows.add(j)
+        self._set_row(j, _subtract(self.row(j), a, b))
         self._touch(True, j, a, b)
 
     def remove_v(self, i: int, a: int, b: int):
-        self._cols[i] = _subtract(self.col(i), a, b)
-        self.mod_cols.add(i)
+        self._set_col(i, _subtract(self.col(i), a, b))
         self._touch(False, i, a, b)
 
     # ------------------------------------------------------------------ rays
-    def _next(self, table, width, line, pos, step, modified, covers, count=2):
-        """First ``count`` positions beyond ``pos`` (direction ``step``) on ``line``."""
+    def _next(self, table, width, line, pos, step, modified, ordered, covers, count=2):
+        """First ``count`` positions beyond ``pos`` (direction ``step``) on ``line``: the
+        base mesh's crossings on unmodified lines, merged with the modified lines (sorted
+        in ``ordered``) that cross ``line`` now."""
         key = line * width + pos
         if step > 0:
             p = int(np.searchsorted(table, key, side="right"))
         else:
             p = int(np.searchsorted(table, key, side="left")) - 1
-        mods = sorted((c for c in modified if (c - pos) * step > 0 and covers(c, line)),
-                      key=lambda c: c * step)
-        out: list[int] = []
-        mi = 0
-        while len(out) < count:
-            base_c = None
-            while True:
-                k = int(table[p])
-                if k // width != line:
-                    break
-                c = k - line * width
-                p += step
-                if c not in modified:
-                    base_c = c
-                    break
-            if mi < len(mods) and (base_c is None or (mods[mi] - base_c) * step < 0):
-                if base_c is not None:
-                    p -= step  # not used yet: look at it again
-                out.append(mods[mi])
-                mi += 1
-            elif base_c is not None:
-                out.append(base_c)
-            else:
+        found: list[int] = []
+        while len(found) < count:
+            k = int(table[p])
+            if k // width != line:
                 break
-        return out
+            c = k - line * width
+            p += step
+            if c not in modified:
+                found.append(c)
+        # modified lines beyond the last base crossing needed cannot be among the first
+        limit = found[-1] if len(found) == count else None
+        q = bisect_right(ordered, pos) if step > 0 else bisect_left(ordered, pos) - 1
+        mods = 0
+        while 0 <= q < len(ordered) and mods < count:
+            c = ordered[q]
+            if limit is not None and (c - limit) * step > 0:
+                break
+            if covers(c, line):
+                found.append(c)
+                mods += 1
+            q += step
+        if mods:
+            found.sort(key=lambda c: c * step)
+            del found[count:]
+        return found
 
     def ray_s(self, i: int, j: int, step: int, count: int = 2) -> list[int]:
         """Columns of the first vertical edges met from ``(i, j)`` toward ``step * s``."""
         return self._next(self._vrow, self.M + 1, j, i, step, self.mod_cols,
-                          lambda c, line: self.on_vertical(c, line), count)
+                          self._mod_cols_sorted, self.on_vertical, count)
 
     def ray_t(self, i: int, j: int, step: int, count: int = 2) -> list[int]:
         """Rows of the first horizontal edges met from ``(i, j)`` toward ``step * t``."""
         return self._next(self._hcol, self.N + 1, i, j, step, self.mod_rows,
-                          lambda r, line: self.on_horizontal(line, r), count)
+                          self._mod_rows_sorted, lambda r, line: self.on_horizontal(line, r),
+                          count)
 
     def infer(self, i: int, j: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """Index quintuples inferred at ``(i, j)`` in the current (edited) mesh."""
@@ -193,69 +233,38 @@ class Workspace:
     # ------------------------------------------------------------------ result
     def to_tmesh(self) -> TMesh:
         """The edited mesh as a new immutable :class:`TMesh`."""
-        def rebuild(segs, store, modified):
-            if not modified:
-                return segs
-            keep = segs[~np.isin(segs[:, 0], list(modified))]
-            extra = [(line, a, b) for line in modified for a, b in store[line]]
-            out = np.concatenate([keep, np.array(extra, dtype=np.int64).reshape(-1, 3)])
-            return out[np.lexsort((out[:, 1], out[:, 0]))]
-        new = TMesh._trusted(self.base.s_knots, self.base.t_knots,
-                             rebuild(self.base._h, self._rows, self.mod_rows),
-                             rebuild(self.base._v, self._cols, self.mod_cols))
-        self._seed_caches(new)
-        return new
+        return self.edited()[0]
 
-    def _seed_caches(self, new: TMesh) -> None:
-        """Give ``new`` the derived tables of the base mesh, updated at the edited points
-        only (O(n) copying instead of an O(n log n) rebuild per edit)."""
+    def edited(self) -> tuple[TMesh, AnchorSplice]:
+        """The edited mesh and the :class:`~tsplines.tmesh.AnchorSplice` that maps the
+        base mesh's anchors to its anchors.
+
+        Only the edited lines are spliced into the segment arrays, and the base mesh's
+        derived tables (edge flags, crossings, vertices, anchors, knot indices) are
+        patched at the edited points (:meth:`TMesh._derive_edited`): block copies of the
+        mesh's arrays, no sorting or searching of the whole mesh.
+        """
         base = self.base
-        if not self.modified_points or "_flags_grid_sparse" not in base.__dict__:
-            return
-        n1, m1 = self.N + 1, self.M + 1
+        new = TMesh._trusted(base.s_knots, base.t_knots,
+                             _splice(base._h, self._rows, self.mod_rows),
+                             _splice(base._v, self._cols, self.mod_cols))
         pts = sorted(self.modified_points)
-        mod = np.array([i * n1 + j for i, j in pts], dtype=np.int64)
-        bits = np.array([self.flags(i, j) for i, j in pts], dtype=np.int8)
+        bits = [self.flags(i, j) for i, j in pts]
+        return new, base._derive_edited(new, pts, bits)
 
-        def patch(keys, vals, upd_keys, upd_vals, keep_new):
-            pos = np.searchsorted(keys, upd_keys)
-            pos_c = np.minimum(pos, len(keys) - 1)
-            hit = (pos < len(keys)) & (keys[pos_c] == upd_keys)
-            keep = np.ones(len(keys), dtype=bool)
-            keep[pos[hit]] = False
-            k2 = keys[keep]
-            at = np.searchsorted(k2, upd_keys[keep_new])
-            out_k = np.insert(k2, at, upd_keys[keep_new])
-            out_v = None if vals is None else np.insert(vals[keep], at, upd_vals[keep_new])
-            return out_k, out_v
 
-        keys, fl = base._flags_grid_sparse
-        nk, nf = patch(keys, fl, mod, bits, bits != 0)
-        new.__dict__["_flags_grid_sparse"] = (nk, nf)
-        if "_crossings" in base.__dict__:
-            vrow, hcol = base._crossings
-            ii, jj = mod // n1, mod % n1
-            onv = (bits & (UP | DOWN)) != 0
-            onh = (bits & (LEFT | RIGHT)) != 0
-            rkeys = jj * m1 + ii
-            order = np.argsort(rkeys)
-            nv, _ = patch(vrow, None, rkeys[order], None, onv[order])
-            nh, _ = patch(hcol, None, mod, None, onh)
-            new.__dict__["_crossings"] = (nv, nh)
-        if "anchor_knot_indices" in base.__dict__ and "_crossings" in new.__dict__:
-            si_b, ti_b = base.anchor_knot_indices
-            touched = np.zeros(len(si_b), dtype=bool)
-            touched[base.anchors_supporting(np.array(pts))] = True
-            nkeys = new._anchor_keys
-            bkeys = base._anchor_keys
-            pos = np.minimum(np.searchsorted(bkeys, nkeys), max(len(bkeys) - 1, 0))
-            copy = (bkeys[pos] == nkeys) & ~touched[pos] if len(bkeys) else np.zeros(len(nkeys), bool)
-            si = np.empty((len(nkeys), 5), dtype=np.int64)
-            ti = np.empty((len(nkeys), 5), dtype=np.int64)
-            si[copy], ti[copy] = si_b[pos[copy]], ti_b[pos[copy]]
-            redo = np.flatnonzero(~copy)
-            if len(redo):
-                si[redo], ti[redo] = new.knot_indices(new.anchors[redo])
-            si.flags.writeable = False
-            ti.flags.writeable = False
-            new.__dict__["anchor_knot_indices"] = (si, ti)
+def _splice(segs: np.ndarray, store: dict[int, list[list[int]]], modified: set[int]) -> np.ndarray:
+    """``segs`` (sorted by line, then start) with the segments of the ``modified`` lines
+    replaced by the intervals in ``store``."""
+    if not modified:
+        return segs
+    lines = sorted(modified)
+    starts = np.searchsorted(segs[:, 0], lines, side="left")
+    ends = np.searchsorted(segs[:, 0], lines, side="right")
+    pieces, prev = [], 0
+    for line, lo, hi in zip(lines, starts.tolist(), ends.tolist()):
+        pieces.append(segs[prev:lo])
+        pieces.append(np.array([(line, a, b) for a, b in store[line]], dtype=np.int64).reshape(-1, 3))
+        prev = hi
+    pieces.append(segs[prev:])
+    return np.concatenate(pieces)

@@ -1,0 +1,119 @@
+"""Local edits patch the mesh's derived tables instead of rebuilding them (tmesh.py,
+``TMesh._derive_edited`` and ``_shift_caches``); the patched tables must equal the ones
+a fresh mesh with the same segments computes, after every insertion and removal."""
+
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+import tsplines
+from tsplines import TMesh
+from tsplines.testing import random_tspline
+
+# tables seeded by local edits; _support_reach may be an upper bound (a search window)
+EXACT = ("_flags_grid_sparse", "_vertex_keys", "anchors", "_anchor_keys", "_crossings",
+         "anchor_knot_indices")
+
+
+def _fresh(mesh: TMesh) -> TMesh:
+    return TMesh(mesh.s_knots, mesh.t_knots, mesh.horizontal, mesh.vertical)
+
+
+def assert_tables_match(mesh: TMesh):
+    fresh = _fresh(mesh)
+    seeded = [name for name in EXACT if name in mesh.__dict__]
+    for name in seeded:
+        got, want = mesh.__dict__[name], getattr(fresh, name)
+        got = got if isinstance(got, tuple) else (got,)
+        want = want if isinstance(want, tuple) else (want,)
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, w, err_msg=name)
+    if "_support_reach" in mesh.__dict__:
+        reach, true = mesh.__dict__["_support_reach"], fresh._support_reach
+        assert reach[0] >= true[0] and reach[1] >= true[1]
+    return seeded
+
+
+def _edge_point(surface, rng, new_value: bool):
+    S = sorted(set(surface.tmesh.s_knots))
+    T = sorted(set(surface.tmesh.t_knots))
+    if new_value:
+        other = F(int(rng.integers(1, 256)), 256)
+    if rng.random() < 0.5:
+        s = S[int(rng.integers(1, len(S) - 1))]
+        t = other if new_value else T[int(rng.integers(1, len(T) - 1))]
+        return s, t
+    t = T[int(rng.integers(1, len(T) - 1))]
+    s = other if new_value else S[int(rng.integers(1, len(S) - 1))]
+    return s, t
+
+
+@given(seed=st.integers(0, 10_000), steps=st.integers(2, 8))
+def test_tables_after_insertions_and_removals(seed, steps):
+    rng = np.random.default_rng(seed)
+    current = random_tspline(7, 7, 3, seed=seed, removals=int(rng.integers(0, 6)))
+    current.tmesh.anchor_knot_indices  # the tables a first edit patches
+    for _ in range(steps):
+        if rng.random() < 0.65:
+            try:
+                res = tsplines.insert(current, *_edge_point(current, rng, rng.random() < 0.4))
+            except tsplines.RefinementError:
+                continue
+            new = res.surface
+        else:
+            anchors = current.anchors
+            try:
+                res = tsplines.remove(current, anchors[int(rng.integers(len(anchors)))].index)
+            except tsplines.RemovalError:  # a fixed corner anchor
+                continue
+            if not res.removable:
+                continue
+            new = res.surface
+        assert_tables_match(new.tmesh)
+        current = new
+    # the surfaces keep evaluating like a freshly built one
+    fresh = tsplines.TSpline(_fresh(current.tmesh), current.control_points, current.weights)
+    p = np.random.default_rng(seed).uniform(0.05, 0.95, size=(50, 2))
+    (s0, s1), (t0, t1) = current.domain
+    p = np.column_stack([float(s0) + p[:, 0] * float(s1 - s0), float(t0) + p[:, 1] * float(t1 - t0)])
+    np.testing.assert_allclose(current.evaluate(p), fresh.evaluate(p), rtol=0, atol=1e-13)
+
+
+def test_a_new_knot_line_shifts_every_table():
+    surf = random_tspline(8, 8, 3, seed=3, removals=4)
+    mesh = surf.tmesh
+    mesh.anchor_knot_indices
+    for value, axis in ((F(1, 3), 0), (F(2, 7), 1)):
+        new, _ = mesh.with_s_line(value) if axis == 0 else mesh.with_t_line(value)
+        assert set(EXACT) <= set(new.__dict__)
+        assert_tables_match(new)
+
+
+def test_edits_patch_the_tables_and_report_where_anchors_went():
+    surf = random_tspline(8, 8, 3, seed=11, removals=5)
+    surf.tmesh.anchor_knot_indices
+    res = tsplines.insert(surf, *_first_insertable(surf))
+    new = res.surface.tmesh
+    assert set(EXACT) <= set(new.__dict__)
+    assert_tables_match(new)
+    # matrix (built on demand from the splice) maps the old anchors to the new ones
+    mat = res.matrix
+    assert mat.shape == (len(new.anchors), len(surf.tmesh.anchors))
+    np.testing.assert_allclose(mat @ surf.homogeneous_control_points,
+                               res.surface.homogeneous_control_points, atol=1e-13)
+    untouched = np.flatnonzero(np.diff(mat.indptr) == 1)
+    assert len(untouched) > len(new.anchors) // 2
+
+
+def _first_insertable(surf):
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        s, t = _edge_point(surf, rng, True)
+        try:
+            tsplines.insert(surf, s, t)
+        except tsplines.RefinementError:
+            continue
+        return s, t
+    pytest.fail("no insertable point found")
