@@ -57,6 +57,10 @@ class Workspace:
         self._mod_cols_sorted: list[int] = []
         self.modified_points: set[tuple[int, int]] = set()
         self._vrow, self._hcol = base._crossings
+        # inferred quintuples, indexed by column and by row for invalidation
+        self._memo: dict[tuple[int, int], tuple] = {}
+        self._memo_cols: dict[int, set[int]] = {}
+        self._memo_rows: dict[int, set[int]] = {}
 
     def copy(self) -> "Workspace":
         """An independent workspace with the same edits (on the same base)."""
@@ -130,7 +134,13 @@ class Workspace:
 
     # ------------------------------------------------------------------ edits
     def _touch(self, horizontal: bool, line: int, a: int, b: int):
-        self.__dict__.pop("_memo", None)  # an edit can change any inference nearby
+        # a horizontal edge on [a, b] changes only the vertical rays of columns a..b (and
+        # a vertical one only the horizontal rays of rows a..b): forget those inferences
+        memo = self._memo
+        index = self._memo_cols if horizontal else self._memo_rows
+        for x in range(a, b + 1):
+            for y in index.pop(x, ()):
+                memo.pop((x, y) if horizontal else (y, x), None)
         mods, ordered = ((self.mod_rows, self._mod_rows_sorted) if horizontal
                          else (self.mod_cols, self._mod_cols_sorted))
         if line not in mods:
@@ -175,9 +185,9 @@ class Workspace:
         in ``ordered``) that cross ``line`` now."""
         key = line * width + pos
         if step > 0:
-            p = int(np.searchsorted(table, key, side="right"))
+            p = int(table.searchsorted(key, side="right"))
         else:
-            p = int(np.searchsorted(table, key, side="left")) - 1
+            p = int(table.searchsorted(key, side="left")) - 1
         found: list[int] = []
         while len(found) < count:
             k = int(table[p])
@@ -217,10 +227,11 @@ class Workspace:
 
     def infer(self, i: int, j: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """Index quintuples inferred at ``(i, j)`` in the current (edited) mesh."""
-        memo = self.__dict__.setdefault("_memo", {})
-        got = memo.get((i, j))
+        got = self._memo.get((i, j))
         if got is None:
-            got = memo[(i, j)] = self._infer(i, j)
+            got = self._memo[(i, j)] = self._infer(i, j)
+            self._memo_cols.setdefault(i, set()).add(j)
+            self._memo_rows.setdefault(j, set()).add(i)
         return got
 
     def _infer(self, i: int, j: int):
