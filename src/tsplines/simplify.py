@@ -55,7 +55,10 @@ from .testing import sample_params
 from .workspace import Workspace
 
 STRATEGIES = ("worklist", "sweep")
-_SKELETON_FIT = 1200
+# unknown control points of the skeleton's local projection; the sparse fit takes about
+# 0.4 s and 90 MB for 3600 unknowns (10^4 anchors), 2 s and 180 MB for 10600 (3 x 10^4),
+# so the cap only bounds memory
+_SKELETON_FIT = 100_000
 
 
 class Round(NamedTuple):
@@ -254,8 +257,7 @@ class _State:
                 not any(a != 0 or b != mesh.N for _, a, b in mesh.vertical.tolist()):
             return False  # a tensor grid already
         self._checked += 1
-        # the dense local fit is cubic in its size: beyond _SKELETON_FIT unknowns only
-        # the paper's fixed point decides
+        # beyond _SKELETON_FIT unknowns only the paper's fixed point decides
         res = _remove_partial_lines(self.surface, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT if self.tol is None else 0)
         if not _accept(res):
