@@ -117,3 +117,16 @@ def _first_insertable(surf):
             continue
         return s, t
     pytest.fail("no insertable point found")
+
+
+@pytest.mark.parametrize("k", [1, 5, 40, 4000])  # 4000 points take the prefix-sum path
+def test_anchors_supporting_matches_brute_force(k):
+    rng = np.random.default_rng(k)
+    for seed in range(5):
+        mesh = random_tspline(12, 12, 3, seed=seed, removals=10).tmesh
+        pts = np.column_stack([rng.integers(0, mesh.M + 1, k), rng.integers(0, mesh.N + 1, k)])
+        si, ti = mesh.anchor_knot_indices
+        want = np.flatnonzero(((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
+                               & (ti[:, 0, None] <= pts[None, :, 1])
+                               & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1))
+        np.testing.assert_array_equal(np.sort(mesh.anchors_supporting(pts)), want)

@@ -496,9 +496,22 @@ class TMesh:
         idx = idx[box]
         if len(pts) == 1 or not len(idx):
             return idx
-        inside = ((si[idx, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[idx, 4, None])
-                  & (ti[idx, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[idx, 4, None]))
-        return idx[inside.any(axis=1)]
+        if len(pts) * len(idx) <= 1 << 16:
+            inside = ((si[idx, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[idx, 4, None])
+                      & (ti[idx, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[idx, 4, None]))
+            return idx[inside.any(axis=1)]
+        # many points: count them in each support box with a 2D prefix sum over the
+        # points' bounding box (linear instead of anchors x points)
+        w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
+        grid = np.zeros((w + 1, h + 1), dtype=np.int64)
+        np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
+        grid = grid.cumsum(axis=0).cumsum(axis=1)
+        i0 = np.clip(si[idx, 0] - lo[0], 0, w)
+        i1 = np.clip(si[idx, 4] - lo[0] + 1, 0, w)
+        j0 = np.clip(ti[idx, 0] - lo[1], 0, h)
+        j1 = np.clip(ti[idx, 4] - lo[1] + 1, 0, h)
+        count = grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]
+        return idx[count > 0]
 
     def anchors_overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box
