@@ -19,6 +19,10 @@ Per ``k`` and strategy:
   the cases (and the median over cases);
 * recovered: the fraction of cases with ``final.tmesh == original.tmesh`` exactly and
   control points and weights equal to 1e-12 (relative to max(1, max |P|));
+* same T-spline: the fraction of cases where the final surface is the original T-spline
+  function by function (``tsplines.testing.same_tspline``: the same anchors with the
+  same knot vectors and control points), whatever the mesh looks like -- two T-meshes
+  can differ by edges that no blending function sees;
 * time of ``simplify`` (median and total over cases; it includes ``simplify``'s own final
   check of the deviation at about 4000 sample parameters);
 * the measured deviation (``Simplification.max_deviation``), as a check.
@@ -56,7 +60,7 @@ from bench_insert import source_state  # noqa: E402
 
 from tsplines import RefinementError, TSpline, insert  # noqa: E402
 from tsplines.simplify import simplify  # noqa: E402
-from tsplines.testing import random_knot_vector  # noqa: E402
+from tsplines.testing import random_knot_vector, same_tspline  # noqa: E402
 
 KS = (5, 10, 20, 50, 100, 200)
 QUICK_KS = (5, 20)
@@ -185,7 +189,7 @@ def run(ks, cases_for, seed: int, limit: float | None, budget: float | None,
             emit({"bench": "recovery", "record": "skipped", "k": k, "reason": "budget"})
             continue
         n_cases = cases_for(k)
-        per = {s: {"removed": [], "inserted": [], "recovered": [], "time": [], "dev": [],
+        per = {s: {"removed": [], "inserted": [], "recovered": [], "same": [], "time": [], "dev": [],
                    "checked": [], "timeouts": 0} for s in STRATEGIES}
         refine_times, sizes = [], []
         for c in range(n_cases):
@@ -218,6 +222,7 @@ def run(ks, cases_for, seed: int, limit: float | None, budget: float | None,
                 d["removed"].append(n1 - nf)
                 d["inserted"].append(n1 - n0)
                 d["recovered"].append(recovered(res.surface, original))
+                d["same"].append(same_tspline(res.surface, original))
                 d["time"].append(dt)
                 d["dev"].append(res.max_deviation)
                 d["checked"].append(sum(r.checked for r in res.rounds))
@@ -225,7 +230,8 @@ def run(ks, cases_for, seed: int, limit: float | None, budget: float | None,
                       "knots": "uniform" if uniform else "non-uniform", "rational": rational,
                       "strategy": strategy, "n_original": n0, "n_refined": n1, "n_final": nf,
                       "attempts": attempts, "skipped": skipped,
-                      "recovered": d["recovered"][-1], "seconds": dt,
+                      "recovered": d["recovered"][-1], "same_tspline": d["same"][-1],
+                      "seconds": dt,
                       "checks": d["checked"][-1], "max_deviation": res.max_deviation,
                       "refine_seconds": refine_times[-1]})
         for strategy in STRATEGIES:
@@ -244,6 +250,7 @@ def run(ks, cases_for, seed: int, limit: float | None, budget: float | None,
                    "removed_fraction_median": statistics.median(fr),
                    "removed_fraction_min": min(fr),
                    "recovered_fraction": float(np.mean(d["recovered"])),
+                   "same_tspline_fraction": float(np.mean(d["same"])),
                    "median_s": statistics.median(d["time"]), "max_s": max(d["time"]),
                    "total_s": sum(d["time"]), "checks_median": statistics.median(d["checked"]),
                    "max_deviation": max(d["dev"]),
@@ -254,7 +261,8 @@ def run(ks, cases_for, seed: int, limit: float | None, budget: float | None,
         print(f"# k={k}: {n_cases} cases, refined sizes {min(sizes)}..{max(sizes)}; "
               + "; ".join(f"{r['strategy']} " + (
                   f"removed {r['removed_fraction']:.1%}, recovered "
-                  f"{r['recovered_fraction']:.0%}, {fmt_s(r['median_s'])}"
+                  f"{r['recovered_fraction']:.0%}, same T-spline "
+                  f"{r['same_tspline_fraction']:.0%}, {fmt_s(r['median_s'])}"
                   if r.get("completed") else "no case finished")
                   + (f", {r['timeouts']} timed out" if r["timeouts"] else "")
                   for r in rows[-2:]), flush=True)
@@ -270,17 +278,18 @@ def report(rows, limit) -> None:
              "the other columns" if limit else "") + ":")
     print()
     print("| k | cases | refined anchors (median) | strategy | finished | removed | median (min) "
-          "per case | recovered exactly | simplify median | max | total | checks (median) "
-          "| max deviation |")
-    print("|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "per case | recovered exactly | same T-spline | simplify median | max | total "
+          "| checks (median) | max deviation |")
+    print("|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         head = (f"| {r['k']} | {r['cases']} | {r['n_refined_median']:g} | {r['strategy']} "
                 f"| {r.get('completed', 0)}/{r['cases']} ")
         if not r.get("completed"):
-            print(head + "| | | | | | | | |")
+            print(head + "| | | | | | | | | |")
             continue
         print(head + f"| {r['removed_fraction']:.1%} | {r['removed_fraction_median']:.1%} "
               f"({r['removed_fraction_min']:.1%}) | {r['recovered_fraction']:.0%} "
+              f"| {r['same_tspline_fraction']:.0%} "
               f"| {fmt_s(r['median_s'])} | {fmt_s(r['max_s'])} | {fmt_s(r['total_s'])} "
               f"| {r['checks_median']:g} | {r['max_deviation']:.1e} |")
 

@@ -198,3 +198,21 @@ def test_same_surface_on_two_meshes_compares_equal():
     new[4] = cp[3]
     b = TSpline.from_bspline([0, 0, 0, 0, 0.5, 1, 1, 1, 1], ku, new)
     assert_surfaces_equal(a, b, tol=1e-14)
+
+
+def test_same_tspline_compares_functions_not_meshes():
+    import tsplines
+    from tsplines.testing import same_tspline
+    surface = random_bspline(7, 7, seed=4)
+    mesh = surface.tmesh
+    # a unit edge between two crossings: no ray meets its interior, so no blending
+    # function changes when it goes (the two cells merge into one face)
+    thinner = mesh.without_segments(horizontal=[(5, 5, 6)])
+    assert thinner.is_valid() and thinner != mesh
+    other = tsplines.TSpline(thinner, surface.control_points, surface.weights)
+    assert same_tspline(surface, other) and same_tspline(other, surface)
+    moved = surface.control_points.copy()
+    moved[7, 1] += 1e-9
+    assert not same_tspline(surface, tsplines.TSpline(mesh, moved))
+    refined = tsplines.insert_knot_line(surface, s=Fraction(3, 7)).surface
+    assert not same_tspline(surface, refined)  # other anchors

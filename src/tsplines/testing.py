@@ -1,6 +1,8 @@
 """Public helpers for testing code that uses tsplines (and for tsplines' own tests).
 
 * :func:`assert_surfaces_equal` compares two surfaces by dense sampling.
+* :func:`same_tspline` compares two T-splines function by function (anchors, their
+  knot vectors, control points), whatever their T-meshes look like.
 * :func:`random_knot_vector`, :func:`random_bspline`, :func:`random_tmesh`,
   :func:`random_tspline` build random valid inputs from an explicit seed or
   ``numpy.random.Generator`` (never from global state).
@@ -55,6 +57,32 @@ def assert_surfaces_equal(a: TSpline, b: TSpline, *, tol: float = 1e-12, params=
     dev = max_relative_deviation(a, b, params, seed=seed)
     if not dev <= tol:
         raise AssertionError(f"surfaces differ by {dev:.3e} (relative), above tol={tol:.1e}")
+
+
+def same_tspline(a: TSpline, b: TSpline, *, tol: float = 1e-12) -> bool:
+    """``True`` when ``a`` and ``b`` are the same T-spline: the same blending functions
+    (local knot vectors compared by value, which also fixes the anchors) with control
+    points and weights equal to ``tol`` (relative to ``max(1, max |P|)``).
+
+    Two different T-meshes can infer exactly the same blending functions (an edge that
+    no ray meets makes no difference), so this is the comparison to use when a mesh is
+    reconstructed, e.g. by simplification; ``a.tmesh == b.tmesh`` is the stricter one.
+    """
+    def functions(x: TSpline) -> dict:
+        # keyed by the knot vectors (by value): anchors in a clamped boundary strip share
+        # their knot values but not their knot vectors
+        S, T = x.tmesh.s_knots, x.tmesh.t_knots
+        si, ti = x.tmesh.anchor_knot_indices
+        return {(tuple(S[q] for q in s), tuple(T[q] for q in t)): k
+                for k, (s, t) in enumerate(zip(si.tolist(), ti.tolist()))}
+    fa, fb = functions(a), functions(b)
+    if len(fa) != len(a) or len(fb) != len(b) or fa.keys() != fb.keys() or a.dim != b.dim:
+        return False
+    ia = np.array(list(fa.values()), dtype=np.int64)
+    ib = np.array([fb[key] for key in fa], dtype=np.int64)
+    scale = max(1.0, float(np.abs(a.control_points).max(initial=0.0)))
+    return bool(np.abs(a.control_points[ia] - b.control_points[ib]).max(initial=0.0) <= tol * scale
+                and np.abs(a.weights[ia] - b.weights[ib]).max(initial=0.0) <= tol)
 
 
 def random_knot_vector(n_functions: int, *, seed=0, multiplicities=(1, 1, 1, 2, 3),
