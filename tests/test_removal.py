@@ -861,3 +861,19 @@ def test_failure_midway_leaves_the_input_alone(fig4_surface, monkeypatch, target
     res = remove(fig4_surface, rc.FIG4_PR)  # and it still works afterwards
     check_exact(fig4_surface, res)
     _unchanged(fig4_surface, snap)
+
+
+@pytest.mark.parametrize("size, removable", [(1e-15, True), (1e-13, True), (3e-12, False)])
+def test_round_off_threshold_of_exact_removal(size, removable):
+    """tol=None accepts residues at round-off level (1024 eps sum |rho||P|) and never one
+    above 1e-12 max(1, |P|): a perturbation of the removed point shows where the line is."""
+    base, surf = _fig4_redundant(False)
+    k = surf.position(rc.FIG4_PR)
+    cp = surf.control_points.copy()
+    scale = max(1.0, float(np.abs(cp).max()))
+    direction = np.array([1.0, 0.0, 0.0])
+    cp[k] += size * scale * direction
+    res = remove(surf.with_control_points(cp, surf.weights), rc.FIG4_PR)
+    assert res.removable == removable
+    if removable:
+        check_exact(surf, res)

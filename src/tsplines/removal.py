@@ -49,7 +49,13 @@ from .workspace import Workspace
 
 _STEP = {LEFT: (-1, 0), RIGHT: (1, 0), DOWN: (0, -1), UP: (0, 1)}
 _OPPOSITE = {LEFT: RIGHT, RIGHT: LEFT, DOWN: UP, UP: DOWN}
-_ROUNDOFF = 64 * np.finfo(float).eps
+# tol=None: a residue term is round-off when it is below _ROUNDOFF * sum |rho_i| |P_i| (the
+# inputs' own rounding, e.g. from hundreds of float insertions, shows up there: measured up
+# to 242 eps on 10^5 anchors, against >= 3.7e9 eps for a genuine residue) and below
+# _EXACT * max(1, max |P_i|), so that an exact removal never moves the surface by more
+# than 1e-12 relative
+_ROUNDOFF = 1024 * np.finfo(float).eps
+_EXACT = 1e-12
 TOPOLOGIES = ("drop-stem", "drop-through", "drop-horizontal", "drop-vertical", "drop-boundary")
 
 
@@ -348,6 +354,14 @@ def _residue_scale(coef: Coef, h: np.ndarray) -> float:
     return float(sum(abs(float(x)) * np.linalg.norm(h[k]) for k, x in coef.items()))
 
 
+def _is_roundoff(term: "ResidueTerm", h: np.ndarray) -> bool:
+    """The residue term is zero up to round-off (the ``tol=None`` test, see _ROUNDOFF)."""
+    size = float(np.linalg.norm(term.value))
+    biggest = max((float(np.linalg.norm(h[k])) for k in term.combination), default=0.0)
+    return (size <= _ROUNDOFF * max(_residue_scale(term.combination, h), 1e-300)
+            and size <= _EXACT * max(1.0, biggest))
+
+
 def _local_old_floor(surface: TSpline, box) -> float:
     """Guaranteed lower bound of the old denominator ``sum_k w_k B_k`` on the index box
     ``(i0, i1, j0, j1)``: the smallest Bernstein coefficient over the cells inside it
@@ -434,8 +448,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         return fail(f"the new control point at anchor {p} would get the non-positive "
                     f"weight {h[-1]:.3e}")
     if tol is None:
-        big = [t for t in terms
-               if np.linalg.norm(t.value) > _ROUNDOFF * max(_residue_scale(t.combination, h_old), 1e-300)]
+        big = [t for t in terms if not _is_roundoff(t, h_old)]
         if big:
             worst = max(big, key=lambda t: np.linalg.norm(t.value))
             reason = (f"the residue is not zero: |R| = {np.linalg.norm(worst.value):.3e} "
@@ -679,8 +692,9 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
         The anchor to remove (an :class:`~tsplines.surface.Anchor` of ``surface`` or an
         index pair).
     tol : float or None, keyword-only
-        ``None``: exact up to round-off -- each residue term must be below
-        ``64 eps * sum_i |rho_i| |P_i|``, the round-off scale of its own computation,
+        ``None``: exact up to round-off -- each residue term ``R = sum_i rho_i P_i``
+        (homogeneous) must be below ``1024 eps * sum_i |rho_i| |P_i|`` (the round-off of
+        its own computation and of the inputs) and below ``1e-12 * max(1, max_i |P_i|)``,
         and ``deviation_bound`` is reported as 0. A number ``>= 0``: accept when the
         guaranteed deviation bound (module docstring) is at most ``tol``, in model units.
     topology : str, keyword-only
