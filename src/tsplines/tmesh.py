@@ -150,6 +150,18 @@ def _locate_sorted(keys: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.
     return pos, (pos < len(keys)) & (keys[np.minimum(pos, len(keys) - 1)] == query)
 
 
+def _shift_sorted(keys: np.ndarray, width: int, idx: int, on_major: bool) -> np.ndarray:
+    """Sorted point keys ``major * width + minor`` after inserting index line ``idx`` in
+    the major coordinate (the width stays; a block copy and a suffix add) or in the minor
+    one (the width grows by one). Sorted keys stay sorted."""
+    if on_major:
+        out = keys.copy()
+        out[np.searchsorted(keys, idx * width):] += width
+        return out
+    major, minor = np.divmod(keys, width)
+    return keys + major + (minor >= idx)
+
+
 def _patch_window(keys, upd, pos, hit, keep, *columns):
     """Edit of the sorted ``keys``: the entries ``upd`` (sorted, located by ``pos`` and
     ``hit``) are deleted, then ``upd[keep]`` are put back; each ``(old, new)`` column pair
@@ -853,73 +865,52 @@ class TMesh:
         """Derive ``out``'s tables from ours after inserting the empty line ``idx``.
 
         The new line has no edge of its own: old points move by one index, and the
-        points where edges cross the new line (straight through) are added.
+        points where edges cross the new line (straight through) are added. Vertices
+        and anchors only move (those crossings are no vertices).
         """
         # the tables are built here once (and kept on this mesh) even if they were not
         # yet: every insertion on the new mesh needs them, and shifting is cheaper
         keys, fl = self._flags_grid_sparse
-        n1 = self.N + 1
-        ii, jj = keys // n1, keys % n1
+        n1, m1 = self.N + 1, self.M + 1
+        n1n, m1n = out.N + 1, out.M + 1
+        col_major = axis == 0  # column-major keys i * (N + 1) + j have i as major part
         if axis == 0:
-            ii = ii + (ii >= idx)
             segs = out._h  # rows crossing the new column: (j, a, b) with a < idx < b
             cross = segs[(segs[:, 1] < idx) & (segs[:, 2] > idx)]
             add_i, add_j = np.full(len(cross), idx), cross[:, 0]
             add_bits = LEFT | RIGHT
         else:
-            jj = jj + (jj >= idx)
             segs = out._v
             cross = segs[(segs[:, 1] < idx) & (segs[:, 2] > idx)]
             add_i, add_j = cross[:, 0], np.full(len(cross), idx)
             add_bits = DOWN | UP
-        n1n = out.N + 1
-        k_old = ii * n1n + jj
-        k_add = add_i * n1n + add_j
+        k_old = _shift_sorted(keys, n1, idx, col_major)
+        k_add = add_i * n1n + add_j  # sorted
         at = np.searchsorted(k_old, k_add)
-        nk = np.insert(k_old, at, k_add)
-        nf = np.insert(fl, at, np.full(len(k_add), add_bits, dtype=fl.dtype))
-        out.__dict__["_flags_grid_sparse"] = (nk, nf)
-        # vertices and anchors only move (the crossings of the new line are no vertices)
+        d = out.__dict__
+        d["_flags_grid_sparse"] = (np.insert(k_old, at, k_add),
+                                   np.insert(fl, at, np.full(len(k_add), add_bits, dtype=fl.dtype)))
         vkeys, vfl = self._vertex_keys
-        out.__dict__["_vertex_keys"] = (self._shift_keys(vkeys, axis, idx, n1n), vfl)
-        akeys = self._shift_keys(self._anchor_keys, axis, idx, n1n)
-        anchors = np.stack([akeys // n1n, akeys % n1n], axis=1)
+        d["_vertex_keys"] = (_shift_sorted(vkeys, n1, idx, col_major), vfl)
+        akeys = _shift_sorted(self._anchor_keys, n1, idx, col_major)
+        anchors = self.anchors.copy()
+        anchors[:, axis] += anchors[:, axis] >= idx
         anchors.flags.writeable = False
-        out.__dict__["_anchor_keys"], out.__dict__["anchors"] = akeys, anchors
+        d["_anchor_keys"], d["anchors"] = akeys, anchors
         vrow, hcol = self._crossings
-        m1, m1n = self.M + 1, out.M + 1
-        vi, vj = vrow[2:-2] % m1, vrow[2:-2] // m1
-        hi, hj = hcol[2:-2] // n1, hcol[2:-2] % n1
-        if axis == 0:
-            vi, hi = vi + (vi >= idx), hi + (hi >= idx)
-        else:
-            vj, hj = vj + (vj >= idx), hj + (hj >= idx)
-        v_in, h_in = vj * m1n + vi, hi * n1n + hj
+        v_in = _shift_sorted(vrow[2:-2], m1, idx, not col_major)  # row-major: j is major
+        h_in = _shift_sorted(hcol[2:-2], n1, idx, col_major)
         if axis == 0:  # the new column is crossed by horizontal edges only
             h_in = np.insert(h_in, np.searchsorted(h_in, k_add), k_add)
         else:
             r_add = np.sort(add_j * m1n + add_i)
             v_in = np.insert(v_in, np.searchsorted(v_in, r_add), r_add)
-        out.__dict__["_crossings"] = (np.concatenate([vrow[:2], v_in, vrow[-2:]]),
-                                      np.concatenate([hcol[:2], h_in, hcol[-2:]]))
+        d["_crossings"] = (np.concatenate([vrow[:2], v_in, vrow[-2:]]),
+                           np.concatenate([hcol[:2], h_in, hcol[-2:]]))
         si, ti = self.anchor_knot_indices
-        si, ti = si.copy(), ti.copy()
-        if axis == 0:
-            si += si >= idx
-        else:
-            ti += ti >= idx
-        si.flags.writeable = False
-        ti.flags.writeable = False
-        out.__dict__["anchor_knot_indices"] = (si, ti)
+        q = (si if axis == 0 else ti).copy()
+        q += q >= idx
+        q.flags.writeable = False
+        d["anchor_knot_indices"] = (q, ti) if axis == 0 else (si, q)
         left, right = self._support_reach
-        out.__dict__["_support_reach"] = (left + 1, right + 1)  # upper bounds
-
-    def _shift_keys(self, keys: np.ndarray, axis: int, idx: int, n1_new: int) -> np.ndarray:
-        """Point keys ``i * (N + 1) + j`` after inserting index line ``idx`` (sorted stays sorted)."""
-        n1 = self.N + 1
-        ii, jj = keys // n1, keys % n1
-        if axis == 0:
-            ii = ii + (ii >= idx)
-        else:
-            jj = jj + (jj >= idx)
-        return ii * n1_new + jj
+        d["_support_reach"] = (left + 1, right + 1)  # upper bounds
