@@ -36,7 +36,8 @@ per k: ``--cases`` (default 8, two of each type), half as many (at least 2) for 
 ``--tspline-base``: the originals are random T-splines instead (``random_tspline``, 7 or 8
 functions per direction, 8 T-junction-making edge deletions, same four types of knots
 and weights), so the refined surface is no B-spline on its complete lines and the
-"skeleton" group of ``simplify`` cannot take all insertions back at once.
+"skeleton" group of ``simplify`` cannot take all insertions back at once (its finer
+"skeleton levels", which keep the longest partial lines, usually can).
 
 Run: ``.venv/bin/python bench/bench_recovery.py`` (``--quick`` for a smoke run).
 """

@@ -10,8 +10,11 @@ Two kinds of anchors, timed separately:
   ``K`` chained insertions at random non-vertex edge points (existing knot values, each
   adding one anchor), in distinct 4 x 4 blocks; each inserted point is then removed from
   that same surface (one decision per call, the surface itself never changes).
-  Reported for the public ``remove`` (which compacts empty index lines of the result)
-  and for ``_remove_one(..., compact=False)``, the call ``simplify`` makes.
+  Reported for the public ``remove`` -- the decision; the result's new surface is built
+  on first access of ``Removal.surface`` -- then for ``remove`` followed by that access
+  (the decision plus the new surface: copies of every control point and mesh table, O(n)
+  block copies), and for ``_remove_one(..., compact=False)`` plus the access, what
+  ``simplify`` does per accepted removal.
 * ``kept``: a random original interior anchor of the mesh without insertions (the
   control points are random, so the residue is not zero and the decision is "not
   removable"; every candidate topology is tried).
@@ -85,10 +88,14 @@ def run_kind(case: Case, kind: str, surf: TSpline, anchors, calls: int, fresh: i
         s2 = copy_surface(surf)
         dt, _ = timed(lambda: remove(s2, seq[k]))
         firsts.append(dt)
+    def built(res):
+        res.surface  # noqa: B018 -- build the new surface (it is built on first use)
+        return res
     variants = {"remove": lambda p: remove(surf, p)}
     if kind == "removable":
-        variants["_remove_one(compact=False)"] = lambda p: _remove_one(surf, p, None,
-                                                                      compact=False)
+        variants["remove + .surface"] = lambda p: built(remove(surf, p))
+        variants["_remove_one(compact=False) + .surface"] = \
+            lambda p: built(_remove_one(surf, p, None, compact=False))
     times = {v: [] for v in variants}
     verdict = {v: [] for v in variants}
     added = []
@@ -158,7 +165,8 @@ def report(rows) -> dict:
           "| first call largest / smallest | flat | all medians < 5 ms |")
     print("|---|---|---:|---:|---:|---|---|")
     for kind, call, key in (("removable", "remove", "median_s"),
-                            ("removable", "_remove_one(compact=False)", "median_s"),
+                            ("removable", "remove + .surface", "median_s"),
+                            ("removable", "_remove_one(compact=False) + .surface", "median_s"),
                             ("kept", "remove", "median_s"),
                             ("kept", "remove", "fixed_point_median_s")):
         rs = sorted((r for r in rows if r["kind"] == kind and r["call"] == call

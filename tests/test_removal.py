@@ -855,7 +855,7 @@ def test_failure_midway_leaves_the_input_alone(fig4_surface, monkeypatch, target
     else:
         pytest.fail(f"tsplines.removal has no {target}")
     with pytest.raises(RuntimeError, match="injected failure"):
-        remove(fig4_surface, rc.FIG4_PR)
+        remove(fig4_surface, rc.FIG4_PR).surface  # the new surface is built on first use
     _unchanged(fig4_surface, snap)
     monkeypatch.undo()
     res = remove(fig4_surface, rc.FIG4_PR)  # and it still works afterwards
@@ -877,3 +877,11 @@ def test_round_off_threshold_of_exact_removal(size, removable):
     assert res.removable == removable
     if removable:
         check_exact(surf, res)
+
+
+def test_new_surface_is_built_once_on_first_use(fig4_surface):
+    res = remove(fig4_surface, rc.FIG4_PR)
+    assert res.removable and callable(res._surface)  # the decision did not build it
+    first = res.surface
+    assert first is res.surface and isinstance(first, tsplines.TSpline)
+    check_exact(fig4_surface, res)

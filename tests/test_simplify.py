@@ -30,9 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # (python examples/make_paper_example.py --check prints the tables; update both together)
 PAPER_FIG7 = {
     "sweep": [("sweep 1", 11, 0), ("sweep 2", 2, 0), ("sweep 3", 0, 0)],
-    "worklist": [("skeleton", 0, 0), ("lines", 10, 0), ("worklist 1", 10, 0),
-                 ("groups 1", 10, 2), ("worklist 2", 2, 0), ("groups 2", 4, 0),
-                 ("worklist 3", 1, 0), ("groups 3", 0, 0)],
+    "worklist": [("skeleton", 2, 0), ("lines", 10, 0), ("worklist 1", 12, 0),
+                 ("groups 1", 8, 0), ("worklist 2", 3, 0), ("groups 2", 0, 0)],
 }
 
 
@@ -305,6 +304,44 @@ def test_default_removes_at_least_as_many_as_sweep(k):
         f"recovered the B-spline in {stats[st]['recovered']}/{len(rows)}" for st in STRATEGIES))
     assert stats["worklist"]["removed"] > stats["sweep"]["removed"]
     assert stats["worklist"]["removed"] <= inserted
+
+
+@pytest.mark.parametrize("seed", [5, 8])
+def test_tspline_start_recovers(seed):
+    """A random T-spline (not a B-spline on its complete lines) plus three random
+    insertions: the default strategy gives back the original T-spline, function by
+    function. Both seeds failed before the skeleton levels and the repaired segment
+    groups (seed 5 ended with 48 of 45 points, seed 8 with 52 of 44)."""
+    from tsplines.testing import same_tspline
+    original = random_tspline(7, 7, 3, seed=seed, removals=8, rational=bool(seed % 2))
+    rng = np.random.default_rng(seed)
+    s, done = original, 0
+    while done < 3:
+        try:
+            s = insert(s, *random_edge_point(rng, s)).surface
+        except RefinementError:
+            continue
+        done += 1
+    assert len(s) > len(original)
+    res = run(s, "worklist")
+    assert same_tspline(res.surface, original)
+
+
+def test_partial_line_levels():
+    """The levels run over the partial lines' coverages, coarsest (the skeleton) first,
+    each one a subset of the one before."""
+    from tsplines.removal import partial_line_levels
+    s = random_tspline(7, 7, 3, seed=2, removals=8)
+    levels = partial_line_levels(s.tmesh)
+    assert levels, "a T-spline has partial lines"
+    mesh = s.tmesh
+    partial = {(0, j) for j in set(mesh.horizontal[:, 0].tolist())
+               if not any(a == 0 and b == mesh.M for jj, a, b in mesh.horizontal.tolist() if jj == j)}
+    partial |= {(1, i) for i in set(mesh.vertical[:, 0].tolist())
+                if not any(a == 0 and b == mesh.N for ii, a, b in mesh.vertical.tolist() if ii == i)}
+    assert set(levels[0]) == partial
+    for a, b in zip(levels, levels[1:]):
+        assert set(b) < set(a)
 
 
 # ---------------------------------------------------------------------- 6. bad input

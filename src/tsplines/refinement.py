@@ -167,6 +167,17 @@ class _Refiner:
             if not self.violation2_fix(skip):
                 return
 
+    def absorb_landed_terms(self) -> None:
+        """A term may have landed on an anchor that took no part: that anchor's own
+        function joins it (its support is untouched, so its key is unchanged)."""
+        if not len(self._anc):
+            return
+        for key in list(self.terms):
+            k = self.base.anchor_position(key[0][2], key[1][2])
+            if k is not None and k not in self.active:
+                self.active.add(k)
+                self.terms.add(self.base_key(k), {k: Fraction(1)})
+
     def assemble(self, old: TSpline, new_mesh: TMesh, splice: AnchorSplice | None = None,
                  residue_keys=(), missing_ok: bool = False) -> "_Assembled":
         """Homogeneous control points of ``new_mesh`` (and the exact-valued matrix
@@ -187,13 +198,7 @@ class _Refiner:
             pos = np.clip(np.searchsorted(base_keys, new_keys), 0, max(n_base - 1, 0))
             hit = base_keys[pos] == new_keys if n_base else np.zeros(len(new_keys), bool)
             splice = AnchorSplice(0, n_base, np.where(hit, pos, -1), n_base)
-        # a term may have landed on an anchor that took no part: that anchor's own
-        # function joins it (its support is untouched, so its key is unchanged)
-        for key in self.terms:
-            k = self.base.anchor_position(key[0][2], key[1][2]) if n_base else None
-            if k is not None and k not in self.active:
-                self.active.add(k)
-                self.terms.add(self.base_key(k), {k: Fraction(1)})
+        self.absorb_landed_terms()
         act = np.array(sorted(self.active), dtype=np.int64)
         act_new = splice.new_positions(act)
         act_new = act_new[act_new >= 0]

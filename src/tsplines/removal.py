@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
+from typing import Callable
 
 import numpy as np
 
@@ -82,7 +83,8 @@ class Removal:
     ----------
     removable : bool
     surface : TSpline or None
-        The surface without the point(s) when removable.
+        The surface without the point(s) when removable. The decision is local; this new
+        surface (a copy of every control point) is built on first access.
     residue : ndarray, shape (dim + 1,)
         Homogeneous residue coefficient of the term centred at the removed anchor (the
         paper's ``R``; zero when that term vanished exactly).
@@ -104,7 +106,7 @@ class Removal:
     """
 
     removable: bool
-    surface: TSpline | None
+    _surface: TSpline | Callable[[], TSpline] | None = field(repr=False, compare=False)
     residue: np.ndarray
     residue_terms: tuple[ResidueTerm, ...]
     deviation_bound: float
@@ -113,6 +115,14 @@ class Removal:
     candidates: tuple[str, ...]
     reason: str | None
     removed: tuple[Anchor, ...] = field(default=())
+
+    @property
+    def surface(self) -> TSpline | None:
+        got = self._surface
+        if callable(got):  # built on first use (a TSpline is not callable)
+            got = got()
+            object.__setattr__(self, "_surface", got)
+        return got
 
 
 # ---------------------------------------------------------------------- topology
@@ -441,6 +451,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
 
     # the new control points that differ from the old ones (the decision is local; the
     # whole new surface is assembled only once the point is known to be removable)
+    rem.absorb_landed_terms()  # so that the local rows are all the rows that change
     local = _local_rows(rem, ws, base_ws, h_old)
     w_local = np.array([h[-1] for _, h in local])
     if len(w_local) and not np.all(w_local > 0):
@@ -475,15 +486,17 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                         for t in terms) / floor
         if not bound <= tol:
             return fail(f"the deviation bound {bound:.3e} exceeds tol = {tol:.3e}", bound)
-    new_mesh, splice = ws.edited()
-    asm = rem.assemble(surface, new_mesh, splice, residue_keys=set(residue_keys),
-                       missing_ok=True)
-    bad = asm.first_bad_weight()
-    if bad is not None:  # an anchor without a term (violation 3) gets a zero point
-        return fail(f"the new control point at anchor {tuple(new_mesh.anchors[bad].tolist())} "
-                    f"would get the non-positive weight {asm.mid[bad - asm.a, -1]:.3e}")
-    new = asm.surface(new_mesh.without_empty_lines() if compact else new_mesh)
-    return Removal(True, new, main, tuple(terms), bound, added, name, cands, None, removed)
+    def build() -> TSpline:
+        new_mesh, splice = ws.edited()
+        asm = rem.assemble(surface, new_mesh, splice, residue_keys=set(residue_keys),
+                           missing_ok=True)
+        bad = asm.first_bad_weight()
+        if bad is not None:  # _local_rows checked these very points above
+            raise InternalError(f"the new control point at anchor "
+                                f"{tuple(new_mesh.anchors[bad].tolist())} has the weight "
+                                f"{asm.mid[bad - asm.a, -1]:.3e} after the local check")
+        return asm.surface(new_mesh.without_empty_lines() if compact else new_mesh)
+    return Removal(True, build, main, tuple(terms), bound, added, name, cands, None, removed)
 
 
 _TAU4 = np.array([1.0, 3.0, 5.0, 7.0]) / 8.0
@@ -910,3 +923,177 @@ def _remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
                        "the mesh is a tensor grid already", ())
     return _finish_removal(surface, ws, base_ws, gone, "skeleton", tol_v, (), compact,
                            completion)
+
+
+# ---------------------------------------------------------------------- repaired groups
+def _edit_defects(ws: Workspace):
+    """The first point of an edit that a retraction can repair: ``(p, directions)``.
+
+    A dangling edge end (one edge at ``p``) is retracted along that edge; an L-shaped
+    corner (not a domain corner) along either of its two edges. ``None`` when the edit
+    has neither.
+    """
+    m, n = ws.M, ws.N
+    corners = {(0, 0), (m, 0), (0, n), (m, n)}
+    for p in sorted(ws.modified_points):
+        f = ws.flags(*p)
+        if _POPCOUNT[f] == 1:
+            return p, (f,)
+        if f in _L_CORNERS and p not in corners:
+            return p, tuple(d for d in (LEFT, RIGHT, DOWN, UP) if f & d)
+    return None
+
+
+def _repairs(ws: Workspace, *, max_edits: int = 6, max_nodes: int = 24):
+    """Edits that complete ``ws`` (an edge removal) by retracting the edges it left
+    dangling or bent into L-shaped corners, up to the next vertex each, until no such
+    defect is left (ours).
+
+    An inserted point often brings a short edge in each direction: a piece of a new
+    index line and the stems that end on it. Taking the piece away leaves the stems
+    dangling, so the edit that undoes the insertion takes both. Retracting an arm of an
+    L-shaped corner has two choices; both are explored, depth first, with at most
+    ``max_edits`` retractions per edit and ``max_nodes`` workspaces in all. Yields the
+    finished workspaces (``ws`` itself first when it has no such defect).
+    """
+    stack = [(ws, 0)]
+    nodes = 0
+    while stack and nodes < max_nodes:
+        cur, depth = stack.pop()
+        nodes += 1
+        found = _edit_defects(cur)
+        if found is None:
+            yield cur
+            continue
+        if depth >= max_edits:
+            continue
+        p, dirs = found
+        branches = []
+        for d in dirs:
+            nxt = cur.copy() if len(dirs) > 1 else cur
+            _retract(nxt, p, d)
+            branches.append((nxt, depth + 1))
+        stack.extend(reversed(branches))
+
+
+def _edit_key(ws: Workspace) -> tuple:
+    """The edited lines of ``ws`` as a hashable key (the same key: the same edit)."""
+    return (tuple((j, tuple(map(tuple, ws.row(j)))) for j in sorted(ws.mod_rows)),
+            tuple((i, tuple(map(tuple, ws.col(i)))) for i in sorted(ws.mod_cols)))
+
+
+def _drop_frame_stubs(ws: Workspace) -> None:
+    """Drop leftover pieces between the two outer frame lines of every edited line (they
+    carry no anchor, and the index line could never disappear)."""
+    for j in sorted(ws.mod_rows):
+        for x, y in [p for p in ws.row(j) if p[1] <= 1 or p[0] >= ws.M - 1]:
+            ws.remove_h(j, x, y)
+    for i in sorted(ws.mod_cols):
+        for x, y in [p for p in ws.col(i) if p[1] <= 1 or p[0] >= ws.N - 1]:
+            ws.remove_v(i, x, y)
+
+
+def _lost_anchors(ws: Workspace, base_ws: Workspace) -> tuple[tuple[int, int], ...]:
+    return tuple(sorted(p for p in ws.modified_points
+                        if base_ws.is_anchor(*p) and not ws.is_anchor(*p)))
+
+
+def _repaired_unit_edits(surface: TSpline, axis: int, line: int, a: int, b: int, **kw):
+    """The valid edits that remove the edge units of row/column ``line`` between ``a``
+    and ``b`` and retract what this leaves dangling (:func:`_repairs`); yields
+    ``(ws, gone, name)`` with ``gone`` the anchors the edit takes off the mesh."""
+    mesh = surface.tmesh
+    base_ws = Workspace(mesh)
+    ws = Workspace(mesh)
+    (ws.remove_h if axis == 0 else ws.remove_v)(line, a, b)
+    _drop_frame_stubs(ws)
+    what = "row" if axis == 0 else "column"
+    for k, done in enumerate(_repairs(ws, **kw)):
+        _drop_frame_stubs(done)
+        gone = _lost_anchors(done, base_ws)
+        if not gone:
+            continue
+        name = f"segment {what} {line} [{a}, {b}]" + (" (repaired)" if done is not ws else "")
+        yield done, base_ws, gone, name
+
+
+def _remove_edit(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name, tol_v, *,
+                 compact: bool = True, completion: int = 0) -> Removal:
+    """Remove ``gone`` by the edited topology ``ws`` (validated, then the paper's fixed
+    point; with ``completion`` the local projection as the fallback)."""
+    return _finish_removal(surface, ws, base_ws, gone, name, tol_v, (), compact, completion)
+
+
+def partial_line_levels(mesh: TMesh) -> list[tuple[tuple[int, int], ...]]:
+    """Nested candidate groups of whole partial index lines, coarsest first (ours).
+
+    A partial index line is one whose edges do not cover it from frame to frame; its
+    coverage is the fraction of its unit edges that exist. Level ``theta`` takes away
+    every partial line of coverage at most ``theta``; the levels run over the distinct
+    coverages, largest first, so the first level is the skeleton (every partial line)
+    and each further level keeps the longest lines of the one before. Points inserted
+    into a T-spline bring short new lines, while the original's partial lines are long
+    (complete lines with a few holes): some level separates them.
+
+    Returns the levels as tuples of ``(axis, line)`` (axis 0: a row, 1: a column).
+    """
+    cov = []
+    for axis, segs, full in ((0, mesh.horizontal, mesh.M), (1, mesh.vertical, mesh.N)):
+        if not len(segs):
+            continue
+        lines = segs[:, 0]
+        length = segs[:, 2] - segs[:, 1]
+        uniq, inv = np.unique(lines, return_inverse=True)
+        total = np.bincount(inv, weights=length)
+        for line, c in zip(uniq.tolist(), total.tolist()):
+            if c < full:
+                cov.append((Fraction(int(c), full), axis, line))
+    cov.sort()
+    out = []
+    for theta in sorted({c for c, _, _ in cov}, reverse=True):
+        out.append(tuple((axis, line) for c, axis, line in cov if c <= theta))
+    return out
+
+
+def _remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
+                  completion: int = 0, max_nodes: int = 64) -> Removal:
+    """Take away every edge of the given index lines (``(axis, line)``, axis 0: a row),
+    retract the edges this leaves dangling (:func:`_repairs`, the first valid result),
+    and remove every anchor that this takes off the mesh simultaneously.
+
+    Exact (``tol_v`` None): decided by the local projection alone (up to ``completion``
+    unknowns; it is exact whenever the surface lies in the coarser spline space, and
+    far cheaper than the fixed point for a group this large). With a tolerance: the
+    paper's fixed point and the deviation bound.
+    """
+    mesh = surface.tmesh
+    base_ws = Workspace(mesh)
+    ws = Workspace(mesh)
+    for axis, line in lines:
+        if axis == 0:
+            for a, b in list(ws.row(line)):
+                ws.remove_h(line, a, b)
+        else:
+            for a, b in list(ws.col(line)):
+                ws.remove_v(line, a, b)
+    _drop_frame_stubs(ws)
+    name = f"lines ({len(lines)})"
+    d1 = surface.dim + 1
+    for done in _repairs(ws, max_edits=4 * len(lines) + 16, max_nodes=max_nodes):
+        _drop_frame_stubs(done)
+        gone = _lost_anchors(done, base_ws)
+        if not gone or _topology_defect(done, base_ws, gone) is not None:
+            continue
+        removed = tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone)
+        if tol_v is not None:
+            return _finish_removal(surface, done, base_ws, gone, name, tol_v, (), compact)
+        projected = None
+        if completion:
+            projected = _project(surface, done, gone, name, removed, compact,
+                                 max_unknowns=int(completion))
+        if projected is not None:
+            return projected
+        return Removal(False, None, np.zeros(d1), (), math.inf, (), name, (),
+                       "the local projection is not exact", removed)
+    return Removal(False, None, np.zeros(d1), (), math.inf, (), name, (),
+                   "no valid edit takes these lines away", ())

@@ -11,7 +11,19 @@ added, where the sweep stops short:
 1. *Skeleton.* First, the coarsest group: every anchor off the complete index lines
    (the tensor-product skeleton) at once -- exact whenever the surface is a B-spline on
    its complete lines (tried first, because single removals can cut an original line
-   short and close this shortcut).
+   short and close this shortcut). When that is not exact, the finer *skeleton levels*
+   (ours; :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away
+   every partial index line whose edges cover at most the fraction ``theta`` of it,
+   for the distinct coverages from the largest down, so each level keeps the longest
+   partial lines of the one before; the edges this leaves dangling are retracted up to
+   the next vertex (as in step 4), and the first level whose local projection
+   (``tsplines.removal._project``, up to ``_SKELETON_FIT`` unknowns) is exact is taken,
+   then the levels are tried again on the new mesh. Local insertions into a T-spline
+   bring short new lines while the T-spline's own partial lines are long (complete
+   lines with holes), so some level takes all the new lines back at once -- a group
+   that no sequence of single or segment removals finds, because the inserted pieces
+   of crossing lines are only removable together. With ``tol > 0`` the levels are
+   decided by the paper's fixed point and the deviation bound instead.
 2. *Whole lines.* Then every complete interior index line as one group (tensor-product
    knot removal): one check per line instead of one per point.
 3. *Worklist of single removals.* Every anchor is checked once; after a removal only
@@ -23,8 +35,14 @@ added, where the sweep stops short:
    two of its vertices (up to two vertices each way, shortest first), is taken away and
    all anchors that this removes are removed simultaneously (the n-term residue of the
    paper's section 4). An inserted edge whose two ends were both added cannot lose
-   either end alone, but loses both together. A success refills the worklist, and the
-   skeleton is tried again on the new mesh.
+   either end alone, but loses both together. When taking the piece away leaves edges
+   dangling or bent into L-shaped corners (the stems that end on an inserted piece),
+   those are retracted up to their next vertex too, and again until the mesh is valid
+   (an L-shaped corner can lose either arm: both are tried; at most 6 retractions and
+   24 variants per piece; ``tsplines.removal._repairs``), so one candidate takes back
+   an inserted piece with the short edges of the other direction that came with it.
+   Each distinct edit is checked once per mesh. A success refills the worklist, and
+   the skeleton (with its levels) is tried again on the new mesh.
    Group candidates that the paper's fixed point does not show removable get a second
    test: a local projection (ours; ``tsplines.removal._project``): the changed
    functions' control points are fitted to the old surface at 16 points per cell of
@@ -48,8 +66,9 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from .errors import RemovalError
-from .removal import (_PROJECT_MAX, Removal, _check_tol, _remove_one, _remove_partial_lines, _remove_units,
-                      segment_removals)
+from .removal import (_PROJECT_MAX, Removal, _check_tol, _edit_key, _remove_edit, _remove_one,
+                      _remove_lines, _remove_partial_lines, _remove_units, _repaired_unit_edits,
+                      partial_line_levels, segment_removals)
 from .surface import Anchor, TSpline
 from .testing import sample_params
 from .workspace import Workspace
@@ -185,6 +204,8 @@ class _State:
         self._checked = 0
         self._round = ""
         self._skeleton_tried = None
+        self._before: TSpline | None = None  # the surface before the last group removal
+        self._last: Removal | None = None  # and that removal
 
     def _tol_left(self):
         return None if self.tol is None else max(self.tol - self.bound, 0.0)
@@ -247,6 +268,26 @@ class _State:
                         self._take(res)
                 k += 1
 
+    def _group(self, r, tried: set) -> bool:
+        """Try the segment groups through ``r`` (shortest first), each with the edges it
+        leaves dangling retracted; take the first acceptable one."""
+        completion = _PROJECT_MAX if self.tol is None else 0
+        for axis, line, a, b in segment_removals(self.surface, r, reach=2):
+            for ws, base_ws, gone, name in _repaired_unit_edits(self.surface, axis, line, a, b):
+                key = _edit_key(ws)
+                if key in tried:
+                    continue
+                tried.add(key)
+                self._checked += 1
+                res = _remove_edit(self.surface, ws, base_ws, gone, name, self._tol_left(),
+                                   compact=False, completion=completion)
+                if _accept(res):
+                    self._before = self.surface
+                    self._last = res
+                    self._take(res)
+                    return True
+        return False
+
     def _skeleton(self, queue, queued) -> bool:
         """Try removing every anchor off the complete lines at once; refill the queue."""
         mesh = self.surface.tmesh
@@ -260,14 +301,33 @@ class _State:
         # beyond _SKELETON_FIT unknowns only the paper's fixed point decides
         res = _remove_partial_lines(self.surface, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT if self.tol is None else 0)
-        if not _accept(res):
+        if _accept(res):
+            self._take(res)
+        elif not self._levels():
             return False
-        self._take(res)
+        self._skeleton_tried = self.surface.tmesh
         for p in _removable_points(self.surface.tmesh):
             if p not in queued:
                 queue.append(p)
                 queued.add(p)
         return True
+
+    def _levels(self) -> bool:
+        """The finer skeleton levels (:func:`~tsplines.removal.partial_line_levels`),
+        coarsest first; after a success, again on the new mesh. True if any was taken."""
+        took = False
+        while True:
+            for lines in partial_line_levels(self.surface.tmesh)[1:]:
+                self._checked += 1
+                res = _remove_lines(self.surface, lines, self._tol_left(), compact=False,
+                                    completion=_SKELETON_FIT)
+                self._report(0)
+                if _accept(res):
+                    self._take(res)
+                    took = True
+                    break
+            else:
+                return took
 
     def worklist(self) -> None:
         queue = deque(_removable_points(self.surface.tmesh))
@@ -312,24 +372,18 @@ class _State:
             t0, c0, r0, a0 = time.perf_counter(), self._checked, len(self.removed), len(self.added)
             if failed and self._skeleton(queue, queued):
                 failed = []
+            tried: set = set()
             for r in sorted(set(failed)):
                 if self.surface.tmesh.anchor_position(*r) is None or _is_corner(self.surface.tmesh, r):
                     continue
                 if not _near_t_junction(self.surface.tmesh, r):
                     continue  # on complete lines only: single removals already decided
-                for axis, line, a, b in segment_removals(self.surface, r, reach=2):
-                    self._checked += 1
-                    old = self.surface
-                    res = _remove_units(self.surface, axis, line, a, b, self._tol_left(),
-                                        compact=False,
-                                        completion=_PROJECT_MAX if self.tol is None else 0)
-                    if _accept(res):
-                        self._take(res)
-                        for p in _neighbours(self.surface, res, old):
-                            if p not in queued and not _is_corner(self.surface.tmesh, p):
-                                queue.append(p)
-                                queued.add(p)
-                        break
+                if self._group(r, tried):
+                    tried = set()
+                    for p in _neighbours(self.surface, self._last, self._before):
+                        if p not in queued and not _is_corner(self.surface.tmesh, p):
+                            queue.append(p)
+                            queued.add(p)
                 self._report(len(queue))
             failed = []
             self.rounds.append(Round(self._round, self._checked - c0, len(self.removed) - r0,
