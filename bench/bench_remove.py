@@ -56,21 +56,25 @@ INSERTED = {11: 2, 34: 16, 107: 40, 338: 40}  # chained insertions for the remov
 
 def refined_surface(case: Case, k: int, seed: int):
     """The surface after ``k`` chained insertions at non-vertex edge points of distinct
-    blocks; returns (surface, the inserted index points)."""
+    blocks; returns (surface, the inserted index points, seconds spent in ``insert``; the
+    first call also builds the crossing tables and knot indices of the input)."""
     rng = np.random.default_rng([seed, case.side, 7])
     blocks = case.blocks.tolist()
     order = rng.permutation(len(blocks))[:k]
     surf = case.surface()
     pts = []
+    seconds = 0.0
     for q in order.tolist():
         a, b = blocks[q]
         i, j = (a + 1, b + 1) if rng.random() < 0.5 else (a + 3, b + 3)
+        t0 = time.perf_counter()
         res = insert(surf, case.S[i], case.T[j])
+        seconds += time.perf_counter() - t0
         surf = res.surface
         pts.append(res.inserted[0].knots)
     # index points in the final surface (index lines never change here: existing knots)
     idx = [surf.anchor_at(s, t).index for s, t in pts]
-    return surf, idx
+    return surf, idx, seconds
 
 
 def copy_surface(surface: TSpline) -> TSpline:
@@ -210,9 +214,7 @@ def main(argv=None) -> None:
     for side in (QUICK_SIDES if args.quick else SIDES):
         case = Case(side, args.seed)
         calls = args.calls or (20 if args.quick else CALLS[side])
-        t1 = time.perf_counter()
-        refined, inserted = refined_surface(case, INSERTED[side], args.seed)
-        build = time.perf_counter() - t1
+        refined, inserted, build = refined_surface(case, INSERTED[side], args.seed)
         rng = np.random.default_rng([args.seed, side, 3])
         base = case.surface()
         anc = base.tmesh.anchors
@@ -223,9 +225,10 @@ def main(argv=None) -> None:
         rows += run_kind(case, "kept", base, kept, calls, args.fresh)
         emit({"bench": "remove", "record": "setup", "anchors": case.n,
               "chained_insertions": len(inserted), "chained_insertions_s": build})
-        print(f"# {case.n} anchors: removable {fmt_s(rows[-3]['median_s'])}, "
-              f"kept {fmt_s(rows[-1]['median_s'])} (set-up: {len(inserted)} chained "
-              f"insertions in {fmt_s(build)})", flush=True)
+        print(f"# {case.n} anchors: removable {fmt_s(rows[-4]['median_s'])} (with the new "
+              f"surface built {fmt_s(rows[-3]['median_s'])}), kept {fmt_s(rows[-1]['median_s'])} "
+              f"(set-up: {len(inserted)} chained insertions, {fmt_s(build)} in insert)",
+              flush=True)
         last = (case, refined, inserted, base, kept)
     rows.sort(key=lambda r: (r["kind"] != "removable", r["call"], r["anchors"]))
     report(rows)

@@ -4,8 +4,9 @@ Meshes: a bicubic B-spline with 10 x 10 control points on uniform integer knots 
 normal random 3D points, polynomial) refined by ``insert_knot_line`` at random dyadic
 values (alternately s and t) until about ``n`` anchors, then ``n / 50`` random local
 insertions (an existing knot value with a random dyadic value in the other direction,
-as in ``bench_recovery.py``; ``RefinementError`` skipped). Sizes about 10^3 and 10^4
-anchors by default (10^5: see ``--sizes`` and the notes printed at the end).
+as in ``bench_recovery.py``; ``RefinementError`` skipped). Sizes about 10^3, 10^4 and
+10^5 anchors by default (``--sizes``); the 10^5 case takes about 3 minutes, most of it
+building the mesh and the baseline's one fit on the refined mesh.
 
 Timed on each mesh:
 
@@ -55,7 +56,7 @@ from bench_recovery import refine, simplify_limited  # noqa: E402
 
 from tsplines import TSpline, insert_knot_line  # noqa: E402
 
-SIZES = (1000, 10000)
+SIZES = (1000, 10000, 100000)
 QUICK_SIZES = (300, 1000)
 
 
