@@ -130,3 +130,24 @@ def test_anchors_supporting_matches_brute_force(k):
                                & (ti[:, 0, None] <= pts[None, :, 1])
                                & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1))
         np.testing.assert_array_equal(np.sort(mesh.anchors_supporting(pts)), want)
+
+
+def test_workspace_flags_agree_with_edge_queries_and_the_mesh():
+    from tsplines.tmesh import DOWN, LEFT, RIGHT, UP
+    from tsplines.workspace import Workspace
+    for seed in range(12):
+        mesh = random_tspline(9, 9, 3, seed=seed, removals=14).tmesh
+        ws = Workspace(mesh)
+        for i in range(mesh.M + 1):
+            for j in range(mesh.N + 1):
+                assert ws.flags(i, j) == mesh.edge_flags(i, j)
+        rng = np.random.default_rng(seed)
+        for _ in range(3):
+            j, a = int(rng.integers(4, mesh.N - 3)), int(rng.integers(3, mesh.M - 5))
+            ws.remove_h(j, a, a + 1)
+        ws.add_v(int(rng.integers(4, mesh.M - 3)), 3, mesh.N - 3)
+        for i in range(mesh.M + 1):
+            for j in range(mesh.N + 1):
+                want = ((LEFT if ws.has_h(i - 1, j) else 0) | (RIGHT if ws.has_h(i, j) else 0)
+                        | (DOWN if ws.has_v(i, j - 1) else 0) | (UP if ws.has_v(i, j) else 0))
+                assert ws.flags(i, j) == want

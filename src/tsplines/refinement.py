@@ -172,7 +172,10 @@ class _Refiner:
         function joins it (its support is untouched, so its key is unchanged)."""
         if not len(self._anc):
             return
+        known = {tuple(self._anc[k].tolist()) for k in self.active}
         for key in list(self.terms):
+            if (key[0][2], key[1][2]) in known:
+                continue
             k = self.base.anchor_position(key[0][2], key[1][2])
             if k is not None and k not in self.active:
                 self.active.add(k)

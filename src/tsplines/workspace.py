@@ -119,8 +119,22 @@ class Workspace:
         return self._interval_end(True, j, i) >= i
 
     def flags(self, i: int, j: int) -> int:
-        return ((LEFT if self.has_h(i - 1, j) else 0) | (RIGHT if self.has_h(i, j) else 0)
-                | (DOWN if self.has_v(i, j - 1) else 0) | (UP if self.has_v(i, j) else 0))
+        """Bit set of the edges meeting at ``(i, j)``; one bisection per direction (the
+        intervals of a line are disjoint and never touch)."""
+        f = 0
+        ivs = self.row(j)
+        k = bisect_right(self._row_starts[j], i) - 1
+        if k >= 0:
+            a, b = ivs[k]
+            if i <= b:
+                f |= (LEFT if a < i else 0) | (RIGHT if i < b else 0)
+        ivs = self.col(i)
+        k = bisect_right(self._col_starts[i], j) - 1
+        if k >= 0:
+            a, b = ivs[k]
+            if j <= b:
+                f |= (DOWN if a < j else 0) | (UP if j < b else 0)
+        return f
 
     def is_vertex(self, i: int, j: int) -> bool:
         f = self.flags(i, j)
