@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER_FIG7 = {
     "sweep": [("sweep 1", 11, 0), ("sweep 2", 2, 0), ("sweep 3", 0, 0)],
     "worklist": [("skeleton", 2, 0), ("lines", 10, 0), ("worklist 1", 12, 0),
-                 ("groups 1", 8, 0), ("worklist 2", 3, 0), ("groups 2", 0, 0)],
+                 ("groups 1", 9, 0), ("worklist 2", 2, 0), ("groups 2", 0, 0)],
 }
 
 
@@ -323,6 +323,42 @@ def test_tspline_start_recovers(seed):
             continue
         done += 1
     assert len(s) > len(original)
+    res = run(s, "worklist")
+    assert same_tspline(res.surface, original)
+
+
+# k = 10, case 3 of bench/bench_recovery.py --tspline-base (seed 20240611): the mesh of the
+# random T-spline (double knots 11/32 and 47/64) and the ten insertions
+_TEE_CASE = {
+    "s": ["0", "0", "0", "0", "11/32", "11/32", "63/64", "1", "1", "1", "1"],
+    "t": ["0", "0", "0", "0", "1/4", "47/64", "47/64", "1", "1", "1", "1"],
+    "h": [[0, 0, 10], [1, 0, 10], [2, 0, 10], [3, 0, 10], [4, 0, 3], [4, 5, 10], [5, 0, 3],
+          [5, 4, 10], [6, 0, 10], [7, 0, 10], [8, 0, 10], [9, 0, 10], [10, 0, 10]],
+    "v": [[0, 0, 10], [1, 0, 10], [2, 0, 10], [3, 0, 10], [4, 0, 10], [5, 0, 5], [5, 7, 10],
+          [6, 0, 3], [6, 4, 5], [6, 7, 10], [7, 0, 10], [8, 0, 10], [9, 0, 10], [10, 0, 10]],
+    "insert": [("1/8", "47/64"), ("19/32", "1/4"), ("3/8", "1/4"), ("27/32", "1/4"),
+               ("11/32", "25/32"), ("15/64", "25/32"), ("5/8", "1/4"), ("3/4", "1/4"),
+               ("11/16", "1/4"), ("63/64", "1/2")],
+}
+
+
+def test_tspline_start_recovers_t_junctions_first():
+    """Ten insertions into a T-spline with double knots: one inserted vertical piece runs
+    beside the original's partial line at the same knot value. Removing the crossing on
+    the original piece first is exact but leaves the inserted pieces irremovable (47 of
+    46 points, a different T-spline); the worklist takes the T-junctions first and gives
+    back the original."""
+    from tsplines.testing import same_tspline
+    c = _TEE_CASE
+    mesh = tsplines.TMesh([F(x) for x in c["s"]], [F(x) for x in c["t"]],
+                          np.array(c["h"]), np.array(c["v"]))
+    rng = np.random.default_rng(3)
+    k = len(mesh.anchors)
+    original = tsplines.TSpline(mesh, rng.normal(size=(k, 3)), rng.uniform(0.5, 2.0, size=k))
+    s = original
+    for x, y in c["insert"]:
+        s = insert(s, F(x), F(y)).surface
+    assert (len(original), len(s)) == (46, 101)
     res = run(s, "worklist")
     assert same_tspline(res.surface, original)
 

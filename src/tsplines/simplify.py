@@ -30,6 +30,10 @@ added, where the sweep stops short:
    the anchors whose support overlaps the removed function's support are checked again
    (their blending functions are the only ones that can have changed), so the cost
    grows about linearly with the mesh. Each check tries every candidate topology.
+   The anchors that are T-junctions when queued go first (ours): a T-junction ends a
+   line piece that an insertion may have brought, while a removal at a crossing cuts a
+   line, possibly the original's beside an inserted one (at a double knot, say), which
+   can be exact and still leave the inserted pieces removable no more.
 4. *Groups.* When the worklist is empty, each anchor that failed is tried together
    with its neighbours on an edge line: every piece of the edge line through it, between
    two of its vertices (up to two vertices each way, shortest first), is taken away and
@@ -71,6 +75,7 @@ from .removal import (_PROJECT_MAX, Removal, _check_tol, _edit_key, _remove_edit
                       partial_line_levels, segment_removals)
 from .surface import Anchor, TSpline
 from .testing import sample_params
+from .tmesh import _POPCOUNT
 from .workspace import Workspace
 
 STRATEGIES = ("worklist", "sweep")
@@ -330,8 +335,9 @@ class _State:
                 return took
 
     def worklist(self) -> None:
-        queue = deque(_removable_points(self.surface.tmesh))
-        queued = set(queue)
+        points = _removable_points(self.surface.tmesh)
+        queue = _TeeFirst(lambda: self.surface.tmesh, points)
+        queued = set(points)
         failed: list[tuple[int, int]] = []
         # the coarsest candidate first: single removals could cut an original line short
         # and close this shortcut
@@ -390,6 +396,31 @@ class _State:
                                      len(self.added) - a0, time.perf_counter() - t0))
             if not queue:
                 return
+
+
+class _TeeFirst:
+    """The worklist's queue: first in, first out, but the anchors that were T-junctions
+    when they were queued come first. A T-junction ends a line piece that an insertion
+    may have brought, while the removal at a crossing cuts a line, possibly the
+    original's next to the inserted one, which can leave the inserted pieces removable
+    no more (and the result a different T-spline with more points)."""
+
+    def __init__(self, mesh_of, points=()):
+        self._mesh_of = mesh_of
+        self._tees: deque = deque()
+        self._rest: deque = deque()
+        for p in points:
+            self.append(p)
+
+    def append(self, p) -> None:
+        tee = _POPCOUNT[self._mesh_of().edge_flags(*p)] == 3
+        (self._tees if tee else self._rest).append(p)
+
+    def popleft(self):
+        return self._tees.popleft() if self._tees else self._rest.popleft()
+
+    def __len__(self) -> int:
+        return len(self._tees) + len(self._rest)
 
 
 def _is_corner(mesh, p) -> bool:
