@@ -244,3 +244,12 @@ def test_insert_nan_and_bad_direction(grid_surface):
         insert(grid_surface, F(1, 2), 1, direction="+s")
     with pytest.raises(tsplines.RefinementError, match="exactly one"):
         insert_knot_line(grid_surface)
+
+
+def test_insertion_result_pickles_with_its_matrix():
+    import pickle
+    surface = random_bspline(6, 6, seed=2)
+    res = insert(surface, F(1, 3), surface.tmesh.t_knots[5])
+    back = pickle.loads(pickle.dumps(res))
+    assert (back.matrix != res.matrix).nnz == 0
+    assert back.surface.tmesh == res.surface.tmesh and back.added == res.added

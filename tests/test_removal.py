@@ -885,3 +885,12 @@ def test_new_surface_is_built_once_on_first_use(fig4_surface):
     first = res.surface
     assert first is res.surface and isinstance(first, tsplines.TSpline)
     check_exact(fig4_surface, res)
+
+
+def test_removal_result_pickles_with_its_surface(fig4_surface):
+    import pickle
+    res = remove(fig4_surface, rc.FIG4_PR)
+    back = pickle.loads(pickle.dumps(res))
+    assert back.removable and isinstance(back._surface, tsplines.TSpline)
+    np.testing.assert_array_equal(back.surface.control_points, res.surface.control_points)
+    assert back.surface.tmesh == res.surface.tmesh

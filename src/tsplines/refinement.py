@@ -70,6 +70,12 @@ class Insertion:
         # built on first use: it has a row per anchor, the insertion itself is local
         return self._matrix_of()
 
+    def __getstate__(self) -> dict:
+        self.matrix  # noqa: B018 -- a pickle holds the matrix, not its builder
+        state = dict(self.__dict__)
+        state["_matrix_of"] = None
+        return state
+
 
 # ---------------------------------------------------------------------- the loop
 class _Refiner:

@@ -124,6 +124,10 @@ class Removal:
             object.__setattr__(self, "_surface", got)
         return got
 
+    def __getstate__(self) -> dict:
+        self.surface  # noqa: B018 -- a pickle holds the built surface, not the builder
+        return dict(self.__dict__)
+
 
 # ---------------------------------------------------------------------- topology
 def _unit_remove(ws: Workspace, p, d) -> tuple[int, int]:
