@@ -1,4 +1,5 @@
-"""Local projection (``tsplines.removal._project``): the sparse path against the dense one.
+"""Local projection (``tsplines.projection``, used by ``tsplines.removal._project``): the
+sparse path against the dense one.
 
 ``_project`` builds its design matrices sparsely and solves the normal equations with
 iterative refinement from ``_SPARSE_FROM`` unknowns on, and uses dense ``lstsq`` below;
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 from tsplines import RefinementError, TSpline, insert, insert_knot_line
-from tsplines import removal
+from tsplines import projection, removal
 from tsplines.workspace import Workspace
 
 
@@ -70,7 +71,7 @@ def test_sparse_projection_matches_dense(perturb):
     new_mesh = ws.to_tmesh()
     mod = np.array(sorted(ws.modified_points), dtype=np.int64)
     n_unknown = len(new_mesh.anchors_supporting(mod))
-    assert n_unknown >= removal._SPARSE_FROM  # the default takes the sparse path here
+    assert n_unknown >= projection._SPARSE_FROM  # the default takes the sparse path here
     removed = tuple(surface.anchor(surface.tmesh.anchor_position(*g)) for g in gone)
     results = {sp: removal._project(surface, ws, gone, "skeleton", removed, False,
                                     max_unknowns=10**6, sparse=sp)
@@ -99,9 +100,9 @@ def test_sparse_lstsq_dependent_columns():
     a = a + sp.csc_array(np.eye(400, 60))
     a = sp.hstack([a, a[:, [3]], 2.0 * a[:, [7]]], format="csc")
     b = a @ rng.normal(size=(62, 4))
-    x = removal._lstsq_sparse(a, b)
+    x = projection._lstsq_sparse(a, b)
     assert np.abs(a @ x - b).max() <= 1e-13 * np.abs(b).max()
     b = b + 1e-3 * rng.normal(size=b.shape)
-    x = removal._lstsq_sparse(a, b)
+    x = projection._lstsq_sparse(a, b)
     best = np.linalg.lstsq(a.toarray(), b, rcond=None)[0]
     assert np.linalg.norm(a @ x - b) <= (1 + 1e-10) * np.linalg.norm(a @ best - b)

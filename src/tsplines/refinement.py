@@ -28,7 +28,7 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
-from .blending import Coef, Key, Terms
+from .blending import Key, Terms
 from .errors import InternalError, RefinementError
 from .knots import knot_vector_defects, to_knot
 from .surface import Anchor, TSpline

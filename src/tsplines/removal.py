@@ -43,6 +43,7 @@ import numpy as np
 from .blending import Coef, Key, reverse_1d
 from .errors import InternalError, RemovalError
 from .extraction import build_extraction
+from .projection import project_edit
 from .refinement import _Refiner
 from .surface import Anchor, TSpline
 from .tmesh import DOWN, LEFT, RIGHT, TMesh, UP, _L_CORNERS, _POPCOUNT
@@ -503,175 +504,17 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
     return Removal(True, build, main, tuple(terms), bound, added, name, cands, None, removed)
 
 
-_TAU4 = np.array([1.0, 3.0, 5.0, 7.0]) / 8.0
 _PROJECT_MAX = 48  # unknown control points in one local projection (groups of simplify)
-# from this many unknowns on, _project builds its matrices sparsely and solves the normal
-# equations (measured: both take the same time at 40-50 unknowns, dense lstsq is faster
-# below, sparse is 2x faster at 60 and 20x at 370)
-_SPARSE_FROM = 40
-_REFINE_STEPS = 10  # at most, in _lstsq_sparse (it stops when the residual stalls)
-
-
-def _values(S, T, si, ti, su, tv) -> np.ndarray:
-    """Blending function values on the tensor grid ``su x tv`` (s-major), shape
-    (len(su) * len(tv), n_functions); separable, so only 1D evaluations are made."""
-    from .bspline import cubic_basis
-    n_f = len(si)
-    if not n_f:
-        return np.zeros((len(su) * len(tv), 0))
-    ns = cubic_basis(np.repeat(S[si], len(su), axis=0), np.tile(su, n_f)).reshape(n_f, len(su))
-    nt = cubic_basis(np.repeat(T[ti], len(tv), axis=0), np.tile(tv, n_f)).reshape(n_f, len(tv))
-    return (ns.T[:, None, :] * nt.T[None, :, :]).reshape(len(su) * len(tv), n_f)
-
-
-def _support_values(K, idx, x):
-    """1D values of the functions with knot indices ``idx`` at the samples of the sorted
-    ``x`` that lie inside their supports (no sample is a knot).
-
-    Returns
-    -------
-    values, positions : ndarray, shape (sum(counts),)
-        Function by function, in increasing ``x``; ``positions`` index ``x``.
-    counts, starts : ndarray, shape (n_functions,)
-        Entries per function and the offset of each function's first entry.
-    """
-    from .bspline import cubic_basis
-    k = K[idx]
-    lo = np.searchsorted(x, k[:, 0])
-    counts = np.searchsorted(x, k[:, 4]) - lo
-    starts = np.cumsum(counts) - counts
-    pos = np.arange(int(counts.sum())) + np.repeat(lo - starts, counts)
-    return cubic_basis(np.repeat(k, counts, axis=0), x[pos]), pos, counts, starts
-
-
-def _values_sparse(S, T, si, ti, su, tv):
-    """:func:`_values` as a ``scipy.sparse.csc_array``: only the samples inside each
-    function's support are evaluated (a support spans few cells of the grid)."""
-    import scipy.sparse as sp
-    n_f, n_t = len(si), len(tv)
-    shape = (len(su) * n_t, n_f)
-    if not n_f:
-        return sp.csc_array(shape)
-    vs, ps, cs, _ = _support_values(S, si, su)
-    vt, pt, ct, ot = _support_values(T, ti, tv)
-    # one entry per (s sample, t sample) pair of a function: each s entry is repeated
-    # once per t entry of its function; columns come out in order, rows sorted in each
-    f_s = np.repeat(np.arange(n_f), cs)
-    rep = ct[f_s]
-    ia = np.repeat(np.arange(len(vs)), rep)
-    ib = np.arange(int(rep.sum())) + np.repeat(ot[f_s] - (np.cumsum(rep) - rep), rep)
-    indptr = np.concatenate(([0], np.cumsum(cs * ct)))
-    return sp.csc_array((vs[ia] * vt[ib], ps[ia] * n_t + pt[ib], indptr), shape=shape)
-
-
-def _lstsq_sparse(a, b: np.ndarray) -> np.ndarray:
-    """Least-squares solution of ``a x = b`` for a sparse ``a`` (``b`` dense, 2D).
-
-    The normal equations ``G x = a^T b`` with ``G = a^T a`` are factorised once by
-    sparse LU, with the diagonal shifted by ``1e-12 max diag(G)`` so that the
-    factorisation exists also when the functions are linearly dependent on the
-    samples. Iterative refinement on the least-squares residual, ``x += (G + shift)^-1
-    a^T (b - a x)`` (iterated Tikhonov), then removes both the shift and the
-    ``cond(a)^2`` error of the normal equations: for a consistent system the residual
-    reaches round-off in one or two steps. Refinement stops when the largest residual
-    no longer halves.
-    """
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import splu
-    at = a.T.tocsr()
-    g = (at @ a).tocsc()
-    n = g.shape[0]
-    shift = 1e-12 * float(g.diagonal().max(initial=0.0))
-    lu = splu((g + sp.csc_array((np.full(n, shift), np.arange(n), np.arange(n + 1)),
-                                shape=(n, n))).tocsc())
-    x = lu.solve(at @ b)
-    r = b - a @ x
-    err = np.abs(r).max(initial=0.0)
-    for _ in range(_REFINE_STEPS):
-        step = x + lu.solve(at @ r)
-        r_step = b - a @ step
-        new_err = np.abs(r_step).max(initial=0.0)
-        if new_err < err:
-            x, r = step, r_step
-        if not new_err < 0.5 * err:
-            break  # at round-off (or stalled: then the fit is rejected anyway)
-        err = new_err
-    return x
 
 
 def _project(surface: TSpline, ws: Workspace, gone, name, removed, compact,
              max_unknowns: int = 48, *, sparse: bool | None = None) -> Removal | None:
     """Removal by local projection (ours, the fallback when the paper's fixed point does
-    not show the point removable).
-
-    On the edited mesh, only the functions whose support meets an edited point differ
-    from the old ones. Their control points are fitted to the old surface by least
-    squares at 4 x 4 interior points of every cell of the union of their supports and
-    of the supports of the old functions the edit touched (outside it nothing changes);
-    16 points determine a bicubic piece, so a fit error at round-off level
-    (``1e-13 * max(1, |P|)``) means the surface is kept to < 1e-12 relative everywhere.
-    Returns ``None`` when the fit is not exact.
-
-    ``sparse`` (keyword-only) picks the linear algebra: ``None`` by size (sparse from
-    ``_SPARSE_FROM`` unknowns on), ``True`` sparse matrices and :func:`_lstsq_sparse`,
-    ``False`` dense matrices and ``numpy.linalg.lstsq``. The acceptance test is the same.
-    """
-    old_mesh = surface.tmesh
-    new_mesh = ws.to_tmesh()
-    mod = np.array(sorted(ws.modified_points), dtype=np.int64)
-    unknown = new_mesh.anchors_supporting(mod)
-    if not len(unknown) or len(unknown) > max_unknowns:
-        return None  # a large local fit costs more than it is likely to win
-    if sparse is None:
-        sparse = len(unknown) >= _SPARSE_FROM
-    values = _values_sparse if sparse else _values
-    nsi, nti = new_mesh.anchor_knot_indices
-    osi, oti = old_mesh.anchor_knot_indices
-    # the surface can change only on the supports of the new functions that changed and
-    # of the old functions that the edit touched
-    touched = old_mesh.anchors_supporting(mod)
-    box = (int(min(nsi[unknown, 0].min(), osi[touched, 0].min(initial=10**9))),
-           int(max(nsi[unknown, 4].max(), osi[touched, 4].max(initial=-1))),
-           int(min(nti[unknown, 0].min(), oti[touched, 0].min(initial=10**9))),
-           int(max(nti[unknown, 4].max(), oti[touched, 4].max(initial=-1))))
-    S = np.array([float(x) for x in old_mesh.s_knots])
-    T = np.array([float(x) for x in old_mesh.t_knots])
-    u = np.unique(S[box[0]:box[1] + 1])
-    v = np.unique(T[box[2]:box[3] + 1])
-    su = (u[:-1, None] + np.diff(u)[:, None] * _TAU4[None, :]).ravel()
-    tv = (v[:-1, None] + np.diff(v)[:, None] * _TAU4[None, :]).ravel()
-    h_old = surface.homogeneous_control_points
-    old_near = old_mesh.anchors_overlapping(box)
-    scale = max(1.0, float(np.abs(h_old[old_near]).max(initial=0.0)))
-    # the unchanged functions of the new mesh keep their old control points; one with
-    # its old anchor and knots cancels its old counterpart exactly, so both are left out
-    # of the target (most of the box for a large edit)
-    new_keys, old_keys = new_mesh._anchor_keys, old_mesh._anchor_keys
-    to_old = np.searchsorted(old_keys, new_keys)
-    fixed = np.setdiff1d(new_mesh.anchors_overlapping(box), unknown)
-    twin = np.minimum(to_old[fixed], len(old_keys) - 1)
-    same = ((old_keys[twin] == new_keys[fixed]) & (osi[twin] == nsi[fixed]).all(axis=1)
-            & (oti[twin] == nti[fixed]).all(axis=1))
-    old_near = np.setdiff1d(old_near, twin[same])
-    fixed = fixed[~same]
-    target = values(S, T, osi[old_near], oti[old_near], su, tv) @ h_old[old_near]
-    target = target - values(S, T, nsi[fixed], nti[fixed], su, tv) @ h_old[to_old[fixed]]
-    a_mat = values(S, T, nsi[unknown], nti[unknown], su, tv)
-    if sparse:
-        sol = _lstsq_sparse(a_mat, target)
-    else:
-        sol, *_ = np.linalg.lstsq(a_mat, target, rcond=None)
-    err = float(np.abs(a_mat @ sol - target).max(initial=0.0))
-    if not err <= 1e-13 * scale or not np.all(sol[:, -1] > 0):
+    not show the point removable; :mod:`tsplines.projection`). ``None`` when the fit is
+    not exact."""
+    new = project_edit(surface, ws, max_unknowns=max_unknowns, compact=compact, sparse=sparse)
+    if new is None:
         return None
-    changed = np.zeros(len(new_keys), dtype=bool)
-    changed[unknown] = True
-    h_new = np.empty((len(new_keys), h_old.shape[1]))
-    h_new[~changed] = h_old[to_old[~changed]]
-    h_new[unknown] = sol
-    w = h_new[:, -1]
-    new = TSpline._trusted(new_mesh.without_empty_lines() if compact else new_mesh,
-                           h_new[:, :-1] / w[:, None], w)
     d1 = surface.dim + 1
     return Removal(True, new, np.zeros(d1), (), 0.0, (), f"{name} (projected)", (), None, removed)
 
@@ -915,7 +758,6 @@ def _remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
     ws = Workspace(mesh)
     for segs, n_pos, remove in ((mesh.horizontal, mesh.M, ws.remove_h),
                                 (mesh.vertical, mesh.N, ws.remove_v)):
-        lines = segs[:, 0]
         full = set(segs[(segs[:, 1] == 0) & (segs[:, 2] == n_pos), 0].tolist())
         for line, a, b in segs.tolist():
             if line not in full:

@@ -17,7 +17,7 @@ added, where the sweep stops short:
    for the distinct coverages from the largest down, so each level keeps the longest
    partial lines of the one before; the edges this leaves dangling are retracted up to
    the next vertex (as in step 4), and the first level whose local projection
-   (``tsplines.removal._project``, up to ``_SKELETON_FIT`` unknowns) is exact is taken,
+   (``tsplines.projection``, up to ``_SKELETON_FIT`` unknowns) is exact is taken,
    then the levels are tried again on the new mesh. Local insertions into a T-spline
    bring short new lines while the T-spline's own partial lines are long (complete
    lines with holes), so some level takes all the new lines back at once -- a group
@@ -48,7 +48,7 @@ added, where the sweep stops short:
    Each distinct edit is checked once per mesh. A success refills the worklist, and
    the skeleton (with its levels) is tried again on the new mesh.
    Group candidates that the paper's fixed point does not show removable get a second
-   test: a local projection (ours; ``tsplines.removal._project``): the changed
+   test: a local projection (ours; ``tsplines.projection``): the changed
    functions' control points are fitted to the old surface at 16 points per cell of
    every support involved, and the group is removed when the fit is exact to
    round-off (which for bicubic pieces means exact everywhere).
@@ -61,7 +61,6 @@ input) is reported beside it.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 from dataclasses import dataclass
