@@ -11,6 +11,7 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -209,6 +210,43 @@ def print_machine(bench: str) -> dict:
           + f"; load average at start {info['loadavg_at_start']}")
     emit({"bench": bench, "record": "machine", **info})
     return info
+
+
+# ---------------------------------------------------------------------- shared start-up
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def source_state() -> dict:
+    """Revision and uncommitted changes of the library (read-only git queries)."""
+    def git(*args):
+        try:
+            return subprocess.run(["git", "-C", str(ROOT), *args], check=True,
+                                  capture_output=True, text=True).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return None
+    head = git("rev-parse", "--short", "HEAD")
+    dirty = git("status", "--short", "--", "src/tsplines")
+    info = {"head": head, "src_changes": dirty.splitlines() if dirty else []}
+    print(f"# library: git HEAD {head}; uncommitted changes under src/tsplines: "
+          + (", ".join(info["src_changes"]) if info["src_changes"] else "none"))
+    return info
+
+
+def add_common_options(ap) -> None:
+    """``--seed`` and ``--json``, shared by the benchmarks."""
+    ap.add_argument("--seed", type=int, default=20240611)
+    ap.add_argument("--json", help="also append the JSON records to this file")
+
+
+def begin(bench: str, args) -> float:
+    """Start a benchmark run: the JSON sink of ``--json``, the machine and the library
+    revision (printed and recorded). Returns the start time (``time.perf_counter``)."""
+    if args.json:
+        add_json_sink(args.json)
+    t0 = time.perf_counter()
+    print_machine(bench)
+    emit({"bench": bench, "record": "source", **source_state()})
+    return t0
 
 
 # ---------------------------------------------------------------------- T-mesh builder

@@ -39,10 +39,8 @@ import argparse
 import cProfile
 import gc
 import io
-import math
 import pstats
 import statistics
-import subprocess
 import sys
 import time
 from fractions import Fraction
@@ -52,30 +50,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _util import add_json_sink, emit, fmt_s, print_json, print_machine  # noqa: E402
+from _util import ROOT, _runs, add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
 
 from tsplines import TMesh, TSpline, insert  # noqa: E402
 from tsplines.testing import max_relative_deviation, sample_params  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 SIDES = (11, 34, 107, 338)  # about 1e2, 1e3, 1e4, 1e5 anchors
 QUICK_SIDES = (11, 34)
 CALLS = {11: 200, 34: 200, 107: 100, 338: 30}  # timed calls per kind (after the first)
 
 
 # ---------------------------------------------------------------------- meshes
-def _runs(mask: np.ndarray) -> np.ndarray:
-    """Maximal runs of True per row of ``mask`` (lines x units): rows ``(line, a, b)``."""
-    lines, units = mask.shape
-    padded = np.zeros((lines, units + 2), dtype=np.int8)
-    padded[:, 1:-1] = mask
-    d = np.diff(padded, axis=1)
-    sl, sa = np.nonzero(d == 1)
-    el, eb = np.nonzero(d == -1)
-    assert np.array_equal(sl, el)
-    return np.stack([sl, sa, eb], axis=1).astype(np.int64)
-
-
 def local_mesh_arrays(side: int, *, margin: int = 4):
     """Segments of a T-mesh with ``side`` functions per direction before the deletions
     (uniform integer knots, ``M = N = side + 3``).
@@ -174,22 +159,6 @@ def local_check(old: TSpline, new: TSpline, s, t, seed: int) -> float:
     near = np.clip(near, [float(s0), float(t0)], [float(s1), float(t1)])
     params = np.concatenate([sample_params(old, 1000, seed=seed, include_knots=False), near])
     return max_relative_deviation(old, new, params)
-
-
-def source_state() -> dict:
-    """Revision and uncommitted changes of the library (read-only git queries)."""
-    def git(*args):
-        try:
-            return subprocess.run(["git", "-C", str(ROOT), *args], check=True,
-                                  capture_output=True, text=True).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return None
-    head = git("rev-parse", "--short", "HEAD")
-    dirty = git("status", "--short", "--", "src/tsplines")
-    info = {"head": head, "src_changes": dirty.splitlines() if dirty else []}
-    print(f"# library: git HEAD {head}; uncommitted changes under src/tsplines: "
-          + (", ".join(info["src_changes"]) if info["src_changes"] else "none"))
-    return info
 
 
 def profile_table(fn, *, top: int = 15, strip: str = str(ROOT) + "/") -> tuple[float, list[dict]]:
@@ -319,14 +288,9 @@ def main(argv=None) -> None:
     ap.add_argument("--fresh", type=int, default=3,
                     help="freshly constructed surfaces for the first-call time")
     ap.add_argument("--no-profile", action="store_true")
-    ap.add_argument("--seed", type=int, default=20240611)
-    ap.add_argument("--json", help="also append the JSON records to this file")
+    add_common_options(ap)
     args = ap.parse_args(argv)
-    if args.json:
-        add_json_sink(args.json)
-    t0 = time.perf_counter()
-    print_machine("insert")
-    emit({"bench": "insert", "record": "source", **source_state()})
+    t0 = begin("insert", args)
     sides = QUICK_SIDES if args.quick else SIDES
     rows, case = [], None
     for side in sides:

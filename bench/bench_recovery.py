@@ -56,12 +56,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _util import add_json_sink, emit, fmt_s, print_json, print_machine  # noqa: E402
-from bench_insert import source_state  # noqa: E402
+from _util import add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
 
 from tsplines import RefinementError, TSpline, insert  # noqa: E402
 from tsplines.simplify import simplify  # noqa: E402
-from tsplines.testing import random_knot_vector, same_tspline  # noqa: E402
+from tsplines.testing import delete_random_edges, random_knot_vector, same_tspline  # noqa: E402
 
 KS = (5, 10, 20, 50, 100, 200)
 QUICK_KS = (5, 20)
@@ -74,20 +73,7 @@ def make_tspline(rng, uniform: bool, rational: bool) -> TSpline:
     direction) with random interior unit edges deleted while the mesh stays valid."""
     from tsplines import TMesh
     b = make_bspline(rng, uniform, rational, sizes=(7, 9))
-    mesh = b.tmesh
-    m, n = mesh.M, mesh.N
-    keep_going, tries = 8, 0
-    while keep_going and tries < 400:
-        tries += 1
-        if rng.random() < 0.5:
-            j, i = int(rng.integers(4, n - 3)), int(rng.integers(3, m - 3))
-            cand = mesh.without_segments(horizontal=[(j, i, i + 1)])
-        else:
-            i, j = int(rng.integers(4, m - 3)), int(rng.integers(3, n - 3))
-            cand = mesh.without_segments(vertical=[(i, j, j + 1)])
-        if cand != mesh and cand.is_valid():
-            mesh = cand
-            keep_going -= 1
+    mesh = delete_random_edges(b.tmesh, 8, seed=rng, tries=400)
     k = len(mesh.anchors)
     w = rng.uniform(0.5, 2.0, size=k) if rational else None
     return TSpline(TMesh(mesh.s_knots, mesh.t_knots, mesh.horizontal, mesh.vertical),
@@ -308,14 +294,9 @@ def main(argv=None) -> None:
                     "case) is started after this many seconds (0: none)")
     ap.add_argument("--tspline-base", action="store_true",
                     help="random T-splines (not B-splines) as the originals")
-    ap.add_argument("--seed", type=int, default=20240611)
-    ap.add_argument("--json", help="also append the JSON records to this file")
+    add_common_options(ap)
     args = ap.parse_args(argv)
-    if args.json:
-        add_json_sink(args.json)
-    t0 = time.perf_counter()
-    print_machine("recovery")
-    emit({"bench": "recovery", "record": "source", **source_state()})
+    t0 = begin("recovery", args)
     ks = args.ks or (QUICK_KS if args.quick else KS)
     if args.quick:
         def cases_for(k):

@@ -41,9 +41,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _util import add_json_sink, emit, fmt_s, print_json, print_machine  # noqa: E402
-from bench_insert import (Case, fit_exponent, print_profile, profile_table,  # noqa: E402
-                          source_state, timed)
+from _util import add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
+from bench_insert import Case, fit_exponent, print_profile, profile_table, timed  # noqa: E402
 
 from tsplines import TMesh, TSpline, insert, remove  # noqa: E402
 from tsplines.removal import _remove_one  # noqa: E402
@@ -201,14 +200,9 @@ def main(argv=None) -> None:
     ap.add_argument("--fresh", type=int, default=3,
                     help="freshly constructed surfaces for the first-call time")
     ap.add_argument("--no-profile", action="store_true")
-    ap.add_argument("--seed", type=int, default=20240611)
-    ap.add_argument("--json", help="also append the JSON records to this file")
+    add_common_options(ap)
     args = ap.parse_args(argv)
-    if args.json:
-        add_json_sink(args.json)
-    t0 = time.perf_counter()
-    print_machine("remove")
-    emit({"bench": "remove", "record": "source", **source_state()})
+    t0 = begin("remove", args)
     rows = []
     last = None
     for side in (QUICK_SIDES if args.quick else SIDES):

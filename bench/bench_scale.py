@@ -50,8 +50,8 @@ import scipy.sparse.linalg as spla
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _util import add_json_sink, emit, fmt_s, print_json, print_machine  # noqa: E402
-from bench_insert import fit_exponent, source_state  # noqa: E402
+from _util import add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
+from bench_insert import fit_exponent  # noqa: E402
 from bench_recovery import refine, simplify_limited  # noqa: E402
 
 from tsplines import TSpline, insert_knot_line  # noqa: E402
@@ -287,14 +287,9 @@ def main(argv=None) -> None:
                     help="wall-time limit of one simplify call in seconds (0: none)")
     ap.add_argument("--profile", action="store_true",
                     help="also print a cProfile of simplify on the first size (run separately)")
-    ap.add_argument("--seed", type=int, default=20240611)
-    ap.add_argument("--json", help="also append the JSON records to this file")
+    add_common_options(ap)
     args = ap.parse_args(argv)
-    if args.json:
-        add_json_sink(args.json)
-    t0 = time.perf_counter()
-    print_machine("scale")
-    emit({"bench": "scale", "record": "source", **source_state()})
+    t0 = begin("scale", args)
     sizes = args.sizes or (QUICK_SIZES if args.quick else SIZES)
     rows = run(sizes, args.strategies, args.seed, args.limit or None)
     report(rows, args.limit)

@@ -5,7 +5,8 @@
   knot vectors, control points), whatever their T-meshes look like.
 * :func:`random_knot_vector`, :func:`random_bspline`, :func:`random_tmesh`,
   :func:`random_tspline` build random valid inputs from an explicit seed or
-  ``numpy.random.Generator`` (never from global state).
+  ``numpy.random.Generator`` (never from global state); :func:`delete_random_edges`
+  makes a T-mesh out of a given mesh the same way.
 """
 
 from __future__ import annotations
@@ -150,10 +151,20 @@ def random_tmesh(n_s: int = 8, n_t: int = 8, *, seed=0, removals: int = 12,
     m, n = mesh.M, mesh.N
     if m < 8 and n < 8:  # no interior line in either direction
         return mesh
-    for _ in range(removals * 4):
-        if removals <= 0:
+    return delete_random_edges(mesh, removals, seed=rng, tries=4 * removals)
+
+
+def delete_random_edges(mesh: TMesh, count: int, *, seed=0, tries: int) -> TMesh:
+    """``mesh`` with up to ``count`` random interior unit edges deleted, in at most
+    ``tries`` attempts; a deletion is kept only if the mesh stays valid, and the frame
+    lines stay complete. Horizontal and vertical edges are equally likely (only
+    vertical ones when the mesh has no interior row, only horizontal ones when it has
+    no interior column)."""
+    rng = _rng(seed)
+    m, n = mesh.M, mesh.N
+    for _ in range(tries):
+        if count <= 0:
             break
-        # only edges strictly inside the domain: frame lines stay complete
         if (rng.random() < 0.5 or m < 8) and n >= 8:
             j, i = int(rng.integers(4, n - 3)), int(rng.integers(3, m - 3))
             cand = mesh.without_segments(horizontal=[(j, i, i + 1)])
@@ -162,7 +173,7 @@ def random_tmesh(n_s: int = 8, n_t: int = 8, *, seed=0, removals: int = 12,
             cand = mesh.without_segments(vertical=[(i, j, j + 1)])
         if cand != mesh and cand.is_valid():
             mesh = cand
-            removals -= 1
+            count -= 1
     return mesh
 
 
