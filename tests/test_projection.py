@@ -17,7 +17,6 @@ import pytest
 
 from tsplines import RefinementError, TSpline, insert, insert_knot_line
 from tsplines import projection, removal
-from tsplines.workspace import Workspace
 
 
 def _refined_bspline() -> TSpline:
@@ -44,17 +43,8 @@ def _refined_bspline() -> TSpline:
 
 def _skeleton_edit(surface: TSpline):
     """The workspace of ``_remove_partial_lines``'s edit and the anchors it takes away."""
-    mesh = surface.tmesh
-    base_ws, ws = Workspace(mesh), Workspace(mesh)
-    for segs, n_pos, remove in ((mesh.horizontal, mesh.M, ws.remove_h),
-                                (mesh.vertical, mesh.N, ws.remove_v)):
-        full = set(segs[(segs[:, 1] == 0) & (segs[:, 2] == n_pos), 0].tolist())
-        for line, a, b in segs.tolist():
-            if line not in full:
-                remove(line, a, b)
-    gone = tuple(sorted(p for p in ws.modified_points
-                        if base_ws.is_anchor(*p) and not ws.is_anchor(*p)))
-    return ws, gone
+    base_ws, ws = removal._skeleton_edit(surface.tmesh)
+    return ws, removal._lost_anchors(ws, base_ws)
 
 
 @pytest.mark.parametrize("perturb", [False, True], ids=["exact", "perturbed"])

@@ -127,7 +127,7 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     acceptance test is the same.
     """
     old_mesh = surface.tmesh
-    new_mesh = ws.to_tmesh()
+    new_mesh, splice = ws.edited()
     mod = np.array(sorted(ws.modified_points), dtype=np.int64)
     unknown = new_mesh.anchors_supporting(mod)
     if not len(unknown) or len(unknown) > max_unknowns:
@@ -156,12 +156,10 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     # the unchanged functions of the new mesh keep their old control points; one with
     # its old anchor and knots cancels its old counterpart exactly, so both are left out
     # of the target (most of the box for a large edit)
-    new_keys, old_keys = new_mesh._anchor_keys, old_mesh._anchor_keys
-    to_old = np.searchsorted(old_keys, new_keys)
+    to_old = splice.origin()  # an anchor off the edit keeps its place: never -1 here
     fixed = np.setdiff1d(new_mesh.anchors_overlapping(box), unknown)
-    twin = np.minimum(to_old[fixed], len(old_keys) - 1)
-    same = ((old_keys[twin] == new_keys[fixed]) & (osi[twin] == nsi[fixed]).all(axis=1)
-            & (oti[twin] == nti[fixed]).all(axis=1))
+    twin = to_old[fixed]
+    same = (osi[twin] == nsi[fixed]).all(axis=1) & (oti[twin] == nti[fixed]).all(axis=1)
     old_near = np.setdiff1d(old_near, twin[same])
     fixed = fixed[~same]
     target = values(S, T, osi[old_near], oti[old_near], su, tv) @ h_old[old_near]
@@ -174,9 +172,9 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     err = float(np.abs(a_mat @ sol - target).max(initial=0.0))
     if not err <= 1e-13 * scale or not np.all(sol[:, -1] > 0):
         return None
-    changed = np.zeros(len(new_keys), dtype=bool)
+    changed = np.zeros(len(to_old), dtype=bool)
     changed[unknown] = True
-    h_new = np.empty((len(new_keys), h_old.shape[1]))
+    h_new = np.empty((len(to_old), h_old.shape[1]))
     h_new[~changed] = h_old[to_old[~changed]]
     h_new[unknown] = sol
     w = h_new[:, -1]

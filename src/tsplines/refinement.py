@@ -187,26 +187,18 @@ class _Refiner:
                 self.active.add(k)
                 self.terms.add(self.base_key(k), {k: Fraction(1)})
 
-    def assemble(self, old: TSpline, new_mesh: TMesh, splice: AnchorSplice | None = None,
+    def assemble(self, old: TSpline, new_mesh: TMesh, splice: AnchorSplice,
                  residue_keys=(), missing_ok: bool = False) -> "_Assembled":
         """Homogeneous control points of ``new_mesh`` (and the exact-valued matrix
         ``new = M @ old`` on demand).
 
-        ``splice`` (from :meth:`Workspace.edited`) says where the base anchors went;
-        without it, they are found by searching. Only the block of anchors between the
+        ``splice`` (from :meth:`Workspace.edited`) says where the base anchors went.
+        Only the block of anchors between the
         edit's window and the active anchors is computed: anchors that did not take part
         are copied, the active ones are looked up in the terms. An anchor without a term
         (violation 3) is an internal error, or a zero row with ``missing_ok``.
         """
         anchors = new_mesh.anchors
-        n_base = len(self._anc)
-        if splice is None:
-            n1 = new_mesh.N + 1
-            new_keys = anchors[:, 0] * n1 + anchors[:, 1]
-            base_keys = self._anc[:, 0] * n1 + self._anc[:, 1]
-            pos = np.clip(np.searchsorted(base_keys, new_keys), 0, max(n_base - 1, 0))
-            hit = base_keys[pos] == new_keys if n_base else np.zeros(len(new_keys), bool)
-            splice = AnchorSplice(0, n_base, np.where(hit, pos, -1), n_base)
         self.absorb_landed_terms()
         act = np.array(sorted(self.active), dtype=np.int64)
         act_new = splice.new_positions(act)

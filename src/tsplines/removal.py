@@ -736,14 +736,26 @@ def _remove_units(surface: TSpline, axis: int, line: int, a: int, b: int, tol_v,
     # or the index line could never disappear
     for x, y in [p for p in pieces if p[1] <= 1 or p[0] >= last - 1]:
         drop(line, x, y)
-    gone = tuple(sorted(p for p in ws.modified_points
-                        if base_ws.is_anchor(*p) and not ws.is_anchor(*p)))
+    gone = _lost_anchors(ws, base_ws)
     if not gone:
         return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), None, (),
                        "the edit removes no anchor", ())
     what = "row" if axis == 0 else "column"
     return _finish_removal(surface, ws, base_ws, gone, f"segment {what} {line} [{a}, {b}]",
                            tol_v, (), compact, completion)
+
+
+def _skeleton_edit(mesh: TMesh) -> tuple[Workspace, Workspace]:
+    """``(base, edited)`` workspaces of the skeleton edit: every segment off the complete
+    index lines taken away."""
+    base_ws, ws = Workspace(mesh), Workspace(mesh)
+    for segs, n_pos, remove in ((mesh.horizontal, mesh.M, ws.remove_h),
+                                (mesh.vertical, mesh.N, ws.remove_v)):
+        full = set(segs[(segs[:, 1] == 0) & (segs[:, 2] == n_pos), 0].tolist())
+        for line, a, b in segs.tolist():
+            if line not in full:
+                remove(line, a, b)
+    return base_ws, ws
 
 
 def _remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
@@ -753,17 +765,8 @@ def _remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
     The coarsest candidate topology: only the complete lines (the tensor-product
     skeleton) stay. Exact whenever the surface is a B-spline on that skeleton.
     """
-    mesh = surface.tmesh
-    base_ws = Workspace(mesh)
-    ws = Workspace(mesh)
-    for segs, n_pos, remove in ((mesh.horizontal, mesh.M, ws.remove_h),
-                                (mesh.vertical, mesh.N, ws.remove_v)):
-        full = set(segs[(segs[:, 1] == 0) & (segs[:, 2] == n_pos), 0].tolist())
-        for line, a, b in segs.tolist():
-            if line not in full:
-                remove(line, a, b)
-    gone = tuple(sorted(p for p in ws.modified_points
-                        if base_ws.is_anchor(*p) and not ws.is_anchor(*p)))
+    base_ws, ws = _skeleton_edit(surface.tmesh)
+    gone = _lost_anchors(ws, base_ws)
     if not gone:
         return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), None, (),
                        "the mesh is a tensor grid already", ())
