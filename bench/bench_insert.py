@@ -10,25 +10,51 @@ four orientations *and* leaves two non-vertex points per 4 x 4 block on an edge:
 
 About 10^2, 10^3, 10^4, 10^5 anchors (sides 11, 34, 107, 338).
 
-Two kinds of insertion points, timed separately:
+Three kinds of insertion, timed separately:
 
 * ``existing``: such a non-vertex edge point, so ``(s, t)`` are existing knot values;
   its stem ends on an existing vertex either way, so the insertion adds one anchor
   before the refinement loop;
 * ``new``: a point with one new dyadic knot value (``k/8`` between two integer knots)
   on a random interior unit edge; ``insert`` creates a new index line, so the base mesh
-  is a new object (no cached tables) every time.
+  is a new object (no cached tables) every time;
+* ``chain``: successive insertions, each call on the previous call's result
+  (``res = insert(res.surface, s, t)``), so that costs a call defers to the next one
+  (lazily built tables, structural sharing, periodic compaction) are paid inside the
+  chain.
 
-Timing, per mesh and kind: the surface is constructed once with the public constructor
-(which validates the mesh, so the point/edge flag table and the anchors already exist);
-the *first* ``insert`` on it also builds the sorted crossing tables and the anchor knot
-indices (cached on the mesh). That first call is reported separately (median over
-``--fresh`` freshly constructed surfaces, each with a different point); then the
-median (and min) of single calls at further random points on one and the same input
-surface, every call from that surface (never chained). One result per mesh and kind is
-checked against the input surface at 2000 sample parameters (outside the timing).
+Timing of ``existing`` and ``new``, per mesh: the surface is constructed once with the
+public constructor (which validates the mesh, so the point/edge flag table and the
+anchors already exist); the *first* ``insert`` on it also builds the sorted crossing
+tables and the anchor knot indices (cached on the mesh). That first call is reported
+separately (median over ``--fresh`` freshly constructed surfaces, each with a different
+point); then the median (and min) of single calls at further random points on one and
+the same input surface, every call from that surface (never chained). One result per
+mesh and kind is checked against the input surface at 2000 sample parameters (outside
+the timing).
 
-A cProfile of one warm insertion of each kind on the largest mesh lists the hotspots.
+Timing of ``chain``, per mesh: one freshly constructed surface, warmed by one insertion
+whose result is discarded (so the first-call table building of the input is not in the
+chain), then a chain of K successful insertions (K = the calls count of the other
+kinds, ``--chain N`` overrides). The points alternate between the two kinds above, as
+exact knot values computed from the original mesh: an existing-knot-value edge point
+(each of them at most once, in random order; on the small meshes they run out, and the
+rest of the chain takes new-knot-value points only) and a new-knot-value point (on a unit
+edge of the original mesh; a value drawn before is not drawn again). Earlier insertions
+of the chain may have made a candidate a vertex; ``insert`` then raises
+``RefinementError``, and the next candidate of that kind is drawn: such attempts are
+counted (skipped) but not timed. Reported: median, min, max and mean (total chain time
+/ K, so periodic work such as compaction that falls on a few calls counts in full) per
+chained insertion, the anchors before and after. The final chain surface is checked
+against the original surface (outside the timing) at 2 x 2000 sample parameters: the
+check above near the first and near the last inserted point.
+
+Summary: the ratio of the largest to the smallest mesh of the median and of the mean
+time and the fitted exponent of the median, per kind; the target is a flat median
+(ratio < 2).
+
+A cProfile of one warm insertion of the ``existing`` and the ``new`` kind on the largest
+mesh lists the hotspots.
 
 Run: ``.venv/bin/python bench/bench_insert.py`` (``--quick`` for a smoke run).
 """
@@ -52,12 +78,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _util import ROOT, _runs, add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
 
-from tsplines import TMesh, TSpline, insert  # noqa: E402
+from tsplines import RefinementError, TMesh, TSpline, insert  # noqa: E402
 from tsplines.testing import max_relative_deviation, sample_params  # noqa: E402
 
 SIDES = (11, 34, 107, 338)  # about 1e2, 1e3, 1e4, 1e5 anchors
 QUICK_SIDES = (11, 34)
 CALLS = {11: 200, 34: 200, 107: 100, 338: 30}  # timed calls per kind (after the first)
+KINDS = ("existing", "new", "chain")
 
 
 # ---------------------------------------------------------------------- meshes
@@ -224,11 +251,83 @@ def run_case(case: Case, kind: str, calls: int, fresh: int, seed: int) -> dict:
            "first_call_s": statistics.median(firsts), "first_calls_s": firsts,
            "same_point_again_s": dt_again,
            "median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
-           "calls": len(times), "fresh_surfaces": fresh,
+           "mean_s": statistics.fmean(times), "calls": len(times), "fresh_surfaces": fresh,
            "anchors_added_median": statistics.median(added), "anchors_added_max": max(added),
            "max_rel_deviation_checked": dev}
     if dev > 1e-12:
         raise SystemExit(f"insertion changed the surface: deviation {dev:.3e} (side {case.side})")
+    emit(row)
+    return row
+
+
+def run_chain(case: Case, calls: int, seed: int) -> dict:
+    """A chain of ``calls`` successful insertions, each on the previous result."""
+    rng = np.random.default_rng([seed, case.side, 2])
+    pool = case.existing_points(rng, 2 * len(case.blocks))  # each such point once
+    existing = iter(pool)
+    new_queue: list = []
+    tried: set = set()
+
+    def next_new():
+        while True:
+            if not new_queue:
+                new_queue.extend(reversed(case.new_points(rng, 64)))
+            p = new_queue.pop()
+            if p not in tried:
+                return p
+
+    orig = case.surface()
+    insert(orig, *pool[-1])  # warm-up: builds the input's tables; the result is discarded
+    cur, inserted = orig, []
+    times, kinds, after_skip = [], [], []
+    skipped = {"existing": 0, "new": 0}
+    exhausted, skip_pending, attempts = False, False, 0
+    max_attempts = len(pool) + 20 * calls
+    while len(times) < calls:
+        kind = "new" if exhausted or len(times) % 2 else "existing"
+        if kind == "existing":
+            p = next(existing, None)
+            if p is None:  # every existing-knot-value point tried: new values from here on
+                exhausted = True
+                continue
+        else:
+            p = next_new()
+        tried.add(p)
+        attempts += 1
+        if attempts > max_attempts:
+            raise SystemExit(f"chain side={case.side}: {attempts} attempts for "
+                             f"{len(times)} insertions; candidates exhausted")
+        try:
+            dt, res = timed(lambda: insert(cur, *p))
+        except RefinementError:  # a vertex by now (or on no edge): draw the next candidate
+            skipped[kind] += 1
+            skip_pending = True
+            continue
+        cur = res.surface
+        times.append(dt)
+        kinds.append(kind)
+        inserted.append(p)
+        after_skip.append(skip_pending)
+        skip_pending = False
+    dev = max(local_check(orig, cur, *inserted[0], seed),
+              local_check(orig, cur, *inserted[-1], seed + 1))
+    by_kind = {k: [dt for dt, kk in zip(times, kinds) if kk == k] for k in ("existing", "new")}
+    slowest = sorted(range(len(times)), key=lambda q: -times[q])[:5]
+    row = {"bench": "insert", "record": "insert", "kind": "chain", "side": case.side,
+           "anchors": case.n, "t_junctions": case.n_tj, "M": case.M, "N": case.N,
+           "anchors_after": len(cur), "M_after": cur.tmesh.M, "N_after": cur.tmesh.N,
+           "median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
+           "mean_s": sum(times) / len(times), "total_s": sum(times), "calls": len(times),
+           "insertions_existing": len(by_kind["existing"]), "insertions_new": len(by_kind["new"]),
+           "median_existing_s": statistics.median(by_kind["existing"]) if by_kind["existing"] else None,
+           "median_new_s": statistics.median(by_kind["new"]) if by_kind["new"] else None,
+           "skipped_existing": skipped["existing"], "skipped_new": skipped["new"],
+           "calls_after_a_skip": sum(after_skip),
+           "slowest_calls": [[q, times[q]] for q in slowest],
+           "max_rel_deviation_checked": dev}
+    if dev > 1e-12:
+        raise SystemExit(f"the insertion chain changed the surface: deviation {dev:.3e} "
+                         f"(side {case.side})")
     emit(row)
     return row
 
@@ -241,27 +340,53 @@ def report(rows) -> dict:
     print("| anchors | T-junctions | kind | first call | same point again | median | min "
           "| calls | anchors added (median, max) |")
     print("|---:|---:|---|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
+    for r in (r for r in rows if r["kind"] != "chain"):
         print(f"| {r['anchors']} | {r['t_junctions']} | {r['kind']} | {fmt_s(r['first_call_s'])} "
               f"| {fmt_s(r['same_point_again_s'])} | {fmt_s(r['median_s'])} "
               f"| {fmt_s(r['min_s'])} | {r['calls']} "
               f"| {r['anchors_added_median']:g}, {r['anchors_added_max']} |")
+    chain = [r for r in rows if r["kind"] == "chain"]
+    if chain:
+        print()
+        print("Chained `insert` calls (each on the previous result; existing and new knot "
+              "values alternating), per insertion; mean = total chain time / insertions:")
+        print()
+        print("| anchors | T-junctions | insertions (existing, new) | median "
+              "| median (existing, new) | min | mean | max | skipped (existing, new) "
+              "| anchors after |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r in chain:
+            per_kind = ", ".join("-" if r[k] is None else fmt_s(r[k])
+                                 for k in ("median_existing_s", "median_new_s"))
+            print(f"| {r['anchors']} | {r['t_junctions']} "
+                  f"| {r['calls']} ({r['insertions_existing']}, {r['insertions_new']}) "
+                  f"| {fmt_s(r['median_s'])} | {per_kind} "
+                  f"| {fmt_s(r['min_s'])} | {fmt_s(r['mean_s'])} "
+                  f"| {fmt_s(r['max_s'])} | {r['skipped_existing']}, {r['skipped_new']} "
+                  f"| {r['anchors_after']} |")
     summary = {"bench": "insert", "record": "summary"}
     print()
-    print("| kind | median largest / smallest mesh | fitted exponent p (median ~ n^p) "
-          "| first call largest / smallest | target |")
-    print("|---|---:|---:|---:|---|")
-    for kind in ("existing", "new"):
+    print("| kind | median largest / smallest mesh | mean largest / smallest "
+          "| fitted exponent p (median ~ n^p) | first call largest / smallest | target |")
+    print("|---|---:|---:|---:|---:|---|")
+    for kind in KINDS:
         rs = [r for r in rows if r["kind"] == kind]
         if len(rs) < 2:
             continue
         ratio = rs[-1]["median_s"] / rs[0]["median_s"]
+        mratio = rs[-1]["mean_s"] / rs[0]["mean_s"]
         p = fit_exponent([r["anchors"] for r in rs], [r["median_s"] for r in rs])
-        fratio = rs[-1]["first_call_s"] / rs[0]["first_call_s"]
+        pm = fit_exponent([r["anchors"] for r in rs], [r["mean_s"] for r in rs])
+        fratio = rs[-1]["first_call_s"] / rs[0]["first_call_s"] if "first_call_s" in rs[0] else None
         flat = "met" if ratio < 2 else "missed"
-        print(f"| {kind} | {ratio:.1f} | {p:.2f} | {fratio:.1f} | flat: {flat} |")
-        summary[kind] = {"ratio_largest_smallest": ratio, "exponent": p,
-                         "first_call_ratio": fratio, "sizes": [r["anchors"] for r in rs]}
+        mflat = "met" if mratio < 2 else "missed"
+        print(f"| {kind} | {ratio:.1f} | {mratio:.1f} | {p:.2f} "
+              f"| {'-' if fratio is None else f'{fratio:.1f}'} "
+              f"| flat: {flat} (mean: {mflat}) |")
+        summary[kind] = {"ratio_largest_smallest": ratio, "mean_ratio_largest_smallest": mratio,
+                         "exponent": p, "mean_exponent": pm, "first_call_ratio": fratio,
+                         "flat_median": ratio < 2, "flat_mean": mratio < 2,
+                         "sizes": [r["anchors"] for r in rs]}
     emit(summary)
     return summary
 
@@ -285,6 +410,8 @@ def main(argv=None) -> None:
     ap.add_argument("--quick", action="store_true", help="small sizes only (smoke test)")
     ap.add_argument("--calls", type=int, default=None,
                     help="timed calls per mesh and kind (default 200, 200, 100, 30)")
+    ap.add_argument("--chain", type=int, default=None,
+                    help="insertions per chain (default: the calls count)")
     ap.add_argument("--fresh", type=int, default=3,
                     help="freshly constructed surfaces for the first-call time")
     ap.add_argument("--no-profile", action="store_true")
@@ -299,6 +426,9 @@ def main(argv=None) -> None:
         for kind in ("existing", "new"):
             rows.append(run_case(case, kind, calls, args.fresh, args.seed))
             print(f"# {case.n} anchors, {kind}: median {fmt_s(rows[-1]['median_s'])}", flush=True)
+        rows.append(run_chain(case, args.chain or calls, args.seed))
+        print(f"# {case.n} anchors, chain of {rows[-1]['calls']}: median "
+              f"{fmt_s(rows[-1]['median_s'])}, mean {fmt_s(rows[-1]['mean_s'])}", flush=True)
     rows.sort(key=lambda r: (r["kind"], r["anchors"]))
     report(rows)
     if not args.no_profile:

@@ -1,6 +1,8 @@
-"""Local edits patch the mesh's derived tables instead of rebuilding them (tmesh.py,
-``TMesh._derive_edited`` and ``_shift_caches``); the patched tables must equal the ones
-a fresh mesh with the same segments computes, after every insertion and removal."""
+"""Local edits derive the new mesh's tables from the old mesh's instead of rebuilding
+them: its local tables (:mod:`tsplines.tables`, labels and ropes) at once, its arrays on
+first use by patching the old mesh's (``TMesh._derive_edited``, ``_shift_caches``) or
+from the local tables. All must equal what a fresh mesh with the same segments
+computes, after every insertion and removal."""
 
 from fractions import Fraction as F
 
@@ -21,8 +23,36 @@ def _fresh(mesh: TMesh) -> TMesh:
     return TMesh(mesh.s_knots, mesh.t_knots, mesh.horizontal, mesh.vertical)
 
 
+def _from_local_tables(mesh: TMesh) -> TMesh:
+    """A mesh whose arrays are built from ``mesh``'s local tables only (``mesh`` itself
+    is not touched when it has them: no pending derivation runs)."""
+    tables = mesh.__dict__.get("_hot") or mesh._hot  # else built from its arrays
+    return TMesh._derived(mesh.s_knots, mesh.t_knots, tables)
+
+
+def assert_local_tables_match(mesh: TMesh):
+    """The local tables of ``mesh`` describe the mesh a fresh build of their segments
+    gives: anchors, knot quintuples, crossings; the reach bounds the true one."""
+    local = _from_local_tables(mesh)
+    fresh = TMesh(mesh.s_knots, mesh.t_knots, local.horizontal, local.vertical)
+    assert not fresh.validate()
+    for name in ("anchors", "anchor_knot_indices", "_crossings"):
+        got, want = getattr(local, name), getattr(fresh, name)
+        got = got if isinstance(got, tuple) else (got,)
+        want = want if isinstance(want, tuple) else (want,)
+        for g, w in zip(got, want):
+            np.testing.assert_array_equal(g, w, err_msg=name)
+    reach, true = local._support_reach, fresh._support_reach
+    assert reach[0] >= true[0] and reach[1] >= true[1]
+    return fresh
+
+
 def assert_tables_match(mesh: TMesh):
+    """Both the local tables and the arrays (patched from the parent's on first use)."""
+    local_fresh = assert_local_tables_match(mesh)
+    mesh.anchors  # noqa: B018 -- runs the pending derivation, if any
     fresh = _fresh(mesh)
+    assert fresh == local_fresh
     seeded = [name for name in EXACT if name in mesh.__dict__]
     for name in seeded:
         got, want = mesh.__dict__[name], getattr(fresh, name)
@@ -50,8 +80,10 @@ def _edge_point(surface, rng, new_value: bool):
     return s, t
 
 
-@given(seed=st.integers(0, 10_000), steps=st.integers(2, 8))
-def test_tables_after_insertions_and_removals(seed, steps):
+@given(seed=st.integers(0, 10_000), steps=st.integers(2, 8), arrays=st.booleans())
+def test_tables_after_insertions_and_removals(seed, steps, arrays):
+    """``arrays``: check (and so build) every mesh's arrays, then the next edit patches
+    them; otherwise only the local tables, so a chain of edits never builds arrays."""
     rng = np.random.default_rng(seed)
     current = random_tspline(7, 7, 3, seed=seed, removals=int(rng.integers(0, 6)))
     current.tmesh.anchor_knot_indices  # the tables a first edit patches
@@ -63,15 +95,17 @@ def test_tables_after_insertions_and_removals(seed, steps):
                 continue
             new = res.surface
         else:
-            anchors = current.anchors
+            anchors = current.anchors if arrays else None
+            k = int(rng.integers(len(current)))
+            index = anchors[k].index if arrays else current.anchor(k).index
             try:
-                res = tsplines.remove(current, anchors[int(rng.integers(len(anchors)))].index)
+                res = tsplines.remove(current, index)
             except tsplines.RemovalError:  # a fixed corner anchor
                 continue
             if not res.removable:
                 continue
             new = res.surface
-        assert_tables_match(new.tmesh)
+        (assert_tables_match if arrays else assert_local_tables_match)(new.tmesh)
         current = new
     # the surfaces keep evaluating like a freshly built one
     fresh = tsplines.TSpline(_fresh(current.tmesh), current.control_points, current.weights)
@@ -87,8 +121,9 @@ def test_a_new_knot_line_shifts_every_table():
     mesh.anchor_knot_indices
     for value, axis in ((F(1, 3), 0), (F(2, 7), 1)):
         new, _ = mesh.with_s_line(value) if axis == 0 else mesh.with_t_line(value)
-        assert set(EXACT) <= set(new.__dict__)
+        assert not set(EXACT) & set(new.__dict__)  # nothing the size of the mesh yet
         assert_tables_match(new)
+        assert set(EXACT) <= set(new.__dict__)
 
 
 def test_edits_patch_the_tables_and_report_where_anchors_went():
@@ -96,7 +131,7 @@ def test_edits_patch_the_tables_and_report_where_anchors_went():
     surf.tmesh.anchor_knot_indices
     res = tsplines.insert(surf, *_first_insertable(surf))
     new = res.surface.tmesh
-    assert set(EXACT) <= set(new.__dict__)
+    assert not set(EXACT) & set(new.__dict__)  # nothing the size of the mesh yet
     assert_tables_match(new)
     # matrix (built on demand from the splice) maps the old anchors to the new ones
     mat = res.matrix

@@ -20,6 +20,7 @@ homogeneous control points at the end.
 
 from __future__ import annotations
 
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
@@ -87,8 +88,7 @@ class _Refiner:
         self.S, self.T = self.base.s_knots, self.base.t_knots
         self.terms = Terms()
         self.active: set[int] = set()
-        self._anc = self.base.anchors
-        self._si, self._ti = self.base.anchor_knot_indices
+        self.tables = ws._tables  # the base mesh's local tables
         self.steps = 0
 
     def _tick(self):
@@ -101,13 +101,20 @@ class _Refiner:
         pts = np.array(sorted(points), dtype=np.int64).reshape(-1, 2)
         if not len(pts):
             return
-        for k in self.base.anchors_supporting(pts).tolist():
-            if k not in self.active:
-                self.active.add(k)
-                self.terms.add(self.base_key(k), {k: Fraction(1)})
+        new = [k for k in self.tables.supporting(pts).tolist() if k not in self.active]
+        self._add_base_terms(new)
+
+    def _add_base_terms(self, positions: list[int]) -> None:
+        if not positions:
+            return
+        si, ti = self.tables.quintuples(positions)
+        for k, q, r in zip(positions, si.tolist(), ti.tolist()):
+            self.active.add(k)
+            self.terms.add((tuple(q), tuple(r)), {k: Fraction(1)})
 
     def base_key(self, k: int) -> Key:
-        return (tuple(self._si[k].tolist()), tuple(self._ti[k].tolist()))
+        si, ti = self.tables.quintuples([k])
+        return (tuple(si[0].tolist()), tuple(ti[0].tolist()))
 
     @staticmethod
     def _missing(q, mesh_q):
@@ -176,16 +183,18 @@ class _Refiner:
     def absorb_landed_terms(self) -> None:
         """A term may have landed on an anchor that took no part: that anchor's own
         function joins it (its support is untouched, so its key is unchanged)."""
-        if not len(self._anc):
+        if not len(self.tables):
             return
-        known = {tuple(self._anc[k].tolist()) for k in self.active}
+        act = sorted(self.active)
+        known = set(map(tuple, self.tables.anchor_points(act).tolist())) if act else set()
+        landed = set()
         for key in list(self.terms):
             if (key[0][2], key[1][2]) in known:
                 continue
             k = self.base.anchor_position(key[0][2], key[1][2])
             if k is not None and k not in self.active:
-                self.active.add(k)
-                self.terms.add(self.base_key(k), {k: Fraction(1)})
+                landed.add(k)
+        self._add_base_terms(sorted(landed))
 
     def assemble(self, old: TSpline, new_mesh: TMesh, splice: AnchorSplice,
                  residue_keys=(), missing_ok: bool = False) -> "_Assembled":
@@ -198,7 +207,7 @@ class _Refiner:
         are copied, the active ones are looked up in the terms. An anchor without a term
         (violation 3) is an internal error, or a zero row with ``missing_ok``.
         """
-        anchors = new_mesh.anchors
+        tables = new_mesh._hot
         self.absorb_landed_terms()
         act = np.array(sorted(self.active), dtype=np.int64)
         act_new = splice.new_positions(act)
@@ -208,31 +217,41 @@ class _Refiner:
         b = int(max(w_hi, act_new.max(initial=w_hi - 1) + 1))
         orig = splice.origins(a, b)
         plain = (orig >= 0) & ~np.isin(orig, act)
-        h_old = old.homogeneous_control_points
-        mid = np.zeros((b - a, h_old.shape[1]))
-        mid[plain] = h_old[orig[plain]]
+        h_old = old._rope("homogeneous_control_points")
+        mid = np.zeros((b - a,) + h_old.row_shape)
+        mid[plain] = h_old.take(orig[plain])
         used = set()
         r_extra, c_extra, v_extra = [], [], []
-        for r in np.flatnonzero(~plain).tolist():
-            key = self.ws.infer(*anchors[a + r].tolist())
+        rows = np.flatnonzero(~plain)
+        for r, p in zip(rows.tolist(), tables.anchor_points(a + rows).tolist()):
+            key = self.ws.infer(*p)
             coef = self.terms.get(key)
             if coef is None:
                 if not missing_ok:
-                    raise InternalError(f"violation 3: anchor {tuple(anchors[a + r].tolist())} "
-                                        "has no blending function")
+                    raise InternalError(f"violation 3: anchor {tuple(p)} has no blending function")
                 coef = {}
             used.add(key)
             for k, x in coef.items():
                 r_extra.append(a + r)
                 c_extra.append(k)
                 v_extra.append(float(x))
-                mid[r] += float(x) * h_old[k]
+        r_extra = np.array(r_extra, dtype=np.int64)
+        c_extra = np.array(c_extra, dtype=np.int64)
+        v_extra = np.array(v_extra)
+        # in the order of the terms, as a running sum per row
+        np.add.at(mid, r_extra - a, v_extra[:, None] * h_old.take(c_extra))
         left = [key for key in self.terms if key not in used and key not in residue_keys]
         if left:
             raise InternalError(f"{len(left)} terms match no anchor after refinement, e.g. {left[0]}")
-        return _Assembled(old, a, b - splice.shift, mid, splice, a + np.flatnonzero(~plain),
-                          (np.array(r_extra, dtype=np.int64), np.array(c_extra, dtype=np.int64),
-                           np.array(v_extra)))
+        # rows that are one old function unchanged keep its point bit for bit
+        single = np.bincount(r_extra - a, minlength=b - a)[rows] == 1
+        at = np.searchsorted(r_extra, a + rows[single])
+        one = v_extra[at] == 1.0
+        plain_rows = np.flatnonzero(plain)
+        kept = (np.concatenate([plain_rows, rows[single][one]]),
+                np.concatenate([orig[plain_rows], c_extra[at][one]]))
+        return _Assembled(old, a, b - splice.shift, mid, splice, a + rows,
+                          (r_extra, c_extra, v_extra), kept)
 
 
 @dataclass(frozen=True)
@@ -248,10 +267,11 @@ class _Assembled:
     splice: AnchorSplice
     computed: np.ndarray                     # new positions looked up in the terms
     extra: tuple[np.ndarray, np.ndarray, np.ndarray]  # their matrix entries
+    kept: tuple[np.ndarray, np.ndarray]      # rows of mid that are old point k unchanged
 
     def homogeneous(self) -> np.ndarray:
-        h_old = self.old.homogeneous_control_points
-        return np.concatenate([h_old[:self.a], self.mid, h_old[self.b_old:]])
+        return self.old._rope("homogeneous_control_points").spliced(
+            self.a, self.b_old, self.mid).array()
 
     def first_bad_weight(self) -> int | None:
         """New position of the first anchor whose weight is not positive (the others are
@@ -262,16 +282,17 @@ class _Assembled:
     def surface(self, mesh: TMesh) -> TSpline:
         """The new surface on ``mesh`` (the edited mesh, or it without empty lines);
         weights must be positive (:meth:`first_bad_weight`)."""
-        old = self.old
+        old, a, b = self.old, self.a, self.b_old
         w_mid = self.mid[:, -1]
-        cp = np.concatenate([old.control_points[:self.a], self.mid[:, :-1] / w_mid[:, None],
-                             old.control_points[self.b_old:]])
-        w = np.concatenate([old.weights[:self.a], w_mid, old.weights[self.b_old:]])
-        out = TSpline._trusted(mesh, cp, w, copy=False)
-        h = self.homogeneous()
-        h.flags.writeable = False
-        out.__dict__["homogeneous_control_points"] = h  # already at hand
-        return out
+        cp_mid = self.mid[:, :-1] / w_mid[:, None]
+        rows, src = self.kept
+        cp = old._rope("control_points")
+        cp_mid[rows] = cp.take(src)  # not w * x / w
+        # the rows outside the window are shared with the old surface, not copied
+        return TSpline._from_ropes(
+            mesh, cp.spliced(a, b, cp_mid),
+            old._rope("weights").spliced(a, b, w_mid),
+            old._rope("homogeneous_control_points").spliced(a, b, self.mid))
 
     def matrix(self) -> sp.csr_array:
         """``new_homogeneous = matrix @ old_homogeneous`` (as floats)."""
@@ -350,7 +371,7 @@ def _add_crossing(ws, axis, k, c, si, ti, S, T) -> None:
 
 # ---------------------------------------------------------------------- assembling results
 def _line_index(knots, value) -> list[int]:
-    return [k for k, x in enumerate(knots) if x == value]
+    return list(range(bisect_left(knots, value), bisect_right(knots, value)))
 
 
 def _locate(surface: TSpline, s, t) -> tuple[TMesh, tuple[int, int], Callable]:
@@ -557,7 +578,7 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     ref = _Refiner.__new__(_Refiner)
     ref.ws, ref.base, ref.S, ref.T = ws, nm, nm.s_knots, nm.t_knots
     ref.terms, ref.active, ref.steps = terms, set(range(len(si))), 0
-    ref._anc = np.empty((0, 2), dtype=np.int64)
+    ref.tables = ws._tables
     ref.violation1_pass()
     rows, col, val = [], [], []
     for a, (i, j) in enumerate(nm.anchors.tolist()):

@@ -521,7 +521,8 @@ def _project(surface: TSpline, ws: Workspace, gone, name, removed, compact,
 
 def _local_rows(rem: "_Remover", ws: Workspace, base_ws: Workspace, h_old):
     """``[(anchor, homogeneous point)]`` for the anchors whose point may change."""
-    pts = {tuple(rem._anc[k].tolist()) for k in rem.active}
+    act = sorted(rem.active)
+    pts = set(map(tuple, rem.tables.anchor_points(act).tolist())) if act else set()
     pts |= {p for p in ws.modified_points if ws.is_anchor(*p)}
     out = []
     for p in sorted(pts):

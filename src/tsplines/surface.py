@@ -19,6 +19,7 @@ import scipy.sparse as sp
 from .errors import AnchorError, DomainError, GeometryError, KnotError, TMeshError
 from .extraction import CellExtraction, build_extraction
 from .knots import knot_vector_defects, to_knot, to_knot_vector
+from .rope import Rope
 from .tmesh import TMesh
 
 
@@ -117,6 +118,31 @@ class TSpline:
         return self
 
     @classmethod
+    def _from_ropes(cls, tmesh: TMesh, control_points: Rope, weights: Rope,
+                    homogeneous: Rope) -> "TSpline":
+        """Internal: a surface whose arrays are built from ropes on first use (local
+        edits share the untouched rows with the surface they came from)."""
+        self = cls.__new__(cls)
+        object.__setattr__(self, "tmesh", tmesh)
+        object.__setattr__(self, "_ropes", {"control_points": control_points,
+                                            "weights": weights,
+                                            "homogeneous_control_points": homogeneous})
+        return self
+
+    def _rope(self, name: str) -> Rope:
+        """``control_points``, ``weights`` or ``homogeneous_control_points`` as a rope
+        (without building the array when the surface was made from ropes)."""
+        ropes = self.__dict__.get("_ropes")
+        if ropes is not None and name not in self.__dict__:
+            return ropes[name]
+        return Rope.of(getattr(self, name), share=True)
+
+    def __getstate__(self) -> dict:
+        # a pickle holds the arrays, not the ropes (or cached evaluation data)
+        return {"tmesh": self.tmesh, "control_points": self.control_points,
+                "weights": self.weights}
+
+    @classmethod
     def from_bspline(cls, knots_u, knots_v, control_points, weights=None) -> "TSpline":
         """The T-spline of a clamped cubic tensor-product B-spline (or NURBS) surface.
 
@@ -156,7 +182,7 @@ class TSpline:
 
     # ------------------------------------------------------------------ data access
     def __len__(self) -> int:
-        return len(self.control_points)
+        return len(self._rope("control_points"))
 
     def __repr__(self) -> str:
         (s0, s1), (t0, t1) = self.domain
@@ -166,7 +192,7 @@ class TSpline:
     @property
     def dim(self) -> int:
         """Dimension of the control points."""
-        return self.control_points.shape[1]
+        return self._rope("control_points").row_shape[0]
 
     @property
     def domain(self) -> tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]:
@@ -181,6 +207,9 @@ class TSpline:
     @cached_property
     def homogeneous_control_points(self) -> np.ndarray:
         """``(w x, w y, ..., w)``, shape (n, dim + 1), read-only."""
+        ropes = self.__dict__.get("_ropes")
+        if ropes is not None:
+            return ropes["homogeneous_control_points"].array()
         h = np.hstack([self.control_points * self.weights[:, None], self.weights[:, None]])
         h.flags.writeable = False
         return h
@@ -354,3 +383,26 @@ class TSpline:
         """A new surface on the same mesh with other control points (and weights)."""
         return dataclasses.replace(self, control_points=control_points,
                                    weights=self.weights if weights is None else weights)
+
+
+class _FromRopes:
+    """The array field ``name`` of a surface made by :meth:`TSpline._from_ropes`, built
+    on first read and then stored in the instance (a plain lookup from then on)."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        ropes = obj.__dict__.get("_ropes")
+        if ropes is None:
+            raise AttributeError(self.name)
+        value = ropes[self.name].array()
+        obj.__dict__[self.name] = value
+        return value
+
+
+# after the dataclass is made: its __init__ keeps the default of weights (None)
+TSpline.control_points = _FromRopes("control_points")
+TSpline.weights = _FromRopes("weights")

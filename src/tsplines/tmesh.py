@@ -26,11 +26,16 @@ and ``2 <= j <= N-2``, in ``(i, j)`` lexicographic order; control point ``k`` of
 :class:`~tsplines.surface.TSpline` belongs to anchor ``k``.
 
 The mesh is an immutable value object. Derived topology (vertices, the sorted crossing
-tables used by knot inference) is computed once on first use.
+tables used by knot inference) is computed once on first use. A mesh made by a local
+edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts from persistent
+label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in time independent
+of the mesh size; its arrays, the segments included, are built from them (or patched
+from the parent's arrays) when first used.
 """
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
@@ -196,6 +201,50 @@ def _patch_sorted(keys, upd, pos, hit, keep, *columns):
     return tuple(out)
 
 
+class _Table:
+    """A derived table of a mesh, built on first use: by the mesh's pending derivation
+    from its parent's tables when it has one (it fills several tables at once), else by
+    the decorated builder. Stored in the instance, so later reads are plain lookups."""
+
+    def __init__(self, build):
+        self.build = build
+        self.__doc__ = build.__doc__
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        d = obj.__dict__
+        pending = d.pop("_pending", None)
+        if pending is not None:
+            pending(obj)
+            if self.name in d:
+                return d[self.name]
+        value = d[self.name] = self.build(obj)
+        return value
+
+
+def _splice_lines(segs: np.ndarray, lines: dict[int, list[list[int]]]) -> np.ndarray:
+    """``segs`` (sorted by line, then start) with the segments of the given lines
+    replaced by the intervals ``lines[line]`` (read-only)."""
+    if not lines:
+        return segs
+    order = sorted(lines)
+    starts = np.searchsorted(segs[:, 0], order, side="left")
+    ends = np.searchsorted(segs[:, 0], order, side="right")
+    pieces, prev = [], 0
+    for line, lo, hi in zip(order, starts.tolist(), ends.tolist()):
+        pieces.append(segs[prev:lo])
+        pieces.append(np.array([(line, a, b) for a, b in lines[line]], dtype=np.int64).reshape(-1, 3))
+        prev = hi
+    pieces.append(segs[prev:])
+    out = np.concatenate(pieces)
+    out.flags.writeable = False
+    return out
+
+
 @dataclass(frozen=True)
 class AnchorSplice:
     """How the anchor list of an edited mesh follows from the base mesh's: base positions
@@ -292,6 +341,38 @@ class TMesh:
         self._h.flags.writeable = False
         self._v.flags.writeable = False
         return self
+
+    @classmethod
+    def _derived(cls, s_knots, t_knots, tables, pending=None) -> "TMesh":
+        """Internal: a mesh known by its :class:`~tsplines.tables.LocalTables` (``None``:
+        built from the segments) and a pending derivation of its arrays (or ``None``:
+        built from the tables)."""
+        self = cls.__new__(cls)
+        self._s, self._t = tuple(s_knots), tuple(t_knots)
+        self._out_of_range = ((), ())
+        if tables is not None:
+            self.__dict__["_hot"] = tables
+        if pending is not None:
+            self.__dict__["_pending"] = pending
+        return self
+
+    @_Table
+    def _h(self) -> np.ndarray:
+        return self._hot.segments(True)
+
+    @_Table
+    def _v(self) -> np.ndarray:
+        return self._hot.segments(False)
+
+    @_Table
+    def _hot(self):
+        from .tables import LocalTables
+        return LocalTables.from_mesh(self)
+
+    def __getstate__(self) -> dict:
+        # the segments define the mesh; every table is rebuilt on first use
+        return {"_s": self._s, "_t": self._t, "_h": self._h, "_v": self._v,
+                "_out_of_range": self._out_of_range}
 
     @classmethod
     def from_grid(cls, s_knots, t_knots) -> "TMesh":
@@ -431,7 +512,7 @@ class TMesh:
         return self
 
     # ------------------------------------------------------------------ topology
-    @cached_property
+    @_Table
     def _flags_grid_sparse(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted point keys ``i*(N+1)+j`` of every point touched by an edge, and their bits."""
         n1 = self.N + 1
@@ -459,7 +540,7 @@ class TMesh:
         p = np.searchsorted(keys, k)
         return int(fl[p]) if p < len(keys) and keys[p] == k else 0
 
-    @cached_property
+    @_Table
     def _vertex_keys(self) -> tuple[np.ndarray, np.ndarray]:
         keys, fl = self._flags_grid_sparse
         val = _POPCOUNT[fl]
@@ -474,9 +555,14 @@ class TMesh:
         out.flags.writeable = False
         return out
 
-    @cached_property
+    @_Table
     def anchors(self) -> np.ndarray:
         """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only."""
+        if "_hot" in self.__dict__:
+            hot = self._hot
+            out = hot.anchor_points(np.arange(len(hot)))
+            out.flags.writeable = False
+            return out
         vx = self.vertices
         keep = ((vx[:, 0] >= 2) & (vx[:, 0] <= self.M - 2)
                 & (vx[:, 1] >= 2) & (vx[:, 1] <= self.N - 2))
@@ -484,7 +570,7 @@ class TMesh:
         out.flags.writeable = False
         return out
 
-    @cached_property
+    @_Table
     def _anchor_keys(self) -> np.ndarray:
         """Sorted keys ``i * (N + 1) + j`` of the anchors."""
         anc = self.anchors
@@ -493,6 +579,8 @@ class TMesh:
     def anchors_supporting(self, points) -> np.ndarray:
         """Positions of the anchors whose closed support box (in index space) contains
         any of ``points``; O(log n) plus the anchors in the column window of the points."""
+        if "_hot" in self.__dict__:
+            return self._hot.supporting(points)
         pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
         if not len(pts) or not len(self.anchors):
             return np.empty(0, dtype=np.int64)
@@ -528,6 +616,8 @@ class TMesh:
     def anchors_overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box
         ``(i0, i1, j0, j1)``."""
+        if "_hot" in self.__dict__:
+            return self._hot.overlapping(box)
         i0, i1, j0, j1 = box
         if not len(self.anchors):
             return np.empty(0, dtype=np.int64)
@@ -540,9 +630,12 @@ class TMesh:
         hit = (si[idx, 0] <= i1) & (si[idx, 4] >= i0) & (ti[idx, 0] <= j1) & (ti[idx, 4] >= j0)
         return idx[hit]
 
-    @cached_property
+    @_Table
     def _support_reach(self) -> tuple[int, int]:
-        """Largest index distance from an anchor to the left/right end of its support."""
+        """Largest index distance from an anchor to the left/right end of its support
+        (an upper bound after local edits)."""
+        if "_hot" in self.__dict__:
+            return self._hot.reach
         si, _ = self.anchor_knot_indices
         if not len(si):
             return 0, 0
@@ -553,12 +646,37 @@ class TMesh:
         (also for a point outside the index range)."""
         if not (0 <= i <= self.M and 0 <= j <= self.N):
             return None
+        if "_hot" in self.__dict__:
+            return self._hot.position(i, j)
         key = np.int64(i) * (self.N + 1) + j
         akeys = self._anchor_keys
         p = int(np.searchsorted(akeys, key))
         return p if p < len(akeys) and akeys[p] == key else None
 
     # ------------------------------------------------------------------ local edits
+    def _edited(self, points, bits, rows: dict, cols: dict) -> tuple["TMesh", "AnchorSplice"]:
+        """This mesh with the edges at the sorted distinct index ``points`` changed so
+        that their edge flags are ``bits``; ``rows``/``cols`` hold the new intervals of
+        every modified line. Returns the new mesh and the anchor splice to it.
+
+        The new mesh's local tables are derived from this mesh's (time independent of
+        the mesh size); its arrays are patched from this mesh's on first use when this
+        mesh has them (block copies), else built from its tables.
+        """
+        tables, splice = self._hot.edited(points, bits, rows, cols)
+        d = self.__dict__
+        bulk = "_flags_grid_sparse" in d
+
+        def patch(new, base=self):
+            nd = new.__dict__
+            nd["_h"] = _splice_lines(base._h, rows)
+            nd["_v"] = _splice_lines(base._v, cols)
+            if bulk:
+                base._derive_edited(new, points, bits)
+        # without our segments the new mesh's come from its tables: a chain of edits
+        # never keeps its ancestors alive
+        return TMesh._derived(self._s, self._t, tables, patch if "_h" in d else None), splice
+
     def _derive_edited(self, new: "TMesh", points, bits) -> "AnchorSplice":
         """Seed the tables of ``new`` -- this mesh with the edges at index ``points``
         (sorted, distinct) changed so that their edge flags are ``bits`` -- by patching
@@ -632,18 +750,26 @@ class TMesh:
         return splice
 
     # ------------------------------------------------------------------ knot inference
-    @cached_property
+    @_Table
     def _crossings(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted keys of the points on vertical edges (row-major ``j*(M+1)+i``) and on
         horizontal edges (column-major ``i*(N+1)+j``), padded with sentinels."""
-        keys, fl = self._flags_grid_sparse
         n1, m1 = self.N + 1, self.M + 1
+        big = np.int64(2) ** 62
+        if "_hot" in self.__dict__:
+            from .tables import MASK, SHIFT
+            hot = self._hot
+            v, h = hot.vrow.array()[2:-2], hot.hcol.array()[2:-2]
+            vrow = hot.rl.searchsorted(v >> SHIFT) * m1 + hot.cl.searchsorted(v & MASK)
+            hcol = hot.cl.searchsorted(h >> SHIFT) * n1 + hot.rl.searchsorted(h & MASK)
+            return (np.concatenate([[-big, -big], vrow, [big, big]]),
+                    np.concatenate([[-big, -big], hcol, [big, big]]))
+        keys, fl = self._flags_grid_sparse
         ii, jj = keys // n1, keys % n1
         onv = (fl & (UP | DOWN)) != 0
         onh = (fl & (LEFT | RIGHT)) != 0
         vrow = np.sort(jj[onv] * m1 + ii[onv])
         hcol = keys[onh]  # already sorted column-major
-        big = np.int64(2) ** 62
         return (np.concatenate([[-big, -big], vrow, [big, big]]),
                 np.concatenate([[-big, -big], hcol, [big, big]]))
 
@@ -675,6 +801,8 @@ class TMesh:
         if len(out):
             raise TMeshError(f"knot inference at index point {tuple(pts[out[0]].tolist())}: "
                              f"outside the index range [0, {self.M}] x [0, {self.N}]")
+        if "_hot" in self.__dict__:
+            return self._hot.knot_indices(pts)
         vrow, hcol = self._crossings
         m1, n1 = self.M + 1, self.N + 1
         si = self._rays(vrow, j * m1 + i, j, m1, pts, "s")
@@ -694,10 +822,14 @@ class TMesh:
                              f"along {axis} meets fewer than two perpendicular lines")
         return cand - line[:, None] * width
 
-    @cached_property
+    @_Table
     def anchor_knot_indices(self) -> tuple[np.ndarray, np.ndarray]:
         """``knot_indices()`` of every anchor, computed once (read-only arrays)."""
-        si, ti = self.knot_indices()
+        if "_hot" in self.__dict__:
+            hot = self._hot
+            si, ti = hot.cl.searchsorted(hot.si.array()), hot.rl.searchsorted(hot.ti.array())
+        else:
+            si, ti = self.knot_indices()
         si.flags.writeable = False
         ti.flags.writeable = False
         return si, ti
@@ -844,22 +976,36 @@ class TMesh:
         lo, hi = knots[3], knots[-4]
         if not lo < val < hi:
             raise TMeshError(f"new knot {val} must lie strictly inside the domain ({lo}, {hi})")
-        idx = next(k for k, x in enumerate(knots) if x > val)
+        idx = bisect_right(knots, val)
         new = knots[:idx] + (val,) + knots[idx:]
+        s, t = (new, self._t) if axis == 0 else (self._s, new)
+        tables = self._hot.with_line(axis, idx)
+        d = self.__dict__
+        if tables is None:  # no label gap left: the new mesh builds its tables anew
+            self._h  # noqa: B018 -- its segments come from these
+        bulk = "_flags_grid_sparse" in d
+
+        def shift(out, base=self):
+            out.__dict__["_h"], out.__dict__["_v"] = base._shifted_segments(axis, idx)
+            if bulk:
+                base._shift_caches(out, axis, idx)
+        return TMesh._derived(s, t, tables, shift if "_h" in d else None), idx
+
+    def _shifted_segments(self, axis: int, idx: int) -> tuple[np.ndarray, np.ndarray]:
+        """The segments after inserting the empty index line ``idx`` (``axis`` 0: a
+        column): lines beyond it shift, segments across it get longer."""
         h, v = self._h.copy(), self._v.copy()
         if axis == 0:
-            # columns >= idx shift; horizontal segments crossing idx get stretched
             v[v[:, 0] >= idx, 0] += 1
             h[h[:, 1] >= idx, 1] += 1
             h[h[:, 2] >= idx, 2] += 1
-            out = TMesh._trusted(new, self._t, h, v)
         else:
             h[h[:, 0] >= idx, 0] += 1
             v[v[:, 1] >= idx, 1] += 1
             v[v[:, 2] >= idx, 2] += 1
-            out = TMesh._trusted(self._s, new, h, v)
-        self._shift_caches(out, axis, idx)
-        return out, idx
+        h.flags.writeable = False
+        v.flags.writeable = False
+        return h, v
 
     def _shift_caches(self, out: "TMesh", axis: int, idx: int) -> None:
         """Derive ``out``'s tables from ours after inserting the empty line ``idx``.

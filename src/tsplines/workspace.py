@@ -2,18 +2,19 @@
 
 Refinement and removal change a few edges near one point. The workspace loads the edge
 intervals of a line from the base mesh only when that line is touched, answers ray
-queries from the base mesh's sorted crossing tables corrected by the touched lines, and
-records every index point whose edges changed. Cost per query: O(log n) plus the size of
-the touched lines; nothing is rebuilt for the whole mesh until :meth:`to_tmesh`.
+queries from the base mesh's sorted crossing tables (its
+:class:`~tsplines.tables.LocalTables`) corrected by the touched lines, and records every
+index point whose edges changed. Cost per query: O(log n) plus the size of the touched
+lines; the edited mesh (:meth:`edited`) is derived from the base's tables locally too.
 """
 
 from __future__ import annotations
 
 from bisect import bisect_left, bisect_right, insort
 
-import numpy as np
 
 from .errors import InternalError
+from .tables import MASK, SHIFT
 from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, _POPCOUNT, _L_CORNERS
 
 
@@ -56,7 +57,9 @@ class Workspace:
         self._mod_rows_sorted: list[int] = []
         self._mod_cols_sorted: list[int] = []
         self.modified_points: set[tuple[int, int]] = set()
-        self._vrow, self._hcol = base._crossings
+        self._tables = tables = base._hot
+        self._vrow, self._hcol = tables.vrow, tables.hcol
+        self._cl, self._rl = tables.cl.tolist(), tables.rl.tolist()
         # inferred quintuples, indexed by column and by row for invalidation
         self._memo: dict[tuple[int, int], tuple] = {}
         self._memo_cols: dict[int, set[int]] = {}
@@ -76,23 +79,20 @@ class Workspace:
         return out
 
     # ------------------------------------------------------------------ edges
-    @staticmethod
-    def _load(store, starts, segs, line):
+    def _load(self, store, starts, horizontal, line):
         got = store.get(line)
         if got is None:
-            lo = np.searchsorted(segs[:, 0], line, side="left")
-            hi = np.searchsorted(segs[:, 0], line, side="right")
-            got = store[line] = [[a, b] for _, a, b in segs[lo:hi].tolist()]
+            got = store[line] = self._tables.line_intervals(horizontal, line)
             starts[line] = [a for a, _ in got]
         return got
 
     def row(self, j: int) -> list[list[int]]:
         """Horizontal edge intervals ``[i0, i1]`` on row ``j`` (sorted, disjoint)."""
-        return self._load(self._rows, self._row_starts, self.base._h, j)
+        return self._load(self._rows, self._row_starts, True, j)
 
     def col(self, i: int) -> list[list[int]]:
         """Vertical edge intervals ``[j0, j1]`` on column ``i`` (sorted, disjoint)."""
-        return self._load(self._cols, self._col_starts, self.base._v, i)
+        return self._load(self._cols, self._col_starts, False, i)
 
     def _interval_end(self, horizontal: bool, line: int, x: int) -> int:
         """End of the interval on ``line`` starting at or before ``x`` (-1 if none)."""
@@ -193,22 +193,35 @@ class Workspace:
         self._touch(False, i, a, b)
 
     # ------------------------------------------------------------------ rays
-    def _next(self, table, width, line, pos, step, modified, ordered, covers, count=2):
-        """First ``count`` positions beyond ``pos`` (direction ``step``) on ``line``: the
-        base mesh's crossings on unmodified lines, merged with the modified lines (sorted
-        in ``ordered``) that cross ``line`` now."""
-        key = line * width + pos
-        if step > 0:
-            p = int(table.searchsorted(key, side="right"))
-        else:
-            p = int(table.searchsorted(key, side="left")) - 1
+    def _next(self, table, line_label, pos_label, labels, pos, step, modified, ordered, covers,
+              count=2):
+        """First ``count`` positions beyond ``pos`` (direction ``step``) on a line: the
+        base mesh's crossings (keys ``line_label << SHIFT | label``, the labels of the
+        positions in ``labels``) on unmodified lines, merged with the modified lines
+        (sorted in ``ordered``) that cross the line now."""
+        key = (line_label << SHIFT) | pos_label
+        # walk the table's pieces from the key (the tables end in sentinels, so a walk
+        # stops on its line's end)
+        pieces = table.pieces
+        k, off = table.cursor(key, side="right" if step > 0 else "left")
+        arr = pieces[k]
+        if step < 0:
+            off -= 1
         found: list[int] = []
         while len(found) < count:
-            k = int(table[p])
-            if k // width != line:
+            if off < 0:
+                k -= 1
+                arr = pieces[k]
+                off = len(arr) - 1
+            elif off >= len(arr):
+                k += 1
+                arr = pieces[k]
+                off = 0
+            v = int(arr[off])
+            if v >> SHIFT != line_label:
                 break
-            c = k - line * width
-            p += step
+            off += step
+            c = bisect_left(labels, v & MASK)
             if c not in modified:
                 found.append(c)
         # modified lines beyond the last base crossing needed cannot be among the first
@@ -219,7 +232,7 @@ class Workspace:
             c = ordered[q]
             if limit is not None and (c - limit) * step > 0:
                 break
-            if covers(c, line):
+            if covers(c):
                 found.append(c)
                 mods += 1
             q += step
@@ -230,14 +243,13 @@ class Workspace:
 
     def ray_s(self, i: int, j: int, step: int, count: int = 2) -> list[int]:
         """Columns of the first vertical edges met from ``(i, j)`` toward ``step * s``."""
-        return self._next(self._vrow, self.M + 1, j, i, step, self.mod_cols,
-                          self._mod_cols_sorted, self.on_vertical, count)
+        return self._next(self._vrow, self._rl[j], self._cl[i], self._cl, i, step, self.mod_cols,
+                          self._mod_cols_sorted, lambda c: self.on_vertical(c, j), count)
 
     def ray_t(self, i: int, j: int, step: int, count: int = 2) -> list[int]:
         """Rows of the first horizontal edges met from ``(i, j)`` toward ``step * t``."""
-        return self._next(self._hcol, self.N + 1, i, j, step, self.mod_rows,
-                          self._mod_rows_sorted, lambda r, line: self.on_horizontal(line, r),
-                          count)
+        return self._next(self._hcol, self._cl[i], self._rl[j], self._rl, j, step, self.mod_rows,
+                          self._mod_rows_sorted, lambda r: self.on_horizontal(i, r), count)
 
     def infer(self, i: int, j: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """Index quintuples inferred at ``(i, j)`` in the current (edited) mesh."""
@@ -262,34 +274,9 @@ class Workspace:
 
     def edited(self) -> tuple[TMesh, AnchorSplice]:
         """The edited mesh and the :class:`~tsplines.tmesh.AnchorSplice` that maps the
-        base mesh's anchors to its anchors.
-
-        Only the edited lines are spliced into the segment arrays, and the base mesh's
-        derived tables (edge flags, crossings, vertices, anchors, knot indices) are
-        patched at the edited points (:meth:`TMesh._derive_edited`): block copies of the
-        mesh's arrays, no sorting or searching of the whole mesh.
-        """
-        base = self.base
-        new = TMesh._trusted(base.s_knots, base.t_knots,
-                             _splice(base._h, self._rows, self.mod_rows),
-                             _splice(base._v, self._cols, self.mod_cols))
+        base mesh's anchors to its anchors (:meth:`TMesh._edited`: the base's local
+        tables patched at the edited points; the arrays follow on first use)."""
         pts = sorted(self.modified_points)
         bits = [self.flags(i, j) for i, j in pts]
-        return new, base._derive_edited(new, pts, bits)
-
-
-def _splice(segs: np.ndarray, store: dict[int, list[list[int]]], modified: set[int]) -> np.ndarray:
-    """``segs`` (sorted by line, then start) with the segments of the ``modified`` lines
-    replaced by the intervals in ``store``."""
-    if not modified:
-        return segs
-    lines = sorted(modified)
-    starts = np.searchsorted(segs[:, 0], lines, side="left")
-    ends = np.searchsorted(segs[:, 0], lines, side="right")
-    pieces, prev = [], 0
-    for line, lo, hi in zip(lines, starts.tolist(), ends.tolist()):
-        pieces.append(segs[prev:lo])
-        pieces.append(np.array([(line, a, b) for a, b in store[line]], dtype=np.int64).reshape(-1, 3))
-        prev = hi
-    pieces.append(segs[prev:])
-    return np.concatenate(pieces)
+        return self.base._edited(pts, bits, {j: self._rows[j] for j in self.mod_rows},
+                                 {i: self._cols[i] for i in self.mod_cols})

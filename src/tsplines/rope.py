@@ -1,0 +1,198 @@
+"""Persistent arrays for local edits: a :class:`Rope` is an immutable array made of pieces.
+
+A local edit of a large mesh replaces a few rows of its tables. Copying whole arrays for
+that makes every edit cost the mesh size; a rope instead shares the untouched pieces with
+the array it came from and copies only the window it replaces, so an edit costs its
+window plus the number of pieces. When the pieces get too many, the rope is compacted
+into one array (an occasional full copy, amortised over many edits).
+
+Internal: the mesh and surface keep their public arrays as plain read-only ndarrays and
+build them from ropes on first use.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_left, bisect_right
+
+import numpy as np
+
+MAX_PIECES = 256  # compaction bound: an edit copies at most this many piece references
+
+
+class Rope:
+    """An immutable array of rows stored as pieces (read-only ndarrays of one dtype and
+    trailing shape). Positions are global row positions ``0 .. len - 1``."""
+
+    __slots__ = ("pieces", "starts", "_starts", "_heads", "_array", "_empty")
+
+    def __init__(self, pieces, empty: np.ndarray):
+        self.pieces = tuple(p for p in pieces if len(p))
+        self._empty = empty
+        lengths = [len(p) for p in self.pieces]
+        self.starts = [0]
+        for n in lengths:
+            self.starts.append(self.starts[-1] + n)
+        self._heads = None
+        self._starts = None
+        self._array = None
+        if len(self.pieces) == 1:
+            self._array = self.pieces[0]
+
+    @classmethod
+    def of(cls, array, *, share: bool = False) -> "Rope":
+        """A one-piece rope; ``share=True`` adopts ``array`` without a copy (the caller
+        never writes to it again)."""
+        a = np.asarray(array)
+        if a.flags.writeable and not share:
+            a = a.copy()
+            a.flags.writeable = False
+        return cls((a,), a[:0])
+
+    def __len__(self) -> int:
+        return self.starts[-1]
+
+    @property
+    def row_shape(self) -> tuple[int, ...]:
+        return self._empty.shape[1:]
+
+    @property
+    def n_pieces(self) -> int:
+        return len(self.pieces)
+
+    def array(self) -> np.ndarray:
+        """All rows as one read-only array (built once)."""
+        if self._array is None:
+            out = np.concatenate(self.pieces) if self.pieces else self._empty.copy()
+            out.flags.writeable = False
+            # the same rows, now in one piece (readers walking pieces see one)
+            self.pieces, self.starts = ((out,) if len(out) else ()), [0, len(out)]
+            self._starts = self._heads = None
+            self._array = out
+        return self._array
+
+    # ------------------------------------------------------------------ reading
+    def _piece(self, p: int) -> int:
+        return bisect_right(self.starts, p) - 1
+
+    def at(self, p: int):
+        """Row ``p`` (a numpy scalar or row)."""
+        if self._array is not None:
+            return self._array[p]
+        k = self._piece(p)
+        return self.pieces[k][p - self.starts[k]]
+
+    def window(self, lo: int, hi: int) -> np.ndarray:
+        """Rows ``lo:hi`` as an array (a view when they lie in one piece)."""
+        lo, hi = max(lo, 0), min(hi, len(self))
+        if hi <= lo:
+            return self._empty
+        if self._array is not None:
+            return self._array[lo:hi]
+        a, b = self._piece(lo), self._piece(hi - 1)
+        if a == b:
+            s = self.starts[a]
+            return self.pieces[a][lo - s:hi - s]
+        parts = [self.pieces[a][lo - self.starts[a]:]]
+        parts += self.pieces[a + 1:b]
+        parts.append(self.pieces[b][:hi - self.starts[b]])
+        return np.concatenate(parts)
+
+    def _starts_array(self) -> np.ndarray:
+        if self._starts is None:
+            self._starts = np.array(self.starts, dtype=np.int64)
+        return self._starts
+
+    def take(self, positions) -> np.ndarray:
+        """Rows at the given positions (any order)."""
+        p = np.asarray(positions, dtype=np.int64)
+        if self._array is not None or not len(p):
+            return self.array()[p] if len(p) else self._empty[:0]
+        k = self._starts_array().searchsorted(p, side="right") - 1
+        first = int(k[0])
+        if (k == first).all():  # the common case: one piece
+            return self.pieces[first][p - self.starts[first]]
+        out = np.empty((len(p),) + self._empty.shape[1:], dtype=self._empty.dtype)
+        for piece in np.unique(k).tolist():
+            sel = k == piece
+            out[sel] = self.pieces[piece][p[sel] - self.starts[piece]]
+        return out
+
+    # ------------------------------------------------------------------ sorted 1-D keys
+    def _head_list(self) -> list:
+        if self._heads is None:
+            self._heads = [int(p[0]) for p in self.pieces]
+        return self._heads
+
+    def cursor(self, key: int, side: str = "left") -> tuple[int, int]:
+        """``(piece, offset)`` of :meth:`search`'s position (the position just past the
+        last piece is ``(n_pieces - 1, len(last piece))``); for walking the pieces."""
+        if self._array is not None:
+            return 0, int(self._array.searchsorted(key, side=side))
+        heads = self._head_list()
+        k = (bisect_left(heads, key) if side == "left" else bisect_right(heads, key)) - 1
+        if k < 0:
+            return 0, 0
+        return k, int(self.pieces[k].searchsorted(key, side=side))
+
+    def search(self, key: int, side: str = "left") -> int:
+        """``searchsorted`` for one key in a sorted 1-D rope."""
+        if self._array is not None:
+            return int(self._array.searchsorted(key, side=side))
+        heads = self._head_list()
+        if side == "left":
+            k = bisect_left(heads, key) - 1
+        else:
+            k = bisect_right(heads, key) - 1
+        if k < 0:
+            return 0
+        return self.starts[k] + int(self.pieces[k].searchsorted(key, side=side))
+
+    def searchsorted(self, keys, side: str = "left") -> np.ndarray:
+        """``searchsorted`` for many keys in a sorted 1-D rope."""
+        q = np.asarray(keys, dtype=np.int64)
+        if self._array is not None:
+            return self._array.searchsorted(q, side=side)
+        heads = np.array(self._head_list(), dtype=np.int64)
+        k = np.searchsorted(heads, q, side=side) - 1
+        out = np.zeros(len(q), dtype=np.int64)
+        for piece in np.unique(k).tolist():
+            if piece < 0:
+                continue
+            sel = k == piece
+            out[sel] = self.starts[piece] + self.pieces[piece].searchsorted(q[sel], side=side)
+        return out
+
+    # ------------------------------------------------------------------ editing
+    def spliced(self, lo: int, hi: int, window: np.ndarray) -> "Rope":
+        """A new rope with rows ``lo:hi`` replaced by ``window`` (this one is unchanged)."""
+        window = np.asarray(window, dtype=self._empty.dtype)
+        if window.flags.writeable:
+            window = window.copy()
+            window.flags.writeable = False
+        n = len(self)
+        if not 0 <= lo <= hi <= n:
+            raise IndexError(f"splice {lo}:{hi} outside a rope of length {n}")
+        pieces = []
+        if lo > 0:
+            a = self._piece(lo - 1)
+            pieces += self.pieces[:a]
+            pieces.append(self.pieces[a][:lo - self.starts[a]])
+        pieces.append(window)
+        if hi < n:
+            b = self._piece(hi)
+            pieces.append(self.pieces[b][hi - self.starts[b]:])
+            pieces += self.pieces[b + 1:]
+        out = Rope(pieces, self._empty)
+        if out.n_pieces > MAX_PIECES:
+            return Rope.of(out.array())
+        return out
+
+    def with_rows(self, positions, rows) -> "Rope":
+        """A new rope with the rows at ``positions`` (distinct) replaced by ``rows``."""
+        p = np.asarray(positions, dtype=np.int64)
+        if not len(p):
+            return self
+        lo, hi = int(p.min()), int(p.max()) + 1
+        win = self.window(lo, hi).copy()
+        win[p - lo] = rows
+        return self.spliced(lo, hi, win)

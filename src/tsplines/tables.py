@@ -1,0 +1,344 @@
+"""Persistent tables of a T-mesh for local operations (insertion, removal).
+
+Local refinement and removal query a few rays, anchors and support boxes near one
+point and then edit a few edges. :class:`LocalTables` holds what they query in a form
+that a local edit can derive from cheaply:
+
+* index lines carry *labels*, increasing integers with gaps, and every table keys a
+  point ``(i, j)`` by the labels of its lines (``label << 31 | label``). A new index line
+  takes a label inside a gap, so no key changes (an index-keyed table would shift every
+  point beyond the line);
+* the tables are :class:`~tsplines.rope.Rope` objects, so an edit copies only the window
+  of rows it changes and shares the rest with the tables it came from.
+
+An edit thus costs its window plus a search, independent of the mesh size (a full copy
+now and then compacts a rope). Labels are converted to indices at the boundary: every
+method here takes and returns index-space values. The mesh's public arrays are built
+from these tables, or from the parent mesh's arrays, only when they are first used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .errors import TMeshError
+from .rope import Rope
+from .tmesh import DOWN, LEFT, RIGHT, UP, AnchorSplice, _is_vertex_bits, _patch_window
+
+SHIFT = 31
+MASK = (1 << SHIFT) - 1
+_SENTINEL = np.int64(1) << 62
+
+
+def _labels(count: int) -> np.ndarray:
+    # evenly spread below 2**30, so that two labels pack into one int64 key
+    gap = 1 << (30 - count.bit_length())
+    out = np.arange(count, dtype=np.int64) * gap
+    out.flags.writeable = False
+    return out
+
+
+def _with_sentinels(keys: np.ndarray) -> Rope:
+    big = np.array([_SENTINEL, _SENTINEL], dtype=np.int64)
+    return Rope.of(np.concatenate([-big, keys, big]))
+
+
+def _locate(rope: Rope, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pos = rope.searchsorted(keys)
+    if not len(rope):
+        return pos, np.zeros(len(keys), dtype=bool)
+    return pos, rope.take(np.minimum(pos, len(rope) - 1)) == keys
+
+
+def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
+    """``rope`` (sorted unique keys) with the sorted ``keys`` deleted, then ``keys[keep]``
+    put back: one window from the first to the last key is copied."""
+    if not len(keys):
+        return rope
+    pos, hit = _locate(rope, keys)
+    lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
+    _, _, (win,) = _patch_window(rope.window(lo, hi), keys, pos - lo, hit, keep)
+    return rope.spliced(lo, hi, win)
+
+
+@dataclass(frozen=True, eq=False)
+class LocalTables:
+    """Label-keyed, rope-backed tables of one mesh (module docstring). Internal.
+
+    ``cl``/``rl`` are the labels of the columns/rows; ``vrow`` the row-major keys of the
+    points on vertical edges and ``hcol`` the column-major keys of the points on
+    horizontal edges (both with two sentinels at each end); ``hseg``/``hend`` the
+    horizontal maximal segments (key of the row and start, label of the end) and
+    ``vseg``/``vend`` the vertical ones; ``akeys`` the anchors' keys in anchor order and
+    ``si``/``ti`` their knot quintuples as labels; ``reach`` an upper bound of the index
+    distance from an anchor to the left/right end of its support.
+    """
+
+    cl: np.ndarray
+    rl: np.ndarray
+    vrow: Rope
+    hcol: Rope
+    hseg: Rope
+    hend: Rope
+    vseg: Rope
+    vend: Rope
+    akeys: Rope
+    si: Rope
+    ti: Rope
+    reach: tuple[int, int]
+
+    # ------------------------------------------------------------------ building
+    @classmethod
+    def from_mesh(cls, mesh) -> "LocalTables":
+        """The tables of ``mesh`` from its arrays (a pass over the whole mesh)."""
+        cl, rl = _labels(mesh.M + 1), _labels(mesh.N + 1)
+        vrow, hcol = mesh._crossings
+        m1, n1 = mesh.M + 1, mesh.N + 1
+        j, i = np.divmod(vrow[2:-2], m1)
+        vkeys = (rl[j] << SHIFT) | cl[i]
+        i, j = np.divmod(hcol[2:-2], n1)
+        hkeys = (cl[i] << SHIFT) | rl[j]
+        h, v = mesh._h, mesh._v
+        anc = mesh.anchors
+        si, ti = mesh.anchor_knot_indices
+        return cls(cl, rl, _with_sentinels(vkeys), _with_sentinels(hkeys),
+                   Rope.of((rl[h[:, 0]] << SHIFT) | cl[h[:, 1]], share=True),
+                   Rope.of(cl[h[:, 2]], share=True),
+                   Rope.of((cl[v[:, 0]] << SHIFT) | rl[v[:, 1]], share=True),
+                   Rope.of(rl[v[:, 2]], share=True),
+                   Rope.of((cl[anc[:, 0]] << SHIFT) | rl[anc[:, 1]], share=True),
+                   Rope.of(cl[si], share=True), Rope.of(rl[ti], share=True),
+                   tuple(mesh._support_reach))
+
+    @property
+    def M(self) -> int:
+        return len(self.cl) - 1
+
+    @property
+    def N(self) -> int:
+        return len(self.rl) - 1
+
+    def col_index(self, label: int) -> int:
+        return int(self.cl.searchsorted(label))
+
+    def row_index(self, label: int) -> int:
+        return int(self.rl.searchsorted(label))
+
+    # ------------------------------------------------------------------ anchors
+    def __len__(self) -> int:
+        return len(self.akeys)
+
+    def anchor_points(self, positions) -> np.ndarray:
+        """Index points of the anchors at ``positions``, shape (k, 2)."""
+        keys = self.akeys.take(positions)
+        return np.stack([self.cl.searchsorted(keys >> SHIFT),
+                         self.rl.searchsorted(keys & MASK)], axis=1)
+
+    def quintuples(self, positions) -> tuple[np.ndarray, np.ndarray]:
+        """Index quintuples ``(si, ti)`` of the anchors at ``positions``, each (k, 5)."""
+        return (self.cl.searchsorted(self.si.take(positions)),
+                self.rl.searchsorted(self.ti.take(positions)))
+
+    def position(self, i: int, j: int) -> int | None:
+        """Anchor position of index point ``(i, j)`` (inside the index range), or None."""
+        key = (int(self.cl[i]) << SHIFT) | int(self.rl[j])
+        p = self.akeys.search(key)
+        return p if p < len(self.akeys) and int(self.akeys.at(p)) == key else None
+
+    def _column_window(self, c0: int, c1: int) -> tuple[int, int, np.ndarray, np.ndarray]:
+        """Anchor positions ``a:b`` of columns ``c0..c1`` (clipped) and their quintuples
+        (as labels)."""
+        c0, c1 = max(c0, 0), min(c1, self.M)
+        a = self.akeys.search(int(self.cl[c0]) << SHIFT)
+        b = self.akeys.search((int(self.cl[c1]) + 1) << SHIFT)
+        return a, b, self.si.window(a, b), self.ti.window(a, b)
+
+    def _box_labels(self, i0: int, i1: int, j0: int, j1: int) -> tuple[int, int, int, int]:
+        # labels are increasing, so index comparisons hold for labels too
+        m, n = self.M, self.N
+        return (int(self.cl[min(max(i0, 0), m)]), int(self.cl[min(max(i1, 0), m)]),
+                int(self.rl[min(max(j0, 0), n)]), int(self.rl[min(max(j1, 0), n)]))
+
+    def supporting(self, points) -> np.ndarray:
+        """Positions of the anchors whose closed support box contains any of ``points``."""
+        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        if not len(pts) or not len(self.akeys):
+            return np.empty(0, dtype=np.int64)
+        reach_left, reach_right = self.reach
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        a, b, si, ti = self._column_window(int(lo[0]) - reach_right, int(hi[0]) + reach_left)
+        x0, x1, y0, y1 = self._box_labels(int(lo[0]), int(hi[0]), int(lo[1]), int(hi[1]))
+        box = (si[:, 0] <= x1) & (si[:, 4] >= x0) & (ti[:, 0] <= y1) & (ti[:, 4] >= y0)
+        sel = np.flatnonzero(box)
+        if len(pts) == 1 or not len(sel):
+            return a + sel
+        si, ti = self.cl.searchsorted(si[sel]), self.rl.searchsorted(ti[sel])
+        if len(pts) * len(sel) <= 1 << 16:
+            inside = ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
+                      & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None]))
+            return a + sel[inside.any(axis=1)]
+        # many points: count them in each support box with a 2D prefix sum over the
+        # points' bounding box (linear instead of anchors x points)
+        w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
+        grid = np.zeros((w + 1, h + 1), dtype=np.int64)
+        np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
+        grid = grid.cumsum(axis=0).cumsum(axis=1)
+        i0 = np.clip(si[:, 0] - lo[0], 0, w)
+        i1 = np.clip(si[:, 4] - lo[0] + 1, 0, w)
+        j0 = np.clip(ti[:, 0] - lo[1], 0, h)
+        j1 = np.clip(ti[:, 4] - lo[1] + 1, 0, h)
+        count = grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]
+        return a + sel[count > 0]
+
+    def overlapping(self, box) -> np.ndarray:
+        """Positions of the anchors whose closed support box meets ``(i0, i1, j0, j1)``."""
+        i0, i1, j0, j1 = box
+        if not len(self.akeys):
+            return np.empty(0, dtype=np.int64)
+        reach_left, reach_right = self.reach
+        a, b, si, ti = self._column_window(i0 - reach_right, i1 + reach_left)
+        x0, x1, y0, y1 = self._box_labels(i0, i1, j0, j1)
+        hit = (si[:, 0] <= x1) & (si[:, 4] >= x0) & (ti[:, 0] <= y1) & (ti[:, 4] >= y0)
+        return a + np.flatnonzero(hit)
+
+    # ------------------------------------------------------------------ rays
+    def knot_indices(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """Index quintuples at index points inside the index range (ray casting)."""
+        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        i, j = pts[:, 0], pts[:, 1]
+        li, lj = self.cl[i], self.rl[j]
+        si = self._rays(self.vrow, (lj << SHIFT) | li, lj, self.cl, pts, "s")
+        ti = self._rays(self.hcol, (li << SHIFT) | lj, li, self.rl, pts, "t")
+        si[:, 2], ti[:, 2] = i, j
+        return si, ti
+
+    @staticmethod
+    def _rays(table: Rope, keys, line, labels, pts, axis):
+        lo = table.searchsorted(keys, side="left")
+        r = lo + (table.take(lo) == keys)  # keys are unique in the table
+        near = table.take(np.concatenate([lo - 2, lo - 1, r, r + 1])).reshape(4, -1)
+        cand = np.stack([near[0], near[1], keys, near[2], near[3]], axis=1)
+        ok = (cand >> SHIFT) == line[:, None]
+        if not ok.all():
+            bad = int(np.flatnonzero(~ok.all(axis=1))[0])
+            raise TMeshError(f"knot inference at index point {tuple(pts[bad].tolist())}: a ray "
+                             f"along {axis} meets fewer than two perpendicular lines")
+        return labels.searchsorted(cand & MASK)
+
+    # ------------------------------------------------------------------ segments
+    def line_intervals(self, horizontal: bool, line: int) -> list[list[int]]:
+        """Edge intervals ``[a, b]`` (indices) on row ``line`` (``horizontal``) or column."""
+        segs, ends, own, other = ((self.hseg, self.hend, self.rl, self.cl) if horizontal
+                                  else (self.vseg, self.vend, self.cl, self.rl))
+        lab = int(own[line])
+        lo = segs.search(lab << SHIFT)
+        hi = segs.search((lab + 1) << SHIFT)
+        if hi <= lo:
+            return []
+        a = other.searchsorted(segs.window(lo, hi) & MASK).tolist()
+        b = other.searchsorted(ends.window(lo, hi)).tolist()
+        return [[x, y] for x, y in zip(a, b)]
+
+    def segments(self, horizontal: bool) -> np.ndarray:
+        """All maximal segments ``(line, a, b)`` in index space, sorted (read-only)."""
+        segs, ends, own, other = ((self.hseg, self.hend, self.rl, self.cl) if horizontal
+                                  else (self.vseg, self.vend, self.cl, self.rl))
+        keys = segs.array()
+        out = np.stack([own.searchsorted(keys >> SHIFT), other.searchsorted(keys & MASK),
+                        other.searchsorted(ends.array())], axis=1).astype(np.int64)
+        out.flags.writeable = False
+        return out
+
+    def _segments_edited(self, horizontal: bool, lines: dict) -> tuple[Rope, Rope]:
+        segs, ends, own, other = ((self.hseg, self.hend, self.rl, self.cl) if horizontal
+                                  else (self.vseg, self.vend, self.cl, self.rl))
+        for line in sorted(lines):
+            lab = int(own[line])
+            lo = segs.search(lab << SHIFT)
+            hi = segs.search((lab + 1) << SHIFT)
+            ivs = np.array(lines[line], dtype=np.int64).reshape(-1, 2)
+            segs = segs.spliced(lo, hi, (np.int64(lab) << SHIFT) | other[ivs[:, 0]])
+            ends = ends.spliced(lo, hi, other[ivs[:, 1]])
+        return segs, ends
+
+    # ------------------------------------------------------------------ edits
+    def edited(self, points, bits, rows: dict, cols: dict) -> tuple["LocalTables", AnchorSplice]:
+        """The tables after an edit: the sorted distinct index ``points`` now have the edge
+        flags ``bits``; ``rows``/``cols`` give the new intervals of every modified line.
+        Returns the new tables and the anchor splice from these anchors to the new ones."""
+        cl, rl = self.cl, self.rl
+        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        nbits = np.asarray(bits, dtype=np.int8).reshape(-1)
+        li, lj = cl[pts[:, 0]], rl[pts[:, 1]]
+        ckeys = (li << SHIFT) | lj  # sorted: the points are (i, j)-lexicographic
+        rkeys = (lj << SHIFT) | li
+        order = np.argsort(rkeys, kind="stable")
+        onv = (nbits & (UP | DOWN)) != 0
+        onh = (nbits & (LEFT | RIGHT)) != 0
+        vrow = _patch(self.vrow, rkeys[order], onv[order])
+        hcol = _patch(self.hcol, ckeys, onh)
+        hseg, hend = self._segments_edited(True, rows)
+        vseg, vend = self._segments_edited(False, cols)
+
+        m, n = self.M, self.N
+        region = ((pts[:, 0] >= 2) & (pts[:, 0] <= m - 2) & (pts[:, 1] >= 2) & (pts[:, 1] <= n - 2))
+        amod = ckeys[region]
+        akeys, si, ti = self.akeys, self.si, self.ti
+        splice = AnchorSplice.identity(len(akeys))
+        if len(amod):
+            apos, ahit = _locate(akeys, amod)
+            lo, hi = int(apos[0]), int(apos[-1] + ahit[-1])
+            _, _, (wkeys, worigin) = _patch_window(
+                akeys.window(lo, hi), amod, apos - lo, ahit, _is_vertex_bits(nbits[region]),
+                (np.arange(lo, hi), np.where(ahit, apos, -1)))
+            splice = AnchorSplice(lo, hi, worigin, len(akeys))
+            akeys = akeys.spliced(lo, hi, wkeys)
+            kept = worigin >= 0
+            wsi, wti = np.zeros((len(wkeys), 5), np.int64), np.zeros((len(wkeys), 5), np.int64)
+            wsi[kept], wti[kept] = si.take(worigin[kept]), ti.take(worigin[kept])
+            si, ti = si.spliced(lo, hi, wsi), ti.spliced(lo, hi, wti)
+        touched = splice.new_positions(self.supporting(pts))
+        fresh = splice.lo + np.flatnonzero(splice.window < 0)
+        redo = np.union1d(touched[touched >= 0], fresh)
+        out = replace(self, vrow=vrow, hcol=hcol, hseg=hseg, hend=hend, vseg=vseg, vend=vend,
+                      akeys=akeys, si=si, ti=ti)
+        if len(redo):
+            qs, qt = out.knot_indices(out.anchor_points(redo))
+            left, right = self.reach
+            left = max(left, int((qs[:, 2] - qs[:, 0]).max()))
+            right = max(right, int((qs[:, 4] - qs[:, 2]).max()))
+            out = replace(out, si=si.with_rows(redo, cl[qs]), ti=ti.with_rows(redo, rl[qt]),
+                          reach=(left, right))  # an upper bound serves as a search window
+        return out, splice
+
+    def with_line(self, axis: int, idx: int) -> "LocalTables | None":
+        """The tables after inserting an empty index line at ``idx`` (0: a column), or
+        None when the neighbouring labels leave no gap (then build the tables anew).
+
+        Keys stay; the points where edges cross the new line straight through are added
+        to the crossing table along it."""
+        labels = self.cl if axis == 0 else self.rl
+        left, right = int(labels[idx - 1]), int(labels[idx])
+        if right - left < 2:
+            return None
+        lab = (left + right) // 2
+        new_labels = np.insert(labels, idx, lab)
+        new_labels.flags.writeable = False
+        # an edge crosses the new line where it runs from line idx - 1 to line idx: at the
+        # points of line idx on such edges that do not start a segment there
+        table, segs = (self.hcol, self.hseg) if axis == 0 else (self.vrow, self.vseg)
+        a = table.search(right << SHIFT)
+        b = table.search((right + 1) << SHIFT)
+        across = table.window(a, b) & MASK
+        starts = (across << SHIFT) | right
+        pos = segs.searchsorted(starts)
+        starting = (pos < len(segs)) & (segs.take(np.minimum(pos, max(len(segs) - 1, 0))) == starts) \
+            if len(segs) else np.zeros(len(starts), dtype=bool)
+        added = (np.int64(lab) << SHIFT) | across[~starting]
+        table = table.spliced(a, a, added)
+        if axis == 0:  # a support box may now span one more column
+            return replace(self, cl=new_labels, hcol=table,
+                           reach=(self.reach[0] + 1, self.reach[1] + 1))
+        return replace(self, rl=new_labels, vrow=table)
