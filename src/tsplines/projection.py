@@ -174,11 +174,14 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
         return None
     changed = np.zeros(len(to_old), dtype=bool)
     changed[unknown] = True
-    h_new = np.empty((len(to_old), h_old.shape[1]))
-    h_new[~changed] = h_old[to_old[~changed]]
-    h_new[unknown] = sol
-    w = h_new[:, -1]
-    return TSpline._trusted(new_mesh.without_empty_lines() if compact else new_mesh,
-                            h_new[:, :-1] / w[:, None], w)
+    # the unchanged points are copied as they are (not as w * x / w)
+    cp = np.empty((len(to_old), surface.dim))
+    w = np.empty(len(to_old))
+    cp[~changed] = surface.control_points[to_old[~changed]]
+    w[~changed] = surface.weights[to_old[~changed]]
+    w[unknown] = sol[:, -1]
+    cp[unknown] = sol[:, :-1] / sol[:, -1:]
+    return TSpline._trusted(new_mesh.without_empty_lines() if compact else new_mesh, cp, w,
+                            copy=False)
 
 

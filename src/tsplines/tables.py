@@ -19,7 +19,7 @@ from these tables, or from the parent mesh's arrays, only when they are first us
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -88,6 +88,8 @@ class LocalTables:
     si: Rope
     ti: Rope
     reach: tuple[int, int]
+    # per line, its intervals once read (see line_intervals); dropped by every edit
+    _intervals: dict = field(default_factory=dict, repr=False)
 
     # ------------------------------------------------------------------ building
     @classmethod
@@ -228,18 +230,41 @@ class LocalTables:
         return labels.searchsorted(cand & MASK)
 
     # ------------------------------------------------------------------ segments
-    def line_intervals(self, horizontal: bool, line: int) -> list[list[int]]:
-        """Edge intervals ``[a, b]`` (indices) on row ``line`` (``horizontal``) or column."""
+    @property
+    def lists(self) -> tuple[list[int], list[int], dict[int, int], dict[int, int]]:
+        """The column and row labels as Python lists, and label -> index dicts."""
+        got = self.__dict__.get("_lists")
+        if got is None:
+            cl, rl = self.cl.tolist(), self.rl.tolist()
+            got = self.__dict__["_lists"] = (cl, rl, {x: k for k, x in enumerate(cl)},
+                                             {x: k for k, x in enumerate(rl)})
+        return got
+
+    def line_intervals(self, horizontal: bool, line: int) -> tuple[tuple[int, int], ...]:
+        """Edge intervals ``(a, b)`` (indices) on row ``line`` (``horizontal``) or column."""
+        got = self._intervals.get((horizontal, line))
+        if got is not None:
+            return got
         segs, ends, own, other = ((self.hseg, self.hend, self.rl, self.cl) if horizontal
                                   else (self.vseg, self.vend, self.cl, self.rl))
         lab = int(own[line])
         lo = segs.search(lab << SHIFT)
         hi = segs.search((lab + 1) << SHIFT)
-        if hi <= lo:
-            return []
-        a = other.searchsorted(segs.window(lo, hi) & MASK).tolist()
-        b = other.searchsorted(ends.window(lo, hi)).tolist()
-        return [[x, y] for x, y in zip(a, b)]
+        got = ()
+        if hi > lo:
+            a = other.searchsorted(segs.window(lo, hi) & MASK).tolist()
+            b = other.searchsorted(ends.window(lo, hi)).tolist()
+            got = tuple(zip(a, b))
+        self._intervals[(horizontal, line)] = got
+        return got
+
+    def used_lines(self) -> tuple[np.ndarray, np.ndarray]:
+        """Whether each column / row carries an edge of its own (boolean arrays)."""
+        out = []
+        for segs, labels in ((self.vseg, self.cl), (self.hseg, self.rl)):
+            lo = segs.searchsorted(labels << SHIFT)
+            out.append(segs.searchsorted((labels + 1) << SHIFT) > lo)
+        return out[0], out[1]
 
     def segments(self, horizontal: bool) -> np.ndarray:
         """All maximal segments ``(line, a, b)`` in index space, sorted (read-only)."""
@@ -303,7 +328,7 @@ class LocalTables:
         fresh = splice.lo + np.flatnonzero(splice.window < 0)
         redo = np.union1d(touched[touched >= 0], fresh)
         out = replace(self, vrow=vrow, hcol=hcol, hseg=hseg, hend=hend, vseg=vseg, vend=vend,
-                      akeys=akeys, si=si, ti=ti)
+                      akeys=akeys, si=si, ti=ti, _intervals={})
         if len(redo):
             qs, qt = out.knot_indices(out.anchor_points(redo))
             left, right = self.reach
@@ -311,6 +336,8 @@ class LocalTables:
             right = max(right, int((qs[:, 4] - qs[:, 2]).max()))
             out = replace(out, si=si.with_rows(redo, cl[qs]), ti=ti.with_rows(redo, rl[qt]),
                           reach=(left, right))  # an upper bound serves as a search window
+        if "_lists" in self.__dict__:  # the labels are the same
+            out.__dict__["_lists"] = self.__dict__["_lists"]
         return out, splice
 
     def with_line(self, axis: int, idx: int) -> "LocalTables | None":
@@ -339,6 +366,6 @@ class LocalTables:
         added = (np.int64(lab) << SHIFT) | across[~starting]
         table = table.spliced(a, a, added)
         if axis == 0:  # a support box may now span one more column
-            return replace(self, cl=new_labels, hcol=table,
+            return replace(self, cl=new_labels, hcol=table, _intervals={},
                            reach=(self.reach[0] + 1, self.reach[1] + 1))
-        return replace(self, rl=new_labels, vrow=table)
+        return replace(self, rl=new_labels, vrow=table, _intervals={})

@@ -939,10 +939,13 @@ class TMesh:
         Such a line meets no ray and no anchor, so the blending functions are unchanged;
         anchor order is preserved (indices above a dropped line shift down).
         """
-        used_cols = np.zeros(self.M + 1, dtype=bool)
-        used_rows = np.zeros(self.N + 1, dtype=bool)
-        used_cols[self._v[:, 0]] = True
-        used_rows[self._h[:, 0]] = True
+        if "_hot" in self.__dict__:  # a search per line, no array of the mesh's size
+            used_cols, used_rows = self._hot.used_lines()
+        else:
+            used_cols = np.zeros(self.M + 1, dtype=bool)
+            used_rows = np.zeros(self.N + 1, dtype=bool)
+            used_cols[self._v[:, 0]] = True
+            used_rows[self._h[:, 0]] = True
         # a horizontal segment passing a column does not make the column used
         if used_cols.all() and used_rows.all():
             return self

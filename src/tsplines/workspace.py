@@ -59,7 +59,7 @@ class Workspace:
         self.modified_points: set[tuple[int, int]] = set()
         self._tables = tables = base._hot
         self._vrow, self._hcol = tables.vrow, tables.hcol
-        self._cl, self._rl = tables.cl.tolist(), tables.rl.tolist()
+        self._cl, self._rl, self._col_of, self._row_of = tables.lists
         # inferred quintuples, indexed by column and by row for invalidation
         self._memo: dict[tuple[int, int], tuple] = {}
         self._memo_cols: dict[int, set[int]] = {}
@@ -82,8 +82,9 @@ class Workspace:
     def _load(self, store, starts, horizontal, line):
         got = store.get(line)
         if got is None:
-            got = store[line] = self._tables.line_intervals(horizontal, line)
-            starts[line] = [a for a, _ in got]
+            ivs = self._tables.line_intervals(horizontal, line)
+            got = store[line] = [[a, b] for a, b in ivs]
+            starts[line] = [a for a, _ in ivs]
         return got
 
     def row(self, j: int) -> list[list[int]]:
@@ -193,37 +194,51 @@ class Workspace:
         self._touch(False, i, a, b)
 
     # ------------------------------------------------------------------ rays
-    def _next(self, table, line_label, pos_label, labels, pos, step, modified, ordered, covers,
-              count=2):
-        """First ``count`` positions beyond ``pos`` (direction ``step``) on a line: the
-        base mesh's crossings (keys ``line_label << SHIFT | label``, the labels of the
-        positions in ``labels``) on unmodified lines, merged with the modified lines
-        (sorted in ``ordered``) that cross the line now."""
+    def _on_horizontal_at(self, j: int, i: int) -> bool:
+        return self.on_horizontal(i, j)
+
+    def _next(self, table, line_label, pos_label, index_of, line, pos, step, modified, ordered,
+              covers, count=2):
+        """First ``count`` positions beyond ``pos`` (direction ``step``) on ``line``: the
+        base mesh's crossings (keys ``line_label << SHIFT | label``; ``index_of`` maps a
+        label to its index) on unmodified lines, merged with the modified lines (sorted in
+        ``ordered``) that cross the line now (``covers(c, line)``)."""
         key = (line_label << SHIFT) | pos_label
-        # walk the table's pieces from the key (the tables end in sentinels, so a walk
-        # stops on its line's end)
-        pieces = table.pieces
-        k, off = table.cursor(key, side="right" if step > 0 else "left")
-        arr = pieces[k]
-        if step < 0:
-            off -= 1
+        side = "right" if step > 0 else "left"
         found: list[int] = []
-        while len(found) < count:
-            if off < 0:
-                k -= 1
-                arr = pieces[k]
-                off = len(arr) - 1
-            elif off >= len(arr):
-                k += 1
-                arr = pieces[k]
-                off = 0
-            v = int(arr[off])
-            if v >> SHIFT != line_label:
-                break
-            off += step
-            c = bisect_left(labels, v & MASK)
-            if c not in modified:
-                found.append(c)
+        pieces = table.pieces
+        # walk the table from the key; it ends in sentinels, so a walk stops on the line
+        if len(pieces) == 1:
+            arr = pieces[0]
+            p = int(arr.searchsorted(key, side=side)) - (step < 0)
+            while len(found) < count:
+                v = int(arr[p])
+                if v >> SHIFT != line_label:
+                    break
+                p += step
+                c = index_of[v & MASK]
+                if c not in modified:
+                    found.append(c)
+        else:
+            k, off = table.cursor(key, side=side)
+            arr = pieces[k]
+            off -= step < 0
+            while len(found) < count:
+                if off < 0:
+                    k -= 1
+                    arr = pieces[k]
+                    off = len(arr) - 1
+                elif off >= len(arr):
+                    k += 1
+                    arr = pieces[k]
+                    off = 0
+                v = int(arr[off])
+                if v >> SHIFT != line_label:
+                    break
+                off += step
+                c = index_of[v & MASK]
+                if c not in modified:
+                    found.append(c)
         # modified lines beyond the last base crossing needed cannot be among the first
         limit = found[-1] if len(found) == count else None
         q = bisect_right(ordered, pos) if step > 0 else bisect_left(ordered, pos) - 1
@@ -232,7 +247,7 @@ class Workspace:
             c = ordered[q]
             if limit is not None and (c - limit) * step > 0:
                 break
-            if covers(c):
+            if covers(c, line):
                 found.append(c)
                 mods += 1
             q += step
@@ -243,13 +258,13 @@ class Workspace:
 
     def ray_s(self, i: int, j: int, step: int, count: int = 2) -> list[int]:
         """Columns of the first vertical edges met from ``(i, j)`` toward ``step * s``."""
-        return self._next(self._vrow, self._rl[j], self._cl[i], self._cl, i, step, self.mod_cols,
-                          self._mod_cols_sorted, lambda c: self.on_vertical(c, j), count)
+        return self._next(self._vrow, self._rl[j], self._cl[i], self._col_of, j, i, step,
+                          self.mod_cols, self._mod_cols_sorted, self.on_vertical, count)
 
     def ray_t(self, i: int, j: int, step: int, count: int = 2) -> list[int]:
         """Rows of the first horizontal edges met from ``(i, j)`` toward ``step * t``."""
-        return self._next(self._hcol, self._cl[i], self._rl[j], self._rl, j, step, self.mod_rows,
-                          self._mod_rows_sorted, lambda r: self.on_horizontal(i, r), count)
+        return self._next(self._hcol, self._cl[i], self._rl[j], self._row_of, i, j, step,
+                          self.mod_rows, self._mod_rows_sorted, self._on_horizontal_at, count)
 
     def infer(self, i: int, j: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """Index quintuples inferred at ``(i, j)`` in the current (edited) mesh."""
