@@ -366,6 +366,14 @@ class LocalTables:
         added = (np.int64(lab) << SHIFT) | across[~starting]
         table = table.spliced(a, a, added)
         if axis == 0:  # a support box may now span one more column
-            return replace(self, cl=new_labels, hcol=table, _intervals={},
-                           reach=(self.reach[0] + 1, self.reach[1] + 1))
-        return replace(self, rl=new_labels, vrow=table, _intervals={})
+            out = replace(self, cl=new_labels, hcol=table, _intervals={},
+                          reach=(self.reach[0] + 1, self.reach[1] + 1))
+        else:
+            out = replace(self, rl=new_labels, vrow=table, _intervals={})
+        if "_lists" in self.__dict__:  # the other direction's labels are the same
+            lists = list(self.__dict__["_lists"])
+            changed = lists[axis][:]
+            changed.insert(idx, lab)
+            lists[axis], lists[axis + 2] = changed, {x: k for k, x in enumerate(changed)}
+            out.__dict__["_lists"] = tuple(lists)
+        return out
