@@ -6,7 +6,16 @@ the repository changes) into a temporary folder and imported as the package
 same parameters, with interleaved repeats. Reports times, speed-ups and the largest
 difference between the two versions' results. Not part of ``run_all.py``.
 
-Run: ``.venv/bin/python bench/bench_compare.py REV`` (e.g. ``HEAD`` or a commit id).
+With ``--local`` it compares the local operations instead, on the meshes of
+``bench_insert.py`` (about 10^2 ... 10^5 anchors): one ``insert`` at an existing-knot edge
+point and at a new knot value, each from the same input surface, and one ``remove``
+decision for a just-inserted point (the surfaces of ``bench_remove.py``); both versions
+alternate call by call (``--calls`` per size and kind, after a warm-up call that builds
+the input's tables). Reports the medians, the ratio new / base and the largest difference
+between the two versions' new control points.
+
+Run: ``.venv/bin/python bench/bench_compare.py REV`` (e.g. ``HEAD`` or a commit id),
+``.venv/bin/python bench/bench_compare.py REV --local``.
 """
 
 from __future__ import annotations
@@ -53,9 +62,78 @@ def rel(a, b) -> float:
     return float(np.abs(a - b).max() / max(1.0, float(np.abs(b).max())))
 
 
+def compare_local(lib: dict, commit: str, calls: int, sides, seed: int) -> None:
+    """``--local``: insert and remove, both versions alternating call by call."""
+    import gc
+    import statistics
+    from bench_insert import Case
+    from bench_remove import refined_surface
+
+    def timed(fn):
+        gc.collect()
+        t0 = time.perf_counter()
+        out = fn()
+        return time.perf_counter() - t0, out
+
+    def versions(k):  # alternate which version goes first
+        return ("base", "new") if k % 2 else ("new", "base")
+
+    rows = []
+    for side in sides:
+        case = Case(side, seed)
+        surf = {k: m.TSpline(m.TMesh(case.S, case.T, case.h, case.v), case.cp) for k, m in lib.items()}
+        jobs = []
+        for kind in ("existing", "new"):
+            rng = np.random.default_rng([seed, side, 11 if kind == "existing" else 12])
+            pts = (case.existing_points if kind == "existing" else case.new_points)(rng, calls + 1)
+            jobs.append((f"insert ({kind} knot values)", surf,
+                         lambda m, s, p: m.insert(s, *p).surface, pts))
+        refined, idx, _ = refined_surface(case, min(40, len(case.blocks)), seed)
+        rm = refined.tmesh
+        rsurf = {k: m.TSpline(m.TMesh(rm.s_knots, rm.t_knots, rm.horizontal, rm.vertical),
+                              refined.control_points) for k, m in lib.items()}
+        jobs.append(("remove (decision, removable point)", rsurf,
+                     lambda m, s, p: m.remove(s, p).removable, [idx[k % len(idx)] for k in range(calls + 1)]))
+        for name, surfaces, op, pts in jobs:
+            for k, m in lib.items():
+                op(m, surfaces[k], pts[0])  # warm-up: the input's tables
+            times = {"base": [], "new": []}
+            diff = 0.0
+            for q, p in enumerate(pts[1:]):
+                out = {}
+                for k in versions(q):
+                    dt, out[k] = timed(lambda: op(lib[k], surfaces[k], p))
+                    times[k].append(dt)
+                if isinstance(out["new"], bool):
+                    if out["new"] != out["base"]:
+                        raise SystemExit(f"{name}: the versions disagree at {p}")
+                else:
+                    diff = max(diff, rel(out["new"].control_points, out["base"].control_points))
+            b, a = statistics.median(times["base"]), statistics.median(times["new"])
+            rows.append((len(surfaces["new"]), name, b, a, diff))
+            emit({"bench": "compare", "record": "local", "base_rev": commit, "operation": name,
+                  "anchors": len(surfaces["new"]), "calls": calls, "base_s": b, "new_s": a,
+                  "new_over_base": a / b, "max_difference": diff})
+            print(f"# {len(surfaces['new'])} anchors, {name}: base {fmt_s(b)}, new {fmt_s(a)}",
+                  flush=True)
+    print()
+    print(f"Median of {calls} calls per row, the two versions alternating call by call:")
+    print()
+    print(f"| anchors | operation | base {commit} | new (working tree) | new / base "
+          "| max difference of the new control points |")
+    print("|---:|---|---:|---:|---:|---:|")
+    for n, name, b, a, d in rows:
+        print(f"| {n} | {name} | {fmt_s(b)} | {fmt_s(a)} | {a / b:.2f} | "
+              + ("(same decisions)" if name.startswith("remove") else f"{d:.1e}") + " |")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("rev", help="git revision to compare the working tree against")
+    ap.add_argument("--local", action="store_true",
+                    help="compare insert and remove (bench_insert's meshes) instead")
+    ap.add_argument("--calls", type=int, default=60, help="--local: calls per size and kind")
+    ap.add_argument("--quick", action="store_true", help="--local: the two small meshes only")
     ap.add_argument("--points", type=int, default=10 ** 6)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=20240611)
@@ -71,6 +149,12 @@ def main(argv=None) -> None:
         base = load_revision(args.rev, Path(tmp))
         print(f"# base: {args.rev} ({commit}); new: the working tree "
               f"({Path(tsplines.__file__).parent})")
+        if args.local:
+            compare_local({"base": base, "new": tsplines}, commit, args.calls,
+                          (11, 34) if args.quick else (11, 34, 107, 338), args.seed)
+            print_json("compare")
+            print(f"\n(bench_compare finished in {time.perf_counter() - t_start:.1f} s)")
+            return
         ku, kv, cp = make_bspline(args.seed)
         q = make_queries(args.points, args.seed)
         lib = {"base": base, "new": tsplines}

@@ -5,6 +5,7 @@ from the local tables. All must equal what a fresh mesh with the same segments
 computes, after every insertion and removal."""
 
 from fractions import Fraction as F
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from hypothesis import given, strategies as st
 
 import tsplines
 from tsplines import TMesh
+from tsplines import rope as rope_module
 from tsplines.testing import random_tspline
 
 # tables seeded by local edits; _support_reach may be an upper bound (a search window)
@@ -80,10 +82,17 @@ def _edge_point(surface, rng, new_value: bool):
     return s, t
 
 
-@given(seed=st.integers(0, 10_000), steps=st.integers(2, 8), arrays=st.booleans())
-def test_tables_after_insertions_and_removals(seed, steps, arrays):
+@given(seed=st.integers(0, 10_000), steps=st.integers(2, 8), arrays=st.booleans(),
+       pieces=st.booleans())
+def test_tables_after_insertions_and_removals(seed, steps, arrays, pieces):
     """``arrays``: check (and so build) every mesh's arrays, then the next edit patches
-    them; otherwise only the local tables, so a chain of edits never builds arrays."""
+    them; otherwise only the local tables, so a chain of edits never builds arrays.
+    ``pieces``: ropes keep their pieces however short (as on large meshes)."""
+    with mock.patch.object(rope_module, "SMALL", 0 if pieces else rope_module.SMALL):
+        _edits(seed, steps, arrays)
+
+
+def _edits(seed, steps, arrays):
     rng = np.random.default_rng(seed)
     current = random_tspline(7, 7, 3, seed=seed, removals=int(rng.integers(0, 6)))
     current.tmesh.anchor_knot_indices  # the tables a first edit patches

@@ -5,6 +5,7 @@ ropes on first use. Oracles: plain numpy arrays, freshly built meshes, dense sur
 import dataclasses
 import pickle
 from fractions import Fraction as F
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from hypothesis import given, settings, strategies as st
 
 import tsplines
 from tsplines import TMesh, TSpline
+from tsplines import rope as rope_module
 from tsplines.rope import MAX_PIECES, Rope
 from tsplines.testing import max_relative_deviation, random_tspline, sample_params
 
@@ -34,8 +36,25 @@ def _sorted_splices(rng, ref, rope, count):
     return ref, rope
 
 
+def pieces_always():
+    """Ropes keep their pieces however short (by default a short rope is one piece), so
+    that small test meshes exercise the paths of large ones."""
+    return mock.patch.object(rope_module, "SMALL", 0)
+
+
 @given(seed=st.integers(0, 10_000), edits=st.integers(0, 12), materialise=st.booleans())
 def test_rope_reads_like_the_array_it_stands_for(seed, edits, materialise):
+    with pieces_always():
+        _rope_reads_like_its_array(seed, edits, materialise)
+
+
+def test_a_short_rope_stays_one_piece():
+    rope = Rope.of(np.arange(10)).spliced(3, 5, np.array([100]))
+    assert rope.n_pieces == 1
+    np.testing.assert_array_equal(rope.array(), [0, 1, 2, 100, 5, 6, 7, 8, 9])
+
+
+def _rope_reads_like_its_array(seed, edits, materialise):
     rng = np.random.default_rng(seed)
     ref = np.unique(rng.integers(0, 200, int(rng.integers(1, 60)))).astype(np.int64)
     start = Rope.of(ref)
@@ -144,10 +163,18 @@ def test_insertions_in_one_gap_stay_exact():
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 10_000))
-def test_a_chain_of_insertions_builds_no_arrays(seed):
+@given(seed=st.integers(0, 10_000), pieces=st.booleans())
+def test_a_chain_of_insertions_builds_no_arrays(seed, pieces):
     """Each insertion starts from the last result; no mesh array is built on the way,
     and the end result matches a fresh build and the original surface."""
+    if pieces:
+        with pieces_always():
+            _chain(seed)
+    else:
+        _chain(seed)
+
+
+def _chain(seed):
     rng = np.random.default_rng(seed)
     surf = random_tspline(7, 7, 3, seed=seed, removals=int(rng.integers(0, 6)),
                           rational=bool(seed % 2))

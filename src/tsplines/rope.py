@@ -17,6 +17,7 @@ from bisect import bisect_left, bisect_right
 import numpy as np
 
 MAX_PIECES = 256  # compaction bound: an edit copies at most this many piece references
+SMALL = 4096  # rows: a rope this short stays one piece (a copy is cheaper than pieces)
 
 
 class Rope:
@@ -183,8 +184,8 @@ class Rope:
             pieces.append(self.pieces[b][hi - self.starts[b]:])
             pieces += self.pieces[b + 1:]
         out = Rope(pieces, self._empty)
-        if out.n_pieces > MAX_PIECES:
-            return Rope.of(out.array())
+        if out.n_pieces > MAX_PIECES or (out.n_pieces > 1 and len(out) <= SMALL):
+            return Rope.of(out.array(), share=True)
         return out
 
     def with_rows(self, positions, rows) -> "Rope":

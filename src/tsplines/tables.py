@@ -240,8 +240,9 @@ class LocalTables:
                                              {x: k for k, x in enumerate(rl)})
         return got
 
-    def line_intervals(self, horizontal: bool, line: int) -> tuple[tuple[int, int], ...]:
-        """Edge intervals ``(a, b)`` (indices) on row ``line`` (``horizontal``) or column."""
+    def line_intervals(self, horizontal: bool, line: int) -> tuple[tuple, list[int]]:
+        """Edge intervals ``(a, b)`` (indices) on row ``line`` (``horizontal``) or column,
+        and their starts (shared: never change them)."""
         got = self._intervals.get((horizontal, line))
         if got is not None:
             return got
@@ -250,11 +251,11 @@ class LocalTables:
         lab = int(own[line])
         lo = segs.search(lab << SHIFT)
         hi = segs.search((lab + 1) << SHIFT)
-        got = ()
+        got = ((), [])
         if hi > lo:
             a = other.searchsorted(segs.window(lo, hi) & MASK).tolist()
             b = other.searchsorted(ends.window(lo, hi)).tolist()
-            got = tuple(zip(a, b))
+            got = (tuple(zip(a, b)), a)
         self._intervals[(horizontal, line)] = got
         return got
 

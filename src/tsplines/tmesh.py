@@ -219,7 +219,11 @@ class _Table:
         d = obj.__dict__
         pending = d.pop("_pending", None)
         if pending is not None:
-            pending(obj)
+            try:
+                pending(obj)
+            except BaseException:  # keep it for the next read (it fills the segments)
+                d["_pending"] = pending
+                raise
             if self.name in d:
                 return d[self.name]
         value = d[self.name] = self.build(obj)

@@ -18,27 +18,32 @@ from .tables import MASK, SHIFT
 from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, _POPCOUNT, _L_CORNERS
 
 
-def _merge(intervals: list[list[int]]) -> list[list[int]]:
-    out: list[list[int]] = []
+# a line's edges: sorted disjoint intervals (a, b), never changed in place (an edit
+# replaces the line's tuple), so workspaces share them with the mesh's tables
+Intervals = tuple[tuple[int, int], ...]
+
+
+def _merge(intervals) -> Intervals:
+    out: list[tuple[int, int]] = []
     for a, b in sorted(intervals):
         if out and a <= out[-1][1]:
-            out[-1][1] = max(out[-1][1], b)
+            out[-1] = (out[-1][0], max(out[-1][1], b))
         else:
-            out.append([a, b])
-    return out
+            out.append((a, b))
+    return tuple(out)
 
 
-def _subtract(intervals: list[list[int]], a: int, b: int) -> list[list[int]]:
+def _subtract(intervals: Intervals, a: int, b: int) -> Intervals:
     out = []
     for x, y in intervals:
         if y <= a or x >= b:
-            out.append([x, y])
+            out.append((x, y))
             continue
         if x < a:
-            out.append([x, a])
+            out.append((x, a))
         if y > b:
-            out.append([b, y])
-    return out
+            out.append((b, y))
+    return tuple(out)
 
 
 class Workspace:
@@ -48,8 +53,8 @@ class Workspace:
         self.base = base
         self.M, self.N = base.M, base.N
         # per touched line: sorted disjoint intervals [a, b] and their starts (for bisect)
-        self._rows: dict[int, list[list[int]]] = {}
-        self._cols: dict[int, list[list[int]]] = {}
+        self._rows: dict[int, Intervals] = {}
+        self._cols: dict[int, Intervals] = {}
         self._row_starts: dict[int, list[int]] = {}
         self._col_starts: dict[int, list[int]] = {}
         self.mod_rows: set[int] = set()
@@ -68,9 +73,9 @@ class Workspace:
     def copy(self) -> "Workspace":
         """An independent workspace with the same edits (on the same base)."""
         out = Workspace(self.base)
-        for name in ("_rows", "_cols"):
-            getattr(out, name).update({k: [list(x) for x in v] for k, v in getattr(self, name).items()})
-        out._row_starts.update(self._row_starts)  # lists are replaced, never changed
+        out._rows.update(self._rows)  # intervals and starts are replaced, never changed
+        out._cols.update(self._cols)
+        out._row_starts.update(self._row_starts)
         out._col_starts.update(self._col_starts)
         out.mod_rows, out.mod_cols = set(self.mod_rows), set(self.mod_cols)
         out._mod_rows_sorted = list(self._mod_rows_sorted)
@@ -82,17 +87,16 @@ class Workspace:
     def _load(self, store, starts, horizontal, line):
         got = store.get(line)
         if got is None:
-            ivs = self._tables.line_intervals(horizontal, line)
-            got = store[line] = [[a, b] for a, b in ivs]
-            starts[line] = [a for a, _ in ivs]
+            got, starts[line] = self._tables.line_intervals(horizontal, line)
+            store[line] = got
         return got
 
-    def row(self, j: int) -> list[list[int]]:
-        """Horizontal edge intervals ``[i0, i1]`` on row ``j`` (sorted, disjoint)."""
+    def row(self, j: int) -> Intervals:
+        """Horizontal edge intervals ``(i0, i1)`` on row ``j`` (sorted, disjoint)."""
         return self._load(self._rows, self._row_starts, True, j)
 
-    def col(self, i: int) -> list[list[int]]:
-        """Vertical edge intervals ``[j0, j1]`` on column ``i`` (sorted, disjoint)."""
+    def col(self, i: int) -> Intervals:
+        """Vertical edge intervals ``(j0, j1)`` on column ``i`` (sorted, disjoint)."""
         return self._load(self._cols, self._col_starts, False, i)
 
     def _interval_end(self, horizontal: bool, line: int, x: int) -> int:
@@ -169,20 +173,20 @@ class Workspace:
         # strip, so that no T-junction points into it (TMesh validity)
         return (2 if a == 3 else a), (last - 2 if b == last - 3 else b)
 
-    def _set_row(self, j: int, ivs: list[list[int]]):
+    def _set_row(self, j: int, ivs: Intervals):
         self._rows[j], self._row_starts[j] = ivs, [a for a, _ in ivs]
 
-    def _set_col(self, i: int, ivs: list[list[int]]):
+    def _set_col(self, i: int, ivs: Intervals):
         self._cols[i], self._col_starts[i] = ivs, [a for a, _ in ivs]
 
     def add_h(self, j: int, a: int, b: int):
         a, b = self._across_strip(a, b, self.M)
-        self._set_row(j, _merge(self.row(j) + [[a, b]]))
+        self._set_row(j, _merge(self.row(j) + ((a, b),)))
         self._touch(True, j, a, b)
 
     def add_v(self, i: int, a: int, b: int):
         a, b = self._across_strip(a, b, self.N)
-        self._set_col(i, _merge(self.col(i) + [[a, b]]))
+        self._set_col(i, _merge(self.col(i) + ((a, b),)))
         self._touch(False, i, a, b)
 
     def remove_h(self, j: int, a: int, b: int):
