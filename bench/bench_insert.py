@@ -31,7 +31,10 @@ separately (median over ``--fresh`` freshly constructed surfaces, each with a di
 point); then the median (and min) of single calls at further random points on one and
 the same input surface, every call from that surface (never chained). One result per
 mesh and kind is checked against the input surface at 2000 sample parameters (outside
-the timing).
+the timing). The local work of each call is counted in an untimed replay: the knot
+quintuples its refinement loop inferred (``Workspace._infer`` calls); on the 10^2 mesh
+the refinement of a new knot value reaches the boundary and does about half the work of
+the larger meshes, so "per inference" compares like with like.
 
 Timing of ``chain``, per mesh: one freshly constructed surface, warmed by one insertion
 whose result is discarded (so the first-call table building of the input is not in the
@@ -71,6 +74,7 @@ import sys
 import time
 from fractions import Fraction
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -80,6 +84,7 @@ from _util import ROOT, _runs, add_common_options, begin, emit, fmt_s, print_jso
 
 from tsplines import RefinementError, TMesh, TSpline, insert  # noqa: E402
 from tsplines.testing import max_relative_deviation, sample_params  # noqa: E402
+from tsplines.workspace import Workspace  # noqa: E402
 
 SIDES = (11, 34, 107, 338)  # about 1e2, 1e3, 1e4, 1e5 anchors
 QUICK_SIDES = (11, 34)
@@ -246,6 +251,8 @@ def run_case(case: Case, kind: str, calls: int, fresh: int, seed: int) -> dict:
         dt, res = timed(lambda: insert(surf, *p))
         times.append(dt)
         added.append(len(res.surface) - case.n)
+    work = inferences(surf, pts[fresh:])
+    per_inference = [t / w for t, w in zip(times, work)]
     row = {"bench": "insert", "record": "insert", "kind": kind, "side": case.side,
            "anchors": case.n, "t_junctions": case.n_tj, "M": case.M, "N": case.N,
            "first_call_s": statistics.median(firsts), "first_calls_s": firsts,
@@ -253,11 +260,33 @@ def run_case(case: Case, kind: str, calls: int, fresh: int, seed: int) -> dict:
            "median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
            "mean_s": statistics.fmean(times), "calls": len(times), "fresh_surfaces": fresh,
            "anchors_added_median": statistics.median(added), "anchors_added_max": max(added),
+           "inferences_median": statistics.median(work),
+           "per_inference_median_s": statistics.median(per_inference),
            "max_rel_deviation_checked": dev}
     if dev > 1e-12:
         raise SystemExit(f"insertion changed the surface: deviation {dev:.3e} (side {case.side})")
     emit(row)
     return row
+
+
+def inferences(surf: TSpline, pts) -> list[int]:
+    """The local work of each insertion: how many knot quintuples its refinement loop
+    inferred (``Workspace._infer`` calls, counted in a replay outside the timing; the
+    insertions are deterministic)."""
+    counts = [0]
+    real = Workspace._infer
+
+    def counted(self, i, j):
+        counts[0] += 1
+        return real(self, i, j)
+
+    out = []
+    with mock.patch.object(Workspace, "_infer", counted):
+        for p in pts:
+            counts[0] = 0
+            insert(surf, *p)
+            out.append(counts[0])
+    return out
 
 
 def run_chain(case: Case, calls: int, seed: int) -> dict:
@@ -338,13 +367,15 @@ def report(rows) -> dict:
           "fresh surfaces), then median (min) of single calls on the same input surface:")
     print()
     print("| anchors | T-junctions | kind | first call | same point again | median | min "
-          "| calls | anchors added (median, max) |")
-    print("|---:|---:|---|---:|---:|---:|---:|---:|---:|")
+          "| calls | anchors added (median, max) | knot inferences (median) "
+          "| median per inference |")
+    print("|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in (r for r in rows if r["kind"] != "chain"):
         print(f"| {r['anchors']} | {r['t_junctions']} | {r['kind']} | {fmt_s(r['first_call_s'])} "
               f"| {fmt_s(r['same_point_again_s'])} | {fmt_s(r['median_s'])} "
               f"| {fmt_s(r['min_s'])} | {r['calls']} "
-              f"| {r['anchors_added_median']:g}, {r['anchors_added_max']} |")
+              f"| {r['anchors_added_median']:g}, {r['anchors_added_max']} "
+              f"| {r['inferences_median']:g} | {fmt_s(r['per_inference_median_s'])} |")
     chain = [r for r in rows if r["kind"] == "chain"]
     if chain:
         print()
@@ -367,8 +398,9 @@ def report(rows) -> dict:
     summary = {"bench": "insert", "record": "summary"}
     print()
     print("| kind | median largest / smallest mesh | mean largest / smallest "
-          "| fitted exponent p (median ~ n^p) | first call largest / smallest | target |")
-    print("|---|---:|---:|---:|---:|---|")
+          "| fitted exponent p (median ~ n^p) | first call largest / smallest "
+          "| per inference largest / smallest | target |")
+    print("|---|---:|---:|---:|---:|---:|---|")
     for kind in KINDS:
         rs = [r for r in rows if r["kind"] == kind]
         if len(rs) < 2:
@@ -378,12 +410,16 @@ def report(rows) -> dict:
         p = fit_exponent([r["anchors"] for r in rs], [r["median_s"] for r in rs])
         pm = fit_exponent([r["anchors"] for r in rs], [r["mean_s"] for r in rs])
         fratio = rs[-1]["first_call_s"] / rs[0]["first_call_s"] if "first_call_s" in rs[0] else None
+        wratio = (rs[-1]["per_inference_median_s"] / rs[0]["per_inference_median_s"]
+                  if "per_inference_median_s" in rs[0] else None)
         flat = "met" if ratio < 2 else "missed"
         mflat = "met" if mratio < 2 else "missed"
         print(f"| {kind} | {ratio:.1f} | {mratio:.1f} | {p:.2f} "
               f"| {'-' if fratio is None else f'{fratio:.1f}'} "
+              f"| {'-' if wratio is None else f'{wratio:.1f}'} "
               f"| flat: {flat} (mean: {mflat}) |")
         summary[kind] = {"ratio_largest_smallest": ratio, "mean_ratio_largest_smallest": mratio,
+                         "per_inference_ratio": wratio,
                          "exponent": p, "mean_exponent": pm, "first_call_ratio": fratio,
                          "flat_median": ratio < 2, "flat_mean": mratio < 2,
                          "sizes": [r["anchors"] for r in rs]}
