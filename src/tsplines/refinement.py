@@ -14,7 +14,9 @@ Insertion only uses existing index lines (plus the one line a new knot value cre
 refinement only adds knots and edges, so the loop terminates; it is bounded anyway.
 
 Only the anchors whose support box contains an edited index point take part; every other
-control point is copied. All coefficients are exact fractions, applied to the float
+control point is the old one, shared with the input surface rather than copied (the new
+mesh and surface are derived in time independent of the mesh size,
+:mod:`tsplines.tables`). All coefficients are exact fractions, applied to the float
 homogeneous control points at the end.
 """
 
