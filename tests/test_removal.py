@@ -112,9 +112,16 @@ def test_reverse_transform_identities_exact(drop, knots, xs):
     knot closer to it; the coefficients are the primer's formulas."""
     q = (1, 2, 3, 4, 5)
     a = 0 if drop in (0, 1) else 6
-    pairs = reverse_1d(knots, q, drop, a)
     s0, s1, s2, s3, s4 = (knots[i] for i in q)
     av = knots[a]
+    # four equal knots around the dropped one (e.g. 0, 0, 0, 0, 1/4 dropping the last
+    # 0): N[q] jumps there and no identity exists; a valid mesh never asks for it
+    dens = {0: [s3 - av], 1: [s4 - s1, s3 - av], 3: [s3 - s0, s1 - av], 4: [s1 - av]}[drop]
+    if 0 in dens:
+        with pytest.raises(ValueError, match="four equal knots"):
+            reverse_1d(knots, q, drop, a)
+        return
+    pairs = reverse_1d(knots, q, drop, a)
     if drop == 0:
         want = [(F(1), (a, 2, 3, 4, 5)), (_q(av - s0, s3 - av), (a, 1, 2, 3, 4))]
     elif drop == 1:
@@ -254,6 +261,26 @@ def test_fig4_remove_redundant_pr(rational):
     assert term.combination[surf.position(rc.FIG4_PR)] == 1
     assert term.combination[surf.position(rc.FIG4_P1)] == F(-3, 5)
     assert np.abs(res.residue).max() < 1e-13
+
+
+def test_a_reverse_transformation_without_identity_refuses_the_removal(monkeypatch):
+    """Where a function cannot lose the knot (four equal knots: a clamped end, reached by
+    segment removals of simplify), the removal is refused with the reason, not taken
+    with the function silently dropped."""
+    import tsplines.removal as removal_module
+    with_pr, without_pr = rc.fig4_meshes()
+    n = len(without_pr.anchors)
+    base = tsplines.TSpline(without_pr, np.random.default_rng(4).normal(size=(n, 3)))
+    surf = insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
+    before = surf.control_points.copy()
+
+    def no_identity(*args):
+        raise ValueError("reverse_1d: ... leaves no identity: four equal knots")
+    monkeypatch.setattr(removal_module, "reverse_1d", no_identity)
+    res = remove(surf, rc.FIG4_PR, topology="drop-stem")
+    assert not res.removable and res.surface is None
+    assert "cannot lose a knot" in res.reason and "four equal knots" in res.reason
+    np.testing.assert_array_equal(surf.control_points, before)
 
 
 def test_fig4_not_redundant():

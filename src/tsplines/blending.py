@@ -54,6 +54,11 @@ def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[t
     ``a`` outside the support (``a < q[0]`` for drop 0 or 1, ``a > q[4]`` for 3 or 4).
     Returns ``[(c, first), (d, second)]``: the first quintuple lacks the dropped knot,
     the second is centred one knot closer to it; zero coefficients dropped.
+
+    Raises ``ValueError`` when the identity does not exist: the dropped knot is one of
+    four equal knots of the support (with the new one), where ``N[q]`` jumps and no
+    functions without that knot can sum to it. A valid T-mesh never asks for this (an
+    interior knot has multiplicity at most 3, the clamped ends are frame lines).
     """
     s0, s1, s2, s3, s4 = (knots[x] for x in q)
     av = knots[a]
@@ -78,6 +83,10 @@ def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[t
                      (ratio((av - s3) * (s4 - s0), (s1 - av) * (s3 - s0)), second)]
     else:
         raise ValueError("reverse_1d: only a non-centre knot (position 0, 1, 3, 4) can be dropped")
+    dens = {0: (s3 - av,), 1: (s4 - s1, s3 - av), 3: (s3 - s0, s1 - av), 4: (s1 - av,)}[drop]
+    if any(d == 0 for d in dens):
+        raise ValueError(f"reverse_1d: dropping knot {drop} of {(s0, s1, s2, s3, s4)} "
+                         f"(new knot {av}) leaves no identity: four equal knots")
     return [(c, k) for c, k in pairs if c != 0]
 
 

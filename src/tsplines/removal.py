@@ -302,6 +302,10 @@ def _check_tol(tol) -> float | None:
 
 
 # ---------------------------------------------------------------------- the loop
+class _NoIdentity(Exception):
+    """A reverse transformation has no identity (the term cannot lose the knot)."""
+
+
 class _Remover(_Refiner):
     """Refinement state plus residue handling and reverse transformations."""
 
@@ -345,8 +349,12 @@ class _Remover(_Refiner):
                     if not beyond:
                         raise InternalError(f"no knot to replace the removed knot {k} of {key}")
                     knots = self.S if axis == 0 else self.T
+                    try:
+                        pairs = reverse_1d(knots, q, pos, beyond[0])
+                    except ValueError as exc:  # a clamped end's four equal knots
+                        raise _NoIdentity(str(exc)) from None
                     coef = self.terms.pop(key)
-                    for factor, nq in reverse_1d(knots, q, pos, beyond[0]):
+                    for factor, nq in pairs:
                         self.terms.add((nq, ti) if axis == 0 else (si, nq), coef, factor)
                     self._tick()
                     changed = True
@@ -427,7 +435,11 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         return result if projected is None else projected
     rem = _Remover(ws, base_ws)
     rem.activate(ws.modified_points | set(gone))
-    rem.run()
+    try:
+        rem.run()
+    except _NoIdentity as exc:
+        return Removal(False, None, np.zeros(d1), (), math.inf, (), name, cands,
+                       f"a blending function cannot lose a knot of the edit ({exc})", removed)
     h_old = surface.homogeneous_control_points
     residue_keys = [k for k in rem.terms if rem.is_residue(k)]
     terms = []
