@@ -114,10 +114,6 @@ class _Refiner:
             self.active.add(k)
             self.terms.add((tuple(q), tuple(r)), {k: Fraction(1)})
 
-    def base_key(self, k: int) -> Key:
-        si, ti = self.tables.quintuples([k])
-        return (tuple(si[0].tolist()), tuple(ti[0].tolist()))
-
     @staticmethod
     def _missing(q, mesh_q):
         for k in mesh_q:

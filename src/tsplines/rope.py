@@ -137,16 +137,8 @@ class Rope:
 
     def search(self, key: int, side: str = "left") -> int:
         """``searchsorted`` for one key in a sorted 1-D rope."""
-        if self._array is not None:
-            return int(self._array.searchsorted(key, side=side))
-        heads = self._head_list()
-        if side == "left":
-            k = bisect_left(heads, key) - 1
-        else:
-            k = bisect_right(heads, key) - 1
-        if k < 0:
-            return 0
-        return self.starts[k] + int(self.pieces[k].searchsorted(key, side=side))
+        piece, off = self.cursor(key, side)
+        return self.starts[piece] + off
 
     def searchsorted(self, keys, side: str = "left") -> np.ndarray:
         """``searchsorted`` for many keys in a sorted 1-D rope."""

@@ -25,7 +25,8 @@ import numpy as np
 
 from .errors import TMeshError
 from .rope import Rope
-from .tmesh import DOWN, LEFT, RIGHT, UP, AnchorSplice, _is_vertex_bits, _patch_window
+from .tmesh import (DOWN, LEFT, RIGHT, UP, AnchorSplice, _is_vertex_bits, _locate_sorted,
+                    _patch_window, _supports_containing)
 
 SHIFT = 31
 MASK = (1 << SHIFT) - 1
@@ -45,19 +46,12 @@ def _with_sentinels(keys: np.ndarray) -> Rope:
     return Rope.of(np.concatenate([-big, keys, big]))
 
 
-def _locate(rope: Rope, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    pos = rope.searchsorted(keys)
-    if not len(rope):
-        return pos, np.zeros(len(keys), dtype=bool)
-    return pos, rope.take(np.minimum(pos, len(rope) - 1)) == keys
-
-
 def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
     """``rope`` (sorted unique keys) with the sorted ``keys`` deleted, then ``keys[keep]``
     put back: one window from the first to the last key is copied."""
     if not len(keys):
         return rope
-    pos, hit = _locate(rope, keys)
+    pos, hit = _locate_sorted(rope, keys)
     lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
     _, _, (win,) = _patch_window(rope.window(lo, hi), keys, pos - lo, hit, keep)
     return rope.spliced(lo, hi, win)
@@ -122,12 +116,6 @@ class LocalTables:
     def N(self) -> int:
         return len(self.rl) - 1
 
-    def col_index(self, label: int) -> int:
-        return int(self.cl.searchsorted(label))
-
-    def row_index(self, label: int) -> int:
-        return int(self.rl.searchsorted(label))
-
     # ------------------------------------------------------------------ anchors
     def __len__(self) -> int:
         return len(self.akeys)
@@ -177,22 +165,7 @@ class LocalTables:
         if len(pts) == 1 or not len(sel):
             return a + sel
         si, ti = self.cl.searchsorted(si[sel]), self.rl.searchsorted(ti[sel])
-        if len(pts) * len(sel) <= 1 << 16:
-            inside = ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
-                      & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None]))
-            return a + sel[inside.any(axis=1)]
-        # many points: count them in each support box with a 2D prefix sum over the
-        # points' bounding box (linear instead of anchors x points)
-        w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
-        grid = np.zeros((w + 1, h + 1), dtype=np.int64)
-        np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
-        grid = grid.cumsum(axis=0).cumsum(axis=1)
-        i0 = np.clip(si[:, 0] - lo[0], 0, w)
-        i1 = np.clip(si[:, 4] - lo[0] + 1, 0, w)
-        j0 = np.clip(ti[:, 0] - lo[1], 0, h)
-        j1 = np.clip(ti[:, 4] - lo[1] + 1, 0, h)
-        count = grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]
-        return a + sel[count > 0]
+        return a + sel[_supports_containing(si, ti, pts)]
 
     def overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets ``(i0, i1, j0, j1)``."""
@@ -314,7 +287,7 @@ class LocalTables:
         akeys, si, ti = self.akeys, self.si, self.ti
         splice = AnchorSplice.identity(len(akeys))
         if len(amod):
-            apos, ahit = _locate(akeys, amod)
+            apos, ahit = _locate_sorted(akeys, amod)
             lo, hi = int(apos[0]), int(apos[-1] + ahit[-1])
             _, _, (wkeys, worigin) = _patch_window(
                 akeys.window(lo, hi), amod, apos - lo, ahit, _is_vertex_bits(nbits[region]),
@@ -360,10 +333,7 @@ class LocalTables:
         a = table.search(right << SHIFT)
         b = table.search((right + 1) << SHIFT)
         across = table.window(a, b) & MASK
-        starts = (across << SHIFT) | right
-        pos = segs.searchsorted(starts)
-        starting = (pos < len(segs)) & (segs.take(np.minimum(pos, max(len(segs) - 1, 0))) == starts) \
-            if len(segs) else np.zeros(len(starts), dtype=bool)
+        _, starting = _locate_sorted(segs, (across << SHIFT) | right)
         added = (np.int64(lab) << SHIFT) | across[~starting]
         table = table.spliced(a, a, added)
         if axis == 0:  # a support box may now span one more column

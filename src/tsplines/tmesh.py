@@ -146,13 +146,33 @@ def _is_vertex_bits(bits: np.ndarray) -> np.ndarray:
     return (_POPCOUNT[bits] >= 3) | np.isin(bits, _L_CORNERS)
 
 
-def _locate_sorted(keys: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Insertion positions of the sorted ``query`` in the sorted ``keys`` and whether
-    each is present there."""
-    pos = np.searchsorted(keys, query)
+def _locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Insertion positions of the sorted ``query`` in the sorted ``keys`` (an ndarray or
+    a :class:`~tsplines.rope.Rope`) and whether each is present there."""
+    pos = keys.searchsorted(query)
     if not len(keys):
         return pos, np.zeros(len(query), dtype=bool)
-    return pos, (pos < len(keys)) & (keys[np.minimum(pos, len(keys) - 1)] == query)
+    return pos, (pos < len(keys)) & (keys.take(np.minimum(pos, len(keys) - 1)) == query)
+
+
+def _supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
+    the index points ``pts``: a boolean mask."""
+    if len(pts) * len(si) <= 1 << 16:
+        return ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
+                & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1)
+    # many points: count them in each support box with a 2D prefix sum over the
+    # points' bounding box (linear instead of anchors x points)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
+    grid = np.zeros((w + 1, h + 1), dtype=np.int64)
+    np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
+    grid = grid.cumsum(axis=0).cumsum(axis=1)
+    i0 = np.clip(si[:, 0] - lo[0], 0, w)
+    i1 = np.clip(si[:, 4] - lo[0] + 1, 0, w)
+    j0 = np.clip(ti[:, 0] - lo[1], 0, h)
+    j1 = np.clip(ti[:, 4] - lo[1] + 1, 0, h)
+    return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
 
 
 def _shift_sorted(keys: np.ndarray, width: int, idx: int, on_major: bool) -> np.ndarray:
@@ -600,22 +620,7 @@ class TMesh:
         idx = idx[box]
         if len(pts) == 1 or not len(idx):
             return idx
-        if len(pts) * len(idx) <= 1 << 16:
-            inside = ((si[idx, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[idx, 4, None])
-                      & (ti[idx, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[idx, 4, None]))
-            return idx[inside.any(axis=1)]
-        # many points: count them in each support box with a 2D prefix sum over the
-        # points' bounding box (linear instead of anchors x points)
-        w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
-        grid = np.zeros((w + 1, h + 1), dtype=np.int64)
-        np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
-        grid = grid.cumsum(axis=0).cumsum(axis=1)
-        i0 = np.clip(si[idx, 0] - lo[0], 0, w)
-        i1 = np.clip(si[idx, 4] - lo[0] + 1, 0, w)
-        j0 = np.clip(ti[idx, 0] - lo[1], 0, h)
-        j1 = np.clip(ti[idx, 4] - lo[1] + 1, 0, h)
-        count = grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]
-        return idx[count > 0]
+        return idx[_supports_containing(si[idx], ti[idx], pts)]
 
     def anchors_overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box

@@ -211,7 +211,9 @@ class Workspace:
         side = "right" if step > 0 else "left"
         found: list[int] = []
         pieces = table.pieces
-        # walk the table from the key; it ends in sentinels, so a walk stops on the line
+        # walk the table from the key; it ends in sentinels, so a walk stops on the line.
+        # One piece (every table of a constructed mesh) skips the piece-boundary checks
+        # of the general walk below: about 10% of a ray, the hot path of refinement
         if len(pieces) == 1:
             arr = pieces[0]
             p = int(arr.searchsorted(key, side=side)) - (step < 0)
