@@ -371,7 +371,7 @@ def test_remove_json_and_check_only(capsys, tmp_path, refined):
     assert code == 0 and not err
     r = json.loads(out)
     assert r["removable"] is True and r["reason"] is None
-    assert r["residue_norm"] < 1e-12 and r["deviation_bound"] == 0.0
+    assert r["residue_norm"] < 1e-12 and 0 <= r["deviation_bound"] < 1e-14
     assert r["added"] == [] and r["topology"] in r["candidates"]
     assert r["output"] is None
     assert snapshot(tmp_path) == files  # nothing written without -o
@@ -454,7 +454,7 @@ def test_simplify_json_and_plot(capsys, tmp_path, line5):
     assert code == 0 and not err
     r = json.loads(out)
     assert r["control_points_before"] == 30 and r["control_points_after"] == 25
-    assert len(r["removed"]) == 5 and r["deviation_bound"] == 0.0
+    assert len(r["removed"]) == 5 and 0 <= r["deviation_bound"] < 1e-13
     assert r["max_deviation"] < 1e-12
     assert [x["name"] for x in r["rounds"]][0] == "sweep 1"
     assert sum(x["removed"] for x in r["rounds"]) == 5

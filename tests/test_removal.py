@@ -73,11 +73,12 @@ def check_exact(before, res, tol=1e-12):
     assert res.removable
     p = sample_params(before, 1500, seed=7)
     dev = max_relative_deviation(before, res.surface, p)
-    if res.deviation_bound == 0.0:
+    size = float(np.linalg.norm(np.ptp(before.control_points, axis=0)))
+    if res.deviation_bound <= 1e-12 * size:
         assert dev < tol, dev
-    else:
-        absolute = np.abs(before.evaluate(p) - res.surface.evaluate(p)).max()
-        assert absolute <= res.deviation_bound * (1 + 1e-9) + 1e-13
+    # the bound holds up to the evaluation's round-off at the model's size
+    absolute = np.abs(before.evaluate(p) - res.surface.evaluate(p)).max()
+    assert absolute <= res.deviation_bound * (1 + 1e-9) + 1e-14 * size
     assert res.surface.tmesh.is_valid()
     return dev
 
@@ -579,7 +580,8 @@ def _fig4_redundant(rational):
 def test_perturbed_point_is_not_removable(rational, what):
     base, surf = _fig4_redundant(rational)
     exact = remove(surf, rc.FIG4_PR)
-    assert exact.removable and exact.deviation_bound == 0.0
+    size = float(np.linalg.norm(np.ptp(surf.control_points, axis=0)))
+    assert exact.removable and 0 <= exact.deviation_bound <= 1e-14 * size
     (term,) = exact.residue_terms
     rng = np.random.default_rng(1)
     for anchor in (rc.FIG4_P1, rc.FIG4_PR, (8, 7)):
@@ -619,10 +621,12 @@ def test_perturbed_point_is_not_removable(rational, what):
 def test_exact_removal_within_round_off_and_tol_zero():
     base, surf = _fig4_redundant(False)
     res = remove(surf, rc.FIG4_PR, tol=0.0)
-    # a tolerance of 0 accepts only a bound of 0: the residue is only round-off here
-    assert res.removable == (res.deviation_bound == 0.0)
-    if res.removable:
-        check_exact(surf, res)
+    # a tolerance never does less than exact mode: the residue is only round-off here, so
+    # tol=0 removes the point, with the same honest (round-off) bound as tol=None
+    exact = remove(surf, rc.FIG4_PR)
+    assert res.removable and exact.removable
+    assert 0 < res.deviation_bound == exact.deviation_bound < 1e-15
+    check_exact(surf, res)
     loose = remove(surf, rc.FIG4_PR, tol=1e-9)
     assert loose.removable and loose.deviation_bound < 1e-13
     check_exact(surf, loose)
@@ -890,20 +894,68 @@ def test_failure_midway_leaves_the_input_alone(fig4_surface, monkeypatch, target
     _unchanged(fig4_surface, snap)
 
 
+def _placed(surface, shift=0.0, scale=1.0):
+    return surface.with_control_points(np.asarray(surface.control_points) * scale + shift,
+                                       surface.weights)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1.0, 1e6])
 @pytest.mark.parametrize("size, removable", [(1e-15, True), (1e-13, True), (3e-12, False)])
-def test_round_off_threshold_of_exact_removal(size, removable):
-    """tol=None accepts residues at round-off level (1024 eps sum |rho||P|) and never one
-    above 1e-12 max(1, |P|): a perturbation of the removed point shows where the line is."""
+def test_round_off_threshold_of_exact_removal(size, removable, scale):
+    """tol=None accepts residues at round-off level of the local geometry and never one
+    above 1e-12 of its spread (tsplines.exactness): a perturbation of the removed point,
+    in units of the local spread, shows where the line is, in any units."""
     base, surf = _fig4_redundant(False)
+    surf = _placed(surf, scale=scale)
     k = surf.position(rc.FIG4_PR)
+    (term,) = remove(surf, rc.FIG4_PR).residue_terms
+    near = surf.control_points[list(term.combination)]
+    spread = float(np.linalg.norm(near - near.mean(axis=0), axis=1).max())
     cp = surf.control_points.copy()
-    scale = max(1.0, float(np.abs(cp).max()))
-    direction = np.array([1.0, 0.0, 0.0])
-    cp[k] += size * scale * direction
+    cp[k, 0] += size * spread / 10 if size == 1e-13 else size * spread
     res = remove(surf.with_control_points(cp, surf.weights), rc.FIG4_PR)
     assert res.removable == removable
     if removable:
         check_exact(surf, res)
+
+
+@pytest.mark.parametrize("shift, scale", [(1e3, 1.0), (1e6, 1.0), (1e9, 1.0), (1e6, 1e3),
+                                          (0.0, 1e-12), (0.0, 1e12), (-1e12, 1e6)])
+@pytest.mark.parametrize("rational", [False, True])
+def test_exact_verdicts_do_not_depend_on_placement(shift, scale, rational):
+    """The same verdicts, bounds (relative to the size) and removed surfaces wherever the
+    model sits and whatever its units; a genuine residue stays one."""
+    base, surf = _fig4_redundant(rational)
+    k = surf.position(rc.FIG4_PR)
+    cp = surf.control_points.copy()
+    cp[k] += 1e-4 * np.array([0.3, -0.2, 0.5])  # above the resolution at 1e9
+    bumped = surf.with_control_points(cp, surf.weights)
+    for case, want in ((surf, True), (bumped, False)):
+        at_origin = remove(case, rc.FIG4_PR)
+        placed = _placed(case, shift, scale)
+        res = remove(placed, rc.FIG4_PR)
+        assert res.removable == at_origin.removable == want, res.reason
+        size = float(np.linalg.norm(np.ptp(placed.control_points, axis=0)))
+        if want:
+            # the bound is honest and at round-off of the size (or of the resolution)
+            resolution = 64 * float(np.spacing(np.abs(placed.control_points).max()))
+            assert res.deviation_bound <= 1e-13 * size + resolution
+            p = sample_params(placed, 500, seed=5)
+            moved = np.abs(placed.evaluate(p) - res.surface.evaluate(p)).max()
+            assert moved <= 1e-12 * size + resolution
+            assert res.surface.tmesh == at_origin.surface.tmesh
+        else:
+            assert "residue is not zero" in res.reason
+
+
+def test_coordinates_too_coarse_for_the_spread_cannot_decide():
+    """A model of size 2e-3 at 1e12 (float spacing 1.2e-4): the residue cannot be told
+    from zero; the answer is "not removable" with that reason, never a silent change."""
+    base, surf = _fig4_redundant(False)
+    placed = _placed(surf, shift=1e12, scale=1e-3)
+    res = remove(placed, rc.FIG4_PR)
+    assert not res.removable and res.surface is None
+    assert "cannot decide" in res.reason and "resolution" in res.reason
 
 
 def test_new_surface_is_built_once_on_first_use(fig4_surface):

@@ -98,11 +98,16 @@ def check_result(surface, res, strategy, *, tol=None):
     params = sample_params(surface, 4000, seed=3)
     dev = float(np.linalg.norm(surface.evaluate(params) - out.evaluate(params), axis=1).max())
     if tol is None:
-        assert res.deviation_bound == 0.0
+        # exact: an honest round-off bound, far below 1e-12 of the model's size
+        size = float(np.linalg.norm(np.ptp(surface.control_points, axis=0)))
+        assert 0 <= res.deviation_bound <= 1e-12 * size
+        assert dev <= res.deviation_bound * (1 + 1e-9) + 1e-14 * size
         assert max_relative_deviation(surface, out, params) < 1e-12
         assert res.max_deviation < 1e-12 * max(1.0, float(np.abs(surface.control_points).max()))
     else:
-        assert res.deviation_bound <= tol
+        # exact removals are always taken, so their round-off bounds may pass a tiny tol
+        size = float(np.linalg.norm(np.ptp(surface.control_points, axis=0)))
+        assert res.deviation_bound <= max(tol, 1e-12 * size)
         assert dev <= res.deviation_bound * (1 + 1e-9) + 1e-14, (dev, res.deviation_bound)
         assert res.max_deviation <= res.deviation_bound * (1 + 1e-9) + 1e-14
     return dev
@@ -400,13 +405,15 @@ def test_bad_input(kw, fragment):
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
 def test_zero_tol_is_allowed(strategy):
-    """``tol=0.0`` is valid input: only removals whose bound is exactly 0 are taken (the
-    round-off bounds of exact removals are not, so it removes less than ``tol=None``)."""
+    """``tol=0.0`` is valid input and never does less than ``tol=None``: the removals that
+    are exact up to round-off are taken, with their (round-off) bounds."""
     _, s = refined_case(2, k=2)
     res = run(s, strategy, tol=0.0)
     exact = run(s, strategy)
-    assert res.deviation_bound == 0.0
-    assert len(res.surface) >= len(exact.surface)
+    size = float(np.linalg.norm(np.ptp(s.control_points, axis=0)))
+    assert res.deviation_bound <= 1e-12 * size
+    assert len(res.surface) == len(exact.surface)
+    assert res.surface.tmesh == exact.surface.tmesh
 
 
 # ---------------------------------------------------------------------- 7. the Fig. 7 model

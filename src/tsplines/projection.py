@@ -13,8 +13,11 @@ sparse (normal equations with iterative refinement).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .exactness import fit_is_exact
 from .surface import TSpline
 from .workspace import Workspace
 
@@ -23,6 +26,8 @@ _TAU4 = np.array([1.0, 3.0, 5.0, 7.0]) / 8.0
 # equations (measured: both take the same time at 40-50 unknowns, dense lstsq is faster
 # below, sparse is 2x faster at 60 and 20x at 370)
 _SPARSE_FROM = 40
+_LEBESGUE = 36.0  # of tensor interpolation at (1, 3, 5, 7) / 8 on a cell
+_FIT_EXACT = 1e-13  # of the local spread: the surface is then kept to < 1e-12
 _REFINE_STEPS = 10  # at most, in _lstsq_sparse (it stops when the residual stalls)
 
 
@@ -113,14 +118,27 @@ def _lstsq_sparse(a, b: np.ndarray) -> np.ndarray:
     return x
 
 
+@dataclass(frozen=True)
+class Projected:
+    """An exact projection: the new surface, and the numerator and weight part of its
+    round-off deviation bound on the index box ``box`` (as :func:`tsplines.removal.bound_parts`)."""
+
+    surface: TSpline
+    numerator: float
+    weight: float
+    box: tuple[int, int, int, int]
+
+
 def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact: bool,
-                 sparse: bool | None = None) -> TSpline | None:
+                 sparse: bool | None = None) -> Projected | None:
     """The surface on the mesh edited in ``ws`` with the changed control points fitted to
-    ``surface``, or ``None`` when the fit is not exact (or has more than
+    ``surface`` (a :class:`Projected`), or ``None`` when the fit is not exact (or has more than
     ``max_unknowns`` unknowns, or a non-positive weight).
 
-    The fit is exact when its error is at round-off level (``1e-13 * max(1, |P|)``),
-    which means the surface is kept to < 1e-12 relative everywhere. ``compact`` drops the
+    The fit runs about the centroid of the old control points involved; it is exact when
+    its error is at round-off level, 1e-13 of their spread plus the float resolution of
+    the coordinates (:func:`tsplines.exactness.fit_is_exact`), which keeps the surface to
+    < 1e-12 of the local spread everywhere. ``compact`` drops the
     index lines the edit left empty. ``sparse`` picks the linear algebra: ``None`` by
     size (sparse from ``_SPARSE_FROM`` unknowns on), ``True`` sparse matrices and
     :func:`_lstsq_sparse`, ``False`` dense matrices and ``numpy.linalg.lstsq``; the
@@ -152,7 +170,16 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     tv = (v[:-1, None] + np.diff(v)[:, None] * _TAU4[None, :]).ravel()
     h_old = surface.homogeneous_control_points
     old_near = old_mesh.anchors_overlapping(box)
-    scale = max(1.0, float(np.abs(h_old[old_near]).max(initial=0.0)))
+    # the fit runs about a local centre, so that its exactness test does not depend on
+    # where the model sits (tsplines.exactness)
+    h_near = h_old[old_near]
+    centre = (h_near[:, :-1] / h_near[:, -1:]).mean(axis=0)
+
+    def centred(idx):
+        rows = np.array(h_old[idx])
+        rows[:, :-1] -= rows[:, -1:] * centre
+        return rows
+
     # the unchanged functions of the new mesh keep their old control points; one with
     # its old anchor and knots cancels its old counterpart exactly, so both are left out
     # of the target (most of the box for a large edit)
@@ -160,17 +187,17 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     fixed = np.setdiff1d(new_mesh.anchors_overlapping(box), unknown)
     twin = to_old[fixed]
     same = (osi[twin] == nsi[fixed]).all(axis=1) & (oti[twin] == nti[fixed]).all(axis=1)
-    old_near = np.setdiff1d(old_near, twin[same])
+    old_fit = np.setdiff1d(old_near, twin[same])
     fixed = fixed[~same]
-    target = values(S, T, osi[old_near], oti[old_near], su, tv) @ h_old[old_near]
-    target = target - values(S, T, nsi[fixed], nti[fixed], su, tv) @ h_old[to_old[fixed]]
+    target = values(S, T, osi[old_fit], oti[old_fit], su, tv) @ centred(old_fit)
+    target = target - values(S, T, nsi[fixed], nti[fixed], su, tv) @ centred(to_old[fixed])
     a_mat = values(S, T, nsi[unknown], nti[unknown], su, tv)
     if sparse:
         sol = _lstsq_sparse(a_mat, target)
     else:
         sol, *_ = np.linalg.lstsq(a_mat, target, rcond=None)
-    err = float(np.abs(a_mat @ sol - target).max(initial=0.0))
-    if not err <= 1e-13 * scale or not np.all(sol[:, -1] > 0):
+    residual = a_mat @ sol - target
+    if not fit_is_exact(residual, h_near, centre, rel=_FIT_EXACT) or not np.all(sol[:, -1] > 0):
         return None
     changed = np.zeros(len(to_old), dtype=bool)
     changed[unknown] = True
@@ -180,8 +207,16 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     cp[~changed] = surface.control_points[to_old[~changed]]
     w[~changed] = surface.weights[to_old[~changed]]
     w[unknown] = sol[:, -1]
-    cp[unknown] = sol[:, :-1] / sol[:, -1:]
-    return TSpline._trusted(new_mesh.without_empty_lines() if compact else new_mesh, cp, w,
-                            copy=False)
+    cp[unknown] = sol[:, :-1] / sol[:, -1:] + centre
+    new = TSpline._trusted(new_mesh.without_empty_lines() if compact else new_mesh, cp, w,
+                           copy=False)
+    # old - new is a bicubic per cell, known at the 4 x 4 fitted points of each cell: its
+    # size is at most the Lebesgue constant (6 per direction for these points) times
+    # theirs; x_new stays in the hull of the control points on the box
+    pts = np.vstack([h_near[:, :-1] / h_near[:, -1:], cp[unknown], cp[fixed]])
+    reach = float(np.linalg.norm(pts - centre, axis=1).max(initial=0.0))
+    r_x = float(np.linalg.norm(residual[:, :-1], axis=1).max(initial=0.0))
+    r_w = float(np.abs(residual[:, -1]).max(initial=0.0))
+    return Projected(new, _LEBESGUE * (r_x + reach * r_w), _LEBESGUE * r_w, box)
 
 

@@ -42,6 +42,7 @@ import numpy as np
 
 from .blending import Coef, Key, reverse_1d
 from .errors import InternalError, RemovalError
+from .exactness import judge
 from .extraction import build_extraction
 from .projection import project_edit
 from .refinement import _Refiner
@@ -51,13 +52,6 @@ from .workspace import Workspace
 
 _STEP = {LEFT: (-1, 0), RIGHT: (1, 0), DOWN: (0, -1), UP: (0, 1)}
 _OPPOSITE = {LEFT: RIGHT, RIGHT: LEFT, DOWN: UP, UP: DOWN}
-# tol=None: a residue term is round-off when it is below _ROUNDOFF * sum |rho_i| |P_i| (the
-# inputs' own rounding, e.g. from hundreds of float insertions, shows up there: measured up
-# to 242 eps on 10^5 anchors, against >= 3.7e9 eps for a genuine residue) and below
-# _EXACT * max(1, max |P_i|), so that an exact removal never moves the surface by more
-# than 1e-12 relative
-_ROUNDOFF = 1024 * np.finfo(float).eps
-_EXACT = 1e-12
 TOPOLOGIES = ("drop-stem", "drop-through", "drop-horizontal", "drop-vertical", "drop-boundary")
 
 
@@ -110,12 +104,15 @@ class Removal:
     _surface: TSpline | Callable[[], TSpline] | None = field(repr=False, compare=False)
     residue: np.ndarray
     residue_terms: tuple[ResidueTerm, ...]
-    deviation_bound: float
+    _deviation_bound: float | Callable[[], float] = field(repr=False, compare=False)
     added: tuple[Anchor, ...]
     topology: str | None
     candidates: tuple[str, ...]
     reason: str | None
     removed: tuple[Anchor, ...] = field(default=())
+    # (sum_k |R_k,x - c_k R_k,w| + reach_k |R_k,w|, sum_k |R_k,w|): the bound before its
+    # division by the old denominator's floor (see bound_parts)
+    _bound_parts: tuple[float, float] | None = field(default=None, repr=False, compare=False)
 
     @property
     def surface(self) -> TSpline | None:
@@ -125,9 +122,27 @@ class Removal:
             object.__setattr__(self, "_surface", got)
         return got
 
+    @property
+    def deviation_bound(self) -> float:
+        got = self._deviation_bound
+        if callable(got):  # an exact removal's round-off bound, computed on first use
+            got = got()
+            object.__setattr__(self, "_deviation_bound", got)
+        return got
+
     def __getstate__(self) -> dict:
         self.surface  # noqa: B018 -- a pickle holds the built surface, not the builder
+        self.deviation_bound  # noqa: B018
         return dict(self.__dict__)
+
+
+def bound_parts(res: Removal) -> tuple[float, float] | None:
+    """For a removal taken as exact: ``(numerator, weight)`` of its deviation bound, which
+    is ``numerator / floor`` for a lower bound ``floor`` of the old denominator; ``weight``
+    bounds how far the removal moves the denominator. A chain of exact removals from one
+    surface ``S`` is thus bounded by ``sum numerator / (S.min_denominator() - sum
+    weight)`` (used by :func:`tsplines.simplify`). ``None`` for other removals."""
+    return res._bound_parts
 
 
 # ---------------------------------------------------------------------- topology
@@ -373,18 +388,6 @@ class _Remover(_Refiner):
                 return
 
 
-def _residue_scale(coef: Coef, h: np.ndarray) -> float:
-    return float(sum(abs(float(x)) * np.linalg.norm(h[k]) for k, x in coef.items()))
-
-
-def _is_roundoff(term: "ResidueTerm", h: np.ndarray) -> bool:
-    """The residue term is zero up to round-off (the ``tol=None`` test, see _ROUNDOFF)."""
-    size = float(np.linalg.norm(term.value))
-    biggest = max((float(np.linalg.norm(h[k])) for k in term.combination), default=0.0)
-    return (size <= _ROUNDOFF * max(_residue_scale(term.combination, h), 1e-300)
-            and size <= _EXACT * max(1.0, biggest))
-
-
 def _local_old_floor(surface: TSpline, box) -> float:
     """Guaranteed lower bound of the old denominator ``sum_k w_k B_k`` on the index box
     ``(i0, i1, j0, j1)``: the smallest Bernstein coefficient over the cells inside it
@@ -392,8 +395,13 @@ def _local_old_floor(surface: TSpline, box) -> float:
     mesh = surface.tmesh
     idx = mesh.anchors_overlapping(box)
     si, ti = mesh.anchor_knot_indices
-    ext = build_extraction(mesh.s_knots, mesh.t_knots, si[idx], ti[idx])
-    coef = (ext.matrix @ surface.weights[idx]).reshape(-1, 16).min(axis=1)
+    si, ti = si[idx], ti[idx]
+    # only the knot window of these anchors: the cells stay local
+    s0, t0 = int(si.min()), int(ti.min())
+    S = mesh.s_knots[s0:int(si.max()) + 1]
+    T = mesh.t_knots[t0:int(ti.max()) + 1]
+    ext = build_extraction(S, T, si - s0, ti - t0)
+    coef = (ext.matrix @ surface.homogeneous_control_points[idx, -1]).reshape(-1, 16).min(axis=1)
     i0, i1, j0, j1 = box
     S, T = mesh.s_knots, mesh.t_knots
     a0, a1 = np.searchsorted(ext.u, float(S[i0])), np.searchsorted(ext.u, float(S[i1]))
@@ -401,6 +409,28 @@ def _local_old_floor(surface: TSpline, box) -> float:
     nv = len(ext.v) - 1
     cells = (np.arange(a0, a1)[:, None] * nv + np.arange(b0, b1)[None, :]).ravel()
     return float(coef[cells].min()) if len(cells) else math.inf
+
+
+def _bound_numerator(surface: TSpline, residue_keys, judged, local):
+    """``(numerator, weight, box)`` of the guaranteed ``max |x_old - x_new|`` from
+    ``old = new + sum_k R_k B_k`` (module docstring), each term taken about its own
+    centre ``c_k``: ``sum_k (|R_k,x - c_k R_k,w| + max |x_new - c_k| |R_k,w|)``, to be
+    divided by a lower bound of the old denominator on ``box``; ``weight = sum_k |R_k,w|``."""
+    mesh = surface.tmesh
+    box = (min(k[0][0] for k in residue_keys), max(k[0][4] for k in residue_keys),
+           min(k[1][0] for k in residue_keys), max(k[1][4] for k in residue_keys))
+    # x_new on the residue supports is a convex combination of the control points of the
+    # functions there, old ones or new ones
+    h_near = surface.homogeneous_control_points[mesh.anchors_overlapping(box)]
+    pts = [h_near[:, :-1] / h_near[:, -1:]]
+    pts += [np.array([h[:-1] / h[-1] for _, h in local]).reshape(-1, surface.dim)]
+    pts = np.vstack(pts)
+    numerator = weight = 0.0
+    for j in judged:
+        reach = float(np.linalg.norm(pts - j.centre, axis=1).max(initial=0.0))
+        numerator += float(np.linalg.norm(j.centred)) + reach * abs(j.weight)
+        weight += abs(j.weight)
+    return numerator, weight, box
 
 
 def _remove_with(surface: TSpline, r, name: str, tol: float | None, cands, *,
@@ -475,34 +505,40 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         p, h = next((p, h) for p, h in local if not h[-1] > 0)
         return fail(f"the new control point at anchor {p} would get the non-positive "
                     f"weight {h[-1]:.3e}")
+    judged = [judge(np.fromiter(t.combination, dtype=np.int64, count=len(t.combination)),
+                    np.fromiter(map(float, t.combination.values()), dtype=float,
+                                count=len(t.combination)), h_old) for t in terms]
     if tol is None:
-        big = [t for t in terms if not _is_roundoff(t, h_old)]
-        if big:
-            worst = max(big, key=lambda t: np.linalg.norm(t.value))
-            reason = (f"the residue is not zero: |R| = {np.linalg.norm(worst.value):.3e} "
-                      f"for the term centred at {worst.center}")
-            return fail(reason)
-        bound = 0.0
-    elif not terms:
-        bound = 0.0
-    else:
-        box = (min(k[0][0] for k in residue_keys), max(k[0][4] for k in residue_keys),
-               min(k[1][0] for k in residue_keys), max(k[1][4] for k in residue_keys))
-        floor = _local_old_floor(surface, box)
-        # |x_new| on the residue supports: a convex combination of the control points of
-        # the functions there, old ones or new ones
-        near = mesh.anchors_overlapping(box)
-        x_old = surface.control_points[near]
-        x_new = np.array([h[:-1] / h[-1] for _, h in local]).reshape(-1, surface.dim)
-        x_max = float(max(np.linalg.norm(x_old, axis=1).max(initial=0.0),
-                          np.linalg.norm(x_new, axis=1).max(initial=0.0)))
-        if not floor > 0:
-            bound = math.inf
-        else:
-            bound = sum(float(np.linalg.norm(t.value[:-1])) + x_max * abs(float(t.value[-1]))
-                        for t in terms) / floor
-        if not bound <= tol:
-            return fail(f"the deviation bound {bound:.3e} exceeds tol = {tol:.3e}", bound)
+        bad = [(t, j) for t, j in zip(terms, judged) if not j.zero]
+        if bad:
+            decided = [(t, j) for t, j in bad if not j.undecidable]
+            if decided:
+                t, j = max(decided, key=lambda tj: tj[1].size)
+                return fail(f"the residue is not zero: |R| = {j.size:.3e} "
+                            f"for the term centred at {t.center}")
+            t, j = bad[0]
+            return fail(f"cannot decide: the residue of the term centred at {t.center} "
+                        f"(|R| = {j.size:.3e}) is within the float resolution of "
+                        "the coordinates, which is too coarse for the local spread of the "
+                        "control points (a model far from the origin for its size)")
+    parts = (0.0, 0.0)
+    bound: float | Callable[[], float] = 0.0
+    if terms:
+        numerator, weight, box = _bound_numerator(surface, residue_keys, judged, local)
+        parts = (numerator, weight)
+
+        def bound() -> float:
+            floor = _local_old_floor(surface, box)
+            return numerator / floor if floor > 0 else math.inf
+
+        # a tolerance never does less than exact mode: what is zero up to round-off is
+        # taken, and its round-off bound is only computed when asked for
+        if tol is not None and not all(j.zero for j in judged):
+            bound = bound()
+            if not bound <= tol:
+                return fail(f"the deviation bound {bound:.3e} exceeds tol = {tol:.3e}", bound)
+            parts = None
+
     def build() -> TSpline:
         new_mesh, splice = ws.edited()
         asm = rem.assemble(surface, new_mesh, splice, residue_keys=set(residue_keys),
@@ -513,7 +549,8 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                                 f"{tuple(new_mesh.anchors[bad].tolist())} has the weight "
                                 f"{asm.mid[bad - asm.a, -1]:.3e} after the local check")
         return asm.surface(new_mesh.without_empty_lines() if compact else new_mesh)
-    return Removal(True, build, main, tuple(terms), bound, added, name, cands, None, removed)
+    return Removal(True, build, main, tuple(terms), bound, added, name, cands, None, removed,
+                   parts)
 
 
 _PROJECT_MAX = 48  # unknown control points in one local projection (groups of simplify)
@@ -524,11 +561,17 @@ def _project(surface: TSpline, ws: Workspace, gone, name, removed, compact,
     """Removal by local projection (ours, the fallback when the paper's fixed point does
     not show the point removable; :mod:`tsplines.projection`). ``None`` when the fit is
     not exact."""
-    new = project_edit(surface, ws, max_unknowns=max_unknowns, compact=compact, sparse=sparse)
-    if new is None:
+    got = project_edit(surface, ws, max_unknowns=max_unknowns, compact=compact, sparse=sparse)
+    if got is None:
         return None
+
+    def bound() -> float:
+        floor = _local_old_floor(surface, got.box)
+        return got.numerator / floor if floor > 0 else math.inf
+
     d1 = surface.dim + 1
-    return Removal(True, new, np.zeros(d1), (), 0.0, (), f"{name} (projected)", (), None, removed)
+    return Removal(True, got.surface, np.zeros(d1), (), bound, (), f"{name} (projected)", (),
+                   None, removed, (got.numerator, got.weight))
 
 
 def _local_rows(rem: "_Remover", ws: Workspace, base_ws: Workspace, h_old):

@@ -63,13 +63,14 @@ from __future__ import annotations
 
 import time
 from collections import deque
+import math
 from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
 import numpy as np
 
 from .errors import RemovalError
-from .removal import (_PROJECT_MAX, Removal, _check_tol, _edit_key, _remove_edit, _remove_one,
+from .removal import (_PROJECT_MAX, Removal, _check_tol, bound_parts, _edit_key, _remove_edit, _remove_one,
                       _remove_lines, _remove_partial_lines, _remove_units, _repaired_unit_edits,
                       partial_line_levels, segment_removals)
 from .surface import Anchor, TSpline
@@ -193,7 +194,7 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     params = sample_params(surface, 4000, seed=0)
     dev = float(np.linalg.norm(surface.evaluate(params) - final.evaluate(params), axis=1).max())
     return Simplification(final, tuple(state.removed), tuple(state.added), tuple(state.rounds),
-                          state.bound, dev, strategy)
+                          state.total_bound(surface), dev, strategy)
 
 
 class _State:
@@ -202,6 +203,7 @@ class _State:
         self.tol = tol
         self.progress = progress
         self.bound = 0.0
+        self.numerator = self.weight = 0.0  # exact removals' round-off, see bound_parts
         self.removed: list[Anchor] = []
         self.added: list[Anchor] = []
         self.rounds: list[Round] = []
@@ -210,6 +212,14 @@ class _State:
         self._skeleton_tried = None
         self._before: TSpline | None = None  # the surface before the last group removal
         self._last: Removal | None = None  # and that removal
+
+    def total_bound(self, surface: TSpline) -> float:
+        """The accumulated bound; the exact removals' round-off part is divided by a lower
+        bound of every intermediate denominator: the input's less what they moved."""
+        if not self.numerator:
+            return self.bound
+        floor = surface.min_denominator() - self.weight
+        return self.bound + (self.numerator / floor if floor > 0 else math.inf)
 
     def _tol_left(self):
         return None if self.tol is None else max(self.tol - self.bound, 0.0)
@@ -221,7 +231,13 @@ class _State:
 
     def _take(self, res: Removal) -> None:
         self.surface = res.surface
-        self.bound += res.deviation_bound
+        parts = bound_parts(res)
+        if self.tol is None and parts is not None:
+            # exact: the round-off bounds are summed against the input's denominator
+            self.numerator += parts[0]
+            self.weight += parts[1]
+        else:
+            self.bound += res.deviation_bound
         self.removed.extend(res.removed)
         self.added.extend(res.added)
 

@@ -278,6 +278,12 @@ class TSpline:
         q = self._extraction.matrix @ self.homogeneous_control_points
         return q.reshape(-1, 4, 4 * (self.dim + 1))
 
+    def min_denominator(self) -> float:
+        """A guaranteed lower bound of the denominator ``sum_k w_k B_k`` over the domain:
+        its smallest Bernstein coefficient on the Bézier cells (convex hull property;
+        docs/theory.md, "Deviation bounds")."""
+        return float((self._extraction.matrix @ self.homogeneous_control_points[:, -1]).min())
+
     def _params(self, params) -> tuple[np.ndarray, tuple]:
         try:
             p = np.asarray(params, dtype=np.float64)

@@ -1,0 +1,115 @@
+"""When is a float residue zero? The one exactness rule of ``tol=None`` (docs/theory.md,
+"Exact decisions anywhere").
+
+Every exact decision of the library (a removal's residue, a local projection's fit) ends
+in a float quantity that is zero in exact arithmetic exactly when the surface is kept. The
+rule judges it about a local centre ``c`` (the centroid of the points involved), one
+Cartesian coordinate at a time and the weight apart, so that the verdict is the same when
+the model is translated or its units change:
+
+- *round-off at the geometry's scale*: ``ROUNDOFF * sum_i |rho_i| w_i |x_i - c|`` per
+  coordinate, capped at ``EXACT`` times the local spread ``w_max max_i |x_i - c|``, so that
+  an exact decision never moves the surface by more than 1e-12 of the local spread;
+- *the float resolution of the stored coordinates*: ``RESOLUTION * sum_i |rho_i| w_i
+  ulp(x_i)`` -- a model far from the origin is only known to the float spacing at its
+  offset, and its exact decisions are exact to that resolution;
+- *undecidable*: a residue above ``EXACT`` of the *typical* spread (the median distance
+  of the points from their median) that is accepted only because the allowance is above
+  ``UNDECIDABLE`` of that typical spread is refused -- the coordinates cannot tell a
+  zero residue from a genuine one (a model far from the origin for its size, or one far
+  point whose float spacing is coarse for the geometry around it), never taken silently.
+
+The weight residue ``sum_i rho_i w_i`` is dimensionless and judged against ``ROUNDOFF *
+sum_i |rho_i| w_i`` (plus the weights' resolution).
+
+The inputs' own rounding (e.g. after hundreds of float insertions: measured up to 242 eps
+of the absolute scale on 10^5 anchors, against >= 3.7e9 eps for a genuine residue) sits in
+the first two terms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+ROUNDOFF = 1024 * np.finfo(float).eps
+EXACT = 1e-12
+RESOLUTION = 16.0
+UNDECIDABLE = 1e-4
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """The verdict on one residue ``sum_i rho_i P_i`` (homogeneous ``P_i``)."""
+
+    zero: bool
+    undecidable: bool
+    centred: np.ndarray  # the Cartesian residue about ``centre``, sum rho_i w_i (x_i - c)
+    weight: float  # the weight residue sum rho_i w_i
+    centre: np.ndarray
+
+    @property
+    def size(self) -> float:
+        """A translation-invariant size of the residue (Cartesian and weight parts)."""
+        return float(np.hypot(np.linalg.norm(self.centred), self.weight))
+
+
+def judge(keys: np.ndarray, rho: np.ndarray, h: np.ndarray) -> Judgement:
+    """Judge ``sum_i rho[i] h[keys[i]]`` (``h`` homogeneous rows ``(w x, w)``)."""
+    rows = h[keys]
+    w = rows[:, -1]
+    x = rows[:, :-1] / w[:, None]
+    centre = x.mean(axis=0)
+    d = x - centre
+    g = w[:, None] * d
+    arw = np.abs(rho) * w
+    centred = rho @ g
+    weight = float(rho @ w)
+    spread = float(np.sqrt((d * d).sum(axis=1)).max(initial=0.0)) * float(w.max(initial=0.0))
+    noise = np.minimum(ROUNDOFF * (arw @ np.abs(g)), EXACT * spread)
+    resolution = RESOLUTION * (arw @ np.spacing(np.abs(x)))
+    w_noise = ROUNDOFF * float(arw.sum()) + RESOLUTION * float(np.abs(rho) @ np.spacing(w))
+    size = np.abs(centred)
+    allowance = noise + resolution
+    zero = bool(np.all(size <= allowance)) and abs(weight) <= w_noise
+    typical = _typical_spread(x, w)
+    undecidable = zero and bool(np.any(size > EXACT * typical)) and bool(
+        np.any(allowance > UNDECIDABLE * typical))
+    return Judgement(zero and not undecidable, undecidable, centred, weight, centre)
+
+
+def _typical_spread(x: np.ndarray, w: np.ndarray) -> float:
+    """The median distance of the points from their median, times the largest weight: the
+    scale of the geometry most of them describe (one far point, whose float spacing is
+    coarse, does not set it)."""
+    med = np.median(x, axis=0)
+    dist = np.sqrt(((x - med) ** 2).sum(axis=1))
+    typical = float(np.median(dist))
+    if not typical > 0:
+        typical = float(dist.max(initial=0.0))
+    return typical * float(w.max(initial=0.0))
+
+
+def fit_is_exact(residual: np.ndarray, h: np.ndarray, centre: np.ndarray, *,
+                 rel: float) -> bool:
+    """Whether the residual of a fit to values ``sum_k B_k h_k`` is zero, the values having
+    been computed about ``centre`` (columns ``w (x - c)`` and ``w``): per column below
+    ``rel`` times the local spread (the weight column: ``rel`` times the largest weight),
+    plus the coordinates' resolution; undecidable (``False``) when it needs the resolution
+    term while that term exceeds :data:`UNDECIDABLE` of the spread."""
+    w = h[:, -1]
+    x = h[:, :-1] / w[:, None]
+    d = x - centre
+    w_max = float(w.max(initial=0.0))
+    spread = float(np.sqrt((d * d).sum(axis=1)).max(initial=0.0)) * w_max
+    base = np.append(np.full(x.shape[1], rel * spread), rel * w_max)
+    resolution = RESOLUTION * np.append((w[:, None] * np.spacing(np.abs(x))).max(axis=0),
+                                        float(np.spacing(w).max()))
+    err = np.abs(residual).max(axis=0, initial=0.0)
+    allowance = base + resolution
+    if not np.all(err <= allowance):
+        return False
+    typical = _typical_spread(x, w)
+    return not (np.any(err[:-1] > rel * typical) and
+                np.any(allowance[:-1] > UNDECIDABLE * typical))
