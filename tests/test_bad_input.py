@@ -101,12 +101,13 @@ class TestControlPoints:
                TSpline, ref.hand_mesh_strip(), cp())
 
     def test_garbage_arrays(self):
-        raises(GeometryError, "control_points must be an array of numbers",
+        raises(GeometryError, "control_points must hold real numbers, got strings",
                TSpline, GRID, [["a", "b", "c"]] * N_ANCHORS)
         raises(GeometryError, "control_points must be an array of numbers",
                TSpline, GRID, [[1, 2], [3]] * 32)
-        raises(GeometryError, "control_points must be an array of numbers", TSpline, GRID, {"x": 1})
-        raises(GeometryError, "weights must be an array of numbers",
+        raises(GeometryError, "control_points must hold real numbers, got dict", TSpline, GRID,
+               {"x": 1})
+        raises(GeometryError, "weights must hold real numbers, got strings",
                TSpline, GRID, cp(), ["w"] * N_ANCHORS)
 
     def test_with_control_points_validates(self, surface):
@@ -188,13 +189,14 @@ class TestKnots:
 # ---------------------------------------------------------------- from_bspline shapes
 class TestFromBsplineShapes:
     def test_wrong_grid(self):
-        raises(GeometryError, "knot vectors of lengths 9 and 8 need (5, 4, dim) control points, "
-               "got (4, 5, 3)", TSpline.from_bspline, KU, KV, np.zeros((4, 5, 3)))
-        raises(GeometryError, "control_points must have shape (n_u, n_v, dim), got (5, 4)",
+        raises(GeometryError, "knot vectors of lengths 9 and 8 need control_points of shape "
+               "(5, 4, dim) with dim >= 1, got (4, 5, 3)", TSpline.from_bspline, KU, KV,
+               np.zeros((4, 5, 3)))
+        raises(GeometryError, "need control_points of shape (5, 4, dim) with dim >= 1, got (5, 4)",
                TSpline.from_bspline, KU, KV, np.zeros((5, 4)))
         raises(GeometryError, "weights must have shape (5, 4), got (20,)",
                TSpline.from_bspline, KU, KV, np.zeros((5, 4, 3)), np.ones(20))
-        raises(GeometryError, "control_points must be an array of numbers",
+        raises(GeometryError, "control_points must hold real numbers, got strings",
                TSpline.from_bspline, KU, KV, "abc")
 
     def test_bad_weights(self):

@@ -10,6 +10,11 @@ Knot values are stored as :class:`fractions.Fraction`. Conversion rules:
 
 NaN, infinities and booleans are rejected with :class:`~tsplines.errors.KnotError`.
 No topological decision ever compares floats: knot values are compared exactly.
+
+Evaluation works in floats, so a knot vector must also be representable there
+(:func:`float_knot_defect`): every value at most ``KNOT_MAX`` in magnitude (then every
+difference of two knots or of a parameter and a knot is a finite float), and distinct
+values must stay distinct as floats (else evaluation would merge them into one knot).
 """
 
 from __future__ import annotations
@@ -22,6 +27,28 @@ from typing import Iterable
 from .errors import KnotError
 
 DEGREE = 3
+
+# |knot| <= 2**1022 keeps every knot difference (at most 2**1023) a finite float
+KNOT_MAX = Fraction(2) ** 1022
+
+
+def show_knot(value: Fraction) -> str:
+    """``str(value)``, or an approximation when that would be long (the digits of a huge
+    integer are slow to print and limited to 4300)."""
+    if value.numerator.bit_length() + value.denominator.bit_length() <= 256:
+        return str(value)
+    if abs(value) <= KNOT_MAX and float(value) != 0:
+        return f"about {float(value)!r}"
+    exponent = math.log10(abs(value.numerator)) - math.log10(value.denominator)
+    return f"about {'-' if value < 0 else ''}1e{round(exponent)}"
+
+
+def float_knot_defect(value: Fraction) -> str | None:
+    """Why the exact knot ``value`` cannot be evaluated in floats, or ``None``."""
+    if abs(value) <= KNOT_MAX:
+        return None
+    return (f"knot value {show_knot(value)} is too large: evaluation works in floats and "
+            "needs |knot| <= 2**1022 (about 4.5e307)")
 
 
 def to_knot(value, *, where: str = "knot") -> Fraction:
@@ -85,8 +112,22 @@ def knot_vector_defect_list(knots: tuple[Fraction, ...], *, name: str) -> list[t
                  "least 8", None)]
     for k in range(m):
         if knots[k + 1] < knots[k]:
-            out.append((f"{name} decreases at index {k + 1}: {knots[k]} > {knots[k + 1]}",
-                        k + 1))
+            out.append((f"{name} decreases at index {k + 1}: {show_knot(knots[k])} > "
+                        f"{show_knot(knots[k + 1])}", k + 1))
+    if out:
+        return out
+    for k, value in enumerate(knots):
+        problem = float_knot_defect(value)
+        if problem:
+            out.append((f"{name}[{k}]: {problem}", k))
+    if out:
+        return out
+    floats = [float(v) for v in knots]
+    for k in range(m):
+        if floats[k + 1] == floats[k] and knots[k + 1] != knots[k]:
+            out.append((f"{name}[{k}] = {show_knot(knots[k])} and {name}[{k + 1}] = "
+                        f"{show_knot(knots[k + 1])} are distinct but equal as floats ({floats[k]!r}): evaluation would "
+                        "merge them into one knot", k + 1))
     if out:
         return out
     if not knots[0] == knots[1] == knots[2] == knots[3]:

@@ -34,6 +34,7 @@ smallest Bernstein coefficient of the old denominator over the residue's support
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
@@ -289,15 +290,20 @@ def _check_removable_anchor(mesh: TMesh, r) -> None:
                            "cannot be removed")
 
 
-def _check_tol(tol) -> float | None:
+def _check_tol(tol, *, name: str = "tol") -> float | None:
+    """The one validator of a removal tolerance (``remove``, ``remove_many``, ``simplify``):
+    ``None`` or a real, finite number >= 0 (not a bool, str or complex), as a float."""
     if tol is None:
         return None
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, numbers.Real):
+        raise RemovalError(f"{name} must be a finite number >= 0 or None, got "
+                           f"{type(tol).__name__} {tol!r}")
     try:
         t = float(tol)
-    except (TypeError, ValueError):
-        raise RemovalError(f"tol must be a non-negative number or None, got {tol!r}") from None
-    if math.isnan(t) or t < 0 or math.isinf(t):
-        raise RemovalError(f"tol must be a finite non-negative number or None, got {tol!r}")
+    except (TypeError, ValueError, OverflowError):
+        raise RemovalError(f"{name} must be a finite number >= 0 or None, got {tol!r}") from None
+    if not (math.isfinite(t) and t >= 0):
+        raise RemovalError(f"{name} must be a finite number >= 0 or None, got {tol!r}")
     return t
 
 

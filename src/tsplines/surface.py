@@ -31,11 +31,88 @@ class Anchor(NamedTuple):
 
 
 def _float_array(value, *, name: str) -> np.ndarray:
+    """``value`` as a new float64 array; only real numbers are accepted (a complex, string,
+    boolean or other object entry is a :class:`GeometryError`, never a silent cast)."""
     try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise GeometryError(f"{name} must be an array of numbers (a regular nesting of "
+                            "lists), got an irregular nesting") from None
+    kind = arr.dtype.kind
+    if kind == "O":
+        for x in arr.flat:
+            if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+                raise GeometryError(f"{name} must hold real numbers, got {_what(x)}")
+    elif kind not in "iuf":
+        what = {"c": "complex numbers", "b": "booleans", "U": "strings",
+                "S": "byte strings", "M": "dates", "m": "time differences"}.get(kind, str(arr.dtype))
+        raise GeometryError(f"{name} must hold real numbers, got {what} (dtype {arr.dtype})")
+    try:
+        with np.errstate(over="ignore"):
+            return np.array(arr, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
         raise GeometryError(f"{name} must be an array of numbers") from None
-    return arr
+
+
+def _what(x) -> str:
+    if isinstance(x, (bool, np.bool_)):
+        return f"a boolean ({x})"
+    if isinstance(x, numbers.Complex):
+        return f"the complex number {x!r}"
+    text = repr(x) if len(repr(x)) <= 30 else repr(x)[:27] + "..."
+    return f"{type(x).__name__} {text}"
+
+
+# Evaluation forms sum_k w_k P_k B_k and sum_k w_k B_k, with 0 <= B_k <= 1 (a product of
+# two univariate B-splines) and at most n terms; the Bézier extraction's coefficients lie
+# in [0, 1] too. So no intermediate exceeds n max|w_k P_k| (or n max w_k): keeping that
+# below half the float range (a factor 2 for round-off) rules out overflow to inf/NaN.
+_FLOAT_MAX = float(np.finfo(np.float64).max)
+# a weight at least 2**-969 keeps w_k B_k a normal float wherever B_k >= 2**-53 (a term
+# that matters at double precision): smaller weights lose digits in the denominator
+WEIGHT_MIN = 2.0 ** -969
+
+
+def evaluation_limit(n: int) -> float:
+    """The largest ``|w_k x_k|`` and ``w_k`` a surface with ``n`` control points may have
+    so that its evaluation cannot overflow (see the comment above)."""
+    return _FLOAT_MAX / (2 * max(int(n), 1))
+
+
+def control_point_defect(points: np.ndarray, weights: np.ndarray):
+    """The first control point (or weight) that evaluation cannot handle, or ``None``.
+
+    ``points`` (n, dim) and ``weights`` (n,) are float arrays. Returns ``(what, k,
+    message)`` with ``what`` ``"point"`` or ``"weight"``, ``k`` the row and a message
+    saying why (not finite, not positive, too large for float evaluation, too small).
+    """
+    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
+    if len(bad):
+        k = int(bad[0])
+        return "point", k, f"is not finite: {points[k].tolist()}"
+    bad = np.flatnonzero(~(np.isfinite(weights) & (weights > 0)))
+    if len(bad):
+        k = int(bad[0])
+        return "weight", k, f"must be positive and finite, got {weights[k]}"
+    limit = evaluation_limit(len(weights))
+    bad = np.flatnonzero(weights > limit)
+    if len(bad):
+        k = int(bad[0])
+        return "weight", k, (f"is too large: {weights[k]!r} > {limit:.3e} (float max / (2 n), "
+                             f"n = {len(weights)}), evaluation could overflow")
+    bad = np.flatnonzero(weights < WEIGHT_MIN)
+    if len(bad):
+        k = int(bad[0])
+        return "weight", k, (f"is too small: {weights[k]!r} < 2**-969 (about 4.0e-292), "
+                             "evaluation would lose precision; scale all weights up")
+    with np.errstate(over="ignore"):
+        size = np.abs(points * weights[:, None]).max(axis=1, initial=0.0)
+    bad = np.flatnonzero(~(size <= limit))
+    if len(bad):
+        k = int(bad[0])
+        return "point", k, (f"is too large: |w x| = {size[k]:.3e} > {limit:.3e} (float max / "
+                            f"(2 n), n = {len(weights)}), evaluation could overflow")
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,9 +124,15 @@ class TSpline:
     tmesh : TMesh
         A valid T-mesh (checked with :meth:`TMesh.check`).
     control_points : array_like, shape (n, dim)
-        One point per anchor, in the order of ``tmesh.anchors``; ``dim >= 1``.
+        One point per anchor, in the order of ``tmesh.anchors``; ``dim >= 1``; real
+        numbers (complex, string or boolean entries are refused).
     weights : array_like, shape (n,), optional
         Positive finite weights; default all ones.
+
+    Evaluation must not overflow: every ``|w_k x_k|`` and ``w_k`` is at most
+    :func:`evaluation_limit` (float max / (2 n)), and every weight at least ``2**-969``
+    (:func:`control_point_defect`); a :class:`GeometryError` names the first control
+    point that is not.
 
     The object is immutable: arrays are copied and made read-only. Derive new surfaces
     with ``dataclasses.replace(surface, control_points=...)`` or the library functions.
@@ -80,22 +163,18 @@ class TSpline:
         if cp.shape[0] != n:
             raise GeometryError(f"got {cp.shape[0]} control points for the {n} anchors of "
                                 "the T-mesh")
-        bad = np.flatnonzero(~np.isfinite(cp).all(axis=1))
-        if len(bad):
-            raise GeometryError(f"control point {int(bad[0])} (anchor "
-                                f"{tuple(self.tmesh.anchors[bad[0]].tolist())}) is not finite: "
-                                f"{cp[bad[0]].tolist()}")
         if self.weights is None:
             w = np.ones(n)
         else:
             w = _float_array(self.weights, name="weights")
             if w.shape != (n,):
                 raise GeometryError(f"weights must have shape ({n},), got {w.shape}")
-            bad = np.flatnonzero(~(np.isfinite(w) & (w > 0)))
-            if len(bad):
-                raise GeometryError(f"weight {int(bad[0])} (anchor "
-                                    f"{tuple(self.tmesh.anchors[bad[0]].tolist())}) must be "
-                                    f"positive and finite, got {w[bad[0]]}")
+        problem = control_point_defect(cp, w)
+        if problem:
+            what, k, message = problem
+            anchor = tuple(self.tmesh.anchors[k].tolist())
+            name = "control point" if what == "point" else "weight"
+            raise GeometryError(f"{name} {k} (anchor {anchor}) {message}")
         cp.flags.writeable = False
         w.flags.writeable = False
         object.__setattr__(self, "control_points", cp)
@@ -166,11 +245,11 @@ class TSpline:
             if problems:
                 raise KnotError("; ".join(problems))
         cp = _float_array(control_points, name="control_points")
-        if cp.ndim != 3:
-            raise GeometryError(f"control_points must have shape (n_u, n_v, dim), got {cp.shape}")
-        if (len(su) - 4, len(sv) - 4) != cp.shape[:2]:
+        shape = (len(su) - 4, len(sv) - 4)
+        if cp.ndim != 3 or cp.shape[:2] != shape or cp.shape[2] < 1:
             raise GeometryError(f"knot vectors of lengths {len(su)} and {len(sv)} need "
-                                f"({len(su) - 4}, {len(sv) - 4}, dim) control points, got {cp.shape}")
+                                f"control_points of shape ({shape[0]}, {shape[1]}, dim) with "
+                                f"dim >= 1, got {cp.shape}")
         w = None
         if weights is not None:
             w = _float_array(weights, name="weights")

@@ -85,6 +85,28 @@ def parse_knot_pair(text: str, what: str = "S,T") -> tuple[Fraction, Fraction]:
     return out[0], out[1]
 
 
+class _Tolerance(click.ParamType):
+    """``--tol``: a finite number >= 0 (``nan``, ``inf`` and negatives are usage errors,
+    exit 2, before the file is read)."""
+
+    name = "tol"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float):
+            t = value
+        else:
+            try:
+                t = float(str(value).strip())
+            except ValueError:
+                self.fail(f"expected a number, got {value!r}", param, ctx)
+        if not (math.isfinite(t) and t >= 0):
+            self.fail(f"expected a finite number >= 0, got {value!r}", param, ctx)
+        return t
+
+
+TOLERANCE = _Tolerance()
+
+
 def parse_index_pair(text: str) -> tuple[int, int]:
     """``"i,j"`` with two integers."""
     parts = [p.strip() for p in str(text).split(",")]

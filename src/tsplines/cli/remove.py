@@ -6,6 +6,7 @@ import click
 import numpy as np
 
 from ..errors import RemovalError
+from ._common import TOLERANCE
 from ._common import (EXIT_NOT_POSSIBLE, JSON_OUT, Staging, anchor_json, anchor_text,
                       check_output, common_output_options, emit_json, fmt_float, json_option,
                       load, parse_index_pair, parse_knot_pair, resolve_output, write_surface)
@@ -53,7 +54,7 @@ Examples:
               help="Index point of the control point (repeatable).")
 @click.option("--at", "at", multiple=True, metavar="S,T", callback=_at_cb,
               help="Knot values of the control point (repeatable).")
-@click.option("--tol", type=click.FloatRange(min=0.0), default=None, metavar="TOL",
+@click.option("--tol", type=TOLERANCE, default=None, metavar="TOL",
               help="Accept an approximate removal whose deviation bound is at most TOL.")
 @click.option("--topology", type=click.Choice(TOPOLOGIES), default="auto", show_default=True,
               help="The T-mesh edit to use (auto tries every candidate).")

@@ -7,6 +7,7 @@ import time
 
 import click
 
+from ._common import TOLERANCE
 from ._common import (JSON_OUT, PICTURES, Staging, anchor_json, check_output,
                       common_output_options, emit_json, fmt_float, json_option, load,
                       resolve_output, write_surface, writing)
@@ -81,7 +82,7 @@ Examples:
   tsplines simplify refined.json --tol 1e-4 --strategy sweep -o simple.json --plot ba.png
 """)
 @click.argument("file", type=click.Path())
-@click.option("--tol", type=click.FloatRange(min=0.0), default=None, metavar="TOL",
+@click.option("--tol", type=TOLERANCE, default=None, metavar="TOL",
               help="Allowed total deviation bound (default: exact).")
 @click.option("--strategy", type=click.Choice(["worklist", "sweep"]), default="worklist",
               show_default=True)

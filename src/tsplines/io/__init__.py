@@ -126,9 +126,24 @@ def read(path, *, file_format: str | None = None) -> TSpline:
         valid T-spline; the message names the file and the location of the problem.
     """
     path = _fspath(path, ReadError)
+    _check_readable(path)  # a directory or a missing file before "no file extension"
     fmt = _format_for(path, file_format, ReadError, "reader")
+    return fmt.reader(read_file_bytes(path), path)
+
+
+def _check_readable(path: str) -> None:
+    if os.path.isdir(path):
+        raise ReadError(f"{path}: is a directory, not a file")
+    if not os.path.exists(path):
+        raise ReadError(f"{path}: no such file")
+
+
+def read_file_bytes(path: str) -> bytes:
+    """The bytes of the file ``path``; :class:`ReadError` naming it (no such file, a
+    directory, permission denied, ...) instead of an ``OSError``."""
+    _check_readable(path)
     try:
-        data = Path(path).read_bytes()
+        return Path(path).read_bytes()
     except FileNotFoundError:
         raise ReadError(f"{path}: no such file") from None
     except IsADirectoryError:
@@ -137,7 +152,6 @@ def read(path, *, file_format: str | None = None) -> TSpline:
         raise ReadError(f"{path}: permission denied") from None
     except OSError as exc:
         raise ReadError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
-    return fmt.reader(data, path)
 
 
 def write(surface: TSpline, path, *, file_format: str | None = None, **options) -> None:

@@ -28,8 +28,8 @@ from typing import IO, NamedTuple
 import numpy as np
 
 from ..errors import GeometryError, KnotError, ReadError, TMeshError, WriteError
-from ..knots import to_knot
-from ..surface import TSpline
+from ..knots import float_knot_defect, to_knot
+from ..surface import TSpline, control_point_defect
 from ..tmesh import TMesh
 
 FORMAT = "tsplines"
@@ -186,9 +186,13 @@ class _Reader:
             self.fail(where, f"expected a knot value (a string such as \"1/3\" or a number), "
                       f"got {_describe(value)}")
         try:
-            return to_knot(value, where=where)
+            knot = to_knot(value, where=where)
         except KnotError as exc:
             self.fail(where, str(exc).split(": ", 1)[-1])
+        problem = float_knot_defect(knot)
+        if problem:
+            self.fail(where, problem)
+        return knot
 
 
 # ---------------------------------------------------------------------- reading
@@ -313,8 +317,14 @@ def document_from_dict(doc, *, source: str = "<document>") -> JsonDocument:
         missing = next(q for q in range(n_anchors) if q not in seen)
         r.fail("control_points", f"anchor {tuple(anchors[missing].tolist())} has no control "
                f"point ({n_anchors} anchors, {len(cps)} control points)")
+    points = np.array(points, dtype=np.float64)
+    problem = control_point_defect(points, weights)
+    if problem:  # e.g. coordinates so large that evaluation would overflow
+        what, p, message = problem
+        r.fail(f"control_points[{seen[p]}].{what}", f"anchor {tuple(anchors[p].tolist())} "
+               f"{'point' if what == 'point' else 'weight'} {message}")
     try:
-        surface = TSpline(mesh, np.array(points, dtype=np.float64), weights)
+        surface = TSpline(mesh, points, weights)
     except (GeometryError, TMeshError) as exc:  # the checks above should prevent this
         raise ReadError(f"{source}: {exc}") from exc
     return JsonDocument(surface, name, description)
@@ -332,14 +342,9 @@ def read(data: bytes, source: str) -> TSpline:
 
 def read_document(path) -> JsonDocument:
     """Read a JSON file with its ``name`` and ``description``."""
-    from . import _fspath
+    from . import _fspath, read_file_bytes
     path = _fspath(path, ReadError)
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as exc:
-        raise ReadError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
-    return document_from_dict(_parse(data, path), source=path)
+    return document_from_dict(_parse(read_file_bytes(path), path), source=path)
 
 
 # ---------------------------------------------------------------------- writing
