@@ -54,8 +54,29 @@ def build():
 
     for name in COMMANDS:
         module = importlib.import_module(f".{name}", __name__)
-        cli.add_command(module.command, name)
+        command = module.command
+        command.callback = _interruptible(command.callback)
+        cli.add_command(command, name)
     return cli
+
+
+class _Interrupted(Exception):
+    """Ctrl-C inside a command, carried past click (which would print a blank line)."""
+
+
+def _interruptible(callback):
+    import functools
+    if getattr(callback, "_interruptible", False):  # build() runs once per main()
+        return callback
+
+    @functools.wraps(callback)
+    def run(*args, **kwargs):
+        try:
+            return callback(*args, **kwargs)
+        except KeyboardInterrupt:
+            raise _Interrupted() from None
+    run._interruptible = True
+    return run
 
 
 def _command_name(args) -> str:
@@ -71,18 +92,48 @@ def _error(prefix: str, message: str) -> None:
 
 
 def main(argv=None) -> int:
-    """Run the tool with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run the tool with ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Ctrl-C at any point (importing click, reading, working, writing) gives one line
+    ``tsplines COMMAND: error: interrupted ...`` on stderr and 130, never a traceback.
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    prefix = _command_name(args)
+    written: list = []
+    try:
+        return _run(args, prefix, written)
+    except KeyboardInterrupt:  # during the imports, or in an error handler
+        _interrupted(prefix, written)
+        return 130
+
+
+def _interrupted(prefix: str, written, *, echoed: bool = False) -> None:
+    """The one line for Ctrl-C; ``echoed``: click has already ended the ``^C`` line."""
+    if written:
+        done = ", ".join(map(str, written))
+        message = f"interrupted after writing {done} (complete); nothing else was written"
+    else:
+        message = "interrupted; no output was written"
+    try:
+        # on a terminal the line starts after the "^C" the terminal echoed
+        start = "\n" if not echoed and sys.stderr.isatty() else ""
+        print(f"{start}{prefix}: error: {message}", file=sys.stderr)
+    except (KeyboardInterrupt, OSError, ValueError):  # a second Ctrl-C, stderr closed
+        pass
+
+
+def _run(args, prefix: str, written: list) -> int:
     try:
         import click
     except ImportError:
         print(INSTALL_HINT, file=sys.stderr)
         return 2
     from ..errors import TSplineError
+    from . import _common
     from ._common import CliError, EXIT_INTERNAL, EXIT_USAGE, exit_code_for
 
-    args = list(sys.argv[1:] if argv is None else argv)
-    prefix = _command_name(args)
     no_args = getattr(click.exceptions, "NoArgsIsHelpError", ())  # click >= 8.2
+    _common.WRITTEN = written  # the outputs moved into place, for the Ctrl-C message
     try:
         cli = build()
         rv = cli.main(args=args, prog_name="tsplines", standalone_mode=False)
@@ -101,8 +152,11 @@ def main(argv=None) -> int:
         return 1
     except SystemExit as exc:  # click exits by itself on a broken pipe (code 1)
         return exc.code if isinstance(exc.code, int) else 1
-    except (click.Abort, KeyboardInterrupt):
-        _error(prefix, "interrupted; no output was written")
+    except (_Interrupted, KeyboardInterrupt):
+        _interrupted(prefix, written)
+        return 130
+    except click.Abort:  # Ctrl-C while click parsed the arguments (it printed a newline)
+        _interrupted(prefix, written, echoed=True)
         return 130
     except (CliError, TSplineError, OSError) as exc:
         _error(prefix, str(exc) or type(exc).__name__)
@@ -110,6 +164,8 @@ def main(argv=None) -> int:
     except Exception as exc:  # a bug: still one line, no traceback
         _error(prefix, f"internal error ({type(exc).__name__}: {exc}); please report it")
         return EXIT_INTERNAL
+    finally:
+        _common.WRITTEN = []
     return rv if isinstance(rv, int) else 0
 
 
@@ -122,4 +178,6 @@ def entry_point() -> None:
         import os
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
+    except KeyboardInterrupt:  # Ctrl-C after the command ended: its exit code stands
+        pass
     sys.exit(code)

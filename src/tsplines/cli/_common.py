@@ -190,7 +190,8 @@ def invalid_mesh_defects(exc: BaseException):
 # ---------------------------------------------------------------------- outputs
 def check_output(path: str, *, extensions, inputs=(), force: bool = False,
                  in_place: bool = False, what: str = "output") -> str:
-    """Validate an output path before any work is done (exit 2 on a problem).
+    """Validate an output path before any work is done (exit 2 on a problem; exit 3
+    when its directory is not writable).
 
     ``extensions`` maps lower-case extensions (with the dot) to a description. The
     output may not be an input file unless ``in_place`` or ``force``, and may not be an
@@ -208,7 +209,10 @@ def check_output(path: str, *, extensions, inputs=(), force: bool = False,
         raise CliError(f"{path}: is a directory; give a file name")
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
+        if os.path.exists(folder):
+            raise CliError(f"cannot write {path}: {folder} is not a directory")
         raise CliError(f"cannot write {path}: directory {folder} does not exist")
+    _check_writable(path, folder)
     if os.path.exists(path):
         is_input = any(_same_file(path, p) for p in inputs)
         if is_input and not (force or in_place):
@@ -217,6 +221,21 @@ def check_output(path: str, *, extensions, inputs=(), force: bool = False,
         if not is_input and not force:
             raise CliError(f"{path} exists; pass --force to overwrite it")
     return path
+
+
+def _check_writable(path: str, folder: str) -> None:
+    """Create and remove a temporary file in ``folder``, as the staged output will
+    (exit 3 when that fails: permission denied, read-only file system, ...). Trying is
+    the only reliable test: ``os.access`` is wrong for root and on some file systems."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".probe",
+                                     dir=folder)
+    except OSError as exc:
+        raise CliError(f"cannot write {path}: {exc.strerror or exc} in directory {folder}",
+                       EXIT_WRITE) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.remove(probe)
 
 
 def _same_file(a: str, b: str) -> bool:
@@ -232,11 +251,18 @@ def _default_mode() -> int:
     return 0o666 & ~mask
 
 
+# the targets moved into place during this run, in order (set by ``main`` for its
+# Ctrl-C message: an output already in place is complete, the others were not written)
+WRITTEN: list = []
+
+
 class Staging:
     """Temporary files next to their targets, moved into place together by :meth:`commit`.
 
     Use as a context manager: on a clean exit the staged files replace their targets;
     on any exception every temporary file is removed and the targets stay untouched.
+    An interrupt (Ctrl-C) between two moves leaves the first target complete and in
+    place (each move is one atomic rename) and removes the remaining temporary files.
     """
 
     def __init__(self):
@@ -271,6 +297,7 @@ class Staging:
             except OSError as exc:
                 raise CliError(f"cannot write {target}: {exc.strerror or exc}", EXIT_WRITE) from None
             self._items[k] = (None, target)
+            WRITTEN.append(target)
 
     def discard(self) -> None:
         for tmp, _ in self._items:
