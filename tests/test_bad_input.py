@@ -35,7 +35,8 @@ def raises(cls, fragment, fn, *args, **kwargs):
 
 def _same(a, b):
     if isinstance(a, np.ndarray):
-        return isinstance(b, np.ndarray) and a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+        numeric = a.dtype.kind in "fc"  # equal_nan is for float arrays only
+        return isinstance(b, np.ndarray) and a.shape == b.shape and np.array_equal(a, b, equal_nan=numeric)
     if isinstance(a, (list, tuple)):
         return type(a) is type(b) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
     if isinstance(a, dict):
@@ -319,3 +320,284 @@ def test_normals_need_3d(surface2d):
 def test_error_hierarchy():
     for cls in (AnchorError, DomainError, GeometryError, KnotError, TMeshError):
         assert issubclass(cls, TSplineError) and issubclass(cls, ValueError)
+
+
+# ---------------------------------------------------------------- found by trying (issue 11)
+HUGE = 10 ** 400  # exact as a knot, but float(HUGE) overflows
+LIMIT_KNOT = 2 ** 1022  # the largest knot magnitude accepted (docs/format.md)
+
+
+def _huge_end(knots, value):
+    """``knots`` with its last four values (the clamped end) replaced by ``value``."""
+    return list(knots[:-4]) + [value] * 4
+
+
+class TestKnotsTooLargeForFloats:
+    def test_tmesh_and_tspline(self):
+        s = _huge_end(S, HUGE)
+        mesh = TMesh.from_grid(s, T)  # construction only normalises ...
+        e = raises(TMeshError, "S[8]: knot value about 1e400 is too large", mesh.check)
+        assert e.defects[0].kind == "knots" and e.defects[0].location == ("S", 8)
+        assert "2**1022" in str(e)
+        # ... TSpline checks its mesh before any float is formed (no OverflowError)
+        raises(TMeshError, "T[0]: knot value about -1e400 is too large", TSpline,
+               TMesh.from_grid(S, [-HUGE] * 4 + T[4:]), cp())
+        mesh_args = (s, T, [(j, 0, 11) for j in range(12)], [(i, 0, 11) for i in range(12)])
+        raises(TMeshError, "S[8]: knot value", lambda *a: TMesh(*a).check(), *mesh_args)
+
+    def test_from_bspline(self):
+        from fractions import Fraction
+        raises(KnotError, "knots_u[5]: knot value about 1e400 is too large",
+               TSpline.from_bspline, _huge_end(KU, HUGE), KV, np.zeros((5, 4, 3)))
+        e = raises(KnotError, "knots_v[4]: knot value about 1e400 is too large",
+                   TSpline.from_bspline, KU, _huge_end(KV, Fraction(HUGE, 3)), np.zeros((5, 4, 3)))
+        assert "1/3" not in str(e)  # the 400 digits are not printed
+        raises(KnotError, "knots_u[5]: knot value about 1e400", TSpline.from_bspline,
+               _huge_end(KU, str(HUGE)), KV, np.zeros((5, 4, 3)))
+
+    def test_distinct_knots_equal_as_floats(self):
+        from fractions import Fraction
+        tiny = Fraction(1, HUGE)
+        raises(KnotError, "knots_u[3] = 0 and knots_u[4] = about 1e-400 are distinct but "
+               "equal as floats (0.0)", TSpline.from_bspline,
+               [0, 0, 0, 0, tiny, 1, 1, 1, 1], KV, np.zeros((5, 4, 3)))
+        close = 1 + Fraction(1, 10 ** 20)
+        raises(KnotError, "knots_u[4] = 1 and knots_u[5] = 100000000000000000001/"
+               "100000000000000000000 are distinct but equal as floats (1.0)",
+               TSpline.from_bspline, [0, 0, 0, 0, 1, close, 2, 2, 2, 2], KV,
+               np.zeros((6, 4, 3)))
+
+    def test_the_limit_is_accepted_and_evaluates(self):
+        """Knots at +-2**1022 (every difference 2**1023, still finite) evaluate finitely,
+        against the naive reference."""
+        ku = [-LIMIT_KNOT] * 4 + [0] + [LIMIT_KNOT] * 4
+        pts = np.random.default_rng(3).normal(size=(5, 4, 3))
+        surf = TSpline.from_bspline(ku, KV, pts)
+        params = [[-float(LIMIT_KNOT) * 0.5, 0.25], [0.0, 0.5], [float(LIMIT_KNOT), 1.0]]
+        got = surf.evaluate(params)
+        assert np.isfinite(got).all()
+        want = ref.reference_surface(surf, params)[0]
+        assert np.abs(got - want).max() <= 1e-12 * np.ptp(pts.reshape(-1, 3), axis=0).max()
+        raises(KnotError, "knots_u[5]: knot value", TSpline.from_bspline,
+               [-LIMIT_KNOT] * 4 + [0] + [LIMIT_KNOT + 1] * 4, KV, pts)
+
+
+class TestEvaluationOverflow:
+    def test_points_too_large(self):
+        pts = cp()
+        pts[5, 2] = 1e307
+        e = raises(GeometryError, "control point 5 (anchor (2, 7)) is too large: |w x| = 1.000e+307",
+                   TSpline, GRID, pts)
+        assert "evaluation could overflow" in str(e) and "n = 64" in str(e)
+        # finite point and weight whose product overflows
+        w = np.ones(N_ANCHORS)
+        w[7], pts = 1e200, cp()
+        pts[7] = 1e200
+        raises(GeometryError, "control point 7 (anchor (2, 9)) is too large: |w x| = inf",
+               TSpline, GRID, pts, w)
+
+    def test_weights_too_large_or_too_small(self):
+        w = np.ones(N_ANCHORS)
+        w[9] = 1e307
+        raises(GeometryError, "weight 9 (anchor (3, 3)) is too large", TSpline, GRID, cp(), w)
+        w[9] = 1e-300
+        e = raises(GeometryError, "weight 9 (anchor (3, 3)) is too small: 1e-300 < 2**-969",
+                   TSpline, GRID, cp(), w)
+        assert "scale all weights up" in str(e)
+
+    def test_from_bspline_and_with_control_points(self, surface):
+        pts = np.zeros((5, 4, 3))
+        pts[4, 3, 0] = -1e308
+        raises(GeometryError, "control point 19 (anchor (6, 5)) is too large",
+               TSpline.from_bspline, KU, KV, pts)
+        raises(GeometryError, "control point 0 (anchor (2, 2)) is too large",
+               surface.with_control_points, np.full((63, 3), 1e307))
+
+    def test_the_limit_is_accepted_and_evaluates_finitely(self):
+        """The sufficient bound: every |w x| and w at float max / (2 n), all of one sign
+        (the worst case for the sums), on a T-spline with T-junctions and a rational one,
+        evaluates to finite values at the corners, the knots and random parameters."""
+        import tsplines
+        from tsplines.surface import evaluation_limit
+        for name in ("t_junctions", "rational"):
+            base = tsplines.io.example(name)
+            n = len(base)
+            limit = evaluation_limit(n)
+            w = np.full(n, limit) if name == "rational" else base.weights
+            pts = np.full((n, base.dim), limit) / w[:, None]
+            surf = TSpline(base.tmesh, pts, w)
+            (s0, s1), (t0, t1) = base.domain
+            g = np.random.default_rng(1).random((200, 2))
+            params = np.c_[float(s0) + g[:, 0] * float(s1 - s0), float(t0) + g[:, 1] * float(t1 - t0)]
+            ks = np.array([float(k) for k in base.tmesh.s_knots])
+            kt = np.array([float(k) for k in base.tmesh.t_knots])
+            params = np.r_[params, np.array(np.meshgrid(ks, kt)).reshape(2, -1).T]
+            got = surf.evaluate(params)
+            assert np.isfinite(got).all(), name
+            want = ref.reference_surface(surf, params[::10])[0]
+            assert np.abs(got[::10] - want).max() <= 1e-12 * np.abs(want).max(), name
+            raises(GeometryError, "is too large", TSpline, base.tmesh, pts * 1.0000001, w)
+
+
+class TestComplexAndNonNumberPoints:
+    @pytest.mark.parametrize("bad, fragment", [
+        (lambda p: p + 0j, "complex numbers (dtype complex128)"),
+        (lambda p: p + 1e-3j, "complex numbers"),
+        (lambda p: p.astype(str), "strings"),
+        (lambda p: p > 0, "booleans"),
+        (lambda p: np.array(p.tolist()[:-1] + [[None, 1, 2]], dtype=object), "NoneType None"),
+        (lambda p: np.array(p.tolist()[:-1] + [[1j, 1, 2]], dtype=object), "the complex number 1j"),
+        (lambda p: np.array(p.tolist()[:-1] + [[True, 1, 2]], dtype=object), "a boolean (True)"),
+    ])
+    def test_tspline_and_from_bspline(self, bad, fragment):
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no ComplexWarning (or any other) on the way
+            raises(GeometryError, f"control_points must hold real numbers, got {fragment}",
+                   TSpline, GRID, bad(cp()))
+            raises(GeometryError, f"control_points must hold real numbers, got {fragment}",
+                   TSpline.from_bspline, KU, KV, bad(cp(20)).reshape(5, 4, 3))
+
+    def test_complex_weights(self):
+        raises(GeometryError, "weights must hold real numbers, got complex numbers",
+               TSpline, GRID, cp(), np.ones(N_ANCHORS) + 0j)
+        raises(GeometryError, "weights must hold real numbers, got complex numbers",
+               TSpline.from_bspline, KU, KV, np.zeros((5, 4, 3)), np.ones((5, 4), complex))
+
+    def test_exact_numbers_are_accepted(self):
+        from fractions import Fraction
+        pts = np.array([[Fraction(k, 3), k, 2.5] for k in range(N_ANCHORS)], dtype=object)
+        surf = TSpline(GRID, pts)
+        assert surf.control_points.dtype == np.float64
+        assert surf.control_points[4].tolist() == [4 / 3, 4.0, 2.5]
+        assert TSpline(GRID, cp().astype(np.float32)).control_points.dtype == np.float64
+
+    @pytest.mark.parametrize("shape", [(5, 4), (5, 4, 0)])
+    def test_zero_dimensional_points(self, shape):
+        raises(GeometryError, f"knot vectors of lengths 9 and 8 need control_points of shape "
+               f"(5, 4, dim) with dim >= 1, got {shape}", TSpline.from_bspline, KU, KV,
+               np.zeros(shape))
+        raises(GeometryError, "control_points must have shape (n, dim), got (64, 0)",
+               TSpline, GRID, np.zeros((64, 0)))
+
+
+class TestTolerance:
+    BAD = ["1e3", True, False, np.bool_(True), float("nan"), float("inf"), -float("inf"),
+           -1e-300, -1, 1j, 1 + 0j, [0.1], b"1"]
+
+    @pytest.fixture(scope="class")
+    @classmethod
+    def refined(cls):
+        import tsplines
+        from fractions import Fraction
+        base = TSpline.from_bspline([0] * 4 + [1, 2] + [3] * 4, [0] * 4 + [1, 2] + [3] * 4,
+                                    np.random.default_rng(0).random((6, 6, 3)))
+        return tsplines.insert(base, Fraction(3, 2), 1).surface
+
+    @pytest.mark.parametrize("tol", BAD, ids=repr)
+    def test_rejected_everywhere(self, refined, tol):
+        import tsplines
+        from tsplines.removal import remove_many
+        before = (refined.control_points.copy(), refined.weights.copy(), refined.tmesh)
+        anchor = (5, 4)
+        for fn, args in ((tsplines.remove, (refined, anchor)), (tsplines.is_removable, (refined, anchor)),
+                         (remove_many, (refined, [anchor])), (tsplines.simplify, (refined,))):
+            with pytest.raises(tsplines.RemovalError) as info:
+                fn(*args, tol=tol)
+            assert str(info.value).startswith("tol must be a finite number >= 0 or None, got "), info.value
+            assert repr(tol) in str(info.value)
+        assert np.array_equal(refined.control_points, before[0])
+        assert np.array_equal(refined.weights, before[1]) and refined.tmesh == before[2]
+
+    @pytest.mark.parametrize("tol", [0, 0.0, 1e-3, np.float32(1e-3), np.float64(0.5), 7,
+                                     __import__("fractions").Fraction(1, 2)], ids=repr)
+    def test_real_numbers_accepted(self, refined, tol):
+        import tsplines
+        res = tsplines.remove(refined, (5, 4), tol=tol)
+        assert isinstance(res, tsplines.Removal)
+        assert res.removable or tol == 0  # (tol = 0 refuses a round-off bound > 0)
+
+    def test_one_validator(self):
+        """simplify and remove share removal._check_tol (one place for the rule)."""
+        import inspect
+        import sys
+        from tsplines import removal
+        simplify_module = sys.modules["tsplines.simplify"]  # the module, not the function
+        assert simplify_module._check_tol is removal._check_tol
+        assert "_check_tol(tol)" in inspect.getsource(simplify_module.simplify)
+
+
+class TestRead:
+    def test_directory_missing_and_unreadable(self, tmp_path, monkeypatch):
+        import pathlib
+        import tsplines
+        from tsplines import ReadError
+        from tsplines.io.json_format import read_document
+        for fn in (tsplines.read, read_document):
+            raises(ReadError, f"{tmp_path}: is a directory, not a file", fn, tmp_path)
+            raises(ReadError, f"{tmp_path}: is a directory, not a file", fn, str(tmp_path))
+            raises(ReadError, "nothing: no such file", fn, tmp_path / "nothing")
+            raises(ReadError, "nothing.json: no such file", fn, tmp_path / "nothing.json")
+        path = tmp_path / "locked.json"
+        path.write_bytes(tsplines.io.example_path("tensor_grid").read_bytes())
+
+        def refuse(self):
+            raise PermissionError(13, "Permission denied")
+        monkeypatch.setattr(pathlib.Path, "read_bytes", refuse)
+        for fn in (tsplines.read, read_document):
+            raises(ReadError, "locked.json: permission denied", fn, path)
+
+
+class TestJsonReading:
+    """The reader reports the JSON location; the file is not changed."""
+
+    @staticmethod
+    def _doc():
+        import json
+        import tsplines
+        return json.loads(tsplines.io.example_path("tensor_grid").read_text())
+
+    def _fails(self, tmp_path, doc, fragment, raw=None):
+        import json
+        import tsplines
+        from tsplines.io import json_format
+        path = tmp_path / "bad.json"
+        text = raw if raw is not None else json.dumps(doc)
+        path.write_text(text)
+        raises(tsplines.ReadError, fragment, tsplines.read, path)
+        raises(tsplines.ReadError, fragment.replace("bad.json", "<document>"),
+               json_format.from_dict, doc) if doc is not None else None
+        assert path.read_text() == text
+        return path
+
+    def test_huge_knots(self, tmp_path):
+        doc = self._doc()
+        doc["knots"]["s"][-4:] = ["1" + "0" * 400] * 4
+        self._fails(tmp_path, doc, "bad.json: knots.s[8]: knot value about 1e400 is too large")
+        doc = self._doc()
+        doc["knots"]["t"][-4:] = [f"{HUGE}/3"] * 4
+        self._fails(tmp_path, doc, "bad.json: knots.t[7]: knot value about 1e400 is too large")
+        # a JSON integer literal of 401 digits: the same
+        doc = self._doc()
+        text = __import__("json").dumps(doc).replace('"s": ["0", "0", "0", "0"', '"s": [0, 0, 0, 0', 1)
+        text = text.replace('"1", "1", "1", "1"], "t"', f'{HUGE}, {HUGE}, {HUGE}, {HUGE}], "t"', 1)
+        self._fails(tmp_path, None, "bad.json: knots.s[8]: knot value about 1e400 is too large",
+                    raw=text)
+
+    def test_points_whose_evaluation_would_overflow(self, tmp_path):
+        doc = self._doc()
+        doc["control_points"][3]["point"][1] = 1.7e308
+        anchor = tuple(doc["control_points"][3]["anchor"])
+        self._fails(tmp_path, doc, f"bad.json: control_points[3].point: anchor {anchor} point "
+                    "is too large: |w x| = 1.700e+308")
+        doc = self._doc()
+        doc["control_points"][5]["weight"] = 1e-300
+        self._fails(tmp_path, doc, "bad.json: control_points[5].weight: anchor")
+
+    @pytest.mark.parametrize("value, fragment", [("1.0", "a string"), (True, "a boolean"),
+                                                 (None, "null"), ([1], "an array")])
+    def test_non_number_coordinates(self, tmp_path, value, fragment):
+        doc = self._doc()
+        doc["control_points"][2]["point"][0] = value
+        self._fails(tmp_path, doc, f"bad.json: control_points[2].point[0]: expected a number, "
+                    f"got {fragment}")

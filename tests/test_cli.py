@@ -875,3 +875,284 @@ def test_interrupt_writes_nothing(capsys, monkeypatch, tmp_path, line5):
     code, _, err = run(capsys, "simplify", line5, "-o", tmp_path / "out.json")
     assert_error(err, code, 130)
     assert snapshot(tmp_path) == files
+
+
+# ---------------------------------------------------------------------- found by trying (issue 11)
+WRITERS = [c for c in COMMANDS if c not in ("info", "evaluate")]
+
+
+def overflowing_files(tmp_path):
+    """Files whose numbers are fine JSON but cannot be evaluated in floats."""
+    doc = json.loads(tsplines.io.example_path("tensor_grid").read_text())
+    cases = {}
+    d = json.loads(json.dumps(doc))
+    d["knots"]["s"][-4:] = ["1" + "0" * 400] * 4
+    cases["huge_knot"] = (d, "knots.s[8]: knot value about 1e400 is too large")
+    d = json.loads(json.dumps(doc))
+    d["knots"]["t"][-4:] = [f"{10 ** 400}/7"] * 4
+    cases["huge_fraction"] = (d, "knots.t[7]: knot value about 1e399 is too large")
+    d = json.loads(json.dumps(doc))
+    d["control_points"][7]["point"][2] = -1.7e308
+    cases["huge_point"] = (d, "control_points[7].point: anchor")
+    d = json.loads(json.dumps(doc))
+    for c in d["control_points"]:
+        c["weight"] = 1e307
+    cases["huge_weight"] = (d, "control_points[0].weight: anchor")
+    out = {}
+    for name, (d, fragment) in cases.items():
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(d))
+        out[name] = (path, fragment)
+    return out
+
+
+@pytest.mark.parametrize("case", ["huge_knot", "huge_fraction", "huge_point", "huge_weight"])
+@pytest.mark.parametrize("name", COMMANDS)
+def test_numbers_too_large_for_floats(capsys, tmp_path, name, case):
+    """Before: evaluate crashed with OverflowError (exit 4) on the knots and printed NaN
+    (exit 0) for the point; now every command refuses the file when reading (exit 2)."""
+    path, fragment = overflowing_files(tmp_path)[case]
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    files = snapshot(tmp_path)
+    code, out, err = run(capsys, *command_args(name, path, out_dir))
+    assert_error(err, code, 2)
+    assert f"{path}: {fragment}" in err, err
+    assert "nan" not in out.lower()
+    assert snapshot(tmp_path) == files
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "-1e-9", "1e3x", "", "NaN"])
+@pytest.mark.parametrize("name", ["remove", "simplify"])
+def test_tol_must_be_finite_and_non_negative(capsys, monkeypatch, tmp_path, refined, name, value):
+    """Before: --tol nan/inf reached the library and exited 1 ("not possible"); now a
+    usage error (exit 2), before the file is read."""
+    from tsplines.cli import remove as remove_cmd, simplify as simplify_cmd
+    module = remove_cmd if name == "remove" else simplify_cmd
+    read = []
+    monkeypatch.setattr(module, "load", lambda *a: read.append(a))
+    files = snapshot(tmp_path)
+    args = {"remove": ["remove", refined, "--anchor", "5,4", "-o", tmp_path / "out.json"],
+            "simplify": ["simplify", refined, "-o", tmp_path / "out.json"]}[name]
+    code, _, err = run(capsys, *args, f"--tol={value}")
+    assert_error(err, code, 2)
+    assert "Invalid value for '--tol'" in err and "finite number >= 0" in err or \
+        "expected a number" in err, err
+    assert read == [] and snapshot(tmp_path) == files
+
+
+def test_tol_accepts_finite_numbers(capsys, tmp_path, refined):
+    code, out, err = run(capsys, "remove", refined, "--anchor", "5,4", "--tol", "1e-3", "--json")
+    assert code == 0 and json.loads(out)["removable"], err
+
+
+def test_unreadable_input(capsys, monkeypatch, tmp_path, refined):
+    import pathlib
+
+    def refuse(self):
+        raise PermissionError(errno.EACCES, "Permission denied")
+    monkeypatch.setattr(pathlib.Path, "read_bytes", refuse)
+    files = snapshot(tmp_path)
+    code, _, err = run(capsys, "info", refined)
+    assert_error(err, code, 2)
+    assert f"{refined}: permission denied" in err
+    assert snapshot(tmp_path) == files
+
+
+def _unwritable_dir():
+    """A real directory that refuses new files even for root (sysfs), or None."""
+    import tempfile
+    folder = "/sys"
+    if not os.path.isdir(folder):
+        return None
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder)
+    except OSError:
+        return folder
+    os.close(fd)
+    os.remove(probe)
+    return None
+
+
+@pytest.mark.parametrize("how", ["simulated", "real"])
+@pytest.mark.parametrize("name", WRITERS)
+def test_unwritable_output_fails_before_the_work(capsys, monkeypatch, tmp_path, refined, name, how):
+    """Before: a 30 s simplify failed at the end with "Permission denied"; now the output
+    directory is tried first (exit 3, as every write failure), nothing is read or computed."""
+    import importlib
+    import tempfile
+    module = importlib.import_module(f"tsplines.cli.{name}")
+    read = []
+    monkeypatch.setattr(module, "load", lambda *a: read.append(a))
+    if how == "real":
+        folder = _unwritable_dir()
+        if folder is None:
+            pytest.skip("no directory that refuses new files")
+        out_dir = __import__("pathlib").Path(folder)
+    else:
+        out_dir = tmp_path / "locked"
+        out_dir.mkdir()
+        real_mkstemp = tempfile.mkstemp
+
+        def mkstemp(*args, dir=None, **kwargs):
+            if dir is not None and os.path.abspath(dir) == str(out_dir):
+                raise PermissionError(errno.EACCES, "Permission denied")
+            return real_mkstemp(*args, dir=dir, **kwargs)
+        monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    files = snapshot(tmp_path)
+    code, _, err = run(capsys, *command_args(name, refined, out_dir))
+    assert_error(err, code, 3)
+    assert "Permission denied" in err and f"in directory {out_dir}" in err, err
+    assert read == []
+    assert snapshot(tmp_path) == files
+
+
+def test_simplify_plot_checked_before_the_work(capsys, monkeypatch, tmp_path, line5):
+    import tempfile
+    from tsplines.cli import simplify as simplify_cmd
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real_mkstemp = tempfile.mkstemp
+
+    def mkstemp(*args, dir=None, **kwargs):
+        if dir is not None and os.path.abspath(dir) == str(locked):
+            raise PermissionError(errno.EACCES, "Permission denied")
+        return real_mkstemp(*args, dir=dir, **kwargs)
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    read = []
+    monkeypatch.setattr(simplify_cmd, "load", lambda *a: read.append(a))
+    files = snapshot(tmp_path)
+    code, _, err = run(capsys, "simplify", line5, "-o", tmp_path / "out.json",
+                       "--plot", locked / "ba.png")
+    assert_error(err, code, 3)
+    assert f"cannot write {locked / 'ba.png'}" in err and read == []
+    assert snapshot(tmp_path) == files
+
+
+@pytest.mark.parametrize("name", WRITERS)
+def test_output_parent_is_a_file(capsys, tmp_path, refined, name):
+    files = snapshot(tmp_path)
+    code, _, err = run(capsys, *command_args(name, refined, refined))
+    assert_error(err, code, 2)
+    assert f"{refined} is not a directory" in err
+    assert snapshot(tmp_path) == files
+
+
+# Ctrl-C: one line, exit 130, no traceback; outputs already moved into place stay complete
+@pytest.mark.parametrize("name", COMMANDS)
+def test_interrupt_while_reading(capsys, monkeypatch, tmp_path, refined, name):
+    from tsplines.io import json_format
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(json_format, "read_document", interrupted)
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    files = snapshot(tmp_path)
+    code, out, err = run(capsys, *command_args(name, refined, out_dir))
+    assert_error(err, code, 130)
+    assert err.strip() == f"tsplines {name}: error: interrupted; no output was written"
+    assert snapshot(tmp_path) == files
+
+
+def test_interrupt_while_writing_leaves_no_temporary_file(capsys, monkeypatch, tmp_path, line5):
+    from tsplines.io import json_format
+    original = json_format._chunks
+
+    def chunks(doc):
+        for k, chunk in enumerate(original(doc)):
+            if k == 3:
+                raise KeyboardInterrupt
+            yield chunk
+    monkeypatch.setattr(json_format, "_chunks", chunks)
+    files = snapshot(tmp_path)
+    code, _, err = run(capsys, "simplify", line5, "--strategy", "sweep", "-o", tmp_path / "out.json")
+    assert_error(err, code, 130)
+    assert "no output was written" in err
+    assert snapshot(tmp_path) == files
+
+
+def test_interrupt_after_the_first_of_two_outputs(capsys, monkeypatch, tmp_path, line5):
+    """simplify -o OUT --plot PIC: Ctrl-C between the two moves into place. OUT is in
+    place and complete (it reads back as the simplified surface), PIC is not written, no
+    temporary file is left, and the message says so."""
+    pytest.importorskip("matplotlib")
+    real_replace = os.replace
+    out, pic = tmp_path / "out.json", tmp_path / "ba.png"
+    moved = []
+
+    def replace(src, dst, *args, **kwargs):
+        if os.fspath(dst) == str(pic):  # the second move into place
+            raise KeyboardInterrupt
+        real_replace(src, dst, *args, **kwargs)
+        moved.append(os.fspath(dst))
+    monkeypatch.setattr(os, "replace", replace)
+    code, _, err = run(capsys, "simplify", line5, "--strategy", "sweep", "-o", out, "--plot", pic)
+    monkeypatch.undo()
+    assert_error(err, code, 130)
+    assert err.strip() == (f"tsplines simplify: error: interrupted after writing {out} "
+                           "(complete); nothing else was written")
+    assert str(out) in moved
+    assert sorted(os.listdir(tmp_path)) == ["line5.json", "out.json"]  # no .tmp, no ba.png
+    expected = tsplines.simplify(tsplines.read(line5), strategy="sweep").surface
+    got = tsplines.read(out)
+    assert len(got) == len(expected) == 25
+    same_surface(got, tsplines.read(line5))
+
+
+def test_interrupt_while_importing_click(capsys, monkeypatch):
+    real_import = builtins.__import__
+
+    def importing(name, *args, **kwargs):
+        if name == "click":
+            raise KeyboardInterrupt
+        return real_import(name, *args, **kwargs)
+    monkeypatch.setattr(builtins, "__import__", importing)
+    code = main(["info", "x.json"])
+    err = capsys.readouterr().err
+    assert code == 130 and "Traceback" not in err
+    assert err.strip() == "tsplines info: error: interrupted; no output was written"
+
+
+def _launcher():
+    try:
+        import _tsplines_cli
+    except ImportError:  # an installation from before the launcher: use the source tree
+        sys.path.insert(0, os.path.join(os.path.dirname(__file__), os.pardir, "src"))
+        import _tsplines_cli
+    return _tsplines_cli
+
+
+def test_launcher_interrupted_while_importing_the_package(capsys, monkeypatch):
+    """The console script imports numpy and scipy (through tsplines) inside the launcher,
+    so a Ctrl-C there is one line and 130 too."""
+    launcher = _launcher()
+    real_import = builtins.__import__
+
+    def importing(name, *args, **kwargs):
+        if name == "tsplines.cli":
+            raise KeyboardInterrupt
+        return real_import(name, *args, **kwargs)
+    monkeypatch.setattr(builtins, "__import__", importing)
+    with pytest.raises(SystemExit) as info:
+        launcher.entry_point()
+    err = capsys.readouterr().err
+    assert info.value.code == 130 and "Traceback" not in err
+    assert err.strip() == "tsplines: error: interrupted; no output was written"
+
+
+def test_launcher_runs_the_tool(capsys, monkeypatch, tmp_path):
+    monkeypatch.setattr(sys, "argv", ["tsplines", "info", str(tmp_path / "missing.json")])
+    with pytest.raises(SystemExit) as info:
+        _launcher().entry_point()
+    assert info.value.code == 2
+    assert_error(capsys.readouterr().err, 2, 2)
+
+
+def test_console_script_is_the_launcher():
+    import tomllib
+    root = os.path.join(os.path.dirname(__file__), os.pardir)
+    with open(os.path.join(root, "pyproject.toml"), "rb") as fh:
+        project = tomllib.load(fh)
+    assert project["project"]["scripts"]["tsplines"] == "_tsplines_cli:entry_point"
+    assert "_tsplines_cli" in project["tool"]["setuptools"]["py-modules"]

@@ -93,17 +93,17 @@ def control_point_defect(points: np.ndarray, weights: np.ndarray):
     bad = np.flatnonzero(~(np.isfinite(weights) & (weights > 0)))
     if len(bad):
         k = int(bad[0])
-        return "weight", k, f"must be positive and finite, got {weights[k]}"
+        return "weight", k, f"must be positive and finite, got {float(weights[k])}"
     limit = evaluation_limit(len(weights))
     bad = np.flatnonzero(weights > limit)
     if len(bad):
         k = int(bad[0])
-        return "weight", k, (f"is too large: {weights[k]!r} > {limit:.3e} (float max / (2 n), "
+        return "weight", k, (f"is too large: {float(weights[k])!r} > {limit:.3e} (float max / (2 n), "
                              f"n = {len(weights)}), evaluation could overflow")
     bad = np.flatnonzero(weights < WEIGHT_MIN)
     if len(bad):
         k = int(bad[0])
-        return "weight", k, (f"is too small: {weights[k]!r} < 2**-969 (about 4.0e-292), "
+        return "weight", k, (f"is too small: {float(weights[k])!r} < 2**-969 (about 4.0e-292), "
                              "evaluation would lose precision; scale all weights up")
     with np.errstate(over="ignore"):
         size = np.abs(points * weights[:, None]).max(axis=1, initial=0.0)
