@@ -1,10 +1,10 @@
 """The ``tsplines`` console script's launcher (the tool itself is :mod:`tsplines.cli`).
 
 It lives outside the ``tsplines`` package on purpose: importing ``tsplines.cli`` first
-imports ``tsplines``, hence numpy and scipy, which takes most of the tool's start-up
-(about 0.7 s on an idle machine, several seconds on a busy one). A Ctrl-C in that time
-arrives before any code of the package runs; here it still gives one line on stderr and
-exit code 130 instead of Python's traceback (``docs/cli.md``, exit codes).
+imports ``tsplines``, hence numpy and scipy, which takes most of the tool's start-up. A
+Ctrl-C in that time arrives before any code of the package runs; here it still gives one
+line on stderr and exit code 130 instead of Python's traceback (``docs/cli.md``, exit
+codes).
 """
 
 import sys

@@ -5,7 +5,9 @@
 imported only when the tool runs, never by ``import tsplines``.
 
 Exit codes: 0 success, 1 operation not possible (e.g. point not removable), 2 usage or
-bad input, 3 write failure, 4 internal error. Every error is one line on stderr.
+bad input, 3 write failure, 4 internal error, 130 interrupted. Every error is one line on
+stderr. The console script is the launcher ``_tsplines_cli:entry_point``, outside the
+package, so that a Ctrl-C while ``import tsplines`` runs is caught as well.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ Exit codes:
   2  usage error or bad input (missing file, invalid T-spline, unknown format, ...)
   3  an output file could not be written (nothing partial is left behind)
   4  internal error (please report it)
+  130  interrupted (Ctrl-C)
 """
 
 

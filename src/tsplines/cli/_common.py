@@ -7,7 +7,8 @@ Exit codes (documented in ``docs/cli.md``):
 * 2 -- usage or bad input (missing file, unreadable JSON, invalid T-mesh, unknown format,
   missing output directory, refused overwrite, ...);
 * 3 -- an output could not be written (disk full, permission denied, ...);
-* 4 -- internal error (a bug: please report it).
+* 4 -- internal error (a bug: please report it);
+* 130 -- interrupted (Ctrl-C; ``main``).
 
 Outputs are *staged*: every output file is first written (by the library's own atomic
 writers) to a temporary file next to its target, and all of them are moved into place
