@@ -379,7 +379,7 @@ class TestKnotsTooLargeForFloats:
         want = ref.reference_surface(surf, params)[0]
         assert np.abs(got - want).max() <= 1e-12 * np.ptp(pts.reshape(-1, 3), axis=0).max()
         raises(KnotError, "knots_u[5]: knot value", TSpline.from_bspline,
-               [-LIMIT_KNOT] * 4 + [0] + [LIMIT_KNOT + 1] * 4, KV, pts)
+               [-LIMIT_KNOT] * 4 + [0] + [2 * LIMIT_KNOT] * 4, KV, pts)
 
 
 class TestEvaluationOverflow:

@@ -12,8 +12,9 @@ NaN, infinities and booleans are rejected with :class:`~tsplines.errors.KnotErro
 No topological decision ever compares floats: knot values are compared exactly.
 
 Evaluation works in floats, so a knot vector must also be representable there
-(:func:`float_knot_defect`): every value at most ``KNOT_MAX`` in magnitude (then every
-difference of two knots or of a parameter and a knot is a finite float), and distinct
+(:func:`float_knot_defect`): every value, as the nearest float, at most ``2**1022`` in
+magnitude (then every difference of two knots or of a parameter and a knot is a finite
+float), and distinct
 values must stay distinct as floats (else evaluation would merge them into one knot).
 """
 
@@ -30,6 +31,14 @@ DEGREE = 3
 
 # |knot| <= 2**1022 keeps every knot difference (at most 2**1023) a finite float
 KNOT_MAX = Fraction(2) ** 1022
+_KNOT_MAX_FLOAT = 2.0 ** 1022
+
+
+def _as_float(value: Fraction) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf
 
 
 def show_knot(value: Fraction) -> str:
@@ -45,7 +54,7 @@ def show_knot(value: Fraction) -> str:
 
 def float_knot_defect(value: Fraction) -> str | None:
     """Why the exact knot ``value`` cannot be evaluated in floats, or ``None``."""
-    if abs(value) <= KNOT_MAX:
+    if abs(_as_float(value)) <= _KNOT_MAX_FLOAT:  # the float is what evaluation uses
         return None
     return (f"knot value {show_knot(value)} is too large: evaluation works in floats and "
             "needs |knot| <= 2**1022 (about 4.5e307)")
@@ -116,13 +125,12 @@ def knot_vector_defect_list(knots: tuple[Fraction, ...], *, name: str) -> list[t
                         f"{show_knot(knots[k + 1])}", k + 1))
     if out:
         return out
-    for k, value in enumerate(knots):
-        problem = float_knot_defect(value)
-        if problem:
-            out.append((f"{name}[{k}]: {problem}", k))
+    floats = [_as_float(v) for v in knots]
+    for k, f in enumerate(floats):
+        if not abs(f) <= _KNOT_MAX_FLOAT:
+            out.append((f"{name}[{k}]: {float_knot_defect(knots[k])}", k))
     if out:
         return out
-    floats = [float(v) for v in knots]
     for k in range(m):
         if floats[k + 1] == floats[k] and knots[k + 1] != knots[k]:
             out.append((f"{name}[{k}] = {show_knot(knots[k])} and {name}[{k + 1}] = "

@@ -86,32 +86,29 @@ def control_point_defect(points: np.ndarray, weights: np.ndarray):
     message)`` with ``what`` ``"point"`` or ``"weight"``, ``k`` the row and a message
     saying why (not finite, not positive, too large for float evaluation, too small).
     """
-    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
-    if len(bad):
-        k = int(bad[0])
-        return "point", k, f"is not finite: {points[k].tolist()}"
-    bad = np.flatnonzero(~(np.isfinite(weights) & (weights > 0)))
-    if len(bad):
-        k = int(bad[0])
-        return "weight", k, f"must be positive and finite, got {float(weights[k])}"
+    # whole-array tests first: a reduction along the short axis is slow in numpy
     limit = evaluation_limit(len(weights))
-    bad = np.flatnonzero(weights > limit)
-    if len(bad):
-        k = int(bad[0])
-        return "weight", k, (f"is too large: {float(weights[k])!r} > {limit:.3e} (float max / (2 n), "
-                             f"n = {len(weights)}), evaluation could overflow")
-    bad = np.flatnonzero(weights < WEIGHT_MIN)
-    if len(bad):
-        k = int(bad[0])
+    if not np.isfinite(points).all():
+        k = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+        return "point", k, f"is not finite: {points[k].tolist()}"
+    if len(weights) and not (np.isfinite(weights).all() and weights.min() > 0):
+        k = int(np.flatnonzero(~(np.isfinite(weights) & (weights > 0)))[0])
+        return "weight", k, f"must be positive and finite, got {float(weights[k])}"
+    if len(weights) and weights.max() > limit:
+        k = int(np.flatnonzero(weights > limit)[0])
+        return "weight", k, (f"is too large: {float(weights[k])!r} > {limit:.3e} (float max / "
+                             f"(2 n), n = {len(weights)}), evaluation could overflow")
+    if len(weights) and weights.min() < WEIGHT_MIN:
+        k = int(np.flatnonzero(weights < WEIGHT_MIN)[0])
         return "weight", k, (f"is too small: {float(weights[k])!r} < 2**-969 (about 4.0e-292), "
                              "evaluation would lose precision; scale all weights up")
     with np.errstate(over="ignore"):
-        size = np.abs(points * weights[:, None]).max(axis=1, initial=0.0)
-    bad = np.flatnonzero(~(size <= limit))
-    if len(bad):
-        k = int(bad[0])
-        return "point", k, (f"is too large: |w x| = {size[k]:.3e} > {limit:.3e} (float max / "
-                            f"(2 n), n = {len(weights)}), evaluation could overflow")
+        homogeneous = np.abs(points * weights[:, None])
+        if not homogeneous.max(initial=0.0) <= limit:
+            size = homogeneous.max(axis=1)
+            k = int(np.flatnonzero(~(size <= limit))[0])
+            return "point", k, (f"is too large: |w x| = {size[k]:.3e} > {limit:.3e} (float max "
+                                f"/ (2 n), n = {len(weights)}), evaluation could overflow")
     return None
 
 
