@@ -471,6 +471,9 @@ class TestComplexAndNonNumberPoints:
         assert surf.control_points.dtype == np.float64
         assert surf.control_points[4].tolist() == [4 / 3, 4.0, 2.5]
         assert TSpline(GRID, cp().astype(np.float32)).control_points.dtype == np.float64
+        huge = np.array([[10 ** 400, 0, 0]] + cp()[1:].tolist(), dtype=object)
+        raises(GeometryError, "control_points holds a number too large for a float",
+               TSpline, GRID, huge)
 
     @pytest.mark.parametrize("shape", [(5, 4), (5, 4, 0)])
     def test_zero_dimensional_points(self, shape):

@@ -50,7 +50,9 @@ def _float_array(value, *, name: str) -> np.ndarray:
     try:
         with np.errstate(over="ignore"):
             return np.array(arr, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
+    except OverflowError:  # an exact integer or Fraction beyond the float range
+        raise GeometryError(f"{name} holds a number too large for a float") from None
+    except (TypeError, ValueError):
         raise GeometryError(f"{name} must be an array of numbers") from None
 
 
