@@ -367,17 +367,18 @@ def test_read_path_errors(tmp_path):
     (tmp_path / "d.json").mkdir()
     with pytest.raises(ReadError, match="is a directory"):
         tsplines.read(tmp_path / "d.json")
-    (tmp_path / "mesh.stl").write_text("solid")
     with pytest.raises(ReadError, match=r"unknown file extension '\.stl' \(known: \.json\)"):
         tsplines.read(tmp_path / "mesh.stl")
     (tmp_path / "mesh").write_text("{}")
     with pytest.raises(ReadError, match="no file extension"):
         tsplines.read(tmp_path / "mesh")
-    # a missing file or a directory is said first, whatever its extension
-    with pytest.raises(ReadError, match="nothing.stl: no such file"):
-        tsplines.read(tmp_path / "nothing.stl")
+    # a directory is said first; a missing file before "no file extension"
     with pytest.raises(ReadError, match="is a directory, not a file"):
         tsplines.read(tmp_path)
+    with pytest.raises(ReadError, match="nothing: no such file"):
+        tsplines.read(tmp_path / "nothing")
+    with pytest.raises(ReadError, match=r"unknown file extension '\.stl'"):
+        tsplines.read(tmp_path / "nothing.stl")
     with pytest.raises(ReadError, match="expected a file path"):
         tsplines.read(42)
     with pytest.raises(ReadError, match="no bundled example named 'nope'"):

@@ -126,7 +126,10 @@ def read(path, *, file_format: str | None = None) -> TSpline:
         valid T-spline; the message names the file and the location of the problem.
     """
     path = _fspath(path, ReadError)
-    _check_readable(path)  # a directory or a missing file before "no file extension"
+    # a directory, or a missing file without an extension, is said before "no file
+    # extension" (an unknown extension is an error whether or not the file exists)
+    if os.path.isdir(path) or (file_format is None and not os.path.splitext(path)[1]):
+        _check_readable(path)
     fmt = _format_for(path, file_format, ReadError, "reader")
     return fmt.reader(read_file_bytes(path), path)
 
