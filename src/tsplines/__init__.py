@@ -5,25 +5,27 @@ Main objects: :class:`TMesh` (index-space topology with exact knots) and
 """
 
 from .errors import (AnchorError, DomainError, GeometryError, InternalError, KnotError,
-                     ReadError, RefinementError, RemovalError, TMeshError, TSplineError,
-                     WriteError)
+                     ParameterError, ReadError, RefinementError, RemovalError, TMeshError,
+                     TSplineError, WriteError)
 from .surface import Anchor, TSpline
 from .tmesh import Defect, Extension, TMesh
 from .io import read, write
 from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
 from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
                       remove_many)
+from .deviation import DeviationBound, deviation_bound
 from .simplify import Progress, Round, Simplification, simplify  # noqa: E402  (rebinds the name)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Anchor", "AnchorError", "Defect", "DomainError", "Extension", "GeometryError",
-    "InternalError", "KnotError", "ReadError", "RefinementError", "RemovalError", "TMesh",
-    "TMeshError", "TSpline", "TSplineError", "WriteError", "__version__",
+    "InternalError", "KnotError", "ParameterError", "ReadError", "RefinementError",
+    "RemovalError", "TMesh", "TMeshError", "TSpline", "TSplineError", "WriteError", "__version__",
     "read", "write",
     "Insertion", "insert", "insert_knot_line", "refinement_matrix",
     "Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove", "remove_many",
+    "DeviationBound", "deviation_bound",
     "Progress", "Round", "Simplification", "simplify", "plot",
 ]
 from .plotting import plot  # noqa: E402  (matplotlib is imported only when plot() runs)

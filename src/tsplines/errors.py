@@ -54,3 +54,7 @@ class InternalError(TSplineError, RuntimeError):
 
 class AnchorError(TSplineError, ValueError):
     """An anchor was asked for that the surface does not have (or not uniquely)."""
+
+
+class ParameterError(TSplineError, ValueError):
+    """An option of a function has a bad value (a negative budget, a ratio below 1, ...)."""

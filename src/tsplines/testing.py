@@ -1,6 +1,8 @@
 """Public helpers for testing code that uses tsplines (and for tsplines' own tests).
 
 * :func:`assert_surfaces_equal` compares two surfaces by dense sampling.
+* :func:`max_deviation` measures ``max |a - b|`` densely (a measurement, not a bound;
+  :func:`tsplines.deviation_bound` gives the guaranteed bound).
 * :func:`same_tspline` compares two T-splines function by function (anchors, their
   knot vectors, control points), whatever their T-meshes look like.
 * :func:`random_knot_vector`, :func:`random_bspline`, :func:`random_tmesh`,
@@ -47,6 +49,40 @@ def max_relative_deviation(a: TSpline, b: TSpline, params=None, *, seed=0) -> fl
     pa, pb = a.evaluate(params), b.evaluate(params)
     scale = max(1.0, float(np.abs(pa).max()))
     return float(np.abs(pa - pb).max() / scale)
+
+
+def max_deviation(a: TSpline, b: TSpline, *, n: int = 201, region=None,
+                  chunk: int = 1 << 16) -> tuple[float, tuple[float, float]]:
+    """Largest Euclidean distance ``|a(s, t) - b(s, t)|`` measured on a dense grid.
+
+    A *measurement*: the maximum over an ``n x n`` uniform grid of the domain (or of
+    ``region = (s0, s1, t0, t1)``) plus every knot line of both surfaces crossed with the
+    grid, evaluated with :meth:`TSpline.evaluate`. It is a lower bound of the true
+    maximum up to evaluation round-off; it shares no code with
+    :func:`tsplines.deviation_bound`. Returns ``(value, (s, t))`` of the largest one.
+    """
+    (s0, s1), (t0, t1) = a.domain
+    if region is None:
+        region = (float(s0), float(s1), float(t0), float(t1))
+    r0, r1, q0, q1 = (float(x) for x in region)
+    gs, gt = np.linspace(r0, r1, n), np.linspace(q0, q1, n)
+
+    def lines(values, lo, hi):
+        v = np.unique([float(x) for x in values])
+        return v[(v >= lo) & (v <= hi)]
+
+    ks = lines(tuple(a.tmesh.s_knots) + tuple(b.tmesh.s_knots), r0, r1)
+    kt = lines(tuple(a.tmesh.t_knots) + tuple(b.tmesh.t_knots), q0, q1)
+    ss, tt = np.unique(np.concatenate([gs, ks])), np.unique(np.concatenate([gt, kt]))
+    params = np.stack(np.meshgrid(ss, tt, indexing="ij"), axis=-1).reshape(-1, 2)
+    best, where = -1.0, (r0, q0)
+    for start in range(0, len(params), chunk):
+        p = params[start:start + chunk]
+        d = np.linalg.norm(a.evaluate(p) - b.evaluate(p), axis=1)
+        k = int(np.argmax(d))
+        if d[k] > best:
+            best, where = float(d[k]), (float(p[k, 0]), float(p[k, 1]))
+    return best, where
 
 
 def assert_surfaces_equal(a: TSpline, b: TSpline, *, tol: float = 1e-12, params=None, seed=0) -> None:
