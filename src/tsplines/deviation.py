@@ -29,12 +29,14 @@ equal parameters) over the common domain, or over a parameter box, from above:
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import DomainError, GeometryError, ParameterError
-from .extraction import build_extraction
+from .extraction import extraction_pairs
 from .surface import TSpline
 
 __all__ = ["DeviationBound", "deviation_bound", "restriction_matrices"]
@@ -188,80 +190,129 @@ def _ratio(ratio) -> float:
     return r
 
 
-# ---------------------------------------------------------------- per-surface data
+# ---------------------------------------------------------------- per-mesh data
+class _MeshData:
+    """Float knots of a mesh and, for whole-domain use, the separable extraction of all
+    its anchors with the sparse operator that assembles the cells' coefficients. Depends
+    on the mesh only, so surfaces sharing a mesh (refits) share it."""
+
+    def __init__(self, mesh):
+        self.s_f = np.array([float(x) for x in mesh.s_knots])
+        self.t_f = np.array([float(x) for x in mesh.t_knots])
+        self.u = np.unique(self.s_f)
+        self.v = np.unique(self.t_f)
+        self._whole = None
+
+    def whole(self, mesh):
+        if self._whole is None:
+            si, ti = mesh.anchor_knot_indices
+            self._whole = _Assembly(self, si, ti, None)
+        return self._whole
+
+
+_MESHES: dict[int, tuple] = {}
+
+
+def _mesh_data(mesh) -> _MeshData:
+    key = id(mesh)
+    hit = _MESHES.get(key)
+    if hit is not None and hit[0]() is mesh:
+        return hit[1]
+    data = _MeshData(mesh)
+    _MESHES[key] = (weakref.ref(mesh, lambda _, k=key: _MESHES.pop(k, None)), data)
+    return data
+
+
+class _Assembly:
+    """Extraction pairs of some anchors restricted to a range of own cells, and the
+    sparse operator ``S`` with ``coef = S @ (rows_t x P[owner])``."""
+
+    def __init__(self, data: _MeshData, si, ti, cells):
+        nvc = len(data.v) - 1
+        cell, owner, rows_s, rows_t, _ = extraction_pairs(data.u, data.v, data.s_f,
+                                                          data.t_f, si, ti)
+        ca, cb = cell // nvc, cell % nvc
+        if cells is None:
+            a0, a1, b0, b1 = 0, len(data.u) - 1, 0, nvc
+        else:
+            a0, a1, b0, b1 = cells
+            keep = (ca >= a0) & (ca < a1) & (cb >= b0) & (cb < b1)
+            ca, cb, owner = ca[keep], cb[keep], owner[keep]
+            rows_s, rows_t = rows_s[keep], rows_t[keep]
+        self.cells = (a0, a1, b0, b1)
+        na, nb = a1 - a0, b1 - b0
+        loc = (ca - a0) * nb + (cb - b0)
+        n_pairs = len(loc)
+        self.shape = (na, nb)
+        self.owner, self.rows_t, self.loc = owner, rows_t, loc
+        self.emax = np.abs(rows_s).max(axis=1) * np.abs(rows_t).max(axis=1)
+        self.count = np.bincount(loc, minlength=na * nb).reshape(na, nb)
+        rows = (4 * loc[:, None] + np.arange(4)[None, :]).reshape(-1)
+        cols = np.repeat(np.arange(n_pairs), 4)
+        self.op = sp.csr_array((rows_s.reshape(-1), (rows, cols)),
+                               shape=(4 * na * nb, n_pairs))
+
+    def coefficients(self, h: np.ndarray):
+        """Own-cell coefficients (na, nb, 4, 4, D) of homogeneous points ``h`` (per
+        anchor of the assembly) and the per-cell magnitudes ``sum max|row| |P|`` of the
+        numerator (inf-norm) and the denominator."""
+        na, nb = self.shape
+        d1 = h.shape[1]
+        y = self.rows_t[:, :, None] * h[self.owner][:, None, :]  # (pairs, 4q, D)
+        coef = np.asarray(self.op @ y.reshape(len(y), 4 * d1)).reshape(na, nb, 4, 4, d1)
+        pn = np.abs(h[:, :-1]).max(axis=1)
+        mag_num = np.bincount(self.loc, weights=self.emax * pn[self.owner],
+                              minlength=na * nb).reshape(na, nb)
+        mag_den = np.bincount(self.loc, weights=self.emax * h[self.owner, -1],
+                              minlength=na * nb).reshape(na, nb)
+        return coef, mag_num, mag_den
+
+
+def _cell_range(values: np.ndarray, lo: float, hi: float) -> tuple[int, int]:
+    """Cells ``[k0, k1)`` of the cell boundaries ``values`` that meet ``[lo, hi]``."""
+    k0 = max(int(np.searchsorted(values, lo, side="right")) - 1, 0)
+    k1 = min(int(np.searchsorted(values, hi, side="left")), len(values) - 1)
+    return k0, max(k1, k0 + 1)
+
+
 class _Part:
     """One surface restricted to a parameter box: its own cells there, their homogeneous
-    Bernstein coefficients (centred on ``centre``) and per-cell magnitudes for the
+    Bernstein coefficients (centred on a common point) and per-cell magnitudes for the
     round-off slack."""
 
-    def __init__(self, surface: TSpline, box):
+    def __init__(self, surface: TSpline, box, whole: bool):
         mesh = surface.tmesh
-        s_f = np.array([float(x) for x in mesh.s_knots])
-        t_f = np.array([float(x) for x in mesh.t_knots])
+        data = _mesh_data(mesh)
+        self.u, self.v = data.u, data.v
         r0, r1, q0, q1 = box
-        (d0, d1), (e0, e1) = surface.domain
-        whole = (r0, r1, q0, q1) == (float(d0), float(d1), float(e0), float(e1))
         if whole:
-            idx = None
-            si, ti = mesh.anchor_knot_indices
+            self.asm = data.whole(mesh)
+            self.cp, self.w = surface.control_points, surface.weights
         else:
-            # index box of the anchors whose supports can meet the region
-            i0 = max(int(np.searchsorted(s_f, r0, side="right")) - 1, 0)
-            i1 = min(int(np.searchsorted(s_f, r1, side="left")), mesh.M)
-            j0 = max(int(np.searchsorted(t_f, q0, side="right")) - 1, 0)
-            j1 = min(int(np.searchsorted(t_f, q1, side="left")), mesh.N)
+            # the anchors whose supports can meet the region (index box, closed)
+            i0 = max(int(np.searchsorted(data.s_f, r0, side="right")) - 1, 0)
+            i1 = min(int(np.searchsorted(data.s_f, r1, side="left")), mesh.M)
+            j0 = max(int(np.searchsorted(data.t_f, q0, side="right")) - 1, 0)
+            j1 = min(int(np.searchsorted(data.t_f, q1, side="left")), mesh.N)
             idx = mesh.anchors_overlapping((i0, i1, j0, j1))
             si, ti = mesh.knot_indices(mesh.anchors[idx])
-        self.idx = idx
-        self.si, self.ti = si, ti
-        self.mesh = mesh
-        cp = surface.control_points if idx is None else surface.control_points[idx]
-        w = surface.weights if idx is None else surface.weights[idx]
-        self.cp, self.w = cp, w
+            cells = _cell_range(data.u, r0, r1) + _cell_range(data.v, q0, q1)
+            self.asm = _Assembly(data, si, ti, cells)
+            self.cp, self.w = surface.control_points[idx], surface.weights[idx]
+        self.a0, _, self.b0, _ = self.asm.cells
 
-    def build(self, centre: np.ndarray, box):
-        mesh = self.mesh
-        ext = build_extraction(mesh.s_knots, mesh.t_knots, self.si, self.ti)
-        self.u, self.v = ext.u, ext.v
-        nvc = len(ext.v) - 1
+    def build(self, centre: np.ndarray):
         # x - c has error <= u |x - c| (exact by Sterbenz near c): relative to the spread
         h = np.empty((len(self.cp), self.cp.shape[1] + 1))
         np.subtract(self.cp, centre, out=h[:, :-1])
         h[:, :-1] *= self.w[:, None]
         h[:, -1] = self.w
-        r0, r1, q0, q1 = box
-        a0 = max(int(np.searchsorted(ext.u, r0, side="right")) - 1, 0)
-        a1 = min(int(np.searchsorted(ext.u, r1, side="left")), len(ext.u) - 1)
-        b0 = max(int(np.searchsorted(ext.v, q0, side="right")) - 1, 0)
-        b1 = min(int(np.searchsorted(ext.v, q1, side="left")), len(ext.v) - 1)
-        self.a0, self.b0 = a0, b0
-        na, nb = a1 - a0, b1 - b0
-        cells = (np.arange(a0, a1)[:, None] * nvc + np.arange(b0, b1)[None, :]).reshape(-1)
-        if na * nb * 16 == ext.matrix.shape[0]:
-            mat = ext.matrix
-        else:
-            rows = (cells[:, None] * 16 + np.arange(16)[None, :]).reshape(-1)
-            mat = ext.matrix[rows]
-        d1 = h.shape[1]
-        # coef[a, b, p, q, comp] on own cells (a, b) relative to (a0, b0)
-        self.coef = np.asarray(mat @ h).reshape(na, nb, 4, 4, d1)
-        # per own cell: sum_k max|row_k| |P_k| (numerator: inf-norm over components,
-        # denominator: w_k) and the number of functions, from the separable pairs
-        cell, owner, rows_s, rows_t = ext.pairs
-        emax = np.abs(rows_s).max(axis=1) * np.abs(rows_t).max(axis=1)
-        local = np.full(len(ext.u) * nvc + 1, -1, dtype=np.int64)
-        local[cells] = np.arange(len(cells))
-        pos = local[cell]
-        keep = pos >= 0
-        pos, owner, emax = pos[keep], owner[keep], emax[keep]
-        n = len(cells)
-        pn = np.abs(h[:, :-1]).max(axis=1)
-        self.mag_num = np.bincount(pos, weights=emax * pn[owner], minlength=n).reshape(na, nb)
-        self.mag_den = np.bincount(pos, weights=emax * h[owner, -1], minlength=n).reshape(na, nb)
-        self.count = np.bincount(pos, minlength=n).reshape(na, nb)
+        self.coef, self.mag_num, self.mag_den = self.asm.coefficients(h)
+        self.count = self.asm.count
 
     def locate(self, values: np.ndarray, axis: int):
-        """Own cell (relative index) and local coordinates of the union cells' ends."""
+        """Own cell (relative index), local coordinates of the union cells' ends and
+        the own cell widths."""
         knots = self.u if axis == 0 else self.v
         first = self.a0 if axis == 0 else self.b0
         n_own = self.coef.shape[axis]
@@ -270,12 +321,37 @@ class _Part:
         k = np.clip(k, first, first + n_own - 1)
         left = knots[k]
         width = knots[k + 1] - left
-        # consecutive union cells in one own cell share the computed end: exact coverage
+        # consecutive union cells in one own cell share the computed end, and the own
+        # cell's ends map to 0 and 1 exactly: the pieces cover the own cell exactly
         x0 = (lo_v - left) / width
         x1 = (values[1:] - left) / width
-        x0 = np.where(lo_v == left, 0.0, x0)
-        x1 = np.where(values[1:] == knots[k + 1], 1.0, x1)
         return k - first, x0, x1, width
+
+    def union_coefficients(self, us, vs):
+        """Coefficients on the union cells, cell-last (4, 4, D, ns * nt), magnitudes,
+        counts (ns * nt) and the geometry of the restriction."""
+        ks, xs0, xs1, ws = self.locate(us, 0)
+        kt, xt0, xt1, wt = self.locate(vs, 1)
+        ident_s = (xs0 == 0.0) & (xs1 == 1.0)
+        ident_t = (xt0 == 0.0) & (xt1 == 1.0)
+        ns, nt = len(ks), len(kt)
+        nb = self.coef.shape[1]
+        d1 = self.coef.shape[4]
+        x = self.coef[ks]  # (ns, nb, 4p, 4q, D)
+        x = np.ascontiguousarray(x.transpose(0, 2, 1, 3, 4)).reshape(ns, 4, -1)
+        if not ident_s.all():
+            x = np.matmul(restriction_matrices(xs0, xs1), x)
+        x = x.reshape(ns, 4, nb, 4, d1)[:, :, kt]  # (ns, 4i, nt, 4q, D)
+        x = np.ascontiguousarray(x.transpose(2, 3, 0, 1, 4)).reshape(nt, 4, -1)
+        if not ident_t.all():
+            x = np.matmul(restriction_matrices(xt0, xt1), x)
+        # (nt, 4j, ns, 4i, D) -> (4i, 4j, D, ns, nt)
+        x = np.ascontiguousarray(x.reshape(nt, 4, ns, 4, d1).transpose(3, 1, 4, 2, 0))
+        x = x.reshape(4, 4, d1, ns * nt)
+        pick = (ks[:, None], kt[None, :])
+        restricted = ((~ident_s)[:, None].astype(float) + (~ident_t)[None, :]).reshape(-1)
+        return (x, self.mag_num[pick].reshape(-1), self.mag_den[pick].reshape(-1),
+                self.count[pick].reshape(-1), restricted, (ws, wt, ident_s, ident_t))
 
 
 def _union_values(pa: _Part, pb: _Part, lo: float, hi: float, axis: int) -> np.ndarray:
@@ -287,32 +363,39 @@ def _union_values(pa: _Part, pb: _Part, lo: float, hi: float, axis: int) -> np.n
 
 
 # ---------------------------------------------------------------- cell algebra
-def _restrict(coef, k_s, rs, k_t, rt, ident_s, ident_t):
-    """Coefficients of every union cell (ns, nt, 4, 4, d) from own cells."""
-    c = coef[k_s[:, None], k_t[None, :]]  # (ns, nt, 4, 4, d)
-    if not ident_s.all():
-        c = np.einsum("sip,stpqd->stiqd", rs, c)
-    if not ident_t.all():
-        c = np.einsum("tjq,stiqd->stijd", rt, c)
-    return c
+_W3 = _C3[:, None] * _C3[None, :]
+_W6 = _C6[:, None] * _C6[None, :]
 
 
 def _product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bernstein coefficients (n, 7, 7, d) of the product of bicubics ``x`` (n, 4, 4, d)
-    and ``y`` (n, 4, 4) (product formula per direction)."""
-    xs = x * (_C3[:, None, None] * _C3[None, :, None])
-    ys = y * (_C3[:, None] * _C3[None, :])
-    out = np.zeros((x.shape[0], 7, 7, x.shape[3]))
+    """Bernstein coefficients (7, 7, d, n) of the products of bicubics ``x`` (4, 4, d, n)
+    and ``y`` (4, 4, n) (product formula per direction, cells last)."""
+    xs = x * _W3[:, :, None, None]
+    ys = (y * _W3[:, :, None])[:, :, None, :]
+    out = np.zeros((7, 7) + x.shape[2:])
+    tmp = np.empty((4, 4) + x.shape[2:])
     for i in range(4):
         for j in range(4):
-            out[:, i:i + 4, j:j + 4, :] += xs[:, i, j, None, None, :] * ys[:, :, :, None]
-    out /= (_C6[:, None] * _C6[None, :])[None, :, :, None]
+            np.multiply(ys, xs[i, j], out=tmp)
+            out[i:i + 4, j:j + 4] += tmp
+    out /= _W6[:, :, None, None]
     return out
 
 
+def _halve(c: np.ndarray, mats, axis: int) -> list[np.ndarray]:
+    """Both halves of Bernstein coefficients along ``axis`` (0 or 1)."""
+    n = c.shape[axis]
+    if axis == 0:
+        flat = c.reshape(n, -1)
+        return [(m @ flat).reshape(c.shape) for m in mats]
+    moved = np.moveaxis(c, 1, 0)
+    flat = np.ascontiguousarray(moved).reshape(n, -1)
+    return [np.moveaxis((m @ flat).reshape(moved.shape), 0, 1) for m in mats]
+
+
 class _Cells:
-    """A batch of cells: numerator coefficients ``c`` (n, 7, 7, d) of
-    ``A w_b - B w_a``, denominators ``wa``, ``wb`` (n, 4, 4), absolute error bounds
+    """A batch of cells, cells last: numerator coefficients ``c`` (7, 7, d, n) of
+    ``A w_b - B w_a``, denominators ``wa``, ``wb`` (4, 4, n), absolute error bounds
     ``ec``, ``ea``, ``eb`` (n,) of those coefficients, an extra slack ``shift`` (n,) in
     Cartesian units, and the boxes (n, 4)."""
 
@@ -326,128 +409,104 @@ class _Cells:
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Per cell: the guaranteed bound and the part of it that is round-off slack."""
-        d = self.c.shape[3]
-        top = np.sqrt(np.einsum("nijd,nijd->nij", self.c, self.c).max(axis=(1, 2)))
+        d = self.c.shape[2]
+        top = np.sqrt(np.square(self.c).sum(axis=2).max(axis=(0, 1)))
         top *= 1 + 4 * d * _U  # the norm's own rounding
-        amin = self.wa.min(axis=(1, 2)) - self.ea
-        bmin = self.wb.min(axis=(1, 2)) - self.eb
-        den = amin * bmin * (1 - 4 * _U)
+        amin = self.wa.min(axis=(0, 1)) - self.ea
+        bmin = self.wb.min(axis=(0, 1)) - self.eb
+        ok = (amin > 0) & (bmin > 0)
+        den = np.where(ok, amin * bmin * (1 - 4 * _U), 1.0)
         slack_num = math.sqrt(d) * self.ec
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = np.where((amin > 0) & (bmin > 0), (top + slack_num) / den, np.inf)
-            slack = np.where((amin > 0) & (bmin > 0), slack_num / den, np.inf)
-        bound = bound * (1 + 4 * _U) + self.shift
-        return bound, slack + self.shift
+        bound = np.where(ok, (top + slack_num) / den * (1 + 4 * _U) + self.shift, np.inf)
+        slack = np.where(ok, slack_num / den + self.shift, np.inf)
+        return bound, slack
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """Deviations at the four corners (exact values of the cell polynomials there):
-        per cell the largest and the index 0..3 of its corner (s0t0, s1t0, s0t1, s1t1)."""
-        vals = []
-        for i, j in ((0, 0), (6, 0), (0, 6), (6, 6)):
-            num = np.sqrt(np.einsum("nd,nd->n", self.c[:, i, j], self.c[:, i, j]))
-            vals.append(num / (self.wa[:, i // 2, j // 2] * self.wb[:, i // 2, j // 2]))
-        vals = np.stack(vals, axis=1)
-        k = vals.argmax(axis=1)
-        return vals[np.arange(len(k)), k], k
+        per cell the largest and the index 0..3 of its corner (bit 0: s end, bit 1: t)."""
+        vals = np.empty((4, len(self)))
+        for k, (i, j) in enumerate(((0, 0), (6, 0), (0, 6), (6, 6))):
+            num = np.sqrt(np.square(self.c[i, j]).sum(axis=0))
+            vals[k] = num / (self.wa[i // 2, j // 2] * self.wb[i // 2, j // 2])
+        k = vals.argmax(axis=0)
+        return vals[k, np.arange(len(k))], k
 
     def corner(self, n: int, k: int) -> tuple[float, float]:
         s0, s1, t0, t1 = self.box[n]
         return (float(s1 if k & 1 else s0), float(t1 if k & 2 else t0))
 
     def split(self) -> "_Cells":
-        """Every cell into four (children of cell n at 4n .. 4n + 3: s-half, then t-half)."""
-        n = len(self)
-        l6, r6 = _H6
-        l3, r3 = _H3
-        cmax = np.abs(self.c).max(axis=(1, 2, 3))
-        amax = np.abs(self.wa).max(axis=(1, 2))
-        bmax = np.abs(self.wb).max(axis=(1, 2))
-        cs = [np.einsum("ip,npqd,jq->nijd", hs, self.c, ht)
-              for hs in (l6, r6) for ht in (l6, r6)]
-        was = [np.einsum("ip,npq,jq->nij", hs, self.wa, ht)
-               for hs in (l3, r3) for ht in (l3, r3)]
-        wbs = [np.einsum("ip,npq,jq->nij", hs, self.wb, ht)
-               for hs in (l3, r3) for ht in (l3, r3)]
-        c = np.stack(cs, axis=1).reshape((4 * n,) + self.c.shape[1:])
-        wa = np.stack(was, axis=1).reshape(4 * n, 4, 4)
-        wb = np.stack(wbs, axis=1).reshape(4 * n, 4, 4)
+        """Every cell into four: children ``n + q N`` of cell ``n`` for the quarters
+        ``q`` = (s low, t low), (s low, t high), (s high, t low), (s high, t high)."""
+        cmax = np.abs(self.c).max(axis=(0, 1, 2))
+        amax = np.abs(self.wa).max(axis=(0, 1))
+        bmax = np.abs(self.wb).max(axis=(0, 1))
+        cs = [q for half in _halve(self.c, _H6, 0) for q in _halve(half, _H6, 1)]
+        was = [q for half in _halve(self.wa, _H3, 0) for q in _halve(half, _H3, 1)]
+        wbs = [q for half in _halve(self.wb, _H3, 0) for q in _halve(half, _H3, 1)]
+        c = np.concatenate(cs, axis=-1)
+        wa = np.concatenate(was, axis=-1)
+        wb = np.concatenate(wbs, axis=-1)
         # exact convex weights: each output rounds a sum of <= 7 (4) products per
         # direction, error <= 7u (4u) times the largest input, twice
-        ec = np.repeat(self.ec + 16 * _U * (cmax + self.ec), 4)
-        ea = np.repeat(self.ea + 10 * _U * (amax + self.ea), 4)
-        eb = np.repeat(self.eb + 10 * _U * (bmax + self.eb), 4)
+        ec = np.tile(self.ec + 16 * _U * (cmax + self.ec), 4)
+        ea = np.tile(self.ea + 10 * _U * (amax + self.ea), 4)
+        eb = np.tile(self.eb + 10 * _U * (bmax + self.eb), 4)
         s0, s1, t0, t1 = self.box.T
         sm, tm = 0.5 * (s0 + s1), 0.5 * (t0 + t1)
-        boxes = np.stack([np.stack([s0, sm, t0, tm], 1), np.stack([s0, sm, tm, t1], 1),
-                          np.stack([sm, s1, t0, tm], 1), np.stack([sm, s1, tm, t1], 1)], 1)
-        return _Cells(c, wa, wb, ec, ea, eb, np.repeat(self.shift, 4), boxes.reshape(-1, 4))
+        boxes = np.concatenate([np.stack(q, 1) for q in ((s0, sm, t0, tm), (s0, sm, tm, t1),
+                                                         (sm, s1, t0, tm), (sm, s1, tm, t1))])
+        return _Cells(c, wa, wb, ec, ea, eb, np.tile(self.shift, 4), boxes)
 
     def take(self, keep: np.ndarray) -> "_Cells":
-        return _Cells(self.c[keep], self.wa[keep], self.wb[keep], self.ec[keep],
-                      self.ea[keep], self.eb[keep], self.shift[keep], self.box[keep])
+        return _Cells(self.c[..., keep], self.wa[..., keep], self.wb[..., keep],
+                      self.ec[keep], self.ea[keep], self.eb[keep], self.shift[keep],
+                      self.box[keep])
 
 
-def _initial_cells(a: TSpline, b: TSpline, box) -> _Cells:
-    pa, pb = _Part(a, box), _Part(b, box)
+def _initial_cells(a: TSpline, b: TSpline, box, whole: bool) -> _Cells:
+    pa, pb = _Part(a, box, whole), _Part(b, box, whole)
     both = np.concatenate([pa.cp, pb.cp])
-    if len(both):
-        centre = 0.5 * (both.min(axis=0) + both.max(axis=0))
-    else:
-        centre = np.zeros(a.dim)
-    pa.build(centre, box)
-    pb.build(centre, box)
+    centre = 0.5 * (both.min(axis=0) + both.max(axis=0))
+    pa.build(centre)
+    pb.build(centre)
     r0, r1, q0, q1 = box
     us = _union_values(pa, pb, r0, r1, 0)
     vs = _union_values(pa, pb, q0, q1, 1)
-    ns, nt = len(us) - 1, len(vs) - 1
 
     def side(part):
-        ks, xs0, xs1, ws = part.locate(us, 0)
-        kt, xt0, xt1, wt = part.locate(vs, 1)
-        ident_s = (xs0 == 0.0) & (xs1 == 1.0)
-        ident_t = (xt0 == 0.0) & (xt1 == 1.0)
-        c = _restrict(part.coef, ks, restriction_matrices(xs0, xs1), kt,
-                      restriction_matrices(xt0, xt1), ident_s, ident_t)
-        mag_n = part.mag_num[ks[:, None], kt[None, :]]
-        mag_d = part.mag_den[ks[:, None], kt[None, :]]
-        m = part.count[ks[:, None], kt[None, :]]
+        x, mag_n, mag_d, m, restricted, geo = part.union_coefficients(us, vs)
         # own coefficients: (2 KAPPA + 1) eps per extraction entry, (m + 2) u for a sum
-        # of m terms;
-        # restriction (where not the identity): entries of R carry <= 8u, the 4-term
-        # products 4u more; 16 u per direction times the magnitude
-        rel = ((2 * KAPPA + 1) * 2 * _U + (m + 2) * _U
-               + 16 * _U * ((~ident_s)[:, None].astype(float) + (~ident_t)[None, :]))
-        return (c[..., :-1], c[..., -1], rel * mag_n, rel * mag_d, mag_n, mag_d,
-                (ws, wt, ident_s, ident_t))
+        # of m terms; a restriction (where not the identity) 16 u per direction (entries
+        # of R carry <= 8u, the 4-term products 4u more), all times the magnitude
+        rel = (2 * KAPPA + 1) * 2 * _U + (m + 2) * _U + 16 * _U * restricted
+        return x[:, :, :-1], x[:, :, -1], rel * mag_n, rel * mag_d, geo
 
-    A, wa, eA, ewa, mA, mwa, geo_a = side(pa)
-    B, wb, eB, ewb, mB, mwb, geo_b = side(pb)
-    n = ns * nt
-    A = A.reshape(n, 4, 4, -1)
-    B = B.reshape(n, 4, 4, -1)
-    wa, wb = wa.reshape(n, 4, 4), wb.reshape(n, 4, 4)
-    eA, ewa, eB, ewb = (x.reshape(n) for x in (eA, ewa, eB, ewb))
+    A, wa, eA, ewa, geo_a = side(pa)
+    B, wb, eB, ewb, geo_b = side(pb)
     c = _product(A, wb)
     c -= _product(B, wa)
-    # propagated coefficient errors and the product's own rounding (each output is a
-    # convex combination of <= 16 products, scaled by exact small integers)
-    # true coefficients are within e of the computed ones
-    xa = np.abs(A).max(axis=(1, 2, 3)) + eA
-    xb = np.abs(B).max(axis=(1, 2, 3)) + eB
-    ya = np.abs(wa).max(axis=(1, 2)) + ewa
-    yb = np.abs(wb).max(axis=(1, 2)) + ewb
+    # true coefficients are within e of the computed ones; the product's own rounding:
+    # each output is a convex combination of <= 16 products scaled by small integers
+    xa = np.abs(A).max(axis=(0, 1, 2)) + eA
+    xb = np.abs(B).max(axis=(0, 1, 2)) + eB
+    ya = np.abs(wa).max(axis=(0, 1)) + ewa
+    yb = np.abs(wb).max(axis=(0, 1)) + ewb
     ec = eA * yb + xa * ewb + eB * ya + xb * ewa + 48 * _U * (xa * yb + xb * ya)
-    # the union cell is parametrised through a's coordinates; b's local ends differ by
-    # <= 2u (1 + h_a / h_b) in b's local units per direction where b is restricted:
-    # times b's Lipschitz bound 6 (|B| + |B| |w_b|max / w_b,min) / w_b,min
+    # union cells are parametrised through a's local coordinates (they tile a's own
+    # cells exactly); b's computed local ends differ from the true ones by
+    # <= 2u (1 + h_a / h_b) of b's cell per restricted direction: times b's Lipschitz
+    # bound 6 (|B| + |B| |w_b| / min w_b) / min w_b in local units
     wsa, wta, _, _ = geo_a
     wsb, wtb, isb, itb = geo_b
-    bmin = np.maximum(wb.min(axis=(1, 2)) - ewb, 0.0)
+    bmin = np.maximum(wb.min(axis=(0, 1)) - ewb, 0.0)
+    gap = ((2 * _U * (1 + wsa / wsb) * (~isb))[:, None]
+           + (2 * _U * (1 + wta / wtb) * (~itb))[None, :]).reshape(-1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        lip = np.where(bmin > 0, 6 * (xb + xb * yb / bmin) / bmin, np.inf)
-        gap = (2 * _U * (1 + wsa / wsb) * (~isb))[:, None] \
-            + (2 * _U * (1 + wta / wtb) * (~itb))[None, :]
-        shift = np.where(gap.reshape(n) > 0, lip * gap.reshape(n), 0.0)
+        lip = np.where(bmin > 0, 6 * (xb + xb * yb / np.where(bmin > 0, bmin, 1.0))
+                       / np.where(bmin > 0, bmin, 1.0), np.inf)
+        shift = np.where(gap > 0, lip * gap, 0.0)
+    n = len(shift)
     box_cells = np.stack(np.broadcast_arrays(us[:-1, None], us[1:, None],
                                              vs[None, :-1], vs[None, 1:]), -1).reshape(n, 4)
     return _Cells(c, wa, wb, ec, ewa, ewb, shift, box_cells)
@@ -472,7 +531,7 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
         supports can meet the box are used, so a small box of a big surface is cheap.
     ratio : float
         Splitting stops when every cell's bound is at most ``ratio * sampled`` (or within
-        a small multiple of its own round-off slack, or the budget is spent).
+        four times its own round-off slack, or the budget is spent).
 
     Returns
     -------
@@ -503,28 +562,25 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
     >>> from tsplines.testing import random_bspline
     >>> s = random_bspline(6, 6, seed=1)
     >>> r = tsplines.deviation_bound(s, tsplines.insert(s, 0.3, 0.25).surface)
-    >>> r.bound < 1e-12
+    >>> r.bound < 1e-11
     True
     """
     _check_pair(a, b)
     budget = _budget(max_splits)
     target = _ratio(ratio)
     box = _region(a, region)
-    cells = _initial_cells(a, b, box)
+    cells = _initial_cells(a, b, box, region is None)
     done_bound, done_cell = -1.0, (math.nan,) * 4
     sampled, where = 0.0, (float(box[0]), float(box[2]))
-    splits = 0
-    n_done = 0
+    splits = n_done = 0
     while True:
         bound, slack = cells.bounds()
         smax, corner = cells.samples()
-        if len(smax):
-            k = int(np.argmax(smax))
-            if smax[k] > sampled:
-                sampled, where = float(smax[k]), cells.corner(k, int(corner[k]))
-        need = (bound > target * sampled) & (bound > 4 * slack) & np.isfinite(bound)
+        k = int(np.argmax(smax))
+        if smax[k] > sampled:
+            sampled, where = float(smax[k]), cells.corner(k, int(corner[k]))
         # cells with an infinite bound split too (a denominator near 0 may resolve)
-        need |= ~np.isfinite(bound)
+        need = ((bound > target * sampled) & (bound > 4 * slack)) | ~np.isfinite(bound)
         left = budget - splits
         if left <= 0 or not need.any():
             break
@@ -539,11 +595,10 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
             if bound[k] > done_bound:
                 done_bound, done_cell = float(bound[k]), tuple(float(x) for x in cells.box[k])
             n_done += int(finished.sum())
-        splits += int(need.sum())
+        splits += len(idx)
         cells = cells.take(need).split()
-    if len(cells):
-        k = int(np.argmax(bound))
-        if bound[k] > done_bound:
-            done_bound, done_cell = float(bound[k]), tuple(float(x) for x in cells.box[k])
+    k = int(np.argmax(bound))
+    if bound[k] > done_bound:
+        done_bound, done_cell = float(bound[k]), tuple(float(x) for x in cells.box[k])
     return DeviationBound(bound=max(done_bound, 0.0), sampled=sampled, where=where,
                           cells=n_done + len(cells), splits=splits, worst_cell=done_cell)

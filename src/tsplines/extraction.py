@@ -302,13 +302,17 @@ def _one_direction(values: np.ndarray, quint_idx: np.ndarray, knots_f: np.ndarra
     return count[inv], offset[inv], cell, coef
 
 
-def build_extraction(s_knots, t_knots, si: np.ndarray, ti: np.ndarray) -> CellExtraction:
-    """Extraction for anchors with index quintuples ``si``, ``ti`` (shape (n, 5))."""
-    s_f = np.array([float(x) for x in s_knots])
-    t_f = np.array([float(x) for x in t_knots])
-    u = np.array(sorted({float(x) for x in set(s_knots)}))
-    v = np.array(sorted({float(x) for x in set(t_knots)}))
-    n = len(si)
+def extraction_pairs(u: np.ndarray, v: np.ndarray, s_f: np.ndarray, t_f: np.ndarray,
+                     si: np.ndarray, ti: np.ndarray):
+    """The separable extraction of anchors with index quintuples ``si``, ``ti``, without
+    assembling the matrix: ``(cell, owner, rows_s, rows_t, pairs)``.
+
+    ``u``, ``v`` are the distinct knot values (cell boundaries) and ``s_f``, ``t_f`` the
+    knot vectors, as floats. Per (cell, anchor) pair, anchor by anchor and cells in
+    (s, t) lexicographic order: the cell ``a * (len(v) - 1) + b``, the anchor, and its 1D
+    Bernstein rows (k, 4) whose outer product is its block of the extraction;
+    ``pairs[k]`` counts anchor ``k``'s cells.
+    """
     cs, off_s, cell_s, coef_s = _one_direction(u, si, s_f)
     ct, off_t, cell_t, coef_t = _one_direction(v, ti, t_f)
     pairs = cs * ct
@@ -318,16 +322,27 @@ def build_extraction(s_knots, t_knots, si: np.ndarray, ti: np.ndarray) -> CellEx
     rs = np.repeat(off_s, pairs) + r // ctr
     rt = np.repeat(off_t, pairs) + r % ctr
     nvc = len(v) - 1
-    ncell = (len(u) - 1) * nvc
+    cell = cell_s[rs] * nvc + cell_t[rt]
+    owner = np.repeat(np.arange(len(si)), pairs)
+    return cell, owner, coef_s[rs], coef_t[rt], pairs
+
+
+def build_extraction(s_knots, t_knots, si: np.ndarray, ti: np.ndarray) -> CellExtraction:
+    """Extraction for anchors with index quintuples ``si``, ``ti`` (shape (n, 5))."""
+    s_f = np.array([float(x) for x in s_knots])
+    t_f = np.array([float(x) for x in t_knots])
+    u = np.array(sorted({float(x) for x in set(s_knots)}))
+    v = np.array(sorted({float(x) for x in set(t_knots)}))
+    n = len(si)
+    cell, owner, rows_s, rows_t, pairs = extraction_pairs(u, v, s_f, t_f, si, ti)
+    total = len(cell)
+    ncell = (len(u) - 1) * (len(v) - 1)
     itype = np.int32 if max(16 * ncell, 16 * total) < 2 ** 31 - 1 else np.int64
-    cell = (cell_s[rs] * nvc + cell_t[rt]).astype(itype)
-    rows_s, rows_t = coef_s[rs], coef_t[rt]
     vals = (rows_s[:, :, None] * rows_t[:, None, :]).reshape(-1)
     # per anchor (column) the rows come in increasing order: cells in (s, t) lexicographic
     # order, then 4p + q; so the CSC arrays are canonical and convert to CSR in one pass
-    rows = (cell[:, None] * 16 + np.arange(16, dtype=itype)[None, :]).reshape(-1)
+    rows = (cell.astype(itype)[:, None] * 16 + np.arange(16, dtype=itype)[None, :]).reshape(-1)
     indptr = np.zeros(n + 1, dtype=itype)
     np.cumsum(16 * pairs, out=indptr[1:])
     mat = sp.csc_array((vals, rows, indptr), shape=(16 * ncell, n)).tocsr()
-    owner = np.repeat(np.arange(n), pairs)
     return CellExtraction(u, v, mat, (cell.astype(np.int64), owner, rows_s, rows_t))
