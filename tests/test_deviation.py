@@ -86,7 +86,10 @@ def check(a, b, *, tight=True, **kw) -> DeviationBound:
     dense, _ = max_deviation(a, b, n=161, region=kw.get("region"))
     assert r.bound >= dense - noise(a, b), (r, dense)
     assert r.sampled <= r.bound
-    assert r.sampled <= dense + noise(a, b) or r.sampled <= 1.01 * dense
+    # `sampled` is a real deviation, at `where`
+    s, t = r.where
+    at = float(np.linalg.norm(a.evaluate([[s, t]]) - b.evaluate([[s, t]])))
+    assert abs(at - r.sampled) <= noise(a, b) + 1e-9 * r.sampled, (at, r)
     if tight and dense > 1e6 * noise(a, b):
         assert r.bound <= 2 * dense, (r, dense)
     return r
@@ -153,15 +156,44 @@ def test_bound_above_dense_and_tight(seed, rational, tspline, size):
 
 
 @HYP
-@given(seed=st.integers(0, 10 ** 6), rational=st.booleans())
-def test_different_knot_grids(seed, rational):
-    """Two unrelated B-splines on [0, 1]^2: the common refinement of both grids."""
-    a = random_bspline(6, 7, seed=seed, rational=rational)
-    b = random_bspline(7, 5, seed=seed + 7, rational=rational)
-    b = moved(b, 0.0, 0.05)
-    a = moved(a, 0.0, 0.05)
+@given(seed=st.integers(0, 10 ** 6), rational=st.booleans(), tspline=st.booleans())
+def test_different_knot_grids(seed, rational, tspline):
+    """Two unrelated surfaces on [0, 1]^2: the common refinement of both grids."""
+    if tspline:
+        a = random_tspline(8, 7, seed=seed, rational=rational)
+        b = random_tspline(7, 9, seed=seed + 7, rational=rational, multiplicities=(1, 2))
+    else:
+        a = random_bspline(6, 7, seed=seed, rational=rational)
+        b = random_bspline(7, 5, seed=seed + 7, rational=rational)
     b = b.with_control_points(b.control_points * 0.1 + a.control_points.mean(axis=0))
     check(a, b)
+
+
+def test_simplified_surface():
+    """The bound of ``simplify(tol=)``'s result against its input: within 2x of the
+    measured deviation (and below the summed per-removal bound simplify reports)."""
+    n = 10
+    knots = [0.0] * 4 + list(np.arange(1, n - 3) / (n - 3)) + [1.0] * 4
+    g = np.linspace(0, 1, n)
+    x, y = np.meshgrid(g, g, indexing="ij")
+    a = tsplines.TSpline.from_bspline(
+        knots, knots, np.stack([x, y, np.sin(2 * x) * np.cos(1.5 * y) + 0.5 * x * y], -1))
+    res = tsplines.simplify(a, tol=1e-2)
+    assert len(res.surface) < len(a)
+    r = check(a, res.surface)
+    assert r.bound <= res.deviation_bound
+
+
+def test_tol_settles_the_question():
+    a = random_tspline(9, 9, seed=61, rational=True)
+    b = perturbed(a, 1e-3, 62)
+    full = deviation_bound(a, b)
+    dense, _ = max_deviation(a, b, n=161)
+    above = deviation_bound(a, b, tol=dense * 0.5)  # certainly violated
+    assert above.sampled > dense * 0.5 and above.bound >= dense - noise(a, b)
+    below = deviation_bound(a, b, tol=full.bound * 3)  # certainly within
+    assert dense - noise(a, b) <= below.bound <= full.bound * 3
+    assert below.splits <= full.splits
 
 
 def test_against_reference_evaluator():
@@ -251,6 +283,9 @@ def test_errors_and_inputs_unchanged():
             deviation_bound(a, b, max_splits=bad)
     with pytest.raises(ParameterError):
         deviation_bound(a, b, ratio=0.5)
+    for bad in [-1e-3, math.inf, "x"]:
+        with pytest.raises(ParameterError):
+            deviation_bound(a, b, tol=bad)
     assert np.array_equal(a.control_points, cp)
     r = deviation_bound(a, b)
     assert r == deviation_bound(a, b)  # deterministic, frozen with ==

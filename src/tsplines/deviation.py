@@ -190,6 +190,19 @@ def _ratio(ratio) -> float:
     return r
 
 
+def _tolerance(tol) -> float | None:
+    if tol is None:
+        return None
+    try:
+        t = float(tol)
+    except (TypeError, ValueError):
+        t = math.nan
+    if not (t >= 0.0 and math.isfinite(t)):
+        raise ParameterError(f"deviation_bound: tol must be a finite number >= 0 or None, "
+                             f"got {tol!r}")
+    return t
+
+
 # ---------------------------------------------------------------- per-mesh data
 class _MeshData:
     """Float knots of a mesh and, for whole-domain use, the separable extraction of all
@@ -514,7 +527,7 @@ def _initial_cells(a: TSpline, b: TSpline, box, whole: bool) -> _Cells:
 
 # ---------------------------------------------------------------- the bound
 def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=None,
-                    ratio: float = 1.25) -> DeviationBound:
+                    ratio: float = 1.25, tol: float | None = None) -> DeviationBound:
     """Guaranteed upper bound of ``max |a(s, t) - b(s, t)|`` over the domain.
 
     Parameters
@@ -532,6 +545,10 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
     ratio : float
         Splitting stops when every cell's bound is at most ``ratio * sampled`` (or within
         four times its own round-off slack, or the budget is spent).
+    tol : float, optional
+        Only settle whether the deviation is within ``tol``: cells whose bound is at
+        most ``tol`` are not split, and splitting stops once a sampled deviation exceeds
+        ``tol``. The bound is still guaranteed, but need not be tight then.
 
     Returns
     -------
@@ -546,7 +563,7 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
     GeometryError
         Not two TSplines, or different dimensions.
     ParameterError
-        ``max_splits`` negative or not an integer, ``ratio`` below 1.
+        ``max_splits`` negative or not an integer, ``ratio`` below 1, ``tol`` negative.
 
     Notes
     -----
@@ -568,6 +585,7 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
     _check_pair(a, b)
     budget = _budget(max_splits)
     target = _ratio(ratio)
+    settle = _tolerance(tol)
     box = _region(a, region)
     cells = _initial_cells(a, b, box, region is None)
     done_bound, done_cell = -1.0, (math.nan,) * 4
@@ -581,8 +599,10 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
             sampled, where = float(smax[k]), cells.corner(k, int(corner[k]))
         # cells with an infinite bound split too (a denominator near 0 may resolve)
         need = ((bound > target * sampled) & (bound > 4 * slack)) | ~np.isfinite(bound)
+        if settle is not None:
+            need &= bound > settle
         left = budget - splits
-        if left <= 0 or not need.any():
+        if left <= 0 or not need.any() or (settle is not None and sampled > settle):
             break
         idx = np.flatnonzero(need)
         if len(idx) > left:
