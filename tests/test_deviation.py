@@ -196,6 +196,18 @@ def test_tol_settles_the_question():
     assert below.splits <= full.splits
 
 
+def test_non_standard_tspline():
+    """A non-AS mesh whose blending functions do not sum to 1: with unit weights the
+    surface is still rational (the denominator is the sum), and the bound treats it so."""
+    a = random_tspline(8, 8, seed=0)
+    p = np.random.default_rng(0).random((400, 2))
+    total = np.asarray(a.basis_matrix(p, rational=False).sum(axis=1)).ravel()
+    assert not a.is_rational and total.min() < 0.9
+    for size in (1e-2, 1e-5):
+        check(a, perturbed(a, size, 71))
+    assert deviation_bound(a, inserted(a, 72, 2)).bound <= round_off(a)
+
+
 def test_against_reference_evaluator():
     a = random_tspline(8, 8, seed=11, rational=True)
     b = perturbed(inserted(a, 11, 2), 1e-2, 12)

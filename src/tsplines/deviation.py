@@ -46,7 +46,7 @@ _U = np.finfo(np.float64).eps / 2  # unit round-off
 #: assumed error of one 1D extraction coefficient, in units of ``eps`` times the largest
 #: coefficient of that function's row on that cell, against the B-spline of the knot
 #: values rounded to doubles (the surface every evaluation sees): the collocation in
-#: :mod:`tsplines.extraction` measured at most 12.1 (bench/bench_deviation.py --kappa);
+#: :mod:`tsplines.extraction` measured at most 13.0 (bench/bench_deviation.py --kappa);
 #: 32 leaves a margin. A 2D entry (product of two rows) then errs by ``2 KAPPA + 1``.
 KAPPA = 32.0
 
@@ -489,11 +489,12 @@ def _initial_cells(a: TSpline, b: TSpline, box, whole: bool) -> _Cells:
 
     def side(part):
         x, mag_n, mag_d, m, restricted, geo = part.union_coefficients(us, vs)
-        # own coefficients: (2 KAPPA + 1) eps per extraction entry, (m + 2) u for a sum
-        # of m terms; a restriction (where not the identity) 16 u per direction (entries
-        # of R carry <= 8u, the 4-term products 4u more), all times the magnitude
-        rel = (2 * KAPPA + 1) * 2 * _U + (m + 2) * _U + 16 * _U * restricted
-        return x[:, :, :-1], x[:, :, -1], rel * mag_n, rel * mag_d, geo
+        # own coefficients: (2 KAPPA + 1) eps per extraction entry, 2u for centring and
+        # weighting the points, (m + 2) u for a sum of m terms; a restriction (where not
+        # the identity) 16 u per direction (entries of R carry <= 6u, the 4-term
+        # products 4u more), all times the magnitude
+        rel = (2 * KAPPA + 1) * 2 * _U + (m + 4) * _U + 16 * _U * restricted
+        return x[:, :, :-1], x[:, :, -1], rel * mag_n, rel * mag_d, geo + (mag_n, mag_d)
 
     A, wa, eA, ewa, geo_a = side(pa)
     B, wb, eB, ewb, geo_b = side(pb)
@@ -508,16 +509,18 @@ def _initial_cells(a: TSpline, b: TSpline, box, whole: bool) -> _Cells:
     ec = eA * yb + xa * ewb + eB * ya + xb * ewa + 48 * _U * (xa * yb + xb * ya)
     # union cells are parametrised through a's local coordinates (they tile a's own
     # cells exactly); b's computed local ends differ from the true ones by
-    # <= 2u (1 + h_a / h_b) of b's cell per restricted direction: times b's Lipschitz
-    # bound 6 (|B| + |B| |w_b| / min w_b) / min w_b in local units
-    wsa, wta, _, _ = geo_a
-    wsb, wtb, isb, itb = geo_b
+    # <= 2u (1 + h_a / h_b) of b's own cell per restricted direction: times the
+    # Lipschitz bound of B / w_b in b's own local units,
+    # (6 max|B_own| + |B / w_b| 6 max|w_b,own|) / min w_b
+    wsa, wta, _, _, _, _ = geo_a
+    wsb, wtb, isb, itb, mag_nb, mag_db = geo_b
     bmin = np.maximum(wb.min(axis=(0, 1)) - ewb, 0.0)
     gap = ((2 * _U * (1 + wsa / wsb) * (~isb))[:, None]
            + (2 * _U * (1 + wta / wtb) * (~itb))[None, :]).reshape(-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lip = np.where(bmin > 0, 6 * (xb + xb * yb / np.where(bmin > 0, bmin, 1.0))
-                       / np.where(bmin > 0, bmin, 1.0), np.inf)
+    safe = np.where(bmin > 0, bmin, 1.0)
+    own_n, own_d = mag_nb * (1 + 1e-10), mag_db * (1 + 1e-10)  # with their own errors
+    lip = np.where(bmin > 0, 6 * (own_n + xb / safe * own_d) / safe, np.inf)
+    with np.errstate(invalid="ignore"):
         shift = np.where(gap > 0, lip * gap, 0.0)
     n = len(shift)
     box_cells = np.stack(np.broadcast_arrays(us[:-1, None], us[1:, None],
