@@ -208,6 +208,25 @@ def test_non_standard_tspline():
     assert deviation_bound(a, inserted(a, 72, 2)).bound <= round_off(a)
 
 
+@pytest.mark.parametrize("dim", [1, 2, 4])
+def test_other_dimensions(dim):
+    a = random_tspline(8, 8, dim=dim, seed=81 + dim, rational=dim == 2)
+    check(a, perturbed(inserted(a, 82, 2), 1e-3, 83))
+
+
+@pytest.mark.parametrize("offset", [0, 10 ** 6])
+def test_parameter_domain_away_from_zero(offset):
+    """Integer knots on [offset, offset + 9]: cell widths 1, knot values up to 10^6."""
+    rng = np.random.default_rng(91)
+    knots = [offset] * 4 + [offset + k for k in range(1, 9)] + [offset + 9] * 4
+    a = tsplines.TSpline.from_bspline(knots, knots, rng.normal(size=(12, 12, 3)),
+                                      rng.uniform(0.5, 2, size=(12, 12)))
+    b = inserted(a, 92, 2)
+    assert deviation_bound(a, b).bound <= round_off(a, b)
+    check(a, perturbed(b, 1e-3, 93))
+    check(a, perturbed(b, 1e-3, 93), region=(offset + 2.5, offset + 4, offset, offset + 1.5))
+
+
 def test_against_reference_evaluator():
     a = random_tspline(8, 8, seed=11, rational=True)
     b = perturbed(inserted(a, 11, 2), 1e-2, 12)

@@ -42,6 +42,7 @@ from .surface import TSpline
 __all__ = ["DeviationBound", "deviation_bound", "restriction_matrices"]
 
 _U = np.finfo(np.float64).eps / 2  # unit round-off
+_BATCH = 4096  # cells split per round (bounds the memory of one round to ~40 MB)
 
 #: assumed error of one 1D extraction coefficient, in units of ``eps`` times the largest
 #: coefficient of that function's row on that cell, against the B-spline of the knot
@@ -471,6 +472,18 @@ class _Cells:
                                                          (sm, s1, t0, tm), (sm, s1, tm, t1))])
         return _Cells(c, wa, wb, ec, ea, eb, np.tile(self.shift, 4), boxes)
 
+    @staticmethod
+    def join(x: "_Cells", y: "_Cells") -> "_Cells":
+        """The cells of ``x`` and then those of ``y``."""
+        if not len(x):
+            return y
+        return _Cells(np.concatenate([x.c, y.c], axis=-1),
+                      np.concatenate([x.wa, y.wa], axis=-1),
+                      np.concatenate([x.wb, y.wb], axis=-1),
+                      np.concatenate([x.ec, y.ec]), np.concatenate([x.ea, y.ea]),
+                      np.concatenate([x.eb, y.eb]), np.concatenate([x.shift, y.shift]),
+                      np.concatenate([x.box, y.box]))
+
     def take(self, keep: np.ndarray) -> "_Cells":
         return _Cells(self.c[..., keep], self.wa[..., keep], self.wb[..., keep],
                       self.ec[keep], self.ea[keep], self.eb[keep], self.shift[keep],
@@ -608,18 +621,19 @@ def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=N
         if left <= 0 or not need.any() or (settle is not None and sampled > settle):
             break
         idx = np.flatnonzero(need)
-        if len(idx) > left:
-            idx = idx[np.argsort(-bound[idx], kind="stable")[:left]]
-            need = np.zeros(len(cells), dtype=bool)
-            need[idx] = True
+        take = min(left, _BATCH)
+        if len(idx) > take:  # the worst first; the others wait, unsplit
+            idx = idx[np.argsort(-bound[idx], kind="stable")[:take]]
         finished = ~need
         if finished.any():
             k = int(np.argmax(np.where(finished, bound, -1.0)))
             if bound[k] > done_bound:
                 done_bound, done_cell = float(bound[k]), tuple(float(x) for x in cells.box[k])
             n_done += int(finished.sum())
+        waiting = need.copy()
+        waiting[idx] = False
         splits += len(idx)
-        cells = cells.take(need).split()
+        cells = _Cells.join(cells.take(waiting), cells.take(idx).split())
     k = int(np.argmax(bound))
     if bound[k] > done_bound:
         done_bound, done_cell = float(bound[k]), tuple(float(x) for x in cells.box[k])
