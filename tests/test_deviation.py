@@ -238,6 +238,25 @@ def test_against_reference_evaluator():
     assert ref - noise(a, b) <= r.bound <= 2 * ref
 
 
+@settings(max_examples=8, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10 ** 6), rational=st.booleans())
+def test_bound_above_reference_samples(seed, rational):
+    """Small random T-splines with different meshes: the bound is above every deviation
+    the naive reference evaluator finds (grid, knot-line crossings, and `where`)."""
+    a = random_tspline(6, 7, seed=seed, rational=rational, removals=4)
+    b = random_tspline(7, 6, seed=seed + 1, rational=rational, removals=4)
+    b = b.with_control_points(0.2 * b.control_points + a.control_points.mean(axis=0))
+    r = deviation_bound(a, b)
+    knots = np.unique([float(x) for x in a.tmesh.s_knots + b.tmesh.s_knots])
+    g = np.unique(np.concatenate([np.linspace(0, 1, 6), knots]))
+    p = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    p = np.vstack([p, [r.where]])
+    ref = np.linalg.norm(reference_surface(a, p)[0] - reference_surface(b, p)[0], axis=1)
+    assert ref.max() - noise(a, b) <= r.bound
+    assert abs(ref[-1] - r.sampled) <= noise(a, b) + 1e-9 * r.sampled
+
+
 @pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (1e9, 1.0), (0.0, 1e-6), (0.0, 1e6)])
 def test_translated_and_scaled_copies(offset, scale):
     a = random_tspline(8, 8, seed=21, rational=True)
