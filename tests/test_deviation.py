@@ -142,6 +142,20 @@ def test_identical_surfaces_translated_and_scaled(offset, scale):
     assert r.bound >= max_deviation(a2, b2, n=101)[0] - noise(a2, b2)
 
 
+@pytest.mark.parametrize("rational", [False, True])
+def test_constant_shift_is_exact(rational):
+    """b = a + v: the deviation is |v| everywhere (an exact oracle)."""
+    a = random_tspline(9, 9, seed=5, rational=rational)
+    v = np.array([3e-3, -4e-3, 1.2e-2])
+    b = moved(a, v)
+    r = deviation_bound(a, b)
+    exact = float(np.linalg.norm(v))
+    assert exact * (1 - 1e-12) <= r.bound <= exact * (1.25 if rational else 1 + 1e-9), r
+    assert abs(r.sampled - exact) <= 1e-12 * exact + noise(a, b)
+    measured, _ = max_deviation(a, b, n=31)
+    assert abs(measured - exact) <= 1e-12 * exact + noise(a, b)
+
+
 # ---------------------------------------------------------------- perturbed surfaces
 @HYP
 @given(seed=st.integers(0, 10 ** 6), rational=st.booleans(), tspline=st.booleans(),
@@ -321,6 +335,8 @@ def test_errors_and_inputs_unchanged():
     wide = tsplines.TSpline.from_bspline(knots, knots, np.zeros((5, 5, 3)))
     with pytest.raises(DomainError, match="different domains"):
         deviation_bound(a, wide)
+    with pytest.raises(DomainError, match="different domains"):
+        max_deviation(a, wide)
     with pytest.raises(GeometryError, match="dimensions"):
         deviation_bound(a, a.with_control_points(a.control_points[:, :2]))
     with pytest.raises(GeometryError, match="TSpline"):

@@ -17,6 +17,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from .errors import DomainError
 from .surface import TSpline
 from .tmesh import TMesh
 
@@ -60,7 +61,11 @@ def max_deviation(a: TSpline, b: TSpline, *, n: int = 201, region=None,
     grid, evaluated with :meth:`TSpline.evaluate`. It is a lower bound of the true
     maximum up to evaluation round-off; it shares no code with
     :func:`tsplines.deviation_bound`. Returns ``(value, (s, t))`` of the largest one.
+    Raises :class:`tsplines.DomainError` when the domains differ.
     """
+    if a.domain != b.domain:
+        raise DomainError(f"max_deviation: the surfaces have different domains: "
+                          f"{a.domain} and {b.domain}")
     (s0, s1), (t0, t1) = a.domain
     if region is None:
         region = (float(s0), float(s1), float(t0), float(t1))
