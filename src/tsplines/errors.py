@@ -48,13 +48,13 @@ class RemovalError(TSplineError, ValueError):
     """A removal request is malformed (unknown anchor, bad tolerance, ...)."""
 
 
-class ParameterError(TSplineError, ValueError):
-    """An option of a function has a bad value (a negative budget, a ratio below 1, ...)."""
-
-
 class InternalError(TSplineError, RuntimeError):
     """An internal invariant failed (a bounded loop exceeded its bound). Please report."""
 
 
 class AnchorError(TSplineError, ValueError):
     """An anchor was asked for that the surface does not have (or not uniquely)."""
+
+
+class ParameterError(TSplineError, ValueError):
+    """An option of a function has a bad value (a negative budget, a ratio below 1, ...)."""
