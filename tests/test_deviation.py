@@ -325,6 +325,18 @@ def test_split_budget_zero_is_still_a_bound():
     assert r0.splits == 0 and r0.bound >= r.bound - 1e-15 and r.bound >= dense - noise(a, b)
 
 
+def test_ratio_controls_the_tightness():
+    a = random_tspline(8, 8, seed=43, rational=True)
+    b = perturbed(a, 1e-2, 44)
+    dense, _ = max_deviation(a, b, n=161)
+    loose = deviation_bound(a, b, ratio=2.0)
+    tight = deviation_bound(a, b, ratio=1.02)
+    assert tight.bound <= 1.02 * tight.sampled * (1 + 1e-12)
+    assert tight.splits >= loose.splits
+    assert dense - noise(a, b) <= tight.bound <= loose.bound * (1 + 1e-12)
+    assert loose.bound <= 2 * loose.sampled
+
+
 def test_errors_and_inputs_unchanged():
     a = random_tspline(8, 8, seed=51)
     b = perturbed(a, 1e-2, 52)
