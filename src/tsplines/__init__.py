@@ -6,7 +6,7 @@ Main objects: :class:`TMesh` (index-space topology with exact knots) and
 
 from .errors import (AnchorError, DomainError, GeometryError, InternalError, KnotError,
                      ReadError, RefinementError, RemovalError, TMeshError, TSplineError,
-                     WriteError)
+                     UnsupportedModelError, WriteError)
 from .surface import Anchor, TSpline
 from .tmesh import Defect, Extension, TMesh
 from .io import read, write
@@ -20,7 +20,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Anchor", "AnchorError", "Defect", "DomainError", "Extension", "GeometryError",
     "InternalError", "KnotError", "ReadError", "RefinementError", "RemovalError", "TMesh",
-    "TMeshError", "TSpline", "TSplineError", "WriteError", "__version__",
+    "TMeshError", "TSpline", "TSplineError", "UnsupportedModelError", "WriteError", "__version__",
     "read", "write",
     "Insertion", "insert", "insert_knot_line", "refinement_matrix",
     "Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove", "remove_many",

@@ -36,6 +36,11 @@ class ReadError(TSplineError):
     """A file could not be read as a T-spline (malformed, wrong version, ...)."""
 
 
+class UnsupportedModelError(ReadError):
+    """A well-formed file whose model tsplines cannot represent (a TSM file with star points,
+    holes or several regions, ...); the message names the record and line."""
+
+
 class WriteError(TSplineError):
     """A file could not be written."""
 

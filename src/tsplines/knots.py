@@ -109,3 +109,42 @@ def knot_vector_defect_list(knots: tuple[Fraction, ...], *, name: str) -> list[t
             out.append((f"{name} repeats the interior value {knots[k]} more than 3 times "
                         f"(at index {k})", k))
     return out
+
+
+# Knots that went through a float (a .3dm file, a .tsm knot interval) come back as the
+# nearest double: 1/3 as 3333333333333333/10^16. A double within SNAP_RTOL * scale of a
+# rational with denominator <= SNAP_MAX_DENOMINATOR is taken as that rational; a double
+# carries about 1.1e-16 relative error, so the tolerance leaves room for a few roundings
+# while a random double lands that close to such a rational with probability ~1e-5.
+SNAP_MAX_DENOMINATOR = 10_000
+SNAP_RTOL = 1e-13
+
+
+def snap_knot(value, *, scale, where: str = "knot") -> Fraction:
+    """An exact knot for a float that may be a rounded small-denominator rational.
+
+    Parameters
+    ----------
+    value : float
+        The value as read (finite).
+    scale : float
+        The length the tolerance is relative to (a knot vector's span, a knot interval);
+        positive. A value is snapped to ``p/q`` (``q <= SNAP_MAX_DENOMINATOR``) when
+        ``|value - p/q| <= SNAP_RTOL * scale``; otherwise it is converted from its
+        shortest repr like :func:`to_knot`. Documented in ``docs/exports.md``.
+    """
+    exact = to_knot(value, where=where)
+    if exact.denominator <= SNAP_MAX_DENOMINATOR:
+        return exact
+    near = exact.limit_denominator(SNAP_MAX_DENOMINATOR)
+    if abs(float(near - exact)) <= SNAP_RTOL * float(scale):
+        return near
+    return exact
+
+
+def snap_knot_vector(values, *, name: str) -> tuple[Fraction, ...]:
+    """:func:`snap_knot` on every value, relative to the vector's span (1 if it is 0)."""
+    vals = [float(v) for v in values]
+    span = (max(vals) - min(vals)) if vals else 0.0
+    scale = span if span > 0 else 1.0
+    return tuple(snap_knot(v, scale=scale, where=f"{name}[{k}]") for k, v in enumerate(vals))

@@ -10,7 +10,8 @@
   directory and moves it into place with :func:`os.replace`, so a failure never leaves a
   partial file and never clobbers an existing one.
 
-Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``).
+Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``),
+``.tsm`` (:mod:`tsplines.io.tsm`, T-Splines for Rhino, one rectangular region; ``docs/exports.md``).
 
 Examples
 --------
@@ -264,4 +265,4 @@ def schema(version: int = 1) -> dict:
 
 
 # format modules register themselves on import
-from . import json_format  # noqa: E402,F401
+from . import json_format, tsm  # noqa: E402,F401

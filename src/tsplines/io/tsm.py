@@ -1,0 +1,692 @@
+"""T-Splines for Rhino ``.tsm`` files (record format ``#TS0200``), one rectangular region.
+
+The format (read from public sample files; specification of the supported subset in
+``docs/exports.md``, section "TSM") is a half-edge mesh, one record per line, indices from 0:
+
+* ``f LINK FLAG``: a face and one of its links; ``e LINK INTERVAL``: an edge, one of its two
+  links and its knot interval; ``v LINK DIR``: a vertex, one outgoing link and that link's
+  direction (``EAST``, ``NORTH``, ``WEST``, ``SOUTH``);
+* ``l PREV NEXT OPP VERTEX FACE EDGE FLAG``: a link (half-edge) from ``VERTEX`` with its
+  ``FACE`` on the left (``-1``: the outside), its neighbours in the face loop, its twin;
+  ``FLAG`` is the face's corner at the link's start: 0 a left turn (90 degrees), 1 straight
+  on (180, a T-junction seen from this face), 2 a right turn (270, the outside at a
+  domain corner);
+* ``0m gvp V`` / ``0m gv V``: grip ``k`` (the k-th such line) belongs to vertex ``V``
+  (``gvp``: the vertex's own grip); ``0m cg V VALENCE dN dW dS dE G...``: the further grips
+  of a boundary vertex (the Bézier end condition): ``d`` counts grip rows in the directions
+  north, west, south, east; the grips ``G`` follow per direction k in that order: the grip in
+  direction k, then, when direction k+1 has a row too, the diagonal one between them;
+* ``0g X Y Z W``: the grips (control points) in order: Cartesian coordinates and weight;
+* ``ec EDGE 0``: a boundary edge's end condition; ``degree``, ``cap-type``,
+  ``star-smoothness``, ``units``, ``force-bezier-end-conditions``, ``tol``, ``ver``: header.
+
+Index space (``docs/theory.md`` section 1): the distinct s values of the vertices are the
+knot lines; the boundary values get the clamped frame (four lines each), interior values one
+line each. A boundary vertex's own grip sits on the boundary anchor (index 2 or M-2), its
+Bézier end-condition grip on the anchor next to it (index 3 or M-3); this is the clamped
+B-spline's pair of boundary control points. Knot intervals are snapped to exact rationals
+by :func:`tsplines.knots.snap_knot` relative to the interval itself.
+
+Refused with :class:`~tsplines.errors.UnsupportedModelError` (naming the record and line):
+star points, holes, several regions, a non-rectangular domain, zero knot intervals, other
+end conditions or degrees, unknown records. A malformed file raises
+:class:`~tsplines.errors.ReadError`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import IO
+
+import numpy as np
+
+from ..errors import ReadError, TSplineError, UnsupportedModelError, WriteError
+from ..knots import snap_knot, to_knot
+from ..surface import TSpline
+from ..tmesh import TMesh
+
+__all__ = ["read", "write"]
+
+HEADER = "#TS0200"
+ORIGIN_COMMENT = "#tsplines-origin"  # our own comment: the knot values at the domain corner
+DIRECTIONS = ("EAST", "NORTH", "WEST", "SOUTH")  # direction d: a quarter turn is d + 1
+_STEP = ((1, 0), (0, 1), (-1, 0), (0, -1))
+_HEADER_KEYS = ("degree", "cap-type", "star-smoothness", "units", "force-bezier-end-conditions",
+                "tol", "ver")
+# cg direction order north, west, south, east as directions d
+_CG_ORDER = (1, 2, 3, 0)
+
+
+@dataclass
+class _Rec:
+    line: int
+    values: tuple
+
+
+class _Parsed:
+    def __init__(self):
+        self.header: dict[str, _Rec] = {}
+        self.faces: list[_Rec | None] = []
+        self.edges: list[_Rec | None] = []
+        self.verts: list[_Rec | None] = []
+        self.links: list[_Rec | None] = []
+        self.conds: list[_Rec] = []
+        self.grip_map: list[_Rec] = []      # values (vertex, prime)
+        self.compound: dict[int, _Rec] = {}  # vertex -> values (dims, grips)
+        self.grips: list[_Rec] = []
+        self.origin: _Rec | None = None
+
+
+def _int(tok: str, where: str, source: str) -> int:
+    try:
+        return int(tok)
+    except ValueError:
+        raise ReadError(f"{source}: {where}: expected an integer, got {tok!r}") from None
+
+
+def _float(tok: str, where: str, source: str) -> float:
+    try:
+        x = float(tok)
+    except ValueError:
+        raise ReadError(f"{source}: {where}: expected a number, got {tok!r}") from None
+    if not math.isfinite(x):
+        raise ReadError(f"{source}: {where}: {tok!r} is not finite")
+    return x
+
+
+def _parse(text: str, source: str) -> _Parsed:
+    out = _Parsed()
+    lines = text.splitlines()
+    first = next((k for k, s in enumerate(lines) if s.strip()), None)
+    if first is None or lines[first].split()[0] != HEADER:
+        raise ReadError(f"{source}: not a TSM file: the first line must be {HEADER!r}")
+    for k in range(first + 1, len(lines)):
+        no = k + 1
+        toks = lines[k].split()
+        if not toks:
+            continue
+        key, args = toks[0], toks[1:]
+        where = f"line {no} ({key!r} record)"
+
+        def need(n, kind):
+            if len(args) != n:
+                raise ReadError(f"{source}: {where}: expected {n} values, got {len(args)}")
+            return [(_int if c == "i" else _float)(a, where, source) for c, a in zip(kind, args)]
+
+        if key == ORIGIN_COMMENT:
+            if len(args) != 2:
+                raise ReadError(f"{source}: {where}: expected the knot values s and t")
+            try:
+                out.origin = _Rec(no, (to_knot(args[0], where=where), to_knot(args[1], where=where)))
+            except TSplineError as exc:
+                raise ReadError(f"{source}: {exc}") from None
+        elif key.startswith("#"):
+            continue
+        elif key in _HEADER_KEYS:
+            out.header[key] = _Rec(no, tuple(args))
+        elif key in ("f", "e", "v", "l"):
+            table = {"f": out.faces, "e": out.edges, "v": out.verts, "l": out.links}[key]
+            if not args:  # an empty slot (a deleted entity); it must not be referenced
+                table.append(None)
+            elif key == "f":
+                table.append(_Rec(no, tuple(need(2, "ii"))))
+            elif key == "e":
+                table.append(_Rec(no, tuple(need(2, "if"))))
+            elif key == "v":
+                if len(args) != 2:
+                    raise ReadError(f"{source}: {where}: expected a link and a direction")
+                if args[1] not in DIRECTIONS:
+                    raise ReadError(f"{source}: {where}: unknown direction {args[1]!r} "
+                                    f"(known: {', '.join(DIRECTIONS)})")
+                table.append(_Rec(no, (_int(args[0], where, source), DIRECTIONS.index(args[1]))))
+            else:
+                table.append(_Rec(no, tuple(need(7, "iiiiiii"))))
+        elif key == "ec":
+            out.conds.append(_Rec(no, tuple(need(2, "ii"))))
+        elif key == "0g":
+            out.grips.append(_Rec(no, tuple(need(4, "ffff"))))
+        elif key == "0m":
+            if not args:
+                raise ReadError(f"{source}: {where}: empty meta record")
+            sub, rest = args[0], args[1:]
+            if sub == "odd-grip-map":
+                continue
+            if sub in ("gvp", "gv"):
+                if len(rest) != 1:
+                    raise ReadError(f"{source}: {where}: expected one vertex index")
+                out.grip_map.append(_Rec(no, (_int(rest[0], where, source), sub == "gvp")))
+            elif sub == "cg":
+                vals = [_int(a, where, source) for a in rest]
+                if len(vals) < 6 or vals[1] != 4:
+                    raise UnsupportedModelError(
+                        f"{source}: {where}: only compound grips of valence 4 with four "
+                        "direction counts are supported")
+                v = vals[0]
+                if v in out.compound:
+                    raise ReadError(f"{source}: {where}: second compound grip record for "
+                                    f"vertex {v} (first on line {out.compound[v].line})")
+                out.compound[v] = _Rec(no, (tuple(vals[2:6]), tuple(vals[6:])))
+            else:
+                raise UnsupportedModelError(f"{source}: {where}: meta record {sub!r} is not "
+                                            "supported")
+        else:
+            raise UnsupportedModelError(f"{source}: {where}: record {key!r} is not supported")
+    return out
+
+
+def _check_header(p: _Parsed, source: str) -> None:
+    def value(key, default):
+        rec = p.header.get(key)
+        return (rec.values[0] if rec.values else "", rec.line) if rec else (default, None)
+
+    deg, line = value("degree", "3")
+    if deg != "3":
+        raise UnsupportedModelError(f"{source}: line {line}: degree {deg}: only cubic "
+                                    "T-splines are supported")
+    bez, line = value("force-bezier-end-conditions", "1")
+    if bez != "1":
+        raise UnsupportedModelError(
+            f"{source}: line {line}: force-bezier-end-conditions {bez}: only Bézier end "
+            "conditions (1) map onto the clamped frame")
+
+
+def _ref(p: _Parsed, table: str, k: int, where: str, source: str) -> _Rec:
+    items = getattr(p, table)
+    name = {"faces": "face", "edges": "edge", "verts": "vertex", "links": "link"}[table]
+    if not 0 <= k < len(items) or items[k] is None:
+        raise ReadError(f"{source}: {where}: {name} {k} does not exist (the file has "
+                        f"{len(items)} {name} records)")
+    return items[k]
+
+
+def _topology(p: _Parsed, source: str):
+    """Checked half-edge structure -> (direction per link, coordinates per vertex)."""
+    links = p.links
+    nl = len(links)
+    for k, rec in enumerate(links):
+        if rec is None:
+            continue
+        prev, nxt, opp, v, f, e, flag = rec.values
+        where = f"line {rec.line} (link {k})"
+        for other in (prev, nxt, opp):
+            _ref(p, "links", other, where, source)
+        _ref(p, "verts", v, where, source)
+        _ref(p, "edges", e, where, source)
+        if f != -1:
+            _ref(p, "faces", f, where, source)
+        if links[opp].values[2] != k or opp == k:
+            raise ReadError(f"{source}: {where}: its twin {opp} does not point back to it")
+        if links[nxt].values[0] != k:
+            raise ReadError(f"{source}: {where}: next link {nxt} has another previous link")
+        if links[nxt].values[4] != f:
+            raise ReadError(f"{source}: {where}: next link {nxt} lies on another face")
+        if links[opp].values[5] != e:
+            raise ReadError(f"{source}: {where}: its twin {opp} lies on another edge")
+        if links[nxt].values[3] != links[opp].values[3]:
+            raise ReadError(f"{source}: {where}: the next link {nxt} does not start where "
+                            "the link ends")
+        if flag not in (0, 1, 2):
+            raise UnsupportedModelError(f"{source}: {where}: corner flag {flag} is not "
+                                        "supported (0, 1, 2)")
+    for kind, table, pos in (("face", p.faces, 4), ("edge", p.edges, 5), ("vertex", p.verts, 3)):
+        for k, rec in enumerate(table):
+            if rec is None:
+                continue
+            where = f"line {rec.line} ({kind} {k})"
+            lk = _ref(p, "links", rec.values[0], where, source)
+            if lk.values[pos] != k:
+                raise ReadError(f"{source}: {where}: link {rec.values[0]} does not belong to it")
+    live = [k for k in range(nl) if links[k] is not None]
+    if not live:
+        raise ReadError(f"{source}: the file has no links (no mesh)")
+    # corners: the angles (quarter turns) of the faces around each vertex sum to 4
+    angle: dict[int, int] = {}
+    first_link: dict[int, int] = {}
+    for k in live:
+        v, flag = links[k].values[3], links[k].values[6]
+        angle[v] = angle.get(v, 0) + flag + 1
+        first_link.setdefault(v, k)
+    for v, rec in enumerate(p.verts):
+        if rec is None:
+            continue
+        if v not in angle:
+            raise ReadError(f"{source}: line {rec.line} (vertex {v}): no link starts there")
+        valence = sum(1 for k in live if links[k].values[3] == v)
+        if angle[v] != 4:
+            raise UnsupportedModelError(
+                f"{source}: line {rec.line} (vertex {v}): a star point (valence {valence}, "
+                f"face angles {90 * angle[v]} degrees); only T-meshes without star points "
+                "are supported")
+    # outside loops: exactly one (several: holes or several regions)
+    outside = [k for k in live if links[k].values[4] == -1]
+    loops = []
+    seen = set()
+    for k in outside:
+        if k in seen:
+            continue
+        loop = [k]
+        seen.add(k)
+        nxt = links[k].values[1]
+        while nxt != k:
+            loop.append(nxt)
+            seen.add(nxt)
+            nxt = links[nxt].values[1]
+            if len(loop) > nl:
+                raise ReadError(f"{source}: line {links[k].line} (link {k}): its face loop "
+                                "does not close")
+        loops.append(loop)
+    if not loops:
+        raise UnsupportedModelError(f"{source}: the mesh has no boundary (a closed surface); "
+                                    "only one rectangular region is supported")
+    if len(loops) > 1:
+        lines = ", ".join(str(links[loop[0]].line) for loop in loops)
+        raise UnsupportedModelError(
+            f"{source}: the mesh has {len(loops)} boundary loops (links on lines {lines}): "
+            "holes or several regions; only one rectangular region is supported")
+    # directions: seeded by the vertex records, propagated along face loops and twins
+    direction: dict[int, int] = {}
+    origin_of: dict[int, int] = {}
+    queue = deque()
+    seed = next(v for v, rec in enumerate(p.verts) if rec is not None)
+    direction[p.verts[seed].values[0]] = p.verts[seed].values[1]
+    queue.append(p.verts[seed].values[0])
+
+    def assign(k, d, via):
+        d %= 4
+        if k in direction:
+            if direction[k] != d:
+                raise UnsupportedModelError(
+                    f"{source}: line {links[k].line} (link {k}): its direction is "
+                    f"{DIRECTIONS[direction[k]]} along one path and {DIRECTIONS[d]} along "
+                    f"another (from link {via}): not a rectangular T-mesh")
+            return
+        direction[k] = d
+        origin_of[k] = via
+        queue.append(k)
+
+    while queue:
+        k = queue.popleft()
+        prev, nxt, opp, v, f, e, flag = links[k].values
+        d = direction[k]
+        assign(opp, d + 2, k)
+        assign(nxt, d + 1 - links[nxt].values[6], k)
+        assign(prev, d - 1 + flag, k)
+    missing = [k for k in live if k not in direction]
+    if missing:
+        raise UnsupportedModelError(f"{source}: line {links[missing[0]].line} (link "
+                                    f"{missing[0]}): not connected to the rest of the mesh "
+                                    "(several regions); only one region is supported")
+    for v, rec in enumerate(p.verts):
+        if rec is not None and direction[rec.values[0]] != rec.values[1]:
+            raise UnsupportedModelError(
+                f"{source}: line {rec.line} (vertex {v}): its link {rec.values[0]} runs "
+                f"{DIRECTIONS[direction[rec.values[0]]]}, the record says "
+                f"{DIRECTIONS[rec.values[1]]}")
+    # faces are rectangles: four left turns; the outside: four right turns
+    for f, rec in enumerate(p.faces):
+        if rec is None:
+            continue
+        loop = [k for k in live if links[k].values[4] == f]
+        corners = sum(1 for k in loop if links[k].values[6] == 0)
+        if corners != 4 or any(links[k].values[6] == 2 for k in loop):
+            raise UnsupportedModelError(f"{source}: line {rec.line} (face {f}): not a "
+                                        "rectangle")
+    if sum(1 for k in loops[0] if links[k].values[6] == 2) != 4 or any(
+            links[k].values[6] == 0 for k in loops[0]):
+        raise UnsupportedModelError(f"{source}: the boundary is not a rectangle (a domain "
+                                    "with reflex corners)")
+    # knot intervals, exact
+    interval: dict[int, Fraction] = {}
+    for e, rec in enumerate(p.edges):
+        if rec is None:
+            continue
+        x = rec.values[1]
+        if not x > 0:
+            raise UnsupportedModelError(
+                f"{source}: line {rec.line} (edge {e}): knot interval {x!r}; only positive "
+                "intervals are supported (zero intervals: repeated knots, not supported)")
+        interval[e] = snap_knot(x, scale=x, where=f"line {rec.line}")
+    # vertex coordinates, exact, by walking the links
+    coord: dict[int, tuple[Fraction, Fraction]] = {seed: (Fraction(0), Fraction(0))}
+    todo = deque([seed])
+    out_links: dict[int, list[int]] = {}
+    for k in live:
+        out_links.setdefault(links[k].values[3], []).append(k)
+    while todo:
+        v = todo.popleft()
+        for k in out_links[v]:
+            d, e = direction[k], links[k].values[5]
+            w = links[links[k].values[2]].values[3]
+            step = _STEP[d]
+            c = (coord[v][0] + step[0] * interval[e], coord[v][1] + step[1] * interval[e])
+            if w in coord:
+                if coord[w] != c:
+                    raise UnsupportedModelError(
+                        f"{source}: line {p.edges[e].line} (edge {e}): the knot intervals "
+                        f"around the faces do not add up (vertex {w} at {coord[w]} and at {c})")
+            else:
+                coord[w] = c
+                todo.append(w)
+    return direction, coord, out_links, loops[0]
+
+
+def _grips(p: _Parsed, coord, source: str):
+    """Per vertex: its grip and its end-condition grips by (ds, dt) offset."""
+    if len(p.grip_map) != len(p.grips):
+        where = f"line {p.grips[0].line}" if p.grips else "the file"
+        raise ReadError(f"{source}: {where}: {len(p.grips)} grips ('0g' records) but "
+                        f"{len(p.grip_map)} grip-to-vertex records ('0m gv'/'0m gvp')")
+    by_vertex: dict[int, list[int]] = {}
+    prime: dict[int, int] = {}
+    for g, rec in enumerate(p.grip_map):
+        v, is_prime = rec.values
+        _ref(p, "verts", v, f"line {rec.line} (grip {g})", source)
+        by_vertex.setdefault(v, []).append(g)
+        if is_prime:
+            if v in prime:
+                raise ReadError(f"{source}: line {rec.line}: vertex {v} has a second own grip "
+                                f"('gvp'; the first is grip {prime[v]})")
+            prime[v] = g
+    s_vals = sorted({c[0] for c in coord.values()})
+    t_vals = sorted({c[1] for c in coord.values()})
+    layout: dict[int, dict[tuple[int, int], int]] = {}
+    for v, rec in enumerate(p.verts):
+        if rec is None:
+            continue
+        where = f"line {rec.line} (vertex {v})"
+        if v not in prime:
+            raise UnsupportedModelError(f"{source}: {where}: the vertex has no grip of its own")
+        s, t = coord[v]
+        inward = {1: t == t_vals[0], 2: s == s_vals[-1], 3: t == t_vals[-1], 0: s == s_vals[0]}
+        want = tuple(int(inward[d]) for d in _CG_ORDER)
+        cg = p.compound.get(v)
+        dims, extra = (cg.values if cg else ((0, 0, 0, 0), ()))
+        if dims != want:
+            line = cg.line if cg else rec.line
+            raise UnsupportedModelError(
+                f"{source}: line {line} (vertex {v}): end-condition grip rows {list(dims)} "
+                f"(north, west, south, east); a Bézier end condition here has {list(want)}")
+        slots = {(0, 0): prime[v]}
+        order = []
+        for pos, d in enumerate(_CG_ORDER):
+            if dims[pos]:
+                step = _STEP[d]
+                order.append(step)
+                nd = _CG_ORDER[(pos + 1) % 4]
+                if dims[(pos + 1) % 4]:
+                    order.append((step[0] + _STEP[nd][0], step[1] + _STEP[nd][1]))
+        if len(extra) != len(order):
+            raise UnsupportedModelError(f"{source}: line {cg.line}: vertex {v} lists "
+                                        f"{len(extra)} end-condition grips, its rows need "
+                                        f"{len(order)}")
+        for off, g in zip(order, extra):
+            slots[off] = g
+        if sorted(slots.values()) != sorted(by_vertex.get(v, [])):
+            raise ReadError(f"{source}: {where}: grips {sorted(by_vertex.get(v, []))} belong "
+                            f"to the vertex, its records place {sorted(slots.values())}")
+        layout[v] = slots
+    return layout, s_vals, t_vals
+
+
+def _index_map(vals):
+    """Knot value -> (index of the line, index of the vertex's own anchor); knot vector."""
+    m = len(vals) + 5
+    line = {vals[0]: 3, vals[-1]: m - 3}
+    for k, x in enumerate(vals[1:-1]):
+        line[x] = 4 + k
+    anchor = dict(line)
+    anchor[vals[0]], anchor[vals[-1]] = 2, m - 2
+    knots = [vals[0]] * 4 + list(vals[1:-1]) + [vals[-1]] * 4
+    return line, anchor, knots
+
+
+def read(data: bytes, source: str) -> TSpline:
+    """Read a ``.tsm`` file's bytes as a :class:`TSpline` (format in the module docstring)."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        try:
+            text = data.decode("latin-1")
+        except UnicodeDecodeError:  # pragma: no cover - latin-1 decodes every byte
+            raise ReadError(f"{source}: not a text file") from None
+    p = _parse(text, source)
+    _check_header(p, source)
+    for rec in p.conds:
+        e, cond = rec.values
+        _ref(p, "edges", e, f"line {rec.line}", source)
+    direction, coord, out_links, boundary = _topology(p, source)
+    boundary_edges = {p.links[k].values[5] for k in boundary}
+    for rec in p.conds:
+        e, cond = rec.values
+        if e not in boundary_edges:
+            raise UnsupportedModelError(f"{source}: line {rec.line}: edge condition on "
+                                        f"interior edge {e} (a crease) is not supported")
+        if cond != 0:
+            raise UnsupportedModelError(f"{source}: line {rec.line}: edge condition {cond} "
+                                        f"on edge {e} is not supported (0)")
+    layout, s_vals, t_vals = _grips(p, coord, source)
+    if len(s_vals) < 2 or len(t_vals) < 2:
+        raise UnsupportedModelError(f"{source}: the mesh has no area")
+    s_line, s_anchor, S = _index_map(s_vals)
+    t_line, t_anchor, T = _index_map(t_vals)
+    M, N = len(S) - 1, len(T) - 1
+    lo_s, hi_s, lo_t, hi_t = s_vals[0], s_vals[-1], t_vals[0], t_vals[-1]
+    horizontal = [(j, 0, M) for j in (0, 1, 2, 3, N - 3, N - 2, N - 1, N)]
+    vertical = [(i, 0, N) for i in (0, 1, 2, 3, M - 3, M - 2, M - 1, M)]
+    for e, rec in enumerate(p.edges):
+        if rec is None:
+            continue
+        k = rec.values[0]
+        a = coord[p.links[k].values[3]]
+        b = coord[p.links[p.links[k].values[2]].values[3]]
+        if direction[k] % 2 == 0:  # along s: a row
+            (x0, x1), t = sorted((a[0], b[0])), a[1]
+            i0 = 0 if x0 == lo_s else s_line[x0]
+            i1 = M if x1 == hi_s else s_line[x1]
+            horizontal.append((t_line[t], i0, i1))
+        else:
+            (y0, y1), s = sorted((a[1], b[1])), a[0]
+            j0 = 0 if y0 == lo_t else t_line[y0]
+            j1 = N if y1 == hi_t else t_line[y1]
+            vertical.append((s_line[s], j0, j1))
+    for s, t in coord.values():  # lines of the boundary strips
+        if s in (lo_s, hi_s):
+            horizontal.append((t_line[t], 0, 3) if s == lo_s else (t_line[t], M - 3, M))
+        if t in (lo_t, hi_t):
+            vertical.append((s_line[s], 0, 3) if t == lo_t else (s_line[s], N - 3, N))
+    origin = p.origin.values if p.origin else (Fraction(0), Fraction(0))
+    S = [x + origin[0] for x in S]
+    T = [x + origin[1] for x in T]
+    mesh = TMesh(S, T, horizontal, vertical)
+    defects = mesh.validate()
+    if defects:
+        raise UnsupportedModelError(f"{source}: the T-mesh in index space is not valid: "
+                                    f"{defects[0].message}")
+    anchors = {tuple(a): n for n, a in enumerate(mesh.anchors.tolist())}
+    cp = np.full((len(anchors), 3), np.nan)
+    w = np.full(len(anchors), np.nan)
+    for v, slots in layout.items():
+        s, t = coord[v]
+        for (ds, dt), g in slots.items():
+            ij = (s_anchor[s] + ds, t_anchor[t] + dt)
+            rec = p.grips[g]
+            if ij not in anchors:
+                raise UnsupportedModelError(f"{source}: line {rec.line} (grip {g} of vertex "
+                                            f"{v}): index point {ij} is not an anchor")
+            n = anchors[ij]
+            if not math.isnan(w[n]):
+                raise ReadError(f"{source}: line {rec.line}: grip {g} lands on an anchor "
+                                "that already has a grip")
+            x, y, z, weight = rec.values
+            if not weight > 0:
+                raise ReadError(f"{source}: line {rec.line} (grip {g}): weight {weight!r} "
+                                "must be positive")
+            cp[n], w[n] = (x, y, z), weight
+    if np.isnan(w).any():
+        n = int(np.flatnonzero(np.isnan(w))[0])
+        raise UnsupportedModelError(f"{source}: anchor {tuple(mesh.anchors[n].tolist())} has "
+                                    "no grip")
+    return TSpline(mesh, cp, None if np.all(w == 1.0) else w)
+
+
+# ------------------------------------------------------------------------- writer
+def _domain_vertices(mesh: TMesh):
+    """Vertices of the mesh restricted to the domain [3, M-3] x [3, N-3], by index point,
+    and their neighbours per direction."""
+    M, N = mesh.M, mesh.N
+    H, V = set(), set()
+    for j, a, b in mesh.horizontal.tolist():
+        if 3 <= j <= N - 3:
+            H.update((j, i) for i in range(max(a, 3), min(b, M - 3)))
+    for i, a, b in mesh.vertical.tolist():
+        if 3 <= i <= M - 3:
+            V.update((i, j) for j in range(max(a, 3), min(b, N - 3)))
+
+    def bits(i, j):  # east, north, west, south
+        return ((j, i) in H, (i, j) in V, (j, i - 1) in H, (i, j - 1) in V)
+
+    # a vertex of the whole mesh (a line of the boundary strip ending on the boundary
+    # makes one there too: its anchors carry grips)
+    vertex_points = set(map(tuple, mesh.vertices.tolist()))
+    verts = [(i, j) for i in range(3, M - 2) for j in range(3, N - 2) if (i, j) in vertex_points]
+    vset = set(verts)
+    nbr = {}
+    for (i, j) in verts:
+        b = bits(i, j)
+        for d in range(4):
+            if not b[d]:
+                continue
+            di, dj = _STEP[d]
+            a, c = i + di, j + dj
+            while (a, c) not in vset:
+                a, c = a + di, c + dj
+            nbr[(i, j), d] = (a, c)
+    return verts, nbr
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def write(surface: TSpline, stream: IO[str]) -> None:
+    """Write ``surface`` as a ``.tsm`` file (the subset :func:`read` reads).
+
+    Raises :class:`WriteError` for a dimension above 3 or repeated interior knots (zero
+    knot intervals, which the subset does not carry).
+    """
+    mesh = surface.tmesh
+    if surface.dim > 3:
+        raise WriteError(f"a TSM grip has 3 coordinates; the surface has dimension {surface.dim}")
+    S, T, M, N = mesh.s_knots, mesh.t_knots, mesh.M, mesh.N
+    for name, K, m in (("s", S, M), ("t", T, N)):
+        for k in range(3, m - 3):
+            if K[k + 1] == K[k]:
+                raise WriteError(f"the {name} knot {K[k]} is repeated inside the domain "
+                                 f"(lines {k} and {k + 1}): a zero knot interval, which the "
+                                 "TSM subset written here does not carry")
+    verts, nbr = _domain_vertices(mesh)
+    vid = {ij: n for n, ij in enumerate(verts)}
+    # links: one per vertex and direction; twins are consecutive (2e, 2e + 1) per edge
+    link_of: dict[tuple, int] = {}
+    edges = []
+    for ij in verts:
+        for d in (0, 1):  # east and north: each edge once
+            if (ij, d) in nbr:
+                e = len(edges)
+                edges.append((ij, d))
+                link_of[ij, d] = 2 * e
+                link_of[nbr[ij, d], d + 2] = 2 * e + 1
+    n_links = 2 * len(edges)
+    start, dirs = [None] * n_links, [None] * n_links
+    for (ij, d), k in link_of.items():
+        start[k], dirs[k] = ij, d
+    nxt, flag = [None] * n_links, [None] * n_links
+    for k in range(n_links):
+        end = nbr[start[k], dirs[k]]
+        for turn, f in ((1, 0), (0, 1), (3, 2)):  # left, straight on, right
+            d = (dirs[k] + turn) % 4
+            if (end, d) in link_of:
+                nxt[k] = link_of[end, d]
+                flag[nxt[k]] = f
+                break
+    prev = [None] * n_links
+    for k in range(n_links):
+        prev[nxt[k]] = k
+    face = [None] * n_links
+    faces = []
+    # the outside: the loop through the link running west on the bottom boundary
+    bottom = next(k for k in range(n_links) if dirs[k] == 2 and start[k][1] == 3)
+    for k0 in [bottom] + list(range(n_links)):
+        if face[k0] is not None:
+            continue
+        f = -1 if k0 == bottom else len(faces)
+        if f >= 0:
+            faces.append(k0)
+        k = k0
+        while face[k] is None:
+            face[k] = f
+            k = nxt[k]
+    w = surface.weights
+    cp = np.zeros((len(surface), 3))
+    cp[:, :surface.dim] = surface.control_points
+    anchors = {tuple(a): n for n, a in enumerate(mesh.anchors.tolist())}
+    out = [HEADER, "", "degree 3", "cap-type 1", "star-smoothness 0", "units 1 millimeters",
+           "force-bezier-end-conditions 1"]
+    if S[0] != 0 or T[0] != 0:
+        out.append(f"{ORIGIN_COMMENT} {S[0]} {T[0]}")
+    out += [f"f {k} 0" for k in faces]
+    for ij, d in edges:
+        a, b = ij, nbr[ij, d]
+        interval = S[b[0]] - S[a[0]] if d == 0 else T[b[1]] - T[a[1]]
+        out.append(f"e {link_of[ij, d]} {_fmt(interval)}")
+    for ij in verts:
+        d = next(d for d in range(4) if (ij, d) in link_of)
+        out.append(f"v {link_of[ij, d]} {DIRECTIONS[d]}")
+    for k in range(n_links):
+        f = face[k]
+        out.append(f"l {prev[k]} {nxt[k]} {k ^ 1} {vid[start[k]]} {f} {k // 2} {flag[k]}")
+    boundary = sorted({k // 2 for k in range(n_links) if face[k] == -1})
+    out += [f"ec {e} 0" for e in boundary]
+    grips, gmap, compound = [], [], []
+    for v, (i, j) in enumerate(verts):
+        own = (2 if i == 3 else M - 2 if i == M - 3 else i,
+               2 if j == 3 else N - 2 if j == N - 3 else j)
+        inward = {1: j == 3, 2: i == M - 3, 3: j == N - 3, 0: i == 3}
+        dims = [int(inward[d]) for d in _CG_ORDER]
+        order = []
+        for pos, d in enumerate(_CG_ORDER):
+            if dims[pos]:
+                order.append(_STEP[d])
+                if dims[(pos + 1) % 4]:
+                    nd = _CG_ORDER[(pos + 1) % 4]
+                    order.append((_STEP[d][0] + _STEP[nd][0], _STEP[d][1] + _STEP[nd][1]))
+        extra = []
+        for off in [(0, 0)] + order:
+            g = len(grips)
+            grips.append(anchors[own[0] + off[0], own[1] + off[1]])
+            gmap.append(f"0m {'gvp' if off == (0, 0) else 'gv'} {v}")
+            if off != (0, 0):
+                extra.append(g)
+        if extra:
+            compound.append(f"0m cg {v} 4 {' '.join(map(str, dims))} "
+                            f"{' '.join(map(str, extra))}")
+    if len(grips) != len(anchors):
+        raise WriteError(f"the T-mesh's {len(anchors)} anchors do not map onto the "
+                         f"{len(grips)} grips of its domain vertices")
+    out += ["0m odd-grip-map"] + gmap + compound
+    for n in grips:
+        x, y, z = cp[n]
+        out.append(f"0g {_fmt(x)} {_fmt(y)} {_fmt(z)} {_fmt(w[n])}")
+    out += ["", "tol 1e-05", "ver 904", ""]
+    stream.write("\n".join(out))
+
+
+def _register() -> None:
+    from . import Format, register_format
+    register_format(Format("tsm", (".tsm",), reader=read, writer=write, binary=False))
+
+
+_register()
