@@ -22,14 +22,15 @@ The format (read from public sample files; specification of the supported subset
 
 Index space (``docs/theory.md`` section 1): the distinct s values of the vertices are the
 knot lines; the boundary values get the clamped frame (four lines each), interior values one
-line each. A boundary vertex's own grip sits on the boundary anchor (index 2 or M-2), its
+line each; lines of equal value (zero knot intervals: repeated knots) are ordered by the
+zero-length edges between them. A boundary vertex's own grip sits on the boundary anchor (index 2 or M-2), its
 Bézier end-condition grip on the anchor next to it (index 3 or M-3); this is the clamped
 B-spline's pair of boundary control points. Knot intervals are snapped to exact rationals
 by :func:`tsplines.knots.snap_knot` relative to the interval itself.
 
 Refused with :class:`~tsplines.errors.UnsupportedModelError` (naming the record and line):
-star points, holes, several regions, a non-rectangular domain, zero knot intervals, other
-end conditions or degrees, unknown records. A malformed file raises
+star points, holes, several regions, a non-rectangular domain, zero knot intervals on the
+boundary, other end conditions or degrees, unknown records. A malformed file raises
 :class:`~tsplines.errors.ReadError`.
 """
 
@@ -344,10 +345,9 @@ def _topology(p: _Parsed, source: str):
         if rec is None:
             continue
         x = rec.values[1]
-        if not x > 0:
-            raise UnsupportedModelError(
-                f"{source}: line {rec.line} (edge {e}): knot interval {x!r}; only positive "
-                "intervals are supported (zero intervals: repeated knots, not supported)")
+        if x < 0:
+            raise ReadError(f"{source}: line {rec.line} (edge {e}): negative knot interval "
+                            f"{x!r}")
         interval[e] = snap_knot(x, scale=x, where=f"line {rec.line}")
     # vertex coordinates, exact, by walking the links
     coord: dict[int, tuple[Fraction, Fraction]] = {seed: (Fraction(0), Fraction(0))}
@@ -370,7 +370,59 @@ def _topology(p: _Parsed, source: str):
             else:
                 coord[w] = c
                 todo.append(w)
-    return direction, coord, out_links, loops[0]
+    return direction, coord, interval, loops[0]
+
+
+def _line_keys(p: _Parsed, direction, coord, interval, source: str):
+    """Per vertex, the keys ``(value, rank)`` of its column and its row.
+
+    Lines of equal value (zero knot intervals, repeated knots) are told apart by rank: a
+    line piece (vertices joined along the line) one zero-length step east (north) of
+    another ranks one higher; pieces of equal value and rank are one index line.
+    """
+    links = p.links
+    live = [k for k in range(len(links)) if links[k] is not None]
+    keys = {v: [None, None] for v in coord}
+    for axis in (0, 1):
+        parent = {v: v for v in coord}
+
+        def find(x):
+            while parent[x] != x:
+                parent[x] = parent[parent[x]]
+                x = parent[x]
+            return x
+
+        for k in live:  # links along the other axis join the vertices of one line
+            if direction[k] % 2 != axis:
+                parent[find(links[k].values[3])] = find(links[links[k].values[2]].values[3])
+        after: dict[int, set] = {}
+        for k in live:  # zero-length steps east (axis 0) or north (axis 1)
+            if direction[k] == axis and interval[links[k].values[5]] == 0:
+                a = find(links[k].values[3])
+                b = find(links[links[k].values[2]].values[3])
+                after.setdefault(a, set()).add(b)
+        pieces = {find(v) for v in coord}
+        indeg = {q: 0 for q in pieces}
+        for a, bs in after.items():
+            for b in bs:
+                indeg[b] += 1
+        rank = {q: 0 for q in pieces}
+        ready = deque(q for q in pieces if indeg[q] == 0)
+        done = 0
+        while ready:
+            a = ready.popleft()
+            done += 1
+            for b in after.get(a, ()):
+                rank[b] = max(rank[b], rank[a] + 1)
+                indeg[b] -= 1
+                if indeg[b] == 0:
+                    ready.append(b)
+        if done != len(pieces):
+            raise UnsupportedModelError(f"{source}: zero knot intervals form a cycle: not a "
+                                        "T-mesh")
+        for v in coord:
+            keys[v][axis] = (coord[v][axis], rank[find(v)])
+    return {v: tuple(k) for v, k in keys.items()}
 
 
 def _grips(p: _Parsed, coord, source: str):
@@ -439,7 +491,7 @@ def _index_map(vals):
         line[x] = 4 + k
     anchor = dict(line)
     anchor[vals[0]], anchor[vals[-1]] = 2, m - 2
-    knots = [vals[0]] * 4 + list(vals[1:-1]) + [vals[-1]] * 4
+    knots = [key[0] for key in [vals[0]] * 4 + list(vals[1:-1]) + [vals[-1]] * 4]
     return line, anchor, knots
 
 
@@ -457,7 +509,8 @@ def read(data: bytes, source: str) -> TSpline:
     for rec in p.conds:
         e, cond = rec.values
         _ref(p, "edges", e, f"line {rec.line}", source)
-    direction, coord, out_links, boundary = _topology(p, source)
+    direction, values, interval, boundary = _topology(p, source)
+    coord = _line_keys(p, direction, values, interval, source)
     boundary_edges = {p.links[k].values[5] for k in boundary}
     for rec in p.conds:
         e, cond = rec.values
@@ -468,8 +521,14 @@ def read(data: bytes, source: str) -> TSpline:
             raise UnsupportedModelError(f"{source}: line {rec.line}: edge condition {cond} "
                                         f"on edge {e} is not supported (0)")
     layout, s_vals, t_vals = _grips(p, coord, source)
-    if len(s_vals) < 2 or len(t_vals) < 2:
-        raise UnsupportedModelError(f"{source}: the mesh has no area")
+    for name, vals in (("s", s_vals), ("t", t_vals)):
+        if len(vals) < 2 or vals[0][0] == vals[-1][0]:
+            raise UnsupportedModelError(f"{source}: the mesh has no area (one {name} value)")
+        for end in (vals[0], vals[-1]):
+            if sum(1 for key in vals if key[0] == end[0]) > 1:
+                raise UnsupportedModelError(
+                    f"{source}: a zero knot interval on the {name} = {end[0]} boundary "
+                    "(boundary knot multiplicity above 4) is not supported")
     s_line, s_anchor, S = _index_map(s_vals)
     t_line, t_anchor, T = _index_map(t_vals)
     M, N = len(S) - 1, len(T) - 1
@@ -574,19 +633,13 @@ def _fmt(x: float) -> str:
 def write(surface: TSpline, stream: IO[str]) -> None:
     """Write ``surface`` as a ``.tsm`` file (the subset :func:`read` reads).
 
-    Raises :class:`WriteError` for a dimension above 3 or repeated interior knots (zero
-    knot intervals, which the subset does not carry).
+    Repeated interior knots become zero knot intervals. Raises :class:`WriteError` for a
+    dimension above 3.
     """
     mesh = surface.tmesh
     if surface.dim > 3:
         raise WriteError(f"a TSM grip has 3 coordinates; the surface has dimension {surface.dim}")
     S, T, M, N = mesh.s_knots, mesh.t_knots, mesh.M, mesh.N
-    for name, K, m in (("s", S, M), ("t", T, N)):
-        for k in range(3, m - 3):
-            if K[k + 1] == K[k]:
-                raise WriteError(f"the {name} knot {K[k]} is repeated inside the domain "
-                                 f"(lines {k} and {k + 1}): a zero knot interval, which the "
-                                 "TSM subset written here does not carry")
     verts, nbr = _domain_vertices(mesh)
     vid = {ij: n for n, ij in enumerate(verts)}
     # links: one per vertex and direction; twins are consecutive (2e, 2e + 1) per edge
