@@ -1,4 +1,5 @@
-"""``tsplines convert IN OUT``: import bicubic NURBS from Rhino ``.3dm``, rewrite JSON."""
+"""``tsplines convert IN OUT``: import bicubic NURBS from Rhino ``.3dm`` and T-splines from
+``.tsm``; write JSON or ``.tsm``."""
 
 from __future__ import annotations
 
@@ -8,9 +9,10 @@ from pathlib import Path
 import click
 
 from ._common import (JSON_OUT, CliError, Staging, check_output, emit_json, json_option, load,
-                      write_surface)
+                      write_surface, writing)
 
-INPUTS = (".json", ".3dm")
+INPUTS = (".json", ".3dm", ".tsm")
+OUTPUTS = {**JSON_OUT, ".tsm": "T-Splines for Rhino"}
 
 
 def _read_3dm(path: str, index, skip_unsupported: bool):
@@ -39,7 +41,8 @@ def _read_3dm(path: str, index, skip_unsupported: bool):
 Input:  .json  a tsplines T-spline (rewritten in the canonical layout)
         .3dm   Rhino: a clamped bicubic NURBS surface, imported exactly as a
                tensor-product T-spline (--index K chooses one of several)
-Output: .json
+        .tsm   T-Splines for Rhino: one rectangular region without star points
+Output: .json, .tsm (the T-mesh and grips; no name or description)
 
 To write meshes, .iga or .3dm files use 'tsplines export'. The output must not exist
 unless --force is given (and is never the input file).
@@ -48,6 +51,8 @@ unless --force is given (and is never the input file).
 Examples:
   tsplines convert patch.3dm patch.json
   tsplines convert model.3dm part2.json --index 2 --name "part 2"
+  tsplines convert model.tsm model.json
+  tsplines convert simple.json simple.tsm
 """)
 @click.argument("source", metavar="IN", type=click.Path())
 @click.argument("target", metavar="OUT", type=click.Path())
@@ -66,11 +71,11 @@ def command(source, target, index, skip_unsupported, name, description, force, a
                        f"(convert reads: {', '.join(INPUTS)})")
     out_ext = Path(target).suffix.lower()
     if out_ext in (".obj", ".stl", ".ply", ".vtu", ".vtk", ".iga", ".3dm"):
-        raise CliError(f"{target}: convert writes .json only; use: tsplines export {source} "
-                       f"-o {target}")
+        raise CliError(f"{target}: convert writes .json and .tsm only; use: tsplines export "
+                       f"{source} -o {target}")
     if os.path.exists(target) and _same(source, target):
         raise CliError(f"{target}: is the input file; convert writes a new file")
-    check_output(target, extensions=JSON_OUT, inputs=[source], force=force)
+    check_output(target, extensions=OUTPUTS, inputs=[source], force=force)
     if ext == ".3dm":
         surface, count = _read_3dm(source, index, skip_unsupported)
         options = {}
@@ -90,7 +95,13 @@ def command(source, target, index, skip_unsupported, name, description, force, a
         if description is not None:
             options["description"] = description
     with Staging() as staging:
-        write_surface(staging, surface, target, **options)
+        if out_ext == ".tsm":
+            from ..io import write
+            tmp = staging.path(target)
+            with writing(target, tmp):
+                write(surface, tmp, file_format="tsm")
+        else:
+            write_surface(staging, surface, target, **options)
     if as_json:
         emit_json({"input": source, "output": target, "control_points": len(surface),
                    "dim": surface.dim, "rational": surface.is_rational,
