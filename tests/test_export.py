@@ -364,7 +364,9 @@ def test_3dm_elements_evaluate_like_the_surface(tmp_path, name):
         # rhino3dm knot lists omit the superfluous end knots
         assert list(srf.KnotsU.ToList()) == [float(e.s[0])] * 3 + [float(e.s[1])] * 3
         assert list(srf.KnotsV.ToList()) == [float(e.t[0])] * 3 + [float(e.t[1])] * 3
-        assert srf.IsRational == surface.is_rational
+        # rational when the surface is or a Bézier weight differs from 1 (non-AS)
+        q = ext.bezier_points(surface)[e.index, :, -1]
+        assert srf.IsRational == (surface.is_rational or bool(np.any(abs(q - 1) > 1e-14)))
         for u, v in rng.random((4, 2)):
             st = e.to_parameter([u, v])
             p = srf.PointAt(*st)

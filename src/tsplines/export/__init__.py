@@ -5,7 +5,7 @@
 * :func:`write_iga`, :func:`read_iga`, :func:`evaluate_iga` (the Rhino T-spline plug-in's
   Bézier extraction format);
 * :func:`write_3dm` (one rational bicubic patch per Bézier element; needs ``rhino3dm``);
-* :func:`from_splinepy`, :func:`read_3dm_nurbs` (bicubic NURBS in).
+* :func:`from_splinepy`, :func:`read_3dm_nurbs` (bicubic NURBS in), :func:`to_splinepy` (out).
 
 Optional dependencies (rhino3dm, splinepy objects) are only touched when a function runs.
 See ``docs/exports.md``.
@@ -14,12 +14,14 @@ See ``docs/exports.md``.
 from .iga import IgaData, IgaElement, evaluate_iga, read_iga, write_iga
 from .mesh_formats import (MESH_FORMATS, write_mesh, write_obj, write_ply, write_stl, write_vtk,
                            write_vtu)
-from .nurbs_import import UnsupportedSplineError, from_splinepy, read_3dm_nurbs
+from .nurbs_import import (SplinepyElement, UnsupportedSplineError, from_splinepy, read_3dm_nurbs,
+                           to_splinepy)
 from .rhino import write_3dm
 from .tessellation import TriangleMesh, tessellate
 
 __all__ = [
-    "IgaData", "IgaElement", "MESH_FORMATS", "TriangleMesh", "UnsupportedSplineError",
+    "IgaData", "IgaElement", "MESH_FORMATS", "SplinepyElement", "TriangleMesh",
+    "UnsupportedSplineError", "to_splinepy",
     "evaluate_iga", "from_splinepy", "read_3dm_nurbs", "read_iga", "tessellate", "write_3dm",
     "write_iga", "write_mesh", "write_obj", "write_ply", "write_stl", "write_vtk", "write_vtu",
 ]

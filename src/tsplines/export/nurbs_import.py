@@ -1,4 +1,7 @@
-"""Import bicubic tensor-product NURBS surfaces as T-splines.
+"""Bicubic tensor-product NURBS in (splinepy, Rhino ``.3dm``) and out (splinepy).
+
+* :func:`to_splinepy` hands a T-spline to splinepy: one ``BSpline``/``NURBS`` for a full
+  tensor grid, ``Bezier``/``RationalBezier`` elements otherwise.
 
 * :func:`from_splinepy` takes a ``splinepy`` ``BSpline``, ``NURBS``, ``Bezier`` or
   ``RationalBezier`` with two parametric dimensions and degrees (3, 3). splinepy orders the
@@ -8,22 +11,26 @@
   superfluous end knots, so the first and last values are repeated once more; its control
   points are homogeneous ``Point4d``.
 
-Both return :meth:`TSpline.from_bspline` surfaces, which reproduce the input exactly
-(knot values are converted from their float repr, see :mod:`tsplines.knots`).
+Both return :meth:`TSpline.from_bspline` surfaces, which reproduce the input exactly. Knot
+values are floats there; :func:`tsplines.knots.snap_knot_vector` recovers rationals with
+small denominators (1/3 comes back as 1/3, not 3333333333333333/10^16; tolerance relative
+to the knot vector's span, ``docs/exports.md``), other values come from their float repr.
 Unsupported input raises :class:`UnsupportedSplineError`.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import GeometryError, KnotError, ReadError, TMeshError
-from ..knots import knot_vector_defects, to_knot_vector
+from ..knots import knot_vector_defects, snap_knot_vector
 from ..surface import TSpline
 
-__all__ = ["UnsupportedSplineError", "from_splinepy", "read_3dm_nurbs"]
+__all__ = ["SplinepyElement", "UnsupportedSplineError", "from_splinepy", "read_3dm_nurbs",
+           "to_splinepy"]
 
 
 class UnsupportedSplineError(GeometryError):
@@ -32,7 +39,10 @@ class UnsupportedSplineError(GeometryError):
 
 
 def _checked_knots(knots, *, name: str, where: str):
-    kv = to_knot_vector(knots, name=name)
+    try:
+        kv = snap_knot_vector(knots, name=name)
+    except (TypeError, ValueError):
+        raise UnsupportedSplineError(f"{where}: {name} is not a sequence of numbers") from None
     defects = knot_vector_defects(kv, name=name)
     if defects:
         raise UnsupportedSplineError(f"{where}: {defects[0]} (only clamped cubic knot "
@@ -164,3 +174,92 @@ def read_3dm_nurbs(path, *, skip_unsupported: bool = False) -> list[TSpline]:
             if not skip_unsupported:
                 raise
     return out
+
+
+# ------------------------------------------------------------------------- to splinepy
+@dataclass(frozen=True, eq=False)
+class SplinepyElement:
+    """One Bézier element of a T-spline as a splinepy patch.
+
+    Attributes
+    ----------
+    element : tsplines.bezier.BezierElement
+        The element (exact parameter ranges ``s``, ``t``; ``to_local`` maps ``(s, t)`` to
+        the patch's ``(u, v)`` in [0, 1]^2).
+    spline : splinepy.Bezier or splinepy.RationalBezier
+        Bicubic, on [0, 1]^2, control points with u fastest.
+    """
+
+    element: object
+    spline: object
+
+    def evaluate(self, params) -> np.ndarray:
+        """The patch at parameters ``(s, t)`` of the element, shape (n, dim)."""
+        local = self.element.to_local(np.asarray(params, dtype=np.float64).reshape(-1, 2))
+        return np.asarray(self.spline.evaluate(local))
+
+
+def _splinepy():
+    try:
+        import splinepy
+    except ImportError:
+        raise GeometryError("to_splinepy needs splinepy (pip install splinepy)") from None
+    return splinepy
+
+
+def to_splinepy(surface: TSpline, *, elements: bool | None = None):
+    """Hand ``surface`` to splinepy.
+
+    Parameters
+    ----------
+    surface : TSpline
+    elements : bool, optional
+        ``None`` (default): one spline for a tensor-product mesh (a full grid), Bézier
+        elements otherwise. ``True``: Bézier elements always. ``False``: one spline, and
+        :class:`UnsupportedSplineError` when the mesh is not a full grid.
+
+    Returns
+    -------
+    splinepy.BSpline or splinepy.NURBS
+        For a full grid: knot vectors ``S`` and ``T`` (as floats), control point
+        ``(i, j)`` at position ``(i - 2) + n_u (j - 2)``; NURBS when the surface is rational.
+    tuple of SplinepyElement
+        Otherwise: one bicubic ``Bezier`` per element of :func:`tsplines.bezier.bezier_extraction`,
+        ``RationalBezier`` when the surface is rational or a Bézier weight differs from 1
+        (blending functions that do not sum to 1, on non-analysis-suitable meshes).
+    """
+    from ..bezier import bezier_extraction
+    from ..tmesh import TMesh
+    from .rhino import UNIT_WEIGHT_TOL
+    splinepy = _splinepy()
+    if not isinstance(surface, TSpline):
+        raise GeometryError(f"to_splinepy expects a TSpline, got {type(surface).__name__}")
+    mesh = surface.tmesh
+    grid = mesh == TMesh.from_grid(mesh.s_knots, mesh.t_knots)
+    if elements is False and not grid:
+        raise UnsupportedSplineError("the T-mesh is not a full tensor grid: one splinepy "
+                                     "spline cannot hold it (use elements=True)")
+    if grid and not elements:
+        nu, nv = mesh.M - 3, mesh.N - 3
+        order = np.lexsort((mesh.anchors[:, 0], mesh.anchors[:, 1]))  # i fastest
+        cp = surface.control_points[order]
+        kvs = [[float(x) for x in mesh.s_knots], [float(x) for x in mesh.t_knots]]
+        if len(cp) != nu * nv:  # pragma: no cover - a full grid has these anchors
+            raise UnsupportedSplineError("the grid's anchors do not form a tensor grid")
+        if surface.is_rational:
+            return splinepy.NURBS(degrees=[3, 3], knot_vectors=kvs, control_points=cp,
+                                  weights=surface.weights[order].reshape(-1, 1))
+        return splinepy.BSpline(degrees=[3, 3], knot_vectors=kvs, control_points=cp)
+    ext = bezier_extraction(surface)
+    q = ext.bezier_points(surface)  # (e, 16, dim + 1), u fastest, homogeneous
+    out = []
+    for e in ext.elements:
+        h = q[e.index]
+        w = h[:, -1]
+        if surface.is_rational or np.any(np.abs(w - 1.0) > UNIT_WEIGHT_TOL):
+            spline = splinepy.RationalBezier(degrees=[3, 3], control_points=h[:, :-1] / w[:, None],
+                                             weights=w.reshape(-1, 1))
+        else:
+            spline = splinepy.Bezier(degrees=[3, 3], control_points=h[:, :-1])
+        out.append(SplinepyElement(e, spline))
+    return tuple(out)

@@ -1,7 +1,7 @@
 """Rhino ``.3dm`` export through ``rhino3dm`` (optional extra ``tsplines[rhino]``).
 
-Each Bézier element (:mod:`tsplines.bezier`) becomes one rational bicubic NURBS surface
-with 4 x 4 control points, whose domain is the element's parameter rectangle, so that
+Each Bézier element (:mod:`tsplines.bezier`) becomes one bicubic NURBS surface with 4 x 4
+control points (rational when a Bézier weight differs from 1), whose domain is the element's parameter rectangle, so that
 ``PointAt(s, t)`` of the element equals the T-spline at ``(s, t)``. rhino3dm conventions
 (checked by the tests):
 
@@ -23,7 +23,9 @@ from ..bezier import bezier_extraction
 from ..errors import WriteError
 from .mesh_formats import atomic_path
 
-__all__ = ["nurbs_surface", "write_3dm"]
+__all__ = ["UNIT_WEIGHT_TOL", "nurbs_surface", "write_3dm"]
+
+UNIT_WEIGHT_TOL = 64 * np.finfo(float).eps  # a Bézier weight this close to 1 is 1
 
 
 def _rhino3dm(error=WriteError, path=""):
@@ -86,8 +88,9 @@ def write_3dm(surface, path, *, as_elements: bool = True, version: int = 7) -> i
         Dimension 1 to 3 (padded with zeros to 3D).
     path : str or os.PathLike
     as_elements : bool
-        ``True`` (default): one rational bicubic Bézier patch per Bézier element, named
-        ``"tsplines element <k>"``. ``False``: the surface must be a tensor-product
+        ``True`` (default): one bicubic Bézier patch per Bézier element, named
+        ``"tsplines element <k>"``; a patch is rational when the surface is or when one of
+        its Bézier weights differs from 1 (blending functions that do not sum to 1). ``False``: the surface must be a tensor-product
         B-spline (its T-mesh a full grid) and is written as one NURBS surface.
     version : int
         The 3dm file version passed to ``File3dm.Write``.
@@ -111,6 +114,10 @@ def write_3dm(surface, path, *, as_elements: bool = True, version: int = 7) -> i
     if as_elements:
         ext = bezier_extraction(surface)
         q = _homogeneous3(surface, ext.bezier_points(surface))  # (e, 16, 4), index 4q + p
+        # unit control weights do not make unit Bézier weights where the blending functions
+        # do not sum to 1 (non-AS meshes): such a patch must be rational; a sum of 1 in
+        # floating point may differ from 1 by rounding (UNIT_WEIGHT_TOL), not by more
+        patch_rational = rational | np.any(np.abs(q[:, :, 3] - 1.0) > UNIT_WEIGHT_TOL, axis=1)
         for e in ext.elements:
             pts = q[e.index].reshape(4, 4, 4).transpose(1, 0, 2)  # -> [p, q]
             (s0, s1), (t0, t1) = e.s, e.t
@@ -118,7 +125,8 @@ def write_3dm(surface, path, *, as_elements: bool = True, version: int = 7) -> i
             kv = [float(t0)] * 4 + [float(t1)] * 4
             attr = rhino3dm.ObjectAttributes()
             attr.Name = f"tsplines element {e.index}"
-            model.Objects.AddSurface(nurbs_surface(ku, kv, pts, rational=rational), attr)
+            model.Objects.AddSurface(nurbs_surface(ku, kv, pts,
+                                                   rational=bool(patch_rational[e.index])), attr)
         count = len(ext.elements)
     else:
         from ..tmesh import TMesh
