@@ -245,7 +245,8 @@ def parse_like_positional_readers(text):
         rows = [[float(x) for x in lines[pos + 2 + r].split(" ")] for r in range(nf)]
         elements.append((ids, np.array(rows)))
         pos += nf + 2
-    assert lines[pos:] == [""]
+    # then only the boundary side sets (nligaStruct reads set lines right after the rows)
+    assert lines[-1] == "" and all(ln.startswith("set ") for ln in lines[pos:-1])
     assert not any(ln.startswith(" ") or ln.endswith(" ") or "  " in ln for ln in lines)
     return nodes, elements
 
@@ -308,7 +309,7 @@ def test_iga_rows_u_fastest_and_pm1_bernstein(tmp_path):
 def test_iga_plane_and_errors(tmp_path):
     flat = tt.random_tspline(8, 8, dim=2, seed=2)
     path = tmp_path / "plane.iga"
-    write_iga(flat, path)
+    write_iga(flat, path, sets=False)  # the cases below edit the last element row
     assert path.read_text().startswith("type plane\n")
     data = read_iga(path)
     assert np.all(data.nodes[:, 2] == 0)

@@ -11,7 +11,7 @@ Optional dependencies (rhino3dm, splinepy objects) are only touched when a funct
 See ``docs/exports.md``.
 """
 
-from .iga import IgaData, IgaElement, evaluate_iga, read_iga, write_iga
+from .iga import SIDE_SETS, IgaData, IgaDomain, IgaElement, evaluate_iga, read_iga, write_iga
 from .mesh_formats import (MESH_FORMATS, write_mesh, write_obj, write_ply, write_stl, write_vtk,
                            write_vtu)
 from .nurbs_import import (SplinepyElement, UnsupportedSplineError, from_splinepy, read_3dm_nurbs,
@@ -20,7 +20,7 @@ from .rhino import write_3dm
 from .tessellation import TriangleMesh, tessellate
 
 __all__ = [
-    "IgaData", "IgaElement", "MESH_FORMATS", "SplinepyElement", "TriangleMesh",
+    "IgaData", "IgaDomain", "IgaElement", "SIDE_SETS", "MESH_FORMATS", "SplinepyElement", "TriangleMesh",
     "UnsupportedSplineError", "to_splinepy",
     "evaluate_iga", "from_splinepy", "read_3dm_nurbs", "read_iga", "tessellate", "write_3dm",
     "write_iga", "write_mesh", "write_obj", "write_ply", "write_stl", "write_vtk", "write_vtu",

@@ -12,6 +12,10 @@ the strictest readers, which index lines by position, accept it)::
     belem <n> 3 3                 (per element: number of functions, degrees in u and v)
     <n 0-based control point ids>
     <n rows of 16 extraction coefficients, u running fastest>
+    set <k> side Left_side <e> LEFT ...   (the four boundary sides, GeoPDEs' order:
+    set <k> side Right_side ...            s = s_min, s = s_max, t = t_min, t = t_max;
+    set <k> side Bottom_side ...           LEFT/RIGHT/BOTTOM/TOP is the element's side:
+    set <k> side Top_side ...              xi = -1, xi = 1, eta = -1, eta = 1)
 
 Element ``e`` restricted to it, function ``A = ids[a]`` is
 ``sum_{j, i} C[a, 4 j + i] b_i(xi) b_j(eta)`` with the cubic Bernstein polynomials ``b`` on
@@ -25,17 +29,24 @@ element ``e`` maps ``xi = 2 u - 1`` to ``s = s0 + u (s1 - s0)`` (likewise ``eta`
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from math import comb
 from pathlib import Path
 
 import numpy as np
 
 from ..bezier import bezier_extraction
-from ..errors import DomainError, ReadError, WriteError
+from ..errors import DomainError, ReadError, UnsupportedModelError, WriteError
 from .mesh_formats import atomic_path
 
-__all__ = ["IgaData", "IgaElement", "evaluate_iga", "read_iga", "write_iga"]
+__all__ = ["IgaData", "IgaDomain", "IgaElement", "SIDE_SETS", "evaluate_iga", "read_iga",
+           "write_iga"]
+
+# the four boundary side sets written, in GeoPDEs' side order (drchlt_sides = [1 2 3 4]):
+# (name, position in the element, which end of which parameter)
+SIDE_SETS = (("Left_side", "LEFT", 0, 0), ("Right_side", "RIGHT", 0, 1),
+             ("Bottom_side", "BOTTOM", 1, 0), ("Top_side", "TOP", 1, 1))
+_SOLID_TYPES = ("volume", "thickened_surface")
 
 
 def _num(x: float) -> str:
@@ -47,7 +58,7 @@ def _num(x: float) -> str:
     return repr(x)
 
 
-def write_iga(surface, path) -> None:
+def write_iga(surface, path, *, sets: bool = True) -> None:
     """Write the Bézier extraction of ``surface`` as an ``.iga`` file.
 
     Parameters
@@ -55,6 +66,9 @@ def write_iga(surface, path) -> None:
     surface : TSpline
         Dimension 2 or 3 (dimension 2 is written with ``z = 0``).
     path : str or os.PathLike
+    sets : bool
+        Write the side sets of the four boundary sides (:data:`SIDE_SETS`) after the
+        elements (default).
 
     Raises
     ------
@@ -77,6 +91,14 @@ def write_iga(surface, path) -> None:
         lines.append(" ".join(str(k) for k in e.functions))
         for row in e.matrix.tolist():
             lines.append(" ".join(_num(c) for c in row))
+    if sets:
+        (s_lo, s_hi), (t_lo, t_hi) = surface.tmesh.domain
+        ends = ((s_lo, s_hi), (t_lo, t_hi))
+        for set_name, position, axis, end in SIDE_SETS:
+            value = ends[axis][end]
+            on = [e.index for e in ext.elements if (e.s, e.t)[axis][end] == value]
+            items = " ".join(f"{k} {position}" for k in on)
+            lines.append(f"set {len(on)} side {set_name} {items}")
     data = ("\n".join(lines) + "\n").encode("ascii")
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -94,6 +116,17 @@ class IgaElement:
 
 
 @dataclass(frozen=True, eq=False)
+class IgaDomain:
+    """One ``domain`` block (a subdomain for domain decomposition): its elements, the
+    control point ids non-zero on it, and per element the positions of that element's
+    functions in ``dofs`` (all 0-based)."""
+
+    elements: np.ndarray
+    dofs: np.ndarray
+    connectivity: tuple[np.ndarray, ...]
+
+
+@dataclass(frozen=True, eq=False)
 class IgaData:
     """The content of an ``.iga`` file.
 
@@ -105,13 +138,20 @@ class IgaData:
         ``x y z w`` per control point (Euclidean coordinates and weight).
     elements : tuple of IgaElement
     sets : tuple of str
-        The ``set`` lines (node, side and element sets), unparsed.
+        The ``set`` lines (node, side and element sets) as written.
+    side_sets : dict
+        The side sets: name -> tuple of ``(element, position)``, position ``"LEFT"``,
+        ``"RIGHT"``, ``"BOTTOM"`` or ``"TOP"`` (upper case).
+    domains : tuple of IgaDomain
+        The ``domain`` blocks.
     """
 
     type: str
     nodes: np.ndarray
     elements: tuple[IgaElement, ...]
     sets: tuple[str, ...] = ()
+    side_sets: dict = field(default_factory=dict)
+    domains: tuple[IgaDomain, ...] = ()
 
     def evaluate(self, element: int, xi) -> np.ndarray:
         """Shorthand for :func:`evaluate_iga`."""
@@ -122,12 +162,16 @@ def read_iga(path) -> IgaData:
     """Read an ``.iga`` file (see the module docstring).
 
     Blank lines and lines starting with ``#`` are skipped; keywords are case-insensitive;
-    ``set`` lines are kept unparsed; any degree is accepted.
+    ``set`` lines are kept, side sets parsed; ``domain`` blocks are read; any degree is
+    accepted.
 
     Raises
     ------
     ReadError
         Missing file, malformed or inconsistent content (the message names the line).
+    UnsupportedModelError
+        Volume elements (``type volume``, ``type thickened_surface``, or a ``belem`` line
+        with three degrees): only surfaces are supported.
     """
     name = os.fspath(path)
     try:
@@ -160,6 +204,8 @@ def read_iga(path) -> IgaData:
     nodes: list[list[float]] = []
     elements: list[IgaElement] = []
     sets: list[str] = []
+    side_sets: dict = {}
+    domains: list = []
     while pos < len(lines):
         lineno, ln = next_line("the end")
         words = ln.split()
@@ -168,6 +214,10 @@ def read_iga(path) -> IgaData:
             if len(words) < 2:
                 fail(lineno, "the type line names no type")
             kind = words[1].lower()
+            if kind in _SOLID_TYPES:
+                raise UnsupportedModelError(
+                    f"{name}, line {lineno}: 'type {words[1]}': volume elements are not "
+                    "supported (surfaces only: type plane or surface)")
         elif tag in ("noden", "elemn"):
             what = "nodes" if tag == "noden" else "elements"
             if len(words) != 2:
@@ -186,6 +236,10 @@ def read_iga(path) -> IgaData:
             nodes.append(vals)
         elif tag == "belem":
             head = numbers(lineno, words[1:], int, "the element header")
+            if len(head) == 4:
+                raise UnsupportedModelError(
+                    f"{name}, line {lineno}: a belem line with three degrees is a volume "
+                    "element; only surface elements (two degrees) are supported")
             if len(head) != 3 or head[0] < 1 or min(head[1:]) < 0:
                 fail(lineno, "a belem line needs: number of functions, degree u, degree v")
             nf, p, q = head
@@ -205,6 +259,45 @@ def read_iga(path) -> IgaData:
             elements.append(IgaElement(np.array(ids, dtype=np.int64), (p, q), np.array(rows)))
         elif tag == "set":
             sets.append(ln)
+            if len(words) >= 3 and words[2].lower() == "side":
+                if len(words) < 4:
+                    fail(lineno, "a side set needs: set <count> side <name> <element> <side> ...")
+                (count,) = numbers(lineno, words[1:2], int, "the number of sides")
+                pairs = words[4:]
+                if len(pairs) != 2 * count:
+                    fail(lineno, f"side set {words[3]!r} says {count} sides and lists "
+                         f"{len(pairs) / 2:g}")
+                ids = numbers(lineno, pairs[0::2], int, "element numbers")
+                where = [p.upper() for p in pairs[1::2]]
+                bad = [p for p in where if p not in ("LEFT", "RIGHT", "BOTTOM", "TOP")]
+                if bad:
+                    fail(lineno, f"unknown side {bad[0]!r} (LEFT, RIGHT, BOTTOM, TOP)")
+                if words[3] in side_sets:
+                    fail(lineno, f"a second side set named {words[3]!r}")
+                side_sets[words[3]] = (lineno, tuple(zip(ids, where)))
+        elif tag == "domain":
+            head = numbers(lineno, words[1:], int, "the domain header")
+            if len(head) != 2 or min(head) < 0:
+                fail(lineno, "a domain line needs: number of elements, number of functions")
+            n_dom_el, n_dofs = head
+            k1, el_line = next_line(f"the elements of domain {len(domains)}")
+            dom_el = numbers(k1, el_line.split(), int, "element numbers")
+            if len(dom_el) != n_dom_el:
+                fail(k1, f"domain {len(domains)} lists {len(dom_el)} elements, its domain "
+                     f"line says {n_dom_el}")
+            k2, dof_line = next_line(f"the functions of domain {len(domains)}")
+            dofs = numbers(k2, dof_line.split(), int, "control point ids")
+            if len(dofs) != n_dofs:
+                fail(k2, f"domain {len(domains)} lists {len(dofs)} functions, its domain "
+                     f"line says {n_dofs}")
+            conn = []
+            for _ in range(n_dom_el):
+                k3, c_line = next_line(f"the connectivity of domain {len(domains)}")
+                row = numbers(k3, c_line.split(), int, "domain indices")
+                if row and (min(row) < 0 or max(row) >= n_dofs):
+                    fail(k3, f"domain {len(domains)}: index outside 0..{n_dofs - 1}")
+                conn.append((k3, row))
+            domains.append((lineno, dom_el, dofs, conn))
         else:
             fail(lineno, f"unknown keyword {words[0]!r}")
     if kind is None:
@@ -218,7 +311,24 @@ def read_iga(path) -> IgaData:
         if len(e.functions) and (e.functions.min() < 0 or e.functions.max() >= len(node_arr)):
             raise ReadError(f"{name}: element {k} refers to a node id outside "
                             f"0..{len(node_arr) - 1}")
-    return IgaData(kind, node_arr, tuple(elements), tuple(sets))
+    for set_name, (lineno, items) in side_sets.items():
+        for k, _ in items:
+            if not 0 <= k < len(elements):
+                raise ReadError(f"{name}, line {lineno}: side set {set_name!r} names element "
+                                f"{k}; the file has {len(elements)}")
+    parsed = []
+    for d, (lineno, dom_el, dofs, conn) in enumerate(domains):
+        for k, (k3, row) in zip(dom_el, conn):
+            if not 0 <= k < len(elements):
+                raise ReadError(f"{name}, line {lineno}: domain {d} names element {k}; the "
+                                f"file has {len(elements)}")
+            if [dofs[r] for r in row] != elements[k].functions.tolist():
+                raise ReadError(f"{name}, line {k3}: domain {d}: the connectivity of element "
+                                f"{k} does not give its control point ids")
+        parsed.append(IgaDomain(np.array(dom_el, dtype=np.int64), np.array(dofs, dtype=np.int64),
+                                tuple(np.array(r, dtype=np.int64) for _, r in conn)))
+    return IgaData(kind, node_arr, tuple(elements), tuple(sets),
+                   {k: v for k, (_, v) in side_sets.items()}, tuple(parsed))
 
 
 def _bernstein_pm1(degree: int, x: np.ndarray) -> np.ndarray:
