@@ -355,7 +355,16 @@ def test_origin_kept(tmp_path):
 def test_random_round_trip_exact(tmp_path_factory, seed, rational, mult):
     s = random_tspline(8, 9, seed=seed, removals=14, rational=rational,
                        multiplicities=(1, 1, 2, 3) if mult else (1,))
-    back = _round_trip(s, tmp_path_factory.mktemp("rt"))
+    tmp = tmp_path_factory.mktemp("rt")
+    if mult:
+        try:
+            back = _round_trip(s, tmp)
+        except WriteError as exc:  # refused rather than read back as another T-spline
+            assert "repeated-knot line" in str(exc)
+            assert not (tmp / "rt.tsm").exists()
+            return
+    else:
+        back = _round_trip(s, tmp)
     assert same_tspline(back, s)
     if not mult:
         assert back.tmesh == s.tmesh
@@ -373,6 +382,16 @@ def test_repeated_knot_piece_not_joined_reads_on_the_first_line(tmp_path):
     assert [5, 7, 8] in s.tmesh.vertical.tolist()
     assert [4, 7, 8] in back.tmesh.vertical.tolist()
     assert same_tspline(back, s)
+
+
+def test_repeated_knot_piece_that_would_change_the_surface_is_refused(tmp_path):
+    # row 5 (t = 23/64, like row 4) has a piece on columns 4..6 joined to nothing; column 5
+    # ends on it, and anchor (7, 5) sees column 5 only if the piece stays on row 5
+    s = random_tspline(8, 9, seed=117, removals=14, rational=True, multiplicities=(1, 1, 2, 3))
+    assert s.tmesh.t_knots[4] == s.tmesh.t_knots[5] and [5, 4, 6] in s.tmesh.horizontal.tolist()
+    with pytest.raises(WriteError, match="repeated-knot line"):
+        tsplines.write(s, tmp_path / "x.tsm")
+    assert not (tmp_path / "x.tsm").exists()
 
 
 def test_lower_dimension_padded_and_too_high_refused(tmp_path):

@@ -734,7 +734,39 @@ def write(surface: TSpline, stream: IO[str]) -> None:
         x, y, z = cp[n]
         out.append(f"0g {_fmt(x)} {_fmt(y)} {_fmt(z)} {_fmt(w[n])}")
     out += ["", "tol 1e-05", "ver 904", ""]
-    stream.write("\n".join(out))
+    text = "\n".join(out)
+    _check_read_back(surface, text)
+    stream.write(text)
+
+
+def _functions(surface: TSpline) -> dict:
+    """Blending functions by their knot values -> (point, weight)."""
+    mesh = surface.tmesh
+    S, T = mesh.s_knots, mesh.t_knots
+    si, ti = mesh.anchor_knot_indices
+    return {(tuple(S[q] for q in a), tuple(T[q] for q in b)): (tuple(p), w)
+            for a, b, p, w in zip(si.tolist(), ti.tolist(), surface.control_points.tolist(),
+                                  surface.weights.tolist())}
+
+
+def _check_read_back(surface: TSpline, text: str) -> None:
+    """Refuse a file that would read back as another T-spline.
+
+    A .tsm knows lines by knot value: a piece of a repeated-knot line that no zero-length
+    edge joins to its twin line is read on the first of the equal-valued lines, which can
+    change the blending functions of anchors beside a T-junction ending on it.
+    """
+    back = read(text.encode("utf-8"), "<written>")
+    if back.tmesh == surface.tmesh:
+        return
+    mine = _functions(surface)
+    pad = np.zeros((len(surface), 3))
+    pad[:, :surface.dim] = surface.control_points
+    mine = {k: (tuple(pad[n]), w) for n, (k, (_, w)) in enumerate(mine.items())}
+    if _functions(back) != mine:
+        raise WriteError("the T-mesh has a piece of a repeated-knot line that no zero-length "
+                         "edge joins to its twin line; a .tsm (knot lines by value) would "
+                         "read it back as another T-spline")
 
 
 def _register() -> None:
