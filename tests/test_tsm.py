@@ -303,6 +303,35 @@ def test_refuses_a_grip_less_weight(tmp_path):
     _expect(tmp_path, text, ReadError, "weight 0.0 must be positive")
 
 
+@settings(max_examples=80)
+@given(data=st.data())
+def test_damaged_files_raise_read_errors_only(tmp_path_factory, data):
+    # any damage to a valid file either still reads or raises a ReadError (never a bare
+    # KeyError, IndexError, ...)
+    lines = (DATA / "tjunction_rational.tsm").read_text().splitlines()
+    k = data.draw(st.integers(1, len(lines) - 1))
+    words = lines[k].split()
+    kind = data.draw(st.sampled_from(["drop line", "drop word", "change word", "duplicate"]))
+    if kind == "drop line":
+        del lines[k]
+    elif kind == "duplicate":
+        lines.insert(k, lines[k])
+    elif words:
+        w = data.draw(st.integers(0, len(words) - 1))
+        if kind == "drop word":
+            del words[w]
+        else:
+            words[w] = data.draw(st.sampled_from(["-1", "0", "1", "2", "7", "99", "0.5", "x",
+                                                  "NORTH", "nan", "1e308"]))
+        lines[k] = " ".join(words)
+    path = tmp_path_factory.mktemp("dmg") / "d.tsm"
+    path.write_text("\n".join(lines) + "\n")
+    try:
+        tsplines.read(path)
+    except ReadError as exc:
+        assert "d.tsm" in str(exc)
+
+
 def test_errors_are_read_errors():
     assert issubclass(UnsupportedModelError, ReadError)
 

@@ -442,6 +442,8 @@ def _grips(p: _Parsed, coord, source: str):
                 raise ReadError(f"{source}: line {rec.line}: vertex {v} has a second own grip "
                                 f"('gvp'; the first is grip {prime[v]})")
             prime[v] = g
+    for v, rec in p.compound.items():
+        _ref(p, "verts", v, f"line {rec.line} (compound grip record)", source)
     s_vals = sorted({c[0] for c in coord.values()})
     t_vals = sorted({c[1] for c in coord.values()})
     layout: dict[int, dict[tuple[int, int], int]] = {}
