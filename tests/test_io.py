@@ -367,7 +367,7 @@ def test_read_path_errors(tmp_path):
     (tmp_path / "d.json").mkdir()
     with pytest.raises(ReadError, match="is a directory"):
         tsplines.read(tmp_path / "d.json")
-    with pytest.raises(ReadError, match=r"unknown file extension '\.stl' \(known: \.json\)"):
+    with pytest.raises(ReadError, match=r"unknown file extension '\.stl' \(known: \.json, \.tsm\)"):
         tsplines.read(tmp_path / "mesh.stl")
     with pytest.raises(ReadError, match="no file extension"):
         tsplines.read(tmp_path / "mesh")

@@ -112,7 +112,7 @@ def read(path, *, file_format: str | None = None) -> TSpline:
     Parameters
     ----------
     path : str or os.PathLike
-        The file; its extension chooses the format (``.json``).
+        The file; its extension chooses the format (``.json``, ``.tsm``).
     file_format : str, optional
         A registered format name, overriding the extension.
 
@@ -148,7 +148,7 @@ def write(surface: TSpline, path, *, file_format: str | None = None, **options) 
     ----------
     surface : TSpline
     path : str or os.PathLike
-        The target; its extension chooses the format (``.json``). An existing file is
+        The target; its extension chooses the format (``.json``, ``.tsm``). An existing file is
         replaced only once the new content is completely written.
     file_format : str, optional
         A registered format name, overriding the extension.
