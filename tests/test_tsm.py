@@ -445,6 +445,10 @@ def test_cli_convert_tsm(tmp_path, capsys):
     assert main(["convert", str(out), str(back)]) == 0
     again = tsplines.read(back)
     assert again.tmesh == s.tmesh and np.array_equal(again.weights, s.weights)
+    assert tsplines.io.json_format.read_document(out).name == "tjunction_rational"
+    assert main(["convert", str(out), str(tmp_path / "n.tsm"), "--name", "x"]) == 2
+    assert "apply to .json output only" in capsys.readouterr().err
+    assert not (tmp_path / "n.tsm").exists()
     bad = tmp_path / "hole.tsm"
     bad.write_text(grid_tsm(3, 3, [f for f in itertools.product(range(3), range(3))
                                    if f != (1, 1)]))

@@ -75,6 +75,9 @@ def command(source, target, index, skip_unsupported, name, description, force, a
                        f"{source} -o {target}")
     if os.path.exists(target) and _same(source, target):
         raise CliError(f"{target}: is the input file; convert writes a new file")
+    if out_ext == ".tsm" and (name is not None or description is not None):
+        raise click.UsageError("--name and --description apply to .json output only (a .tsm "
+                               "file has neither)")
     check_output(target, extensions=OUTPUTS, inputs=[source], force=force)
     if ext == ".3dm":
         surface, count = _read_3dm(source, index, skip_unsupported)
@@ -90,6 +93,8 @@ def command(source, target, index, skip_unsupported, name, description, force, a
         doc = load(source)
         surface = doc.surface
         options = doc.write_options()
+        if ext == ".tsm" and name is None:  # a .tsm has no name: the file's, as for .3dm
+            options["name"] = Path(source).stem
         if name is not None:
             options["name"] = name
         if description is not None:
