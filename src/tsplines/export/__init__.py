@@ -20,7 +20,8 @@ from .rhino import write_3dm
 from .tessellation import TriangleMesh, tessellate
 
 __all__ = [
-    "IgaData", "IgaDomain", "IgaElement", "SIDE_SETS", "MESH_FORMATS", "SplinepyElement", "TriangleMesh",
+    "IgaData", "IgaDomain", "IgaElement", "SIDE_SETS", "MESH_FORMATS", "SplinepyElement",
+    "TriangleMesh",
     "UnsupportedSplineError", "to_splinepy",
     "evaluate_iga", "from_splinepy", "read_3dm_nurbs", "read_iga", "tessellate", "write_3dm",
     "write_iga", "write_mesh", "write_obj", "write_ply", "write_stl", "write_vtk", "write_vtu",

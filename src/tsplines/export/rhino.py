@@ -1,9 +1,9 @@
 """Rhino ``.3dm`` export through ``rhino3dm`` (optional extra ``tsplines[rhino]``).
 
 Each Bézier element (:mod:`tsplines.bezier`) becomes one bicubic NURBS surface with 4 x 4
-control points (rational when a Bézier weight differs from 1), whose domain is the element's parameter rectangle, so that
-``PointAt(s, t)`` of the element equals the T-spline at ``(s, t)``. rhino3dm conventions
-(checked by the tests):
+control points (rational when a Bézier weight differs from 1), whose domain is the element's
+parameter rectangle, so that ``PointAt(s, t)`` of the element equals the T-spline at
+``(s, t)``. rhino3dm conventions (checked by the tests):
 
 * knot vectors hold ``order + count - 2`` values, without the two superfluous end knots
   of the textbook form: a cubic Bézier span on ``[a, b]`` is ``[a, a, a, b, b, b]``;
@@ -90,8 +90,9 @@ def write_3dm(surface, path, *, as_elements: bool = True, version: int = 7) -> i
     as_elements : bool
         ``True`` (default): one bicubic Bézier patch per Bézier element, named
         ``"tsplines element <k>"``; a patch is rational when the surface is or when one of
-        its Bézier weights differs from 1 (blending functions that do not sum to 1). ``False``: the surface must be a tensor-product
-        B-spline (its T-mesh a full grid) and is written as one NURBS surface.
+        its Bézier weights differs from 1 (blending functions that do not sum to 1).
+        ``False``: the surface must be a tensor-product B-spline (its T-mesh a full grid)
+        and is written as one NURBS surface.
     version : int
         The 3dm file version passed to ``File3dm.Write``.
 

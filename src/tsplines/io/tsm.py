@@ -23,9 +23,9 @@ The format (read from public sample files; specification of the supported subset
 Index space (``docs/theory.md`` section 1): the distinct s values of the vertices are the
 knot lines; the boundary values get the clamped frame (four lines each), interior values one
 line each; lines of equal value (zero knot intervals: repeated knots) are ordered by the
-zero-length edges between them. A boundary vertex's own grip sits on the boundary anchor (index 2 or M-2), its
-Bézier end-condition grip on the anchor next to it (index 3 or M-3); this is the clamped
-B-spline's pair of boundary control points. Knot intervals are snapped to exact rationals
+zero-length edges between them. A boundary vertex's own grip sits on the boundary anchor
+(index 2 or M-2), its Bézier end-condition grip on the anchor next to it (index 3 or M-3):
+the clamped B-spline's pair of boundary control points. Knot intervals are snapped to exact rationals
 by :func:`tsplines.knots.snap_knot` relative to the interval itself.
 
 Refused with :class:`~tsplines.errors.UnsupportedModelError` (naming the record and line):
@@ -121,7 +121,7 @@ def _parse(text: str, source: str) -> _Parsed:
             if len(args) != 2:
                 raise ReadError(f"{source}: {where}: expected the knot values s and t")
             try:
-                out.origin = _Rec(no, (to_knot(args[0], where=where), to_knot(args[1], where=where)))
+                out.origin = _Rec(no, tuple(to_knot(a, where=where) for a in args))
             except TSplineError as exc:
                 raise ReadError(f"{source}: {exc}") from None
         elif key.startswith("#"):
