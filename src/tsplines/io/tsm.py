@@ -204,7 +204,8 @@ def _ref(p: _Parsed, table: str, k: int, where: str, source: str) -> _Rec:
 
 
 def _topology(p: _Parsed, source: str):
-    """Checked half-edge structure -> (direction per link, coordinates per vertex)."""
+    """The checked half-edge structure: direction per link, knot coordinates per vertex,
+    knot interval per edge, the boundary loop."""
     links = p.links
     nl = len(links)
     for k, rec in enumerate(links):
@@ -245,17 +246,19 @@ def _topology(p: _Parsed, source: str):
         raise ReadError(f"{source}: the file has no links (no mesh)")
     # corners: the angles (quarter turns) of the faces around each vertex sum to 4
     angle: dict[int, int] = {}
-    first_link: dict[int, int] = {}
+    valences: dict[int, int] = {}
+    by_face: dict[int, list[int]] = {}
     for k in live:
-        v, flag = links[k].values[3], links[k].values[6]
+        v, f, flag = links[k].values[3], links[k].values[4], links[k].values[6]
         angle[v] = angle.get(v, 0) + flag + 1
-        first_link.setdefault(v, k)
+        valences[v] = valences.get(v, 0) + 1
+        by_face.setdefault(f, []).append(k)
     for v, rec in enumerate(p.verts):
         if rec is None:
             continue
         if v not in angle:
             raise ReadError(f"{source}: line {rec.line} (vertex {v}): no link starts there")
-        valence = sum(1 for k in live if links[k].values[3] == v)
+        valence = valences[v]
         if angle[v] != 4:
             raise UnsupportedModelError(
                 f"{source}: line {rec.line} (vertex {v}): a star point (valence {valence}, "
@@ -330,7 +333,7 @@ def _topology(p: _Parsed, source: str):
     for f, rec in enumerate(p.faces):
         if rec is None:
             continue
-        loop = [k for k in live if links[k].values[4] == f]
+        loop = by_face.get(f, [])
         corners = sum(1 for k in loop if links[k].values[6] == 0)
         if corners != 4 or any(links[k].values[6] == 2 for k in loop):
             raise UnsupportedModelError(f"{source}: line {rec.line} (face {f}): not a "
