@@ -6,7 +6,7 @@ Main objects: :class:`TMesh` (index-space topology with exact knots) and
 
 from .errors import (AnchorError, DomainError, GeometryError, InternalError, KnotError,
                      ParameterError, ReadError, RefinementError, RemovalError, TMeshError,
-                     TSplineError, WriteError)
+                     TSplineError, UnsupportedModelError, WriteError)
 from .surface import Anchor, TSpline
 from .tmesh import Defect, Extension, TMesh
 from .io import read, write
@@ -21,7 +21,8 @@ __version__ = "0.1.0"
 __all__ = [
     "Anchor", "AnchorError", "Defect", "DomainError", "Extension", "GeometryError",
     "InternalError", "KnotError", "ParameterError", "ReadError", "RefinementError",
-    "RemovalError", "TMesh", "TMeshError", "TSpline", "TSplineError", "WriteError", "__version__",
+    "RemovalError", "TMesh", "TMeshError", "TSpline", "TSplineError", "UnsupportedModelError",
+    "WriteError", "__version__",
     "read", "write",
     "Insertion", "insert", "insert_knot_line", "refinement_matrix",
     "Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove", "remove_many",

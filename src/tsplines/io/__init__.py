@@ -10,7 +10,8 @@
   directory and moves it into place with :func:`os.replace`, so a failure never leaves a
   partial file and never clobbers an existing one.
 
-Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``).
+Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``),
+``.tsm`` (:mod:`tsplines.io.tsm`, T-Splines for Rhino, one rectangular region; ``docs/exports.md``).
 
 Examples
 --------
@@ -111,7 +112,7 @@ def read(path, *, file_format: str | None = None) -> TSpline:
     Parameters
     ----------
     path : str or os.PathLike
-        The file; its extension chooses the format (``.json``).
+        The file; its extension chooses the format (``.json``, ``.tsm``).
     file_format : str, optional
         A registered format name, overriding the extension.
 
@@ -164,7 +165,7 @@ def write(surface: TSpline, path, *, file_format: str | None = None, **options) 
     ----------
     surface : TSpline
     path : str or os.PathLike
-        The target; its extension chooses the format (``.json``). An existing file is
+        The target; its extension chooses the format (``.json``, ``.tsm``). An existing file is
         replaced only once the new content is completely written.
     file_format : str, optional
         A registered format name, overriding the extension.
@@ -281,4 +282,4 @@ def schema(version: int = 1) -> dict:
 
 
 # format modules register themselves on import
-from . import json_format  # noqa: E402,F401
+from . import json_format, tsm  # noqa: E402,F401
