@@ -13,6 +13,7 @@ from .io import read, write
 from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
 from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
                       remove_many)
+from .knot_lines import remove_knot_line
 from .simplify import Progress, Round, Simplification, simplify  # noqa: E402  (rebinds the name)
 
 __version__ = "0.1.0"
@@ -24,6 +25,7 @@ __all__ = [
     "read", "write",
     "Insertion", "insert", "insert_knot_line", "refinement_matrix",
     "Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove", "remove_many",
+    "remove_knot_line",
     "Progress", "Round", "Simplification", "simplify", "plot",
 ]
 from .plotting import plot  # noqa: E402  (matplotlib is imported only when plot() runs)

@@ -959,3 +959,44 @@ def _remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
                        "the local projection is not exact", removed)
     return Removal(False, None, np.zeros(d1), (), math.inf, (), name, (),
                    "no valid edit takes these lines away", ())
+
+
+# ---------------------------------------------------------------------- for knot_lines.py
+# a small named interface, so that tsplines.knot_lines needs none of the private names
+def residue_is_roundoff(term: ResidueTerm, h: np.ndarray) -> bool:
+    """The ``tol=None`` test of :func:`remove` for one residue term (one rule for all)."""
+    return _is_roundoff(term, h)
+
+
+def check_tolerance(tol) -> float | None:
+    """``tol`` of the removal functions as a float (or None); RemovalError when invalid."""
+    return _check_tol(tol)
+
+
+def remove_index_line(surface: TSpline, axis: int, line: int, tol_v: float | None, *,
+                      completion: int = 0, name: str | None = None) -> Removal:
+    """Take away every edge of index line ``line`` (axis 0: a row, 1: a column), retract
+    the edges this leaves dangling, and remove every anchor that goes with it
+    simultaneously: the paper's fixed point and residue test (as :func:`remove_many`),
+    with the local projection (up to ``completion`` unknowns) as the exact fallback.
+    The general path of :func:`tsplines.remove_knot_line` (T-meshes)."""
+    mesh = surface.tmesh
+    base_ws = Workspace(mesh)
+    ws = Workspace(mesh)
+    if axis == 0:
+        for a, b in list(ws.row(line)):
+            ws.remove_h(line, a, b)
+    else:
+        for a, b in list(ws.col(line)):
+            ws.remove_v(line, a, b)
+    _drop_frame_stubs(ws)
+    name = name or f"line {'row' if axis == 0 else 'column'} {line}"
+    for done in _repairs(ws, max_edits=16, max_nodes=32):
+        _drop_frame_stubs(done)
+        gone = _lost_anchors(done, base_ws)
+        if not gone or _topology_defect(done, base_ws, gone) is not None:
+            continue
+        return _finish_removal(surface, done, base_ws, gone, name, tol_v, (name,), True,
+                               completion)
+    return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), name, (),
+                   "no valid edit takes this line away", ())

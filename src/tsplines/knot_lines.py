@@ -1,0 +1,295 @@
+"""Removal of a complete knot line (the tensor-product knot removal; docs/theory.md,
+section "Knot lines").
+
+A complete interior index line (a column ``i`` with ``4 <= i <= M - 4`` whose edge runs
+from row 0 to row N, or such a row) carries one anchor per row (column). Removing the
+line takes all of them away, the two on each boundary strip included, and drops its knot
+from the global knot vector (one copy of it when the knot is repeated).
+
+*Direct path* (the mesh is a tensor grid, i.e. a B-spline): per row of homogeneous
+control points this is 1D B-spline knot removal, the inverse of Boehm insertion (Tiller's
+method, The NURBS Book section 5.4). With the knot ``u = U[r]`` of multiplicity ``m``
+(``r`` its last copy), the old points ``P[first..last]`` (``first = r - 3``,
+``last = r - m``) are replaced by ``last - first`` new points ``Q``; inserting ``u``
+into the new knot vector gives ``P[a] = alpha_a Q[a] + (1 - alpha_a) Q[a - 1]`` for
+``first <= a <= last`` with ``alpha_a = (u - U[a]) / (U[a + 4] - U[a])``. That is one
+equation more than there are unknowns: ``Q`` is solved from both ends (forward from
+``first``, backward from ``last``), and the middle equation ``a = c`` is left over. Its
+mismatch ``R = P[c] - alpha_c Q[c] - (1 - alpha_c) Q[c - 1]`` is the residue: exactly
+``old = new + R N_c`` (``N_c`` the old basis function ``c``) per row, so in 2D
+``old = new + sum_rows R_row B_(c, row)``, one :class:`~tsplines.removal.ResidueTerm`
+per row, centred on the removed line (or on an equal-valued line when ``m = 3``). The
+coefficients of ``Q`` and ``R`` over the old points depend on the knots only: they are
+computed once, exactly (``Fraction``), and applied to every row at once.
+
+*General path* (a T-mesh): every edge of the line is taken away and the anchors on it
+removed simultaneously by the machinery of :func:`tsplines.remove_many` (the paper's
+fixed point and residue test, the local projection as exact fallback).
+
+Exactness (``tol=None``) uses the round-off test of :func:`tsplines.remove` for every
+residue term. The deviation bound (``tol`` given) of the direct path: the residue terms
+of one line share their s-function ``N_c`` and their t-functions sum to one, so
+``|x_old - x_new| <= (max |R_xyz - c R_w| + X max |R_w|) * max N_c / min w_old`` with
+``c`` the centre of the bounding box of the control points near the line, ``X`` the
+largest ``|x - c|`` of the old and new control points there and ``min w_old`` the
+smallest old weight there (the same argument as :mod:`tsplines.removal`, centred so
+that it does not depend on where the model sits).
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+
+from .errors import KnotError, RemovalError
+from .knots import to_knot
+from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
+                      residue_is_roundoff)
+from .surface import Anchor, TSpline
+from .tmesh import TMesh
+
+__all__ = ["remove_knot_line"]
+
+TOPOLOGY = "knot-line"
+_COMPLETION = 512  # unknowns of the local projection (the general path's exact fallback)
+
+
+def remove_knot_line(surface: TSpline, *, s=None, t=None, tol=None,
+                     keep_analysis_suitable: bool = False) -> Removal:
+    """Remove one complete knot line ``s = value`` or ``t = value`` with all its anchors.
+
+    The inverse of :func:`tsplines.insert_knot_line` (docs/theory.md, "Knot lines").
+
+    Parameters
+    ----------
+    surface : TSpline
+    s, t : knot value, keyword-only
+        Exactly one: the knot of the line (``Fraction``, int, float or a string such as
+        ``"1/2"``; compared exactly). A knot of multiplicity ``m`` is ``m`` index lines;
+        one of them is removed (the last complete one, as insertion adds after equal
+        values).
+    tol : float or None, keyword-only
+        ``None``: exact up to round-off (the test of :func:`tsplines.remove`, applied to
+        every residue term), ``deviation_bound`` 0. A number ``>= 0``: accept when the
+        guaranteed deviation bound is at most ``tol`` (model units).
+    keep_analysis_suitable : bool, keyword-only
+        Refuse a removal whose result is not analysis-suitable when the input is.
+
+    Returns
+    -------
+    Removal
+        ``removed`` lists every anchor of the line (and, on a T-mesh, any other anchor
+        the edit had to take away); ``residue_terms`` one term per row (column) on the
+        direct path; ``residue`` is the largest of them; the new surface is built on
+        first access of ``surface``.
+
+    Raises
+    ------
+    RemovalError
+        Not exactly one of ``s``/``t``; a value that is no knot, the domain boundary, or
+        the knot of no complete index line; invalid ``tol`` or ``keep_analysis_suitable``.
+    """
+    axis, value = _axis_value(s, t)
+    tol_v = check_tolerance(tol)
+    if not isinstance(keep_analysis_suitable, (bool, np.bool_)):
+        raise RemovalError(f"keep_analysis_suitable must be True or False, got "
+                           f"{keep_analysis_suitable!r}")
+    mesh = surface.tmesh
+    lines = complete_lines(mesh, axis, value)
+    if _is_tensor_grid(mesh):
+        res = _remove_tensor_line(surface, axis, lines[-1], tol_v)
+    else:
+        res = None
+        for line in reversed(lines):
+            res = remove_index_line(surface, 1 - axis, line, tol_v, completion=_COMPLETION,
+                                    name=_name(axis, value))
+            if res.removable:
+                break
+    if keep_analysis_suitable and res.removable and mesh.is_analysis_suitable() \
+            and not res.surface.tmesh.is_analysis_suitable():
+        return Removal(False, None, res.residue, res.residue_terms, res.deviation_bound,
+                       res.added, res.topology, res.candidates,
+                       "the result would not be analysis-suitable (keep_analysis_suitable)",
+                       res.removed)
+    return res
+
+
+def _name(axis: int, value: Fraction) -> str:
+    return f"{TOPOLOGY} {'st'[axis]} = {value}"
+
+
+def _axis_value(s, t) -> tuple[int, Fraction]:
+    if (s is None) == (t is None):
+        raise RemovalError("give exactly one of s= or t= (the knot of the line to remove)")
+    axis = 0 if s is not None else 1
+    try:
+        return axis, to_knot(s if axis == 0 else t, where="st"[axis])
+    except KnotError as exc:
+        raise RemovalError(f"knot line: {exc}") from None
+
+
+def complete_lines(mesh: TMesh, axis: int, value) -> list[int]:
+    """Indices of the complete interior index lines with knot ``value`` (axis 0: columns
+    ``s = value``, 1: rows ``t = value``), ascending; RemovalError saying why if none."""
+    knots = mesh.s_knots if axis == 0 else mesh.t_knots
+    name, last = "st"[axis], len(knots) - 1
+    what = "column" if axis == 0 else "row"
+    if value in (knots[0], knots[-1]):
+        raise RemovalError(f"{name} = {value} is the domain boundary: its index lines "
+                           f"(frame {what}s 0..3 or {last - 3}..{last}) cannot be removed")
+    idx = [k for k, x in enumerate(knots) if x == value]
+    if not idx:
+        lo, hi = knots[0], knots[-1]
+        where = "outside the domain" if not lo < value < hi else "not a knot"
+        raise RemovalError(f"{name} = {value} is {where}: no index line has this knot "
+                           f"(interior knots: {sorted(set(str(x) for x in knots[4:-4]))})")
+    segs = mesh.vertical if axis == 0 else mesh.horizontal
+    length = mesh.N if axis == 0 else mesh.M
+    full = set(segs[(segs[:, 1] == 0) & (segs[:, 2] == length), 0].tolist())
+    ok = [k for k in idx if k in full]
+    if not ok:
+        have = []
+        for k in idx:
+            mine = segs[segs[:, 0] == k]
+            have.append(f"{what} {k} covers {int((mine[:, 2] - mine[:, 1]).sum())} of "
+                        f"{length} units")
+        raise RemovalError(f"{name} = {value} is the knot of no complete index line "
+                           f"({'; '.join(have)}): remove its points with remove/remove_many")
+    return ok
+
+
+def _is_tensor_grid(mesh: TMesh) -> bool:
+    h, v = mesh.horizontal, mesh.vertical
+    return (len(h) == mesh.N + 1 and len(v) == mesh.M + 1
+            and bool(np.all(h[:, 1] == 0) and np.all(h[:, 2] == mesh.M)
+                     and np.all(v[:, 1] == 0) and np.all(v[:, 2] == mesh.N)))
+
+
+def _removal_rows(U, r: int) -> tuple[int, int, np.ndarray, list, int]:
+    """The exact recurrence of removing the copy ``U[r]`` (the last of its run) of a cubic
+    knot vector ``U`` (module docstring).
+
+    Returns ``(first, last, C, rho, c)``: the new points ``Q[first..last-1]`` are
+    ``C @ P[first-1..last+1]`` (float rows of exact coefficients), the residue is
+    ``rho . P[first-1..last+1]`` (``rho`` Fractions), centred at old index ``c``.
+    """
+    u = U[r]
+    m = 1
+    while U[r - m] == u:
+        m += 1
+    first, last = r - 3, r - m
+    n_loc = last - first + 3  # P[first-1 .. last+1]
+
+    def unit(a):
+        e = [Fraction(0)] * n_loc
+        e[a - first + 1] = Fraction(1)
+        return e
+
+    def alpha(a):
+        return (u - U[a]) / (U[a + 4] - U[a])
+
+    nq = last - first
+    q = {first - 1: unit(first - 1), last: unit(last + 1)}  # Q[last] = P[last + 1]
+    fwd = (nq + 1) // 2
+    for a in range(first, first + fwd):  # P[a] = al Q[a] + (1 - al) Q[a - 1]
+        al = alpha(a)
+        q[a] = [(x - (1 - al) * y) / al for x, y in zip(unit(a), q[a - 1])]
+    for a in range(last, first + fwd, -1):  # the same equation, solved for Q[a - 1]
+        al = alpha(a)
+        q[a - 1] = [(x - al * y) / (1 - al) for x, y in zip(unit(a), q[a])]
+    c = first + fwd
+    al = alpha(c)
+    rho = [x - al * y - (1 - al) * z for x, y, z in zip(unit(c), q[c], q[c - 1])]
+    C = np.array([[float(x) for x in q[a]] for a in range(first, last)], dtype=float)
+    return first, last, C.reshape(nq, n_loc), rho, c
+
+
+def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
+    """The direct path: 1D knot removal per row of homogeneous control points."""
+    mesh = surface.tmesh
+    S, T = mesh.s_knots, mesh.t_knots
+    nu, nv = mesh.M - 3, mesh.N - 3
+    U = S if axis == 0 else T
+    name = _name(axis, U[r])
+    d1 = surface.dim + 1
+    # grid[a, b]: B-spline point a along the removal direction, b across it
+    pos = np.arange(nu * nv).reshape(nu, nv)
+    if axis == 1:
+        pos = pos.T
+    h_old = surface.homogeneous_control_points
+    first, last, C, rho, c = _removal_rows(U, r)
+    loc = pos[first - 1:last + 2]  # (n_loc, rows)
+    P = h_old[loc]  # (n_loc, rows, d1)
+    Q = np.einsum("qk,krd->qrd", C, P)
+    rho_f = np.array([float(x) for x in rho])
+    R = np.einsum("k,krd->rd", rho_f, P)
+    line_pts = [(r, j) for j in range(2, mesh.N - 1)] if axis == 0 else \
+        [(i, r) for i in range(2, mesh.M - 1)]
+    removed = tuple(Anchor(p, (S[p[0]], T[p[1]])) for p in line_pts)
+    nz = {k: x for k, x in enumerate(rho) if x}
+    terms = []
+    for b in range(R.shape[0]):
+        # the old function c along the removal direction times the row's own across it
+        if axis == 0:
+            center, ks = (c + 2, b + 2), (tuple(S[c:c + 5]), tuple(T[b:b + 5]))
+        else:
+            center, ks = (b + 2, c + 2), (tuple(S[b:b + 5]), tuple(T[c:c + 5]))
+        comb = {int(loc[k, b]): x for k, x in nz.items()}
+        terms.append(ResidueTerm(center, ks, comb, R[b]))
+    norms = np.linalg.norm(R, axis=1)
+    main = R[int(np.argmax(norms))] if len(norms) else np.zeros(d1)
+    cands = (TOPOLOGY,)
+
+    def fail(reason, bound=math.inf):
+        return Removal(False, None, main, tuple(terms), bound, (), name, cands, reason, removed)
+
+    if not np.all(Q[..., -1] > 0):
+        a, b = np.argwhere(~(Q[..., -1] > 0))[0]
+        return fail(f"the new control point at row {b} of the changed strip would get the "
+                    f"non-positive weight {Q[a, b, -1]:.3e}")
+    if tol_v is None:
+        big = [k for k, term in enumerate(terms) if not residue_is_roundoff(term, h_old)]
+        if big:
+            worst = max(big, key=lambda k: norms[k])
+            return fail(f"the residue is not zero: |R| = {norms[worst]:.3e} for the term "
+                        f"centred at {terms[worst].center}")
+        bound = 0.0
+    else:
+        bound = _line_bound(surface, pos, Q, R, c)
+        if not bound <= tol_v:
+            return fail(f"the deviation bound {bound:.3e} exceeds tol = {tol_v:.3e}", bound)
+
+    def build() -> TSpline:
+        grid_h = h_old[pos]  # (nu, nv, d1) along the removal direction first
+        new_h = np.concatenate([grid_h[:first], Q, grid_h[last + 1:]], axis=0)
+        cp_old = surface.control_points[pos]
+        new_cp = np.concatenate([cp_old[:first], Q[..., :-1] / Q[..., -1:],
+                                 cp_old[last + 1:]], axis=0)
+        new_w = new_h[..., -1]
+        if axis == 1:
+            new_cp, new_w = new_cp.transpose(1, 0, 2), new_w.T
+        U_new = U[:r] + U[r + 1:]
+        new_mesh = TMesh.from_grid(U_new, T) if axis == 0 else TMesh.from_grid(S, U_new)
+        return TSpline(new_mesh, new_cp.reshape(-1, surface.dim), new_w.reshape(-1))
+
+    return Removal(True, build, main, tuple(terms), bound, (), name, cands, None, removed)
+
+
+def _line_bound(surface, pos, Q, R, c) -> float:
+    """Guaranteed deviation of the direct path (module docstring)."""
+    # old and new functions that overlap the support of N_c: old indices c-3..c+3, and
+    # the new ones are old ones shifted by at most one (or Q): c-4..c+5 holds them all
+    lo, hi = max(c - 4, 0), min(c + 6, pos.shape[0])
+    near = pos[lo:hi].ravel()
+    x_old = surface.control_points[near]
+    x_new = (Q[..., :-1] / Q[..., -1:]).reshape(-1, surface.dim)
+    both = np.vstack([x_old, x_new])
+    centre = (both.min(axis=0) + both.max(axis=0)) / 2
+    X = float(np.linalg.norm(both - centre, axis=1).max())
+    floor = float(surface.weights[near].min())
+    r_xyz = R[:, :-1] - centre[None, :] * R[:, -1:]
+    top = float(np.linalg.norm(r_xyz, axis=1).max(initial=0.0)) \
+        + X * float(np.abs(R[:, -1]).max(initial=0.0))
+    return top / floor if floor > 0 else math.inf  # max N_c <= 1
