@@ -167,6 +167,14 @@ def _is_tensor_grid(mesh: TMesh) -> bool:
                      and np.all(v[:, 1] == 0) and np.all(v[:, 2] == mesh.N)))
 
 
+def _grid(S, T) -> TMesh:
+    """The tensor grid on exact knot vectors that come from a valid mesh (trusted)."""
+    m, n = len(S) - 1, len(T) - 1
+    h = np.column_stack([np.arange(n + 1), np.zeros(n + 1, int), np.full(n + 1, m)])
+    v = np.column_stack([np.arange(m + 1), np.zeros(m + 1, int), np.full(m + 1, n)])
+    return TMesh._trusted(S, T, h.astype(np.int64), v.astype(np.int64))
+
+
 def _removal_rows(U, r: int) -> tuple[int, int, np.ndarray, list, int]:
     """The exact recurrence of removing the copy ``U[r]`` (the last of its run) of a cubic
     knot vector ``U`` (module docstring).
@@ -250,9 +258,10 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
         return fail(f"the new control point at row {b} of the changed strip would get the "
                     f"non-positive weight {Q[a, b, -1]:.3e}")
     if tol_v is None:
-        big = [k for k, term in enumerate(terms) if not residue_is_roundoff(term, h_old)]
-        if big:
-            worst = max(big, key=lambda k: norms[k])
+        # largest first: a refusal usually needs one call of the rule
+        worst = next((k for k in np.argsort(-norms, kind="stable").tolist()
+                      if not residue_is_roundoff(terms[k], h_old)), None)
+        if worst is not None:
             return fail(f"the residue is not zero: |R| = {norms[worst]:.3e} for the term "
                         f"centred at {terms[worst].center}")
         bound = 0.0
@@ -271,8 +280,10 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
         if axis == 1:
             new_cp, new_w = new_cp.transpose(1, 0, 2), new_w.T
         U_new = U[:r] + U[r + 1:]
-        new_mesh = TMesh.from_grid(U_new, T) if axis == 0 else TMesh.from_grid(S, U_new)
-        return TSpline(new_mesh, new_cp.reshape(-1, surface.dim), new_w.reshape(-1))
+        new_mesh = _grid(U_new, T) if axis == 0 else _grid(S, U_new)
+        # trusted: a tensor grid on valid knot vectors; finite points, positive weights
+        return TSpline._trusted(new_mesh, new_cp.reshape(-1, surface.dim), new_w.reshape(-1),
+                                copy=False)
 
     return Removal(True, build, main, tuple(terms), bound, (), name, cands, None, removed)
 
