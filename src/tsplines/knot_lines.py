@@ -46,7 +46,7 @@ import numpy as np
 from .errors import KnotError, RemovalError
 from .knots import to_knot
 from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
-                      residue_is_roundoff)
+                      residues_are_roundoff)
 from .surface import Anchor, TSpline
 from .tmesh import TMesh
 
@@ -190,9 +190,9 @@ def _removal_rows(U, r: int) -> tuple[int, int, np.ndarray, list, int]:
     first, last = r - 3, r - m
     n_loc = last - first + 3  # P[first-1 .. last+1]
 
-    def unit(a):
-        e = [Fraction(0)] * n_loc
-        e[a - first + 1] = Fraction(1)
+    def unit(a):  # ints: Fraction arithmetic takes them as they are
+        e = [0] * n_loc
+        e[a - first + 1] = 1
         return e
 
     def alpha(a):
@@ -209,7 +209,8 @@ def _removal_rows(U, r: int) -> tuple[int, int, np.ndarray, list, int]:
         q[a - 1] = [(x - al * y) / (1 - al) for x, y in zip(unit(a), q[a])]
     c = first + fwd
     al = alpha(c)
-    rho = [x - al * y - (1 - al) * z for x, y, z in zip(unit(c), q[c], q[c - 1])]
+    rho = [Fraction(x - al * y - (1 - al) * z)
+           for x, y, z in zip(unit(c), q[c], q[c - 1])]
     C = np.array([[float(x) for x in q[a]] for a in range(first, last)], dtype=float)
     return first, last, C.reshape(nq, n_loc), rho, c
 
@@ -236,16 +237,18 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
     line_pts = [(r, j) for j in range(2, mesh.N - 1)] if axis == 0 else \
         [(i, r) for i in range(2, mesh.M - 1)]
     removed = tuple(Anchor(p, (S[p[0]], T[p[1]])) for p in line_pts)
-    nz = {k: x for k, x in enumerate(rho) if x}
+    nz = [(k, x) for k, x in enumerate(rho) if x]
+    along = tuple(U[c:c + 5])
+    across = T if axis == 0 else S
     terms = []
-    for b in range(R.shape[0]):
-        # the old function c along the removal direction times the row's own across it
+    # the old function c along the removal direction times each row's own across it
+    for b, row in enumerate(loc.T.tolist()):
+        other = tuple(across[b:b + 5])
         if axis == 0:
-            center, ks = (c + 2, b + 2), (tuple(S[c:c + 5]), tuple(T[b:b + 5]))
+            center, ks = (c + 2, b + 2), (along, other)
         else:
-            center, ks = (b + 2, c + 2), (tuple(S[b:b + 5]), tuple(T[c:c + 5]))
-        comb = {int(loc[k, b]): x for k, x in nz.items()}
-        terms.append(ResidueTerm(center, ks, comb, R[b]))
+            center, ks = (b + 2, c + 2), (other, along)
+        terms.append(ResidueTerm(center, ks, {row[k]: x for k, x in nz}, R[b]))
     norms = np.linalg.norm(R, axis=1)
     main = R[int(np.argmax(norms))] if len(norms) else np.zeros(d1)
     cands = (TOPOLOGY,)
@@ -258,10 +261,9 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
         return fail(f"the new control point at row {b} of the changed strip would get the "
                     f"non-positive weight {Q[a, b, -1]:.3e}")
     if tol_v is None:
-        # largest first: a refusal usually needs one call of the rule
-        worst = next((k for k in np.argsort(-norms, kind="stable").tolist()
-                      if not residue_is_roundoff(terms[k], h_old)), None)
-        if worst is not None:
+        big = np.flatnonzero(~residues_are_roundoff(terms, h_old))
+        if len(big):
+            worst = int(big[np.argmax(norms[big])])
             return fail(f"the residue is not zero: |R| = {norms[worst]:.3e} for the term "
                         f"centred at {terms[worst].center}")
         bound = 0.0

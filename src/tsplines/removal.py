@@ -968,6 +968,30 @@ def residue_is_roundoff(term: ResidueTerm, h: np.ndarray) -> bool:
     return _is_roundoff(term, h)
 
 
+def residues_are_roundoff(terms, h: np.ndarray) -> np.ndarray:
+    """:func:`residue_is_roundoff` for many terms: a bool per term.
+
+    Terms that share their coefficients (the same values in the same order, over other
+    positions: the rows of a knot line) are tested at once; the vectorised test is the
+    same as ``_is_roundoff`` (``tests/test_knot_lines.py`` checks that they agree, so a
+    change of the rule must change both); other terms are tested one by one.
+    """
+    terms = list(terms)
+    if not terms:
+        return np.zeros(0, dtype=bool)
+    coefs = tuple(terms[0].combination.values())
+    if len(terms) == 1 or any(tuple(t.combination.values()) != coefs for t in terms[1:]):
+        return np.array([_is_roundoff(t, h) for t in terms], dtype=bool)
+    pos = np.array([list(t.combination) for t in terms], dtype=np.int64).reshape(len(terms), -1)
+    rho = np.abs(np.array([float(x) for x in coefs]))
+    hn = np.linalg.norm(h[pos], axis=2)  # (terms, coefficients)
+    scale = hn @ rho
+    biggest = hn.max(axis=1, initial=0.0)
+    size = np.linalg.norm(np.array([t.value for t in terms]), axis=1)
+    return ((size <= _ROUNDOFF * np.maximum(scale, 1e-300))
+            & (size <= _EXACT * np.maximum(1.0, biggest)))
+
+
 def check_tolerance(tol) -> float | None:
     """``tol`` of the removal functions as a float (or None); RemovalError when invalid."""
     return _check_tol(tol)
