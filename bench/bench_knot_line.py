@@ -15,7 +15,8 @@ interleaved call by call (a slow phase of the shared machine hits both alike), m
   still reporting success, on splines that had been evaluated or copied before).
 
 The ratios tsplines / splinepy are printed (target: within 10x). Before timing, five fresh
-splinepy removals are checked with scipy's ``NdBSpline`` against the original surface:
+splinepy removals are checked with scipy's ``NdBSpline`` against the original surface
+(4 x 4 points in every cell):
 how many were right is printed (splinepy 0.2.1 here often returned ``[True]`` with wrong
 control points), and our control points must equal every right one (1e-12 of the model's
 size; the bench exits non-zero otherwise). The timing does not depend on it.
@@ -78,10 +79,10 @@ def _check(surface, refined, sp, n, checks: int = 5) -> tuple[float, int]:
     ours = res.surface.control_points.reshape(n, n, 3).transpose(1, 0, 2).reshape(-1, 3)
     size = float(np.linalg.norm(np.ptp(surface.control_points, axis=0)))
     kv = np.array([float(x) for x in surface.tmesh.s_knots])
-    # every cell's centre (each control point acts on some cell) and random points
-    mid = (kv[3:-4] + kv[4:-3]) / 2
-    pts = np.vstack([np.stack(np.meshgrid(mid, mid), -1).reshape(-1, 2),
-                     np.random.default_rng(n).random((400, 2)) * float(kv[-1])])
+    # 4 x 4 points in every cell: they determine a bicubic spline (16 coefficients each)
+    f = (np.arange(4) + 0.5) / 4
+    along = (kv[3:-4, None] + (kv[4:-3] - kv[3:-4])[:, None] * f[None, :]).ravel()
+    pts = np.stack(np.meshgrid(along, along), -1).reshape(-1, 2)
     truth = surface.evaluate(pts)
     worst, right = 0.0, 0
     for _ in range(checks):

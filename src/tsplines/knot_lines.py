@@ -50,7 +50,7 @@ from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
 from .surface import Anchor, TSpline
 from .tmesh import TMesh
 
-__all__ = ["remove_knot_line"]
+__all__ = ["remove_knot_line", "remove_line_at", "line_of_anchors", "complete_lines"]
 
 TOPOLOGY = "knot-line"
 _COMPLETION = 512  # unknowns of the local projection (the general path's exact fallback)
@@ -96,15 +96,24 @@ def remove_knot_line(surface: TSpline, *, s=None, t=None, tol=None,
     if not isinstance(keep_analysis_suitable, (bool, np.bool_)):
         raise RemovalError(f"keep_analysis_suitable must be True or False, got "
                            f"{keep_analysis_suitable!r}")
+    lines = complete_lines(surface.tmesh, axis, value)
+    return remove_line_at(surface, axis, lines[::-1], tol_v, keep_analysis_suitable)
+
+
+def remove_line_at(surface: TSpline, axis: int, lines, tol_v: float | None,
+                   keep_analysis_suitable: bool = False) -> Removal:
+    """:func:`remove_knot_line` for complete interior index lines given by index
+    (``axis`` 0: columns; validated by the caller), tried in the given order until one is
+    removable (internal interface, also of :func:`tsplines.remove_many`)."""
     mesh = surface.tmesh
-    lines = complete_lines(mesh, axis, value)
+    knots = mesh.s_knots if axis == 0 else mesh.t_knots
     if _is_tensor_grid(mesh):
-        res = _remove_tensor_line(surface, axis, lines[-1], tol_v)
+        res = _remove_tensor_line(surface, axis, lines[0], tol_v)
     else:
         res = None
-        for line in reversed(lines):
+        for line in lines:
             res = remove_index_line(surface, 1 - axis, line, tol_v, completion=_COMPLETION,
-                                    name=_name(axis, value))
+                                    name=_name(axis, knots[line]))
             if res.removable:
                 break
     if keep_analysis_suitable and res.removable and mesh.is_analysis_suitable() \
@@ -158,6 +167,26 @@ def complete_lines(mesh: TMesh, axis: int, value) -> list[int]:
         raise RemovalError(f"{name} = {value} is the knot of no complete index line "
                            f"({'; '.join(have)}): remove its points with remove/remove_many")
     return ok
+
+
+def line_of_anchors(mesh: TMesh, points) -> tuple[int, int] | None:
+    """``(axis, index)`` when ``points`` (index pairs) are exactly the anchors of one
+    complete interior index line (axis 0: a column), else None."""
+    pts = {tuple(p) for p in points}
+    if not pts:
+        return None
+    anchors = mesh.anchors
+    for axis, length, last in ((0, mesh.N, mesh.M), (1, mesh.M, mesh.N)):
+        line = next(iter(pts))[axis]
+        if not 4 <= line <= last - 4 or any(p[axis] != line for p in pts):
+            continue
+        on = anchors[anchors[:, axis] == line]
+        if {tuple(p) for p in on.tolist()} != pts:
+            continue
+        segs = mesh.vertical if axis == 0 else mesh.horizontal
+        if np.any((segs[:, 0] == line) & (segs[:, 1] == 0) & (segs[:, 2] == length)):
+            return axis, line
+    return None
 
 
 def _is_tensor_grid(mesh: TMesh) -> bool:
@@ -228,7 +257,10 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
     if axis == 1:
         pos = pos.T
     h_old = surface.homogeneous_control_points
-    first, last, C, rho, c = _removal_rows(U, r)
+    r_last = r  # the copies of a repeated knot are alike on a grid: remove the last one
+    while r_last + 1 < len(U) and U[r_last + 1] == U[r]:
+        r_last += 1
+    first, last, C, rho, c = _removal_rows(U, r_last)
     loc = pos[first - 1:last + 2]  # (n_loc, rows)
     P = h_old[loc]  # (n_loc, rows, d1)
     Q = np.einsum("qk,krd->qrd", C, P)
@@ -257,8 +289,9 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
         return Removal(False, None, main, tuple(terms), bound, (), name, cands, reason, removed)
 
     if not np.all(Q[..., -1] > 0):
-        a, b = np.argwhere(~(Q[..., -1] > 0))[0]
-        return fail(f"the new control point at row {b} of the changed strip would get the "
+        a, b = (int(x) for x in np.argwhere(~(Q[..., -1] > 0))[0])
+        p = (first + a + 2, b + 2) if axis == 0 else (b + 2, first + a + 2)
+        return fail(f"the new control point at anchor {p} (new index space) would get the "
                     f"non-positive weight {Q[a, b, -1]:.3e}")
     if tol_v is None:
         big = np.flatnonzero(~residues_are_roundoff(terms, h_old))

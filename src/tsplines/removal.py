@@ -625,7 +625,9 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None) -> Remov
     topologies that keeps the mesh valid, given the edits made for the earlier ones);
     the residue then has one term per removed point and all must vanish (or the total
     deviation bound stay within ``tol``). This removes groups that no single removal
-    can, e.g. the two ends of a one-face edge.
+    can, e.g. the two ends of a one-face edge. When ``anchors`` are exactly the anchors
+    of one complete interior index line, that line is removed as
+    :func:`tsplines.remove_knot_line` does (its boundary anchors included).
 
     Returns a :class:`Removal` whose ``removed`` lists every removed anchor.
     """
@@ -637,6 +639,10 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None) -> Remov
             rs.append(r)
     if not rs:
         raise RemovalError("remove_many needs at least one anchor")
+    from .knot_lines import line_of_anchors, remove_line_at  # (it imports this module)
+    line = line_of_anchors(surface.tmesh, rs)
+    if line is not None:  # all anchors of a complete line: the knot-line removal
+        return remove_line_at(surface, line[0], [line[1]], tol_v)
     return _remove_group(surface, rs, tol_v)
 
 
