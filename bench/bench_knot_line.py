@@ -11,14 +11,14 @@ interleaved call by call (a slow phase of the shared machine hits both alike), m
   built on first access, not here);
 * ``tsplines + surface``: the same followed by ``Removal.surface`` (the new TSpline);
 * ``splinepy``: ``remove_knots(0, [2.5], tolerance=1e-10)`` on the refined spline, made
-  afresh before each call outside the timed region (splinepy 0.2.1 gave wrong results,
-  still reporting success, on splines that had been evaluated or copied before).
+  afresh before each call outside the timed region (with the workaround of
+  docs/removal.md for splinepy 0.2.1: a dummy knot inserted and removed first).
 
 The ratios tsplines / splinepy are printed (target: within 10x). Before timing, five fresh
 splinepy removals are checked with scipy's ``NdBSpline`` against the original surface
 (4 x 4 points in every cell):
-how many were right is printed (splinepy 0.2.1 here often returned ``[True]`` with wrong
-control points), and our control points must equal every right one (1e-12 of the model's
+how many were right is printed (without the workaround splinepy 0.2.1 often returned
+``[True]`` with wrong control points), and our control points must equal every right one (1e-12 of the model's
 size; the bench exits non-zero otherwise). The timing does not depend on it.
 
 That a normal ``remove`` decision is not slower with this module is measured with
@@ -61,10 +61,13 @@ def _cases(n: int, rng):
     cp_sp = np.ascontiguousarray(grid.transpose(1, 0, 2).reshape(-1, 3))
 
     def sp():
-        # a fresh spline per call: splinepy 0.2.1's remove_knots gave wrong, varying
-        # results (still reporting [True]) on a spline that had been evaluated or copied
-        return splinepy.BSpline(degrees=[3, 3], knot_vectors=[S, T],
-                                control_points=cp_sp.copy())
+        # splinepy 0.2.1's remove_knots gives wrong results on a spline fresh from the
+        # constructor (its core works on memory it does not own; docs/removal.md): insert
+        # and remove a dummy knot in the other direction first (exact), untimed
+        out = splinepy.BSpline(degrees=[3, 3], knot_vectors=[S, T], control_points=cp_sp.copy())
+        out.insert_knots(1, [0.5])
+        out.remove_knots(1, [0.5], tolerance=1e-10)
+        return out
     return surface, refined, sp
 
 

@@ -322,9 +322,10 @@ def test_remove_many_accepts_a_whole_line():
 # ---------------------------------------------------------------------- against splinepy
 def test_against_splinepy():
     """Our control points equal splinepy's remove_knots result wherever that result is
-    right. splinepy 0.2.1 here often returns [True] with wrong control points (different
-    from run to run: it looks like unsynchronised or uninitialised memory), so each of its
-    results is first checked against scipy on 4 x 4 points of every cell."""
+    right. splinepy 0.2.1 returns wrong control points (still [True]) on a spline fresh
+    from its constructor (docs/removal.md); with the workaround used there it is right,
+    but each of its results is still checked against scipy on 4 x 4 points of every cell
+    first, and most must be right."""
     splinepy = pytest.importorskip("splinepy")
     agreed = tried = 0
     for seed in range(8):
@@ -343,6 +344,9 @@ def test_against_splinepy():
         for _ in range(3):
             sp = splinepy.BSpline(degrees=[3, 3], knot_vectors=[S.tolist(), T.tolist()],
                                   control_points=cp.copy())
+            # the workaround of docs/removal.md: a dummy knot in the other direction
+            sp.insert_knots(1, [float((T[3] + T[4]) / 2)])
+            sp.remove_knots(1, [float((T[3] + T[4]) / 2)], tolerance=1e-10)
             ok = sp.remove_knots(0, [float(value)], tolerance=1e-10)
             theirs = np.array(sp.control_points).reshape(n_v, n_u, -1).transpose(1, 0, 2)
             tried += 1
@@ -350,8 +354,7 @@ def test_against_splinepy():
                     <= EXACT * size(base):
                 agreed += 1
                 assert np.abs(ours - theirs).max() <= EXACT * size(base)
-    if not agreed:
-        pytest.skip(f"splinepy gave no right result in {tried} removals (see docstring)")
+    assert agreed >= tried // 2, (agreed, tried)
 
 
 # ---------------------------------------------------------------------- the round-off rule
@@ -439,3 +442,63 @@ def test_result_is_immutable_and_input_untouched(grid):
         res.removable = False  # type: ignore[misc]
     assert not res.surface.control_points.flags.writeable
     assert up.tmesh is mesh_before and np.array_equal(up.control_points, cp)
+
+
+# ---------------------------------------------------------------------- CLI
+def _cli(capsys, *args):
+    from tsplines.cli import main
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_knot_line(tmp_path, capsys):
+    pytest.importorskip("click")
+    import json
+    base = tt.random_bspline(6, 6, seed=9)
+    up = tsplines.insert_knot_line(base, s=F(1, 2)).surface
+    src = tmp_path / "up.json"
+    tsplines.write(up, src)
+    raw = src.read_bytes()
+    out = tmp_path / "back.json"
+    code, text, err = _cli(capsys, "remove", src, "--knot-line", "s=1/2", "-o", out)
+    assert code == 0, err
+    assert "removable: knot line s=1/2" in text and "wrote" in text
+    back = tsplines.read(out)
+    assert back.tmesh == base.tmesh
+    assert np.abs(back.control_points - base.control_points).max() <= EXACT * size(base)
+    assert src.read_bytes() == raw
+    # JSON report; t= and a float spelling
+    up_t = tsplines.insert_knot_line(base, t=F(1, 4)).surface
+    tsplines.write(up_t, src)
+    code, text, err = _cli(capsys, "remove", src, "--knot-line", "t=0.25", "--json")
+    assert code == 0, err
+    rep = json.loads(text)
+    assert rep["removable"] and rep["knot_line"] == "t=1/4"
+    assert len(rep["removed"]) == up_t.tmesh.M - 3
+    assert rep["control_points_after"] == len(base)
+    # not removable: exit 1 with the reason, nothing written
+    tsplines.write(base, src)
+    code, text, err = _cli(capsys, "remove", src, "--knot-line", f"s={base.tmesh.s_knots[5]}",
+                           "-o", tmp_path / "no.json")
+    assert code == 1 and "residue is not zero" in text and not (tmp_path / "no.json").exists()
+    code, text, err = _cli(capsys, "remove", src, "--knot-line", "s=0")
+    assert code == 1 and "domain boundary" in text
+
+
+@pytest.mark.parametrize("args,where", [
+    (["--knot-line", "u=1/2"], "s=VALUE"),
+    (["--knot-line", "s="], "s=VALUE"),
+    (["--knot-line", "s=abc"], "cannot read"),
+    (["--knot-line", "s=1/3"], "no index line has the knot"),
+    (["--knot-line", "s=1/2", "--anchor", "4,4"], "without --anchor"),
+    (["--knot-line", "s=1/2", "--topology", "drop-stem"], "--topology"),
+])
+def test_cli_knot_line_usage_errors(tmp_path, capsys, args, where):
+    pytest.importorskip("click")
+    base = tt.random_bspline(6, 6, seed=9)
+    src = tmp_path / "up.json"
+    tsplines.write(tsplines.insert_knot_line(base, s=F(1, 2)).surface, src)
+    code, text, err = _cli(capsys, "remove", src, *args)
+    assert code == 2, (code, text, err)
+    assert where in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
