@@ -16,7 +16,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BENCHMARKS = ("bench_evaluate.py", "bench_inference.py", "bench_insert.py", "bench_remove.py",
-              "bench_recovery.py", "bench_scale.py")
+              "bench_knot_line.py", "bench_recovery.py", "bench_scale.py")
 
 
 def main(argv=None) -> int:

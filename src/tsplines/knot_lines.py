@@ -6,9 +6,10 @@ from row 0 to row N, or such a row) carries one anchor per row (column). Removin
 line takes all of them away, the two on each boundary strip included, and drops its knot
 from the global knot vector (one copy of it when the knot is repeated).
 
-*Direct path* (the mesh is a tensor grid, i.e. a B-spline): per row of homogeneous
-control points this is 1D B-spline knot removal, the inverse of Boehm insertion (Tiller's
-method, The NURBS Book section 5.4). With the knot ``u = U[r]`` of multiplicity ``m``
+*Direct path* (the whole mesh is a tensor grid, i.e. a B-spline; a tensor-product region
+inside a T-mesh takes the general path): per row of homogeneous control points this is
+1D B-spline knot removal, the inverse of Boehm insertion (Tiller's method, The NURBS Book
+section 5.4). With the knot ``u = U[r]`` of multiplicity ``m``
 (``r`` its last copy), the old points ``P[first..last]`` (``first = r - 3``,
 ``last = r - m``) are replaced by ``last - first`` new points ``Q``; inserting ``u``
 into the new knot vector gives ``P[a] = alpha_a Q[a] + (1 - alpha_a) Q[a - 1]`` for
@@ -107,8 +108,8 @@ def remove_line_at(surface: TSpline, axis: int, lines, tol_v: float | None,
     removable (internal interface, also of :func:`tsplines.remove_many`)."""
     mesh = surface.tmesh
     knots = mesh.s_knots if axis == 0 else mesh.t_knots
-    if _is_tensor_grid(mesh):
-        res = _remove_tensor_line(surface, axis, lines[0], tol_v)
+    if _is_tensor_grid(mesh):  # the result is a tensor grid too: analysis-suitable
+        return _remove_tensor_line(surface, axis, lines[0], tol_v)
     else:
         res = None
         for line in lines:
