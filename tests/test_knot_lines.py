@@ -211,15 +211,16 @@ def test_residue_terms_are_the_identity(rational):
 # ---------------------------------------------------------------------- approximate
 @settings(max_examples=12)
 @given(seed=st.integers(0, 10**6), axis=st.integers(0, 1), rational=st.booleans(),
-       noise=st.sampled_from([1e-6, 1e-3, 1e-1]), shift=st.sampled_from([0.0, 1e3]))
-def test_deviation_bound_holds(seed, axis, rational, noise, shift):
+       noise=st.sampled_from([1e-6, 1e-3, 1e-1]), shift=st.sampled_from([0.0, 1e3]),
+       existing=st.booleans())
+def test_deviation_bound_holds(seed, axis, rational, noise, shift, existing):
     """An inserted line, then the points perturbed: the bound is at least the measured
     deviation (dense sampling), and a tol just below the bound refuses."""
     rng = np.random.default_rng(seed)
     base = tt.random_bspline(int(rng.integers(5, 8)), int(rng.integers(5, 8)), seed=rng,
                              rational=rational)
     knots = list(base.tmesh.s_knots if axis == 0 else base.tmesh.t_knots)
-    value = interior_value(knots, rng, existing=False)
+    value = interior_value(knots, rng, existing=existing)  # multiplicity 1..3 after
     kw = {"st"[axis]: value}
     up = tsplines.insert_knot_line(moved(base, shift), **kw).surface
     spread = size(up)
