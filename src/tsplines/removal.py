@@ -969,13 +969,9 @@ def _remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
 
 # ---------------------------------------------------------------------- for knot_lines.py
 # a small named interface, so that tsplines.knot_lines needs none of the private names
-def residue_is_roundoff(term: ResidueTerm, h: np.ndarray) -> bool:
-    """The ``tol=None`` test of :func:`remove` for one residue term (one rule for all)."""
-    return _is_roundoff(term, h)
-
-
 def residues_are_roundoff(terms, h: np.ndarray) -> np.ndarray:
-    """:func:`residue_is_roundoff` for many terms: a bool per term.
+    """The ``tol=None`` test of :func:`remove` (``_is_roundoff``) for many residue terms:
+    a bool per term.
 
     Terms that share their coefficients (the same values in the same order, over other
     positions: the rows of a knot line) are tested at once; the vectorised test is the
