@@ -14,6 +14,7 @@ from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
 from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
                       remove_many)
 from .deviation import DeviationBound, deviation_bound
+from .knot_lines import remove_knot_line
 from .simplify import Progress, Round, Simplification, simplify  # noqa: E402  (rebinds the name)
 
 __version__ = "0.1.0"
@@ -27,6 +28,7 @@ __all__ = [
     "Insertion", "insert", "insert_knot_line", "refinement_matrix",
     "Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove", "remove_many",
     "DeviationBound", "deviation_bound",
+    "remove_knot_line",
     "Progress", "Round", "Simplification", "simplify", "plot",
 ]
 from .plotting import plot  # noqa: E402  (matplotlib is imported only when plot() runs)

@@ -57,38 +57,48 @@ class Judgement:
 
 def judge(keys: np.ndarray, rho: np.ndarray, h: np.ndarray) -> Judgement:
     """Judge ``sum_i rho[i] h[keys[i]]`` (``h`` homogeneous rows ``(w x, w)``)."""
-    rows = h[keys]
-    w = rows[:, -1]
-    x = rows[:, :-1] / w[:, None]
-    centre = x.mean(axis=0)
-    d = x - centre
-    g = w[:, None] * d
-    arw = np.abs(rho) * w
-    centred = rho @ g
-    weight = float(rho @ w)
-    spread = float(np.sqrt((d * d).sum(axis=1)).max(initial=0.0)) * float(w.max(initial=0.0))
-    noise = np.minimum(ROUNDOFF * (arw @ np.abs(g)), EXACT * spread)
-    resolution = RESOLUTION * (arw @ np.spacing(np.abs(x)))
-    w_noise = ROUNDOFF * float(arw.sum()) + RESOLUTION * float(np.abs(rho) @ np.spacing(w))
+    zero, undecidable, centred, weight, centre = judge_many(keys[None, :], rho, h)
+    return Judgement(bool(zero[0]), bool(undecidable[0]), centred[0], float(weight[0]),
+                     centre[0])
+
+
+def judge_many(keys: np.ndarray, rho: np.ndarray, h: np.ndarray):
+    """:func:`judge` for residues that share their coefficients ``rho`` (shape (m,)) over
+    other points, ``keys`` of shape (n, m) (e.g. the rows of a knot line): arrays
+    ``zero``, ``undecidable`` (n,), ``centred`` (n, dim), ``weight`` (n,), ``centre``
+    (n, dim)."""
+    rows = h[keys]  # (n, m, dim + 1)
+    w = rows[..., -1]
+    x = rows[..., :-1] / w[..., None]
+    centre = x.mean(axis=1)
+    d = x - centre[:, None, :]
+    g = w[..., None] * d
+    arw = np.abs(rho)[None, :] * w  # (n, m)
+    centred = np.einsum("m,nmd->nd", rho, g)
+    weight = w @ rho
+    w_max = w.max(axis=1)
+    spread = np.sqrt((d * d).sum(axis=2)).max(axis=1) * w_max
+    noise = np.minimum(ROUNDOFF * np.einsum("nm,nmd->nd", arw, np.abs(g)),
+                       EXACT * spread[:, None])
+    allowance = noise + RESOLUTION * np.einsum("nm,nmd->nd", arw, np.spacing(np.abs(x)))
+    w_noise = ROUNDOFF * arw.sum(axis=1) + RESOLUTION * (np.spacing(w) @ np.abs(rho))
     size = np.abs(centred)
-    allowance = noise + resolution
-    zero = bool(np.all(size <= allowance)) and abs(weight) <= w_noise
+    zero = np.all(size <= allowance, axis=1) & (np.abs(weight) <= w_noise)
     typical = _typical_spread(x, w)
-    undecidable = zero and bool(np.any(size > EXACT * typical)) and bool(
-        np.any(allowance > UNDECIDABLE * typical))
-    return Judgement(zero and not undecidable, undecidable, centred, weight, centre)
+    undecidable = zero & np.any(size > EXACT * typical[:, None], axis=1) & np.any(
+        allowance > UNDECIDABLE * typical[:, None], axis=1)
+    return zero & ~undecidable, undecidable, centred, weight, centre
 
 
-def _typical_spread(x: np.ndarray, w: np.ndarray) -> float:
+def _typical_spread(x: np.ndarray, w: np.ndarray):
     """The median distance of the points from their median, times the largest weight: the
     scale of the geometry most of them describe (one far point, whose float spacing is
-    coarse, does not set it)."""
-    med = np.median(x, axis=0)
-    dist = np.sqrt(((x - med) ** 2).sum(axis=1))
-    typical = float(np.median(dist))
-    if not typical > 0:
-        typical = float(dist.max(initial=0.0))
-    return typical * float(w.max(initial=0.0))
+    coarse, does not set it). Over the last two axes of ``x`` (points, coordinates)."""
+    med = np.median(x, axis=-2)
+    dist = np.sqrt(((x - med[..., None, :]) ** 2).sum(axis=-1))
+    typical = np.median(dist, axis=-1)
+    typical = np.where(typical > 0, typical, dist.max(axis=-1, initial=0.0))
+    return typical * w.max(axis=-1, initial=0.0)
 
 
 def fit_is_exact(residual: np.ndarray, h: np.ndarray, centre: np.ndarray, *,
@@ -110,6 +120,6 @@ def fit_is_exact(residual: np.ndarray, h: np.ndarray, centre: np.ndarray, *,
     allowance = base + resolution
     if not np.all(err <= allowance):
         return False
-    typical = _typical_spread(x, w)
+    typical = float(_typical_spread(x, w))
     return not (np.any(err[:-1] > rel * typical) and
                 np.any(allowance[:-1] > UNDECIDABLE * typical))

@@ -43,7 +43,7 @@ import numpy as np
 
 from .blending import Coef, Key, reverse_1d
 from .errors import InternalError, RemovalError
-from .exactness import judge
+from .exactness import judge, judge_many
 from .extraction import build_extraction
 from .projection import project_edit
 from .refinement import _Refiner
@@ -394,6 +394,12 @@ class _Remover(_Refiner):
                 return
 
 
+def _judge_term(term: ResidueTerm, h: np.ndarray):
+    n = len(term.combination)
+    return judge(np.fromiter(term.combination, dtype=np.int64, count=n),
+                 np.fromiter(map(float, term.combination.values()), dtype=float, count=n), h)
+
+
 def _local_old_floor(surface: TSpline, box) -> float:
     """Guaranteed lower bound of the old denominator ``sum_k w_k B_k`` on the index box
     ``(i0, i1, j0, j1)``: the smallest Bernstein coefficient over the cells inside it
@@ -511,9 +517,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         p, h = next((p, h) for p, h in local if not h[-1] > 0)
         return fail(f"the new control point at anchor {p} would get the non-positive "
                     f"weight {h[-1]:.3e}")
-    judged = [judge(np.fromiter(t.combination, dtype=np.int64, count=len(t.combination)),
-                    np.fromiter(map(float, t.combination.values()), dtype=float,
-                                count=len(t.combination)), h_old) for t in terms]
+    judged = [_judge_term(t, h_old) for t in terms]
     if tol is None:
         bad = [(t, j) for t, j in zip(terms, judged) if not j.zero]
         if bad:
@@ -674,7 +678,9 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None) -> Remov
     topologies that keeps the mesh valid, given the edits made for the earlier ones);
     the residue then has one term per removed point and all must vanish (or the total
     deviation bound stay within ``tol``). This removes groups that no single removal
-    can, e.g. the two ends of a one-face edge.
+    can, e.g. the two ends of a one-face edge. When ``anchors`` are exactly the anchors
+    of one complete interior index line, that line is removed as
+    :func:`tsplines.remove_knot_line` does (its boundary anchors included).
 
     Returns a :class:`Removal` whose ``removed`` lists every removed anchor.
     """
@@ -686,6 +692,10 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None) -> Remov
             rs.append(r)
     if not rs:
         raise RemovalError("remove_many needs at least one anchor")
+    from .knot_lines import line_of_anchors, remove_line_at  # (it imports this module)
+    line = line_of_anchors(surface.tmesh, rs)
+    if line is not None:  # all anchors of a complete line: the knot-line removal
+        return remove_line_at(surface, line[0], [line[1]], tol_v)
     return _remove_group(surface, rs, tol_v)
 
 
@@ -1008,3 +1018,57 @@ def _remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
                        "the local projection is not exact", removed)
     return Removal(False, None, np.zeros(d1), (), math.inf, (), name, (),
                    "no valid edit takes these lines away", ())
+
+
+# ---------------------------------------------------------------------- for knot_lines.py
+# a small named interface, so that tsplines.knot_lines needs none of the private names
+def residues_are_roundoff(terms, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ``tol=None`` test of :func:`remove` (:mod:`tsplines.exactness`) for many
+    residue terms: bool arrays ``(zero, undecidable)``, one entry per term. Terms that
+    share their coefficients (the rows of a knot line) are judged in one call."""
+    terms = list(terms)
+    if not terms:
+        return np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
+    coefs = tuple(terms[0].combination.values())
+    if all(tuple(t.combination.values()) == coefs for t in terms[1:]):
+        pos = np.array([list(t.combination) for t in terms], dtype=np.int64)
+        zero, undecidable, *_ = judge_many(pos.reshape(len(terms), -1),
+                                           np.array([float(x) for x in coefs]), h)
+        return zero, undecidable
+    judged = [_judge_term(t, h) for t in terms]
+    return (np.array([j.zero for j in judged], dtype=bool),
+            np.array([j.undecidable for j in judged], dtype=bool))
+
+
+def check_tolerance(tol) -> float | None:
+    """``tol`` of the removal functions as a float (or None); RemovalError when invalid."""
+    return _check_tol(tol)
+
+
+def remove_index_line(surface: TSpline, axis: int, line: int, tol_v: float | None, *,
+                      completion: int = 0, name: str | None = None) -> Removal:
+    """Take away every edge of index line ``line`` (axis 0: a row, 1: a column), retract
+    the edges this leaves dangling, and remove every anchor that goes with it
+    simultaneously: the paper's fixed point and residue test (as :func:`remove_many`),
+    with the local projection (up to ``completion`` unknowns) as the exact fallback.
+    The general path of :func:`tsplines.remove_knot_line` (T-meshes)."""
+    mesh = surface.tmesh
+    base_ws = Workspace(mesh)
+    ws = Workspace(mesh)
+    if axis == 0:
+        for a, b in list(ws.row(line)):
+            ws.remove_h(line, a, b)
+    else:
+        for a, b in list(ws.col(line)):
+            ws.remove_v(line, a, b)
+    _drop_frame_stubs(ws)
+    name = name or f"line {'row' if axis == 0 else 'column'} {line}"
+    for done in _repairs(ws, max_edits=16, max_nodes=32):
+        _drop_frame_stubs(done)
+        gone = _lost_anchors(done, base_ws)
+        if not gone or _topology_defect(done, base_ws, gone) is not None:
+            continue
+        return _finish_removal(surface, done, base_ws, gone, name, tol_v, (name,), True,
+                               completion)
+    return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), name, (),
+                   "no valid edit takes this line away", ())
