@@ -87,8 +87,9 @@ class Removal:
     residue_terms : tuple of ResidueTerm
         Every residue term (usually one).
     deviation_bound : float
-        Guaranteed maximum change of the surface (module docstring); 0.0 for an exact
-        removal (``tol=None``), ``inf`` when no bound applies (not removable topology).
+        Guaranteed maximum change of the surface (module docstring); for an exact removal
+        the round-off bound (computed on first access), ``inf`` when no bound applies (not
+        removable topology).
     added : tuple of Anchor
         Control points the algorithm inserted (paper Fig. 5), in the new index space.
     topology : str or None
@@ -618,11 +619,15 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
         The anchor to remove (an :class:`~tsplines.surface.Anchor` of ``surface`` or an
         index pair).
     tol : float or None, keyword-only
-        ``None``: exact up to round-off -- each residue term ``R = sum_i rho_i P_i``
-        (homogeneous) must be below ``1024 eps * sum_i |rho_i| |P_i|`` (the round-off of
-        its own computation and of the inputs) and below ``1e-12 * max(1, max_i |P_i|)``,
-        and ``deviation_bound`` is reported as 0. A number ``>= 0``: accept when the
-        guaranteed deviation bound (module docstring) is at most ``tol``, in model units.
+        ``None``: exact up to round-off -- every residue term ``R = sum_i rho_i P_i`` is
+        judged about the centroid of its points, per coordinate, against the round-off
+        of its computation at the geometry's own scale (at most 1e-12 of the local
+        spread) plus the float resolution of the coordinates (:mod:`tsplines.exactness`,
+        docs/theory.md section 11), so the verdict does not depend on where the model sits
+        or on its units; coordinates too coarse for the geometry give "cannot decide".
+        ``deviation_bound`` is then the honest round-off bound, computed on first use. A
+        number ``>= 0``: also accept when the guaranteed deviation bound (module
+        docstring) is at most ``tol``, in model units; what is exact is always accepted.
     topology : str, keyword-only
         ``"auto"`` tries every candidate (:func:`removal_candidates`) and keeps a
         removable one with the fewest added control points; or one of

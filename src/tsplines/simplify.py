@@ -119,7 +119,8 @@ class Simplification:
         Anchors that removals inserted on the way (in the input's index space).
     rounds : tuple of Round
     deviation_bound : float
-        Sum of the guaranteed bounds of all removals (0.0 when exact).
+        Sum of the guaranteed bounds of all removals (for exact ones their round-off
+        bounds, against the input's denominator: :func:`tsplines.removal.bound_parts`).
     max_deviation : float
         Measured maximum distance to the input at dense sample parameters.
     strategy : str
