@@ -6,7 +6,7 @@ the library are the raw data of a T-mesh (knot vectors and edge segments) and of
 
 * :func:`unit_edges`, :func:`brute_vertices`, :func:`brute_knot_indices`: the topology by
   brute force: expand the segments into unit edges and walk the rays one index step at a time
-  (primer section 2: only perpendicular edges count, segments are closed, the ray runs on
+  (docs/theory.md section 2: only perpendicular edges count, segments are closed, the ray runs on
   through faces).
 * :func:`basis_1d`: the cubic B-spline ``N[k0..k4]`` and its derivative by the Cox-de Boor
   recursion, scalar, in plain Python floats (0/0 = 0). Intervals are half-open

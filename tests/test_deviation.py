@@ -1,5 +1,5 @@
 """The guaranteed deviation bound ``tsplines.deviation_bound`` (docs/simplification.md,
-"Guaranteed deviation bound"; docs/theory_deviation.md).
+"Guaranteed deviation bound"; docs/theory.md section 10.2).
 
 Every bound is checked against a dense measurement (``tsplines.testing.max_deviation``,
 plain evaluation on a grid plus all knot lines) and, on small cases, against the naive

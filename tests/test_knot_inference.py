@@ -1,4 +1,4 @@
-"""Knot inference (primer section 2): ray casting on indices.
+"""Knot inference (docs/theory.md section 2): ray casting on indices.
 
 The fast ``TMesh.knot_indices`` (binary search in sorted crossing tables) is checked against
 a brute-force walker (``reference.brute_knot_indices``: unit steps over the set of unit

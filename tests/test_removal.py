@@ -1,4 +1,4 @@
-"""Control point removal (issue: removal; Wang & Zheng 2006 sections 3-4, primer 5 and 7).
+"""Control point removal (issue: removal; Wang & Zheng 2006 sections 3-4, docs/theory.md sections 5 and 7).
 
 The numbered sections follow the issue's "Must show" list. Cases found by searching are
 frozen in tests/removal_cases.py; docs/removal.md describes them, the statistics and the
@@ -108,7 +108,7 @@ def _knot_values():
 @given(knots=_knot_values(),
        xs=st.lists(st.fractions(F(-2), F(7), max_denominator=64), min_size=3, max_size=6))
 def test_reverse_transform_identities_exact(drop, knots, xs):
-    """Paper eqs. 5-8 (primer section 5): N[q] = c N[first] + d N[second], exactly, with
+    """Paper eqs. 5-8 (docs/theory.md section 5): N[q] = c N[first] + d N[second], exactly, with
     repeated knots; the first quintuple lacks the dropped knot, the second is centred one
     knot closer to it; the coefficients are the primer's formulas."""
     q = (1, 2, 3, 4, 5)

@@ -1,7 +1,7 @@
-"""Bézier extraction per element (primer section 8).
+"""Bézier extraction per element (docs/theory.md section 8).
 
 The *Bézier elements* of a T-spline are the faces of the extended T-mesh: every interior
-T-junction is extended by its face and edge extension (primer section 3,
+T-junction is extended by its face and edge extension (docs/theory.md section 3,
 :meth:`TMesh.extensions`), and the faces of the resulting mesh with positive area in
 parameter space are the elements (faces of zero width or height, from repeated knots, are
 skipped). On each element every blending function is one polynomial,
@@ -80,7 +80,7 @@ def extraction_row(knots: Sequence, a, b) -> tuple[Fraction, Fraction, Fraction,
 
     Notes
     -----
-    Both boundaries are inserted (primer section 4, :func:`tsplines.bspline.refine`) until
+    Both boundaries are inserted (docs/theory.md section 4, :func:`tsplines.bspline.refine`) until
     each has multiplicity 3 in the refined knot vector (a boundary equal to the first or
     last knot cannot be inserted and needs no insertion). Afterwards the refined B-splines
     whose support contains ``[a, b]`` have knots ``[x, a, a, a, b]``, ``[a, a, a, b, b]``,

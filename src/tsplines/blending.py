@@ -6,7 +6,7 @@ an exact linear combination of the original control points, ``{k: Fraction}``. T
 with identical quintuples are the same function; their coefficients add.
 
 Quintuples are ordered by index; coefficients are computed from the exact knot values
-(primer pitfall 4), with 0/0 = 0.
+(docs/theory.md section 9, pitfall 4), with 0/0 = 0.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def refine_1d(knots: Sequence[Fraction], q: Quint, k: int) -> list[tuple[Fractio
     """Insert index line ``k`` (``q[0] < k < q[4]``, not in ``q``) into ``N[knots[q]]``.
 
     Returns ``[(c, first), (d, second)]`` (zero coefficients dropped) with
-    ``N[q] = c N[first] + d N[second]`` exactly (primer section 4).
+    ``N[q] = c N[first] + d N[second]`` exactly (docs/theory.md section 4).
     """
     s0, s1, _, s3, s4 = q
     if not (s0 < k < s4) or k in q:
@@ -48,7 +48,7 @@ def refine_1d(knots: Sequence[Fraction], q: Quint, k: int) -> list[tuple[Fractio
 
 
 def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[tuple[Fraction, Quint]]:
-    """Reverse transformation (paper eqs. 5-8, primer section 5).
+    """Reverse transformation (paper eqs. 5-8, docs/theory.md section 5).
 
     Replace the non-centre knot at position ``drop`` (0, 1, 3 or 4) of ``q`` by index line
     ``a`` outside the support (``a < q[0]`` for drop 0 or 1, ``a > q[4]`` for 3 or 4).

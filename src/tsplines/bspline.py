@@ -1,4 +1,4 @@
-"""Cubic B-spline basis functions on five knots (primer sections 3-5).
+"""Cubic B-spline basis functions on five knots (docs/theory.md sections 3-5).
 
 Float evaluation is vectorised over many (knots, parameter) pairs. The refinement and
 reverse-transformation formulas work on exact ``Fraction`` knot values so that every
@@ -53,7 +53,7 @@ def cubic_basis(knots: np.ndarray, x: np.ndarray, *, derivative: bool = False):
 
 # ---------------------------------------------------------------- exact 1D identities
 def refine(knots: Sequence[Fraction], k: Fraction):
-    """Insert knot *value* ``k`` (``s0 < k < s4``) into ``N[s0..s4]`` (primer section 4).
+    """Insert knot *value* ``k`` (``s0 < k < s4``) into ``N[s0..s4]`` (docs/theory.md section 4).
 
     Value form of :func:`tsplines.blending.refine_1d` (the new knot goes after equal
     values). Returns ``[(c, first_five), (d, last_five)]``, zero coefficients dropped,

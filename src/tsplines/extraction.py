@@ -1,7 +1,7 @@
 """Bézier extraction on the cells of the global knot grid: the evaluation fast path.
 
 Every blending function is a polynomial on each cell of the grid formed by all distinct
-values of ``S`` and ``T`` (that grid refines the Bézier mesh of primer section 8, so each
+values of ``S`` and ``T`` (that grid refines the Bézier mesh of docs/theory.md section 8, so each
 cell lies inside one Bézier element). The extraction matrix ``E`` has one row per cell
 Bernstein coefficient, ``row = 16 * cell + 4 * p + q`` with ``cell = a * n_t_cells + b``,
 and one column per anchor:
@@ -211,7 +211,7 @@ class CellExtraction:
     def cell_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-cell dense, separable extraction blocks, for :meth:`blending`.
 
-        Restricted to a cell a blending function is a tensor product (primer section 8):
+        Restricted to a cell a blending function is a tensor product (docs/theory.md section 8):
         ``B_k = (sum_p cu[cell, p, r] b_p(u)) (sum_q cv[cell, q, r] b_q(v))`` where
         ``r`` is the rank of anchor ``k`` among the anchors supported on the cell.
 

@@ -73,8 +73,9 @@ def remove_knot_line(surface: TSpline, *, s=None, t=None, tol=None,
         values).
     tol : float or None, keyword-only
         ``None``: exact up to round-off (the test of :func:`tsplines.remove`, applied to
-        every residue term), ``deviation_bound`` 0. A number ``>= 0``: accept when the
-        guaranteed deviation bound is at most ``tol`` (model units).
+        every residue term, docs/theory.md section 11); ``deviation_bound`` is then the
+        honest round-off bound, computed on first access. A number ``>= 0``: also accept
+        when the guaranteed deviation bound is at most ``tol`` (model units).
     keep_analysis_suitable : bool, keyword-only
         Refuse a removal whose result is not analysis-suitable when the input is.
 

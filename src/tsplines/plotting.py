@@ -119,7 +119,7 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
         ``index`` (index space) or ``knots`` (parameter space).
     title : str, optional
     show_extensions : bool
-        Also draw the T-junction extensions (primer section 3) as dashed lines.
+        Also draw the T-junction extensions (docs/theory.md section 3) as dashed lines.
     show_anchors : bool
         Draw the anchors.
     legend : bool

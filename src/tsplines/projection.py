@@ -137,8 +137,9 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
 
     The fit runs about the centroid of the old control points involved; it is exact when
     its error is at round-off level, 1e-13 of their spread plus the float resolution of
-    the coordinates (:func:`tsplines.exactness.fit_is_exact`), which keeps the surface to
-    < 1e-12 of the local spread everywhere. ``compact`` drops the
+    the coordinates (:func:`tsplines.exactness.fit_is_exact`); the deviation bound it
+    reports is 36 times the fitted residual over the old denominator's floor
+    (docs/theory.md section 11.6). ``compact`` drops the
     index lines the edit left empty. ``sparse`` picks the linear algebra: ``None`` by
     size (sparse from ``_SPARSE_FROM`` unknowns on), ``True`` sparse matrices and
     :func:`_lstsq_sparse`, ``False`` dense matrices and ``numpy.linalg.lstsq``; the

@@ -1,4 +1,4 @@
-"""Local refinement: exact control point and knot line insertion ([S04], primer section 6).
+"""Local refinement: exact control point and knot line insertion ([S04], docs/theory.md section 6).
 
 Insertion edits the T-mesh, then runs the local refinement loop on exact blending-function
 terms until every term is the blending function that the mesh infers at an anchor:

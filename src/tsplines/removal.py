@@ -1,4 +1,4 @@
-"""Control point removal (Wang & Zheng 2006, section 3; primer sections 5 and 7).
+"""Control point removal (Wang & Zheng 2006, section 3; docs/theory.md sections 5 and 7).
 
 To remove the control point ``P_r`` at anchor ``r``:
 
@@ -23,12 +23,15 @@ To remove the control point ``P_r`` at anchor ``r``:
    every residue term is zero (up to round-off, or within ``tol``) and all new weights
    are positive. In homogeneous form ``old = new + sum_k R_k B_k`` exactly.
 
-The deviation bound (primer section 7) follows from that identity: with ``x_new`` the
-new surface and ``w_old`` the old denominator,
-``|x_old - x_new| <= sum_k (|R_k,xyz| + X |R_k,w|) * max B_k / min w_old``, where ``X``
-bounds ``|x_new|`` (the largest new control point: positive weights keep the surface
-in their convex hull), ``max B_k <= 1``, and ``min w_old`` is bounded below by the
-smallest Bernstein coefficient of the old denominator over the residue's support.
+The deviation bound (docs/theory.md section 7.5) follows from that identity: with
+``x_new`` the new surface, ``w_old`` the old denominator and each term taken about the
+centroid ``c_k`` of its control points,
+``|x_old - x_new| <= sum_k (|R_k,x - c_k R_k,w| + X_k |R_k,w|) * max B_k / min w_old``,
+where ``X_k`` bounds ``|x_new - c_k|`` (the new surface stays in the convex hull of its
+control points, as the weights are positive), ``max B_k <= 1``, and ``min w_old`` is
+bounded below by the smallest Bernstein coefficient of the old denominator over the
+residues' support. Taking the terms about their own centres keeps the bound the same
+wherever the model sits (docs/theory.md section 11).
 """
 
 from __future__ import annotations

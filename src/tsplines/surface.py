@@ -1,4 +1,4 @@
-"""The T-spline surface: a T-mesh plus rational control points (primer section 3).
+"""The T-spline surface: a T-mesh plus rational control points (docs/theory.md section 3).
 
 In homogeneous form ``P_k = (w_k x_k, w_k y_k, w_k z_k, w_k)`` and
 ``P(s, t) = sum_k P_k B_k(s, t)``; the Cartesian point divides by the last coordinate.

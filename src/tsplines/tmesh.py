@@ -1,4 +1,4 @@
-"""The T-mesh in index space (primer section 1).
+"""The T-mesh in index space (docs/theory.md section 1).
 
 Vertical index lines ``i = 0..M`` carry the knot values ``S[i]`` (constant s), horizontal
 index lines ``j = 0..N`` carry ``T[j]``. Edges are unions of unit segments between
@@ -16,7 +16,7 @@ Conventions (checked by :meth:`TMesh.validate`):
   line inside the clamped knots would give two index keys to one function;
 * no T-junction points into a zero-width boundary strip (a line that reaches the
   boundary line continues across the strip), so every boundary value keeps its two
-  anchors (primer pitfall 3);
+  anchors (docs/theory.md section 9, pitfall 3);
 * every face is a rectangle: no dangling edge (valence-1 point) and no L-shaped corner
   other than the four corners of the index domain.
 
@@ -75,7 +75,7 @@ class Defect:
 
 
 class Extension(NamedTuple):
-    """A T-junction extension (primer section 3): a closed segment on one index line.
+    """A T-junction extension (docs/theory.md section 3): a closed segment on one index line.
 
     ``direction`` is ``"s"`` for a horizontal extension (on row ``line``, columns
     ``start..stop``) and ``"t"`` for a vertical one (on column ``line``, rows
@@ -783,7 +783,7 @@ class TMesh:
                 np.concatenate([[-big, -big], hcol, [big, big]]))
 
     def knot_indices(self, points=None) -> tuple[np.ndarray, np.ndarray]:
-        """Index quintuples by ray casting (primer section 2).
+        """Index quintuples by ray casting (docs/theory.md section 2).
 
         Parameters
         ----------
@@ -872,7 +872,7 @@ class TMesh:
         return out
 
     def extensions(self) -> list[Extension]:
-        """Face-and-edge extensions of every interior T-junction (primer section 3)."""
+        """Face-and-edge extensions of every interior T-junction (docs/theory.md section 3)."""
         tj = self.t_junctions()
         if not tj:
             return []
