@@ -94,11 +94,19 @@ def _typical_spread(x: np.ndarray, w: np.ndarray):
     """The median distance of the points from their median, times the largest weight: the
     scale of the geometry most of them describe (one far point, whose float spacing is
     coarse, does not set it). Over the last two axes of ``x`` (points, coordinates)."""
-    med = np.median(x, axis=-2)
+    m = x.shape[-2]
+    med = _middle(np.sort(x, axis=-2), m, axis=-2)
     dist = np.sqrt(((x - med[..., None, :]) ** 2).sum(axis=-1))
-    typical = np.median(dist, axis=-1)
+    typical = _middle(np.sort(dist, axis=-1), m, axis=-1)
     typical = np.where(typical > 0, typical, dist.max(axis=-1, initial=0.0))
     return typical * w.max(axis=-1, initial=0.0)
+
+
+def _middle(ordered: np.ndarray, m: int, *, axis: int) -> np.ndarray:
+    """The median of ``m`` values sorted along ``axis`` (np.median costs more on the
+    handful of points of a residue)."""
+    lo = np.take(ordered, (m - 1) // 2, axis=axis)
+    return lo if m % 2 else 0.5 * (lo + np.take(ordered, m // 2, axis=axis))
 
 
 def fit_is_exact(residual: np.ndarray, h: np.ndarray, centre: np.ndarray, *,

@@ -36,6 +36,7 @@ wherever the model sits (docs/theory.md section 11).
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -117,7 +118,8 @@ class Removal:
     removed: tuple[Anchor, ...] = field(default=())
     # (sum_k |R_k,x - c_k R_k,w| + reach_k |R_k,w|, sum_k |R_k,w|): the bound before its
     # division by the old denominator's floor (see bound_parts)
-    _bound_parts: tuple[float, float] | None = field(default=None, repr=False, compare=False)
+    _bound_parts: tuple[float, float] | Callable[[], tuple[float, float]] | None = field(
+        default=None, repr=False, compare=False)
 
     @property
     def surface(self) -> TSpline | None:
@@ -138,6 +140,7 @@ class Removal:
     def __getstate__(self) -> dict:
         self.surface  # noqa: B018 -- a pickle holds the built surface, not the builder
         self.deviation_bound  # noqa: B018
+        bound_parts(self)
         return dict(self.__dict__)
 
 
@@ -147,7 +150,11 @@ def bound_parts(res: Removal) -> tuple[float, float] | None:
     bounds how far the removal moves the denominator. A chain of exact removals from one
     surface ``S`` is thus bounded by ``sum numerator / (S.min_denominator() - sum
     weight)`` (used by :func:`tsplines.simplify`). ``None`` for other removals."""
-    return res._bound_parts
+    got = res._bound_parts
+    if callable(got):
+        got = got()
+        object.__setattr__(res, "_bound_parts", got)
+    return got
 
 
 # ---------------------------------------------------------------------- topology
@@ -535,15 +542,20 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                         f"(|R| = {j.size:.3e}) is within the float resolution of "
                         "the coordinates, which is too coarse for the local spread of the "
                         "control points (a model far from the origin for its size)")
-    parts = (0.0, 0.0)
+    parts: tuple | Callable[[], tuple] | None = (0.0, 0.0)
     bound: float | Callable[[], float] = 0.0
     if terms:
-        numerator, weight, box = _bound_numerator(surface, residue_keys, judged, local)
-        parts = (numerator, weight)
+        @functools.cache
+        def numerator():
+            return _bound_numerator(surface, residue_keys, judged, local)
+
+        def parts() -> tuple[float, float]:
+            return numerator()[:2]
 
         def bound() -> float:
+            value, _, box = numerator()
             floor = _local_old_floor(surface, box)
-            return numerator / floor if floor > 0 else math.inf
+            return value / floor if floor > 0 else math.inf
 
         # a tolerance never does less than exact mode: what is zero up to round-off is
         # taken, and its round-off bound is only computed when asked for
@@ -667,11 +679,17 @@ def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = 
                             completion=completion) for name in kinds]
     good = [res for res in results if res.removable]
     if good:
-        return min(good, key=lambda res: (len(res.added), res.deviation_bound))
+        return min(good, key=lambda res: (len(res.added), _bound_key(res)))
     valid = [res for res in results if res.residue_terms]
     if valid:
         return min(valid, key=lambda res: max(np.linalg.norm(t.value) for t in res.residue_terms))
     return results[0]
+
+
+def _bound_key(res: Removal) -> float:
+    """Orders removals by their bound; exact ones tie (round-off), so the first candidate
+    topology wins among them, wherever the model sits."""
+    return 0.0 if res._bound_parts is not None else res.deviation_bound
 
 
 def is_removable(surface: TSpline, anchor, *, tol: float | None = None) -> bool:
