@@ -1,4 +1,5 @@
-"""``tsplines export FILE -o OUT.ext``: triangle meshes, ``.iga`` extraction, Rhino ``.3dm``."""
+"""``tsplines export FILE -o OUT.ext``: triangle meshes, ``.iga`` extraction, Rhino ``.3dm``,
+STEP."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ FORMATS = {
     ".obj": "Wavefront OBJ triangle mesh", ".stl": "STL triangle mesh",
     ".ply": "PLY triangle mesh", ".vtu": "VTK XML unstructured grid",
     ".vtk": "legacy VTK", ".iga": "Bezier extraction (.iga, Rhino T-spline plug-in format)",
-    ".3dm": "Rhino 3dm",
+    ".3dm": "Rhino 3dm", ".step": "STEP (AP214)", ".stp": "STEP (AP214)",
 }
 MESHES = (".obj", ".stl", ".ply", ".vtu", ".vtk")
 
@@ -25,6 +26,8 @@ MESHES = (".obj", ".stl", ".ply", ".vtu", ".vtk")
   .iga                       Bezier extraction for GeoPDEs / tIGAr / nligaStruct
   .3dm                       Rhino: one rational bicubic patch per Bezier element,
                              or with --single-nurbs one NURBS surface (full grids only)
+  .step .stp                 STEP: one B-spline surface (tensor grids), else the
+                             Bezier elements sewn into one shell (needs OpenCascade)
 
 STL and PLY are binary unless --ascii (binary STL stores float32).
 
@@ -33,6 +36,7 @@ Examples:
   tsplines export surface.json -o surface.stl --resolution 8
   tsplines export surface.json -o surface.iga
   tsplines export surface.json -o surface.3dm
+  tsplines export surface.json -o surface.step
 """)
 @click.argument("file", type=click.Path())
 @click.option("-o", "--output", type=click.Path(), required=True,
@@ -69,6 +73,15 @@ def command(file, output, resolution, ascii_, single_nurbs, force, as_json):
         if single_nurbs and mesh != TMesh.from_grid(mesh.s_knots, mesh.t_knots):
             raise CliError(f"{file}: --single-nurbs needs a full tensor-product grid; this "
                            "T-mesh has T-junctions (leave out --single-nurbs)")
+    if ext in (".step", ".stp"):
+        try:
+            import OCP  # noqa: F401
+        except ImportError:
+            raise CliError("writing STEP files needs OpenCascade: "
+                           "pip install 'tsplines[step]'") from None
+        if surface.dim not in (2, 3):
+            raise CliError(f"{file}: STEP holds surfaces of dimension 2 or 3, this one has "
+                           f"dimension {surface.dim}")
     info = {"file": file, "output": output, "format": ext[1:]}
     with Staging() as staging:
         tmp = staging.path(output)
@@ -86,6 +99,12 @@ def command(file, output, resolution, ascii_, single_nurbs, force, as_json):
                 n = len(bezier_extraction(surface))
                 info.update(elements=n, nodes=len(surface))
                 summary = f"{len(surface)} control points, {n} Bezier elements"
+            elif ext in (".step", ".stp"):
+                from ..export.step import is_tensor_grid, write_step
+                n = write_step(surface, tmp, name=doc.name or None)
+                info.update(faces=n)
+                summary = ("one B-spline surface" if is_tensor_grid(surface.tmesh)
+                           else f"{n} Bezier patches sewn into one shell")
             else:
                 n = write_3dm(surface, tmp, as_elements=not single_nurbs)
                 info.update(surfaces=n)

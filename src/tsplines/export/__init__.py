@@ -5,6 +5,8 @@
 * :func:`write_iga`, :func:`read_iga`, :func:`evaluate_iga` (the Rhino T-spline plug-in's
   Bézier extraction format);
 * :func:`write_3dm` (one rational bicubic patch per Bézier element; needs ``rhino3dm``);
+* :func:`write_step` (STEP: one B-spline surface, or the Bézier elements sewn into one
+  shell; needs OpenCascade, ``tsplines[step]``);
 * :func:`from_splinepy`, :func:`read_3dm_nurbs` (bicubic NURBS in).
 
 Optional dependencies (rhino3dm, splinepy objects) are only touched when a function runs.
@@ -16,10 +18,12 @@ from .mesh_formats import (MESH_FORMATS, write_mesh, write_obj, write_ply, write
                            write_vtu)
 from .nurbs_import import UnsupportedSplineError, from_splinepy, read_3dm_nurbs
 from .rhino import write_3dm
+from .step import step_bytes, write_step
 from .tessellation import TriangleMesh, tessellate
 
 __all__ = [
     "IgaData", "IgaElement", "MESH_FORMATS", "TriangleMesh", "UnsupportedSplineError",
     "evaluate_iga", "from_splinepy", "read_3dm_nurbs", "read_iga", "tessellate", "write_3dm",
     "write_iga", "write_mesh", "write_obj", "write_ply", "write_stl", "write_vtk", "write_vtu",
+    "step_bytes", "write_step",
 ]

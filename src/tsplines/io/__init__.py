@@ -10,7 +10,8 @@
   directory and moves it into place with :func:`os.replace`, so a failure never leaves a
   partial file and never clobbers an existing one.
 
-Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``).
+Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``);
+``.step`` / ``.stp``, write-only (:mod:`tsplines.io.step_format`, ``docs/exports.md``).
 
 Examples
 --------
@@ -35,7 +36,7 @@ from ..errors import ReadError, WriteError
 from ..surface import TSpline
 
 __all__ = ["Format", "example", "example_names", "example_path", "formats", "read",
-           "register_format", "schema", "schema_path", "write"]
+           "register_format", "schema", "schema_path", "write", "write_examples"]
 
 
 @dataclass(frozen=True)
@@ -265,3 +266,5 @@ def schema(version: int = 1) -> dict:
 
 # format modules register themselves on import
 from . import json_format  # noqa: E402,F401
+from . import step_format  # noqa: E402,F401
+from .samples import write_examples  # noqa: E402
