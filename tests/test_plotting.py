@@ -128,3 +128,107 @@ def test_surface_with_own_axes_and_errors(tmp_path):
         tsplines.plot(SURFACE, size=(10, 10))
     with pytest.raises(tsplines.TMeshError, match="TSpline or a TMesh"):
         tsplines.plot("surface")
+
+
+# ---------------------------------------------------------------------- layout at any size
+def _drawn_texts(fig):
+    """The texts matplotlib actually draws (tick labels outside the axis limits are not)."""
+    drawn = []
+    from matplotlib.text import Text
+    original = Text.draw
+
+    def spy(self, renderer):
+        if self.get_visible() and self.get_text().strip():
+            drawn.append((self.get_text(), self.get_window_extent(renderer)))
+        return original(self, renderer)
+
+    Text.draw = spy
+    try:
+        fig.canvas.draw()
+    finally:
+        Text.draw = original
+    return drawn
+
+
+def assert_layout_holds(fig, what):
+    texts = _drawn_texts(fig)
+    assert texts, what
+    W, H = fig.bbox.width, fig.bbox.height
+    for text, box in texts:
+        assert box.x0 >= -1 and box.y0 >= -1 and box.x1 <= W + 1 and box.y1 <= H + 1, \
+            f"{what}: {text!r} at {box.bounds} leaves the {W:.0f} x {H:.0f} picture"
+    for a in range(len(texts)):
+        for b in range(a + 1, len(texts)):
+            (ta, ba), (tb, bb) = texts[a], texts[b]
+            inter_w = min(ba.x1, bb.x1) - max(ba.x0, bb.x0)
+            inter_h = min(ba.y1, bb.y1) - max(ba.y0, bb.y0)
+            assert inter_w <= 0.5 or inter_h <= 0.5, f"{what}: {ta!r} overlaps {tb!r}"
+
+
+# (size in pixels, dpi): small at high dpi, the default, large at low dpi, tall
+CASES = [((300, 250), 200), ((800, 720), 100), ((1200, 900), 50), ((500, 900), 200)]
+
+
+@pytest.mark.parametrize("size, dpi", CASES)
+@pytest.mark.parametrize("space", ["index", "parameter"])
+def test_preimage_text_fits_and_does_not_overlap(size, dpi, space):
+    surface = tsplines.io.example("t_junctions")
+    fig = tsplines.plot(surface, size=size, dpi=dpi, space=space)
+    assert_layout_holds(fig, f"preimage {space} {size} at {dpi} dpi")
+
+
+@pytest.mark.parametrize("size, dpi", CASES)
+def test_surface_text_fits_and_does_not_overlap(size, dpi):
+    fig = tsplines.plot(tsplines.io.example("t_junctions"), kind="surface", size=size,
+                        dpi=dpi, resolution=2)
+    assert_layout_holds(fig, f"surface {size} at {dpi} dpi")
+
+
+@pytest.mark.parametrize("size, dpi", [((600, 300), 200), ((1400, 720), 100),
+                                       ((1400, 720), 50)])
+def test_before_after_text_fits_and_panels_have_one_height(size, dpi):
+    from tsplines.io.samples import sample
+    base = sample("grid6")
+    refined = tsplines.insert(base, 1.5, 1)  # one more column of index lines
+    fig = plot_before_after(refined.surface, base, removed=refined.inserted + refined.added,
+                            size=size, dpi=dpi)
+    assert_layout_holds(fig, f"before/after {size} at {dpi} dpi")
+    ax0, ax1 = fig.axes[:2]
+    p0, p1 = ax0.get_position(), ax1.get_position()
+    assert abs(p0.height - p1.height) < 1e-9 and abs(p0.y0 - p1.y0) < 1e-9
+    assert abs(p0.width - p1.width) < 1e-9
+    # one scale: a data unit is as many pixels in both panels
+    def unit(ax):
+        return ax.transData.transform((1, 1)) - ax.transData.transform((0, 0))
+    assert np.allclose(unit(ax0), unit(ax1))
+
+
+def test_text_scales_with_the_picture_not_with_dpi():
+    surface = tsplines.io.example("t_junctions")
+    sizes = {}
+    for dpi in (50, 100, 200):
+        fig = tsplines.plot(surface, size=(800, 720), dpi=dpi)
+        ax = fig.axes[0]
+        sizes[dpi] = ax.title.get_fontsize() * dpi / 72  # in pixels
+    assert max(sizes.values()) - min(sizes.values()) < 1e-9
+
+
+def test_surface_box_has_the_data_proportions():
+    s = smooth(SURFACE)  # z spans 0.6, x and y about 1
+    fig = tsplines.plot(s, kind="surface", size=(800, 720), control_net=True)
+    ax = fig.axes[0]
+    spans = np.array([np.subtract(*reversed(lim)) for lim in
+                      (ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d())])
+    box = np.array(ax.get_box_aspect())
+    assert np.allclose(box / box.max(), spans / spans.max(), rtol=1e-9)
+    cp = s.control_points
+    assert spans[2] < 0.9 * spans[:2].max()  # z not stretched to the box
+    assert spans[2] >= np.ptp(cp[:, 2]) - 1e-12
+
+
+def test_flat_surface_box_is_a_sliver():
+    s = smooth(SURFACE)
+    flat = s.with_control_points(np.c_[s.control_points[:, :2], np.zeros(len(s))])
+    ax = tsplines.plot(flat, kind="surface").axes[0]
+    box = np.array(ax.get_box_aspect())
+    assert box[2] / box.max() <= 1e-3 + 1e-12

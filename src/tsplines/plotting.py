@@ -95,6 +95,87 @@ def _points(items, mesh, space, what):
     return np.array(out, dtype=float).reshape(-1, 2)
 
 
+_BASE_PX = (800.0, 720.0)  # the default picture: text sizes below are for it at 100 dpi
+_MIN_TEXT_PX = 6.0          # never smaller than this many pixels
+
+
+def _scale(ax) -> float:
+    """Text, marker and line scale of one panel: its share of the figure, in pixels,
+    against the default 800 x 720 picture, in points (so that ``dpi`` changes nothing
+    but the resolution)."""
+    fig = ax.figure
+    w, h = fig.get_size_inches() * fig.dpi
+    spec = ax.get_subplotspec() if hasattr(ax, "get_subplotspec") else None
+    nrows, ncols = spec.get_gridspec().get_geometry() if spec is not None else (1, 1)
+    pixels = min(w / ncols / _BASE_PX[0], h / nrows / _BASE_PX[1])
+    return float(min(pixels, 2.0) * 100.0 / fig.dpi)
+
+
+def _font(ax, size: float) -> float:
+    """Font size (points) of a default-picture ``size``, scaled to the panel."""
+    dpi = ax.figure.dpi
+    return max(size * _scale(ax), _MIN_TEXT_PX * 72.0 / dpi)
+
+
+def _compact(ax) -> bool:
+    """Whether the panel is too small for the secondary axes, axis labels and legend."""
+    return _scale(ax) * ax.figure.dpi / 100.0 < 0.55
+
+
+def _declutter(fig) -> None:
+    """Lay the figure out, then hide tick labels that overlap a neighbour and shrink
+    titles wider than their figure, so that no text overlaps or leaves the picture."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    width = fig.bbox.width
+    for ax in fig.axes:
+        axes = [ax] + list(getattr(ax, "child_axes", []))
+        # 2D axes only: 3D tick labels are placed while drawing (see plot_surface)
+        axis_list = [axis for a in axes if not hasattr(a, "zaxis")
+                     for axis in (a.xaxis, a.yaxis)]
+        # axis labels stay; a tick label that overlaps one, or a kept tick label of the
+        # other axis, is hidden
+        kept = [axis.label.get_window_extent(renderer) for axis in axis_list
+                if axis.label.get_visible() and axis.label.get_text()]
+        for axis in axis_list:
+            for label in axis.get_ticklabels():
+                if not (label.get_visible() and label.get_text()):
+                    continue
+                box = label.get_window_extent(renderer).expanded(1.1, 1.1)
+                if any(box.overlaps(other) for other in kept):
+                    label.set_visible(False)
+                else:
+                    kept.append(box)
+        title = ax.title
+        if title.get_text():
+            box = title.get_window_extent(renderer)
+            if box.width > 0.96 * width:
+                title.set_fontsize(title.get_fontsize() * 0.96 * width / box.width)
+
+
+def _fit_inside(fig, ax, rounds: int = 4) -> None:
+    """Shrink a (3D) axes until its labels, tick labels and title lie inside the figure
+    (constrained layout does not handle 3D axes)."""
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=1.0)
+    W, H = fig.bbox.width, fig.bbox.height
+    margin = 2.0  # pixels
+    for _ in range(rounds):
+        fig.canvas.draw()
+        box = ax.get_tightbbox(fig.canvas.get_renderer())
+        pos = ax.get_position()
+        over_l = max(0.0, margin - box.x0) / W
+        over_r = max(0.0, box.x1 - (W - margin)) / W
+        over_b = max(0.0, margin - box.y0) / H
+        over_t = max(0.0, box.y1 - (H - margin)) / H
+        if max(over_l, over_r, over_b, over_t) == 0.0:
+            return
+        x0, x1 = pos.x0 + 1.1 * over_l, pos.x1 - 1.1 * over_r
+        y0, y1 = pos.y0 + 1.1 * over_b, pos.y1 - 1.1 * over_t
+        if x1 - x0 < 0.2 or y1 - y0 < 0.2:
+            return
+        ax.set_position([x0, y0, x1 - x0, y1 - y0])
+
+
 def _knot_label(x) -> str:
     s = str(x)
     return s if len(s) <= 6 else f"{float(x):.3g}"
@@ -138,6 +219,10 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
         ax = fig.add_subplot()
     _mpl()
     from matplotlib.collections import LineCollection
+    from matplotlib.ticker import MaxNLocator
+
+    k = _scale(ax)
+    compact = _compact(ax)
 
     S = np.array([float(x) for x in mesh.s_knots])
     T = np.array([float(x) for x in mesh.t_knots])
@@ -154,10 +239,10 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
     for i, j0, j1 in mesh.vertical.tolist():
         (fsegs if i in frame_i else segs).append([(xs[i], ys[j0]), (xs[i], ys[j1])])
     # frame lines inside the domain boundary are real edges: draw the domain boundary dark
-    ax.add_collection(LineCollection(fsegs, colors=_FRAME, linewidths=0.9, zorder=1,
+    ax.add_collection(LineCollection(fsegs, colors=_FRAME, linewidths=0.9 * k, zorder=1,
                                      label="frame (zero-width boundary strips)"
                                      if space == "index" else None))
-    ax.add_collection(LineCollection(segs, colors=_EDGE, linewidths=1.4, zorder=2,
+    ax.add_collection(LineCollection(segs, colors=_EDGE, linewidths=1.4 * k, zorder=2,
                                      label="edges (knot lines)"))
     (s0, s1), (t0, t1) = mesh.domain
     if space == "index":
@@ -168,7 +253,7 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
                (float(s0), float(t1)), (float(s0), float(t0))]
     bx, by = zip(*box)
     ax.fill(bx, by, facecolor=_DOMAIN, edgecolor="none", zorder=0, label="domain")
-    ax.plot(bx, by, color=_EDGE, linewidth=2.2, zorder=2, solid_capstyle="butt")
+    ax.plot(bx, by, color=_EDGE, linewidth=2.2 * k, zorder=2, solid_capstyle="butt")
     if show_extensions:
         ext = mesh.extensions()
         esegs = []
@@ -178,64 +263,77 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
             else:
                 esegs.append([(xs[e.line], ys[e.start]), (xs[e.line], ys[e.stop])])
         if esegs:
-            ax.add_collection(LineCollection(esegs, colors=_EXT, linewidths=1.2,
+            ax.add_collection(LineCollection(esegs, colors=_EXT, linewidths=1.2 * k,
                                              linestyles=(0, (4, 3)), zorder=3,
                                              label="T-junction extensions"))
-    marker_size = 34 if max(m, n) <= 30 else 14
+    marker_size = (34 if max(m, n) <= 30 else 14) * k * k  # an area
     if show_anchors:
         anc = mesh.anchors
         ax.scatter(xs[anc[:, 0]], ys[anc[:, 1]], s=marker_size, color=_ANCHOR, zorder=4,
-                   edgecolors="white", linewidths=0.6,
+                   edgecolors="white", linewidths=0.6 * k,
                    label=f"anchors ({len(anc)} control points)")
     tj = mesh.t_junctions()
     for bit, (marker, label) in _TJ_MARKERS.items():
         pts = np.array([p for p, miss in tj if miss == bit], dtype=int).reshape(-1, 2)
         if len(pts):
             ax.scatter(xs[pts[:, 0]], ys[pts[:, 1]], s=marker_size * 2.2, marker=marker,
-                       color=_TJ, edgecolors="#7a5200", linewidths=0.6, zorder=5, label=label)
+                       color=_TJ, edgecolors="#7a5200", linewidths=0.6 * k, zorder=5,
+                       label=label)
     rem = _points(highlight_removed, mesh, space, "removed")
     if len(rem):
         ax.scatter(rem[:, 0], rem[:, 1], s=marker_size * 6, facecolors="none",
-                   edgecolors=_REMOVED, linewidths=2.0, zorder=6)
+                   edgecolors=_REMOVED, linewidths=2.0 * k, zorder=6)
         ax.scatter(rem[:, 0], rem[:, 1], s=marker_size * 2.5, marker="x", color=_REMOVED,
-                   linewidths=2.0, zorder=6, label=f"removed ({len(rem)})")
+                   linewidths=2.0 * k, zorder=6, label=f"removed ({len(rem)})")
     add = _points(highlight_added, mesh, space, "added")
     if len(add):
         ax.scatter(add[:, 0], add[:, 1], s=marker_size * 5, marker="s", facecolors="none",
-                   edgecolors=_ADDED, linewidths=2.0, zorder=6, label=f"added ({len(add)})")
+                   edgecolors=_ADDED, linewidths=2.0 * k, zorder=6,
+                   label=f"added ({len(add)})")
     pad_x = 0.04 * (xs[-1] - xs[0] or 1.0)
     pad_y = 0.04 * (ys[-1] - ys[0] or 1.0)
     ax.set_xlim(xs[0] - pad_x, xs[-1] + pad_x)
     ax.set_ylim(ys[0] - pad_y, ys[-1] + pad_y)
+    label_size, tick_size = _font(ax, 10), _font(ax, 8)
     if space == "index":
         ax.set_aspect("equal")
-        ax.set_xlabel("index i (vertical knot lines)")
-        ax.set_ylabel("index j (horizontal knot lines)")
-        step_x = max(1, int(np.ceil((m + 1) / 24)))
-        step_y = max(1, int(np.ceil((n + 1) / 24)))
-        ax.set_xticks(np.arange(0, m + 1, step_x))
-        ax.set_yticks(np.arange(0, n + 1, step_y))
-        # knot values on the opposite axes
-        top = ax.secondary_xaxis("top")
-        ti = np.arange(3, m - 2, step_x)
-        top_labels = [_knot_label(mesh.s_knots[i]) for i in ti]
-        crowded = sum(len(x) for x in top_labels) > 2.5 * len(top_labels) and len(ti) > 4
-        top.set_xticks(ti, top_labels, fontsize=7, rotation=90 if crowded else 0)
-        top.set_xlabel("s knot value", fontsize=8)
-        right = ax.secondary_yaxis("right")
-        tj_ = np.arange(3, n - 2, step_y)
-        right.set_yticks(tj_, [_knot_label(mesh.t_knots[j]) for j in tj_], fontsize=7)
-        right.set_ylabel("t knot value", fontsize=8)
-        for sec in (top, right):
-            for spine in sec.spines.values():
-                spine.set_visible(False)
+        if not compact:
+            ax.set_xlabel("index i (vertical knot lines)", fontsize=label_size)
+            ax.set_ylabel("index j (horizontal knot lines)", fontsize=label_size)
+        # as many integer ticks as fit the panel at this font size
+        ax.xaxis.set_major_locator(MaxNLocator(nbins="auto", integer=True))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins="auto", integer=True))
+        if not compact:  # knot values on the opposite axes
+            step_x = max(1, int(np.ceil((m + 1) / 24)))
+            step_y = max(1, int(np.ceil((n + 1) / 24)))
+            top = ax.secondary_xaxis("top")
+            ti = np.arange(3, m - 2, step_x)
+            top_labels = [_knot_label(mesh.s_knots[i]) for i in ti]
+            crowded = sum(len(x) for x in top_labels) > 2.5 * len(top_labels) and len(ti) > 4
+            top.set_xticks(ti, top_labels, fontsize=_font(ax, 7),
+                           rotation=90 if crowded else 0)
+            top.set_xlabel("s knot value", fontsize=tick_size)
+            right = ax.secondary_yaxis("right")
+            tj_ = np.arange(3, n - 2, step_y)
+            right.set_yticks(tj_, [_knot_label(mesh.t_knots[j]) for j in tj_],
+                             fontsize=_font(ax, 7))
+            right.set_ylabel("t knot value", fontsize=tick_size)
+            top.xaxis.labelpad = right.yaxis.labelpad = 4 * k
+            for sec in (top, right):
+                sec.tick_params(length=3.5 * k, width=0.8 * k, pad=3.5 * k)
+                for spine in sec.spines.values():
+                    spine.set_visible(False)
     else:
         w, h = float(s1 - s0), float(t1 - t0)
         if w > 0 and h > 0 and 0.2 <= w / h <= 5:
             ax.set_aspect("equal")
-        ax.set_xlabel("s")
-        ax.set_ylabel("t")
-    ax.tick_params(labelsize=8)
+        if not compact:
+            ax.set_xlabel("s", fontsize=label_size)
+            ax.set_ylabel("t", fontsize=label_size)
+        ax.xaxis.set_major_locator(MaxNLocator(nbins="auto"))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins="auto"))
+    ax.tick_params(labelsize=tick_size, length=3.5 * k, width=0.8 * k, pad=3.5 * k)
+    ax.xaxis.labelpad = ax.yaxis.labelpad = 4 * k
     ax.grid(False)
     for spine in ax.spines.values():
         spine.set_visible(False)
@@ -243,12 +341,12 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
         kind = "AS" if mesh.is_analysis_suitable() else "not AS"
         title = (f"pre-image ({space} space): {len(mesh.anchors)} control points, "
                  f"{len(tj)} T-junctions, {kind}")
-    ax.set_title(title, fontsize=10, pad=22 if space == "index" else 8)
-    if legend:
+    ax.set_title(title, fontsize=_font(ax, 10), pad=6 * k)
+    if legend and not compact:
         handles, labels = ax.get_legend_handles_labels()
         if handles:
             ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.1),
-                      ncol=3, fontsize=7.5, frameon=False, handlelength=1.6,
+                      ncol=3, fontsize=_font(ax, 7.5), frameon=False, handlelength=1.6,
                       columnspacing=1.2)
     return ax
 
@@ -284,18 +382,35 @@ def plot_before_after(before, after, removed=(), added=(), path=None, *, space: 
                   f"after: {len(ma.anchors)} control points")
     plot_preimage(before, ax0, space, highlight_removed=removed, title=titles[0], legend=False)
     plot_preimage(after, ax1, space, highlight_added=added, title=titles[1], legend=False)
+    _same_box(ax0, ax1)
     seen: dict[str, object] = {}
     for ax in (ax0, ax1):
         for handle, label in zip(*ax.get_legend_handles_labels()):
             if label.startswith("anchors"):
                 label = "anchors (control points)"
             seen.setdefault(label, handle)
-    fig.legend(list(seen.values()), list(seen.keys()), loc="outside lower center", ncol=5,
-               fontsize=8, frameon=False, handlelength=1.6, columnspacing=1.4)
+    if not _compact(ax0):
+        fig.legend(list(seen.values()), list(seen.keys()), loc="outside lower center", ncol=5,
+                   fontsize=_font(ax0, 8), frameon=False, handlelength=1.6,
+                   columnspacing=1.4)
     fig.set_layout_engine("constrained")
+    _declutter(fig)
     if path is not None:
         _save(fig, path, dpi)
     return fig
+
+
+def _same_box(*axes) -> None:
+    """Draw the panels at one scale in boxes of one shape (the same height and width):
+    every panel spans the largest width and height, from its own lower-left corner, so
+    that index lines of the same number line up across the panels."""
+    width = max(abs(np.subtract(*ax.get_xlim())) for ax in axes)
+    height = max(abs(np.subtract(*ax.get_ylim())) for ax in axes)
+    for ax in axes:
+        x0, y0 = ax.get_xlim()[0], ax.get_ylim()[0]
+        ax.set_xlim(x0, x0 + width)
+        ax.set_ylim(y0, y0 + height)
+        ax.set_box_aspect(height / width)
 
 
 def _control_net(mesh):
@@ -351,7 +466,11 @@ def plot_surface(surface, ax=None, control_net: bool = True, *, resolution: int 
         ax = _new_figure((800, 700)).add_subplot(projection="3d")
     _mpl()
     from matplotlib.colors import LightSource, to_rgb
+    from matplotlib.ticker import MaxNLocator
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    k = _scale(ax)
+    compact = _compact(ax)
 
     if resolution is None:
         from .bezier import bezier_extraction
@@ -377,28 +496,46 @@ def plot_surface(surface, ax=None, control_net: bool = True, *, resolution: int 
         pairs = _control_net(mesh_t)
         if pairs:
             ax.add_collection3d(Line3DCollection(cp3[np.array(pairs)], colors="#333333",
-                                                 linewidths=0.8, alpha=0.8,
+                                                 linewidths=0.8 * k, alpha=0.8,
                                                  label="control net"))
-        ax.scatter(cp3[:, 0], cp3[:, 1], cp3[:, 2], s=10, color=_REMOVED, depthshade=False,
-                   label=f"control points ({len(cp3)})")
+        ax.scatter(cp3[:, 0], cp3[:, 1], cp3[:, 2], s=10 * k * k, color=_REMOVED,
+                   depthshade=False, label=f"control points ({len(cp3)})")
         cloud.append(cp3)
-        ax.legend(loc="upper left", fontsize=8, frameon=False)
+        if not compact:
+            ax.legend(loc="upper left", fontsize=_font(ax, 8), frameon=False)
     allp = np.vstack(cloud)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    span = np.where(hi - lo > 0, hi - lo, 1.0)
+    span = hi - lo
+    # equal scale on the three axes: the box has the data's proportions (a flat direction
+    # gets a sliver, 1e-3 of the largest span, so that the box stays three-dimensional)
+    top = span.max() if span.max() > 0 else 1.0
+    span = np.maximum(span, 1e-3 * top)
     ax.set_xlim(lo[0], lo[0] + span[0])
     ax.set_ylim(lo[1], lo[1] + span[1])
     ax.set_zlim(lo[2], lo[2] + span[2])
-    ax.set_box_aspect(tuple(np.maximum(span / span.max(), 0.2)))
+    ax.set_box_aspect(tuple(span / top))
     ax.view_init(elev=elev, azim=azim)
-    ax.set_xlabel("x", fontsize=8)
-    ax.set_ylabel("y", fontsize=8)
-    ax.set_zlabel("z", fontsize=8)
-    ax.tick_params(labelsize=7)
+    tick_size = _font(ax, 7)
+    if compact:
+        ax.set_xticklabels([])
+        ax.set_yticklabels([])
+        ax.set_zticklabels([])
+    else:
+        ax.set_xlabel("x", fontsize=_font(ax, 8))
+        ax.set_ylabel("y", fontsize=_font(ax, 8))
+        ax.set_zlabel("z", fontsize=_font(ax, 8))
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.labelpad = 9 * k
+        for axis, share in zip((ax.xaxis, ax.yaxis, ax.zaxis), span / top):
+            pixels = k * ax.figure.dpi / 100.0  # the panel against the default picture
+            # few ticks, none at the ends, where the three axes meet
+            axis.set_major_locator(MaxNLocator(nbins=max(1, int(round(5 * share * pixels))),
+                                               prune="both"))
+    ax.tick_params(labelsize=tick_size, pad=2 * k)
     if title is None:
         title = (f"T-spline surface: {len(surface)} control points, "
                  f"{tri.n_triangles} triangles")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=_font(ax, 10))
     return ax
 
 
@@ -456,9 +593,10 @@ def plot(obj, path=None, kind: str = "preimage", size=(800, 720), dpi: int = 100
     elif kind == "surface":
         ax = fig.add_subplot(projection="3d")
         plot_surface(obj, ax, **kwargs)
-        fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.94)
+        _fit_inside(fig, ax)
     else:
         raise TSplineError(f"kind must be 'preimage' or 'surface', got {kind!r}")
+    _declutter(fig)
     if path is not None:
         _save(fig, path, dpi)
     return fig
