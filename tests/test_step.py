@@ -252,3 +252,10 @@ def test_exact_knots_survive(tmp_path):
     s = tsplines.insert(s, F(1, 2), F(1, 3)).surface
     _, text = check(s, tmp_path)
     assert "3.3333333333333331E-01" in text
+
+
+def test_import_tsplines_does_not_import_opencascade():
+    import subprocess
+    code = ("import sys, tsplines, tsplines.export, tsplines.io; "
+            "assert 'OCP' not in sys.modules, 'OCP imported'")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

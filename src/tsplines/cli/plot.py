@@ -32,9 +32,10 @@ Examples:
 @click.option("--space", type=click.Choice(["index", "parameter"]), default=None,
               help="Pre-image space (default: index).")
 @click.option("--size", callback=_size_cb, metavar="WxH", default=None,
-              help="Size in pixels (default 800x720).")
+              help="Size in pixels (default 800x720); text and markers scale with it.")
 @click.option("--dpi", type=click.IntRange(min=10, max=1200), default=100, show_default=True,
-              help="Resolution (text and line sizes scale with it; the pixel size does not).")
+              help="Resolution of SVG/PDF text and lines (a PNG keeps --size pixels and its "
+                   "proportions).")
 @click.option("--extensions", "show_extensions", is_flag=True,
               help="Pre-image: also draw the T-junction extensions (dashed).")
 @click.option("--no-net", is_flag=True, help="Surface: do not draw the control net.")

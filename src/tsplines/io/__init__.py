@@ -94,7 +94,8 @@ def _format_for(path: str, file_format, error, role: str) -> Format:
             raise error(f"unknown file format {file_format!r} (known: {', '.join(sorted(_FORMATS))})")
     else:
         ext = os.path.splitext(path)[1].lower()
-        known = ", ".join(sorted(_EXTENSIONS))
+        # the extensions that can be read (written), e.g. not .step for reading
+        known = ", ".join(sorted(e for e, f in _EXTENSIONS.items() if getattr(f, role)))
         if not ext:
             raise error(f"{path}: no file extension to choose a format from (known: {known}); "
                         "pass file_format=")
