@@ -12,11 +12,11 @@
   (``BRepBuilderAPI_Sewing``), so neighbouring elements share their edges, also at
   T-junctions.
 
-Plane surfaces (dimension 2) get z = 0; dimension 1 and above 3 are refused. OpenCascade (the ``OCP``
-module of ``cadquery-ocp``) is imported only when a function runs. Real numbers are
-written by OpenCascade with 17 significant digits; reading the file back with
-``STEPControl_Reader`` gives the surface to round-off (tested to 1e-9 of the model size
-on every bundled example).
+Plane surfaces (dimension 2) get z = 0; dimension 1 and above 3 are refused. OpenCascade
+(the ``OCP`` module of ``cadquery-ocp``) is imported only when a function runs. Reals are
+printed (``StepData_StepWriter``) with 17 significant digits, not OpenCascade's default
+12; reading the file back with ``STEPControl_Reader`` gives the surface to round-off
+(tested to 1e-9 of the model size on every bundled example).
 """
 
 from __future__ import annotations
