@@ -10,8 +10,9 @@
   directory and moves it into place with :func:`os.replace`, so a failure never leaves a
   partial file and never clobbers an existing one.
 
-Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``),
-``.tsm`` (:mod:`tsplines.io.tsm`, T-Splines for Rhino, one rectangular region; ``docs/exports.md``).
+Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``);
+``.tsm`` (:mod:`tsplines.io.tsm`, T-Splines for Rhino, one rectangular region; ``docs/exports.md``);
+``.step`` / ``.stp``, write-only (:mod:`tsplines.io.step_format`, ``docs/exports.md``).
 
 Examples
 --------
@@ -36,7 +37,7 @@ from ..errors import ReadError, WriteError
 from ..surface import TSpline
 
 __all__ = ["Format", "example", "example_names", "example_path", "formats", "read",
-           "register_format", "schema", "schema_path", "write"]
+           "register_format", "schema", "schema_path", "write", "write_examples"]
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,8 @@ def _format_for(path: str, file_format, error, role: str) -> Format:
             raise error(f"unknown file format {file_format!r} (known: {', '.join(sorted(_FORMATS))})")
     else:
         ext = os.path.splitext(path)[1].lower()
-        known = ", ".join(sorted(_EXTENSIONS))
+        # the extensions that can be read (written), e.g. not .step for reading
+        known = ", ".join(sorted(e for e, f in _EXTENSIONS.items() if getattr(f, role)))
         if not ext:
             raise error(f"{path}: no file extension to choose a format from (known: {known}); "
                         "pass file_format=")
@@ -283,3 +285,5 @@ def schema(version: int = 1) -> dict:
 
 # format modules register themselves on import
 from . import json_format, tsm  # noqa: E402,F401
+from . import step_format  # noqa: E402,F401
+from .samples import write_examples  # noqa: E402
