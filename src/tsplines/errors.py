@@ -54,3 +54,7 @@ class InternalError(TSplineError, RuntimeError):
 
 class AnchorError(TSplineError, ValueError):
     """An anchor was asked for that the surface does not have (or not uniquely)."""
+
+
+class FitError(TSplineError, ValueError):
+    """A fitting request is malformed (bad tolerance, rational reference, ...)."""

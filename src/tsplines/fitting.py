@@ -1,0 +1,473 @@
+"""Top-down adaptive T-spline fitting (issue 12; ``docs/theory.md``, section "Fitting").
+
+:func:`interpolate_grid` builds the reference of a height grid: the interpolating bicubic
+B-spline (not-a-knot knots, as scipy's ``make_interp_spline``), with ``x`` and ``y``
+exactly linear in the parameters (``s = x``, ``t = y``; the Greville abscissae as their
+control values).
+
+:func:`fit` approximates a polynomial reference T-spline within ``tol``:
+
+* the fitted mesh lives in the reference's index space (its global knot vectors), so both
+  surfaces are polynomials on the same Bézier cells and every knot of the result is a
+  knot of the reference;
+* it starts from the frame alone (one Bézier patch, 16 control points) and bisects the
+  faces that hold a cell whose error exceeds ``tol`` (at the middle index line of the
+  face, across its longer side); T-junction extensions that meet are turned into edges
+  until the mesh is analysis-suitable (linearly independent, partition of unity);
+* the control points minimise the Bézier coefficients of the difference (one linear
+  least-squares problem per round, sparse normal equations), reweighted by Lawson's rule
+  so that the largest coefficient, not their sum of squares, is what is reduced;
+* the bound is the convex hull bound: on a cell the difference is a polynomial whose
+  values lie in the convex hull of its Bernstein coefficients, so the largest
+  coefficient norm bounds the full 3D distance at equal parameters (plus a round-off
+  allowance).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import FitError, GeometryError, KnotError
+from .extraction import build_extraction
+from .surface import TSpline
+from .tmesh import TMesh
+
+_EPS = np.finfo(float).eps
+
+
+# ------------------------------------------------------------------ the reference
+def _grid_axis(values, name: str) -> np.ndarray:
+    try:
+        a = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise GeometryError(f"{name} must be a 1D array of numbers") from None
+    if a.ndim != 1 or len(a) < 4:
+        raise GeometryError(f"{name} must be 1D with at least 4 values, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        k = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise KnotError(f"{name}[{k}] = {a[k]} is not finite")
+    bad = np.flatnonzero(np.diff(a) <= 0)
+    if len(bad):
+        k = int(bad[0])
+        raise KnotError(f"{name} must be strictly increasing: {name}[{k}] = {a[k]} >= "
+                        f"{name}[{k + 1}] = {a[k + 1]}")
+    return a
+
+
+def _grid(x, y, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    x, y = _grid_axis(x, "x"), _grid_axis(y, "y")
+    try:
+        z = np.array(z, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise GeometryError("z must be a 2D array of numbers") from None
+    if z.shape != (len(x), len(y)):
+        raise GeometryError(f"z must have shape (len(x), len(y)) = {(len(x), len(y))}, "
+                            f"got {z.shape}")
+    if not np.isfinite(z).all():
+        i, j = (int(v) for v in np.argwhere(~np.isfinite(z))[0])
+        raise GeometryError(f"z[{i}, {j}] = {z[i, j]} is not finite")
+    return x, y, z
+
+
+def interpolate_grid(x, y, z) -> TSpline:
+    """The interpolating bicubic B-spline of a height grid, as a T-spline.
+
+    Parameters
+    ----------
+    x, y : array_like, shape (n_x,), (n_y,)
+        Strictly increasing grid coordinates, at least 4 each.
+    z : array_like, shape (n_x, n_y)
+        Heights, ``z[i, j]`` at ``(x[i], y[j])``.
+
+    Returns
+    -------
+    TSpline
+        3D surface with parameters ``(s, t) = (x, y)``: ``P(x[i], y[j]) = (x[i], y[j],
+        z[i, j])``; not-a-knot end conditions (the knots of scipy's
+        ``make_interp_spline(..., k=3)``), ``n_x * n_y`` control points.
+
+    Raises :class:`KnotError` for coordinates that are not strictly increasing or not
+    finite, :class:`GeometryError` for wrong shapes or non-finite heights.
+    """
+    from scipy.interpolate import make_interp_spline
+    x, y, z = _grid(x, y, z)
+    sx = make_interp_spline(x, z, k=3, axis=0)
+    sy = make_interp_spline(y, sx.c, k=3, axis=1)
+    tx, ty = sx.t, sy.t
+    gx = (tx[1:-3] + tx[2:-2] + tx[3:-1]) / 3  # Greville abscissae: s = sum g_i N_i(s)
+    gy = (ty[1:-3] + ty[2:-2] + ty[3:-1]) / 3
+    cp = np.empty((len(x), len(y), 3))
+    cp[:, :, 0] = gx[:, None]
+    cp[:, :, 1] = gy[None, :]
+    cp[:, :, 2] = sy.c
+    return TSpline.from_bspline(tx, ty, cp)
+
+
+# ------------------------------------------------------------------ results
+class FitRound(NamedTuple):
+    """One refinement round of :func:`fit` (also what a ``progress`` callback receives)."""
+
+    round: int
+    control_points: int
+    bad_cells: int
+    bound: float
+    seconds: float
+
+
+@dataclass(frozen=True)
+class Fit:
+    """Result of :func:`fit`.
+
+    Attributes
+    ----------
+    surface : TSpline
+        The fitted surface (in the reference's parameters; empty index lines dropped).
+    reference : TSpline
+        What was fitted: the interpolating spline of the grid, or the given surface.
+    bound : float
+        Guaranteed maximum distance ``|surface(s, t) - reference(s, t)|`` over the domain.
+    max_deviation : float
+        The same distance measured at dense parameters (``<= bound``).
+    tol : float
+    rounds : tuple of FitRound
+    """
+
+    surface: TSpline
+    reference: TSpline
+    bound: float
+    max_deviation: float
+    tol: float
+    rounds: tuple[FitRound, ...]
+
+    @property
+    def within_tol(self) -> bool:
+        return self.bound <= self.tol
+
+    @property
+    def control_points(self) -> int:
+        return len(self.surface)
+
+
+# ------------------------------------------------------------------ the bound
+class _Cells:
+    """The reference's Bézier cells: coefficients (centred) and the cell -> index map."""
+
+    def __init__(self, reference: TSpline):
+        mesh = reference.tmesh
+        ext = build_extraction(mesh.s_knots, mesh.t_knots, *mesh.anchor_knot_indices)
+        h = ext.matrix @ reference.homogeneous_control_points
+        w = h[:, -1]
+        if reference.is_rational or np.abs(w - 1).max() > 1e-12:
+            raise FitError("fit needs a polynomial reference (unit weights and partition of "
+                           f"unity); the weights' Bézier coefficients deviate from 1 by up to "
+                           f"{float(np.abs(w - 1).max()):.3g}")
+        cp = reference.control_points
+        self.offset = 0.5 * (cp.min(axis=0) + cp.max(axis=0))  # fit centred: translation-safe
+        self.target = h[:, :-1] - self.offset
+        self.u, self.v = ext.u, ext.v
+        s_f = np.array([float(k) for k in mesh.s_knots])
+        t_f = np.array([float(k) for k in mesh.t_knots])
+        # cell a spans index unit [ci[a], ci[a] + 1] (the last index of its left value)
+        self.ci = np.searchsorted(s_f, self.u[:-1], side="right") - 1
+        self.cj = np.searchsorted(t_f, self.v[:-1], side="right") - 1
+        self.n_cells = (len(self.u) - 1, len(self.v) - 1)
+        self.scale = float(np.abs(self.target).max()) if self.target.size else 0.0
+
+
+def _allowance(cells: _Cells, coef: np.ndarray) -> float:
+    """Round-off allowance of the convex hull bound: the Bernstein coefficients are sums of
+    at most 16 products (relative error ~16 eps each), the final points are shifted back."""
+    scale = max(cells.scale, float(np.abs(coef).max()) if coef.size else 0.0)
+    return 64 * _EPS * scale + 4 * _EPS * float(np.abs(cells.offset).max())
+
+
+def _cell_errors(residual: np.ndarray, n_cells: tuple[int, int]) -> np.ndarray:
+    """Largest Bernstein coefficient norm per cell, shape n_cells."""
+    return np.linalg.norm(residual, axis=1).reshape(n_cells[0] * n_cells[1], 16).max(axis=1) \
+        .reshape(n_cells)
+
+
+def convex_hull_bound(a: TSpline, b: TSpline) -> float:
+    """Guaranteed ``max |a - b|`` for two polynomial T-splines with the same global knot
+    vectors (the same Bézier cells): the largest norm of the Bernstein coefficients of the
+    difference, plus a round-off allowance (``docs/theory.md``, section "Fitting")."""
+    if a.tmesh.s_knots != b.tmesh.s_knots or a.tmesh.t_knots != b.tmesh.t_knots:
+        raise FitError("convex_hull_bound needs surfaces with the same global knot vectors")
+    cells = _Cells(a)
+    ext = build_extraction(b.tmesh.s_knots, b.tmesh.t_knots, *b.tmesh.anchor_knot_indices)
+    hb = ext.matrix @ b.homogeneous_control_points
+    if b.is_rational or np.abs(hb[:, -1] - 1).max() > 1e-12:
+        raise FitError("convex_hull_bound needs polynomial surfaces")
+    coef = hb[:, :-1] - cells.offset
+    res = coef - cells.target
+    return float(np.linalg.norm(res, axis=1).max()) + _allowance(cells, coef)
+
+
+def dense_deviation(a: TSpline, b: TSpline, *, per_cell: int = 6) -> float:
+    """Measured ``max |a(p) - b(p)|`` on a grid of ``per_cell`` points per Bézier cell
+    side of ``a`` (cell boundaries included)."""
+    mesh = a.tmesh
+    u = np.unique([float(k) for k in mesh.s_knots])
+    v = np.unique([float(k) for k in mesh.t_knots])
+    f = np.linspace(0, 1, per_cell)
+    su = np.unique(np.concatenate([u[:-1, None] + np.diff(u)[:, None] * f[None, :-1]]).ravel())
+    sv = np.unique(np.concatenate([v[:-1, None] + np.diff(v)[:, None] * f[None, :-1]]).ravel())
+    su, sv = np.append(su, u[-1]), np.append(sv, v[-1])
+    best = 0.0
+    for k in range(0, len(su), max(1, 200_000 // len(sv))):  # rows in chunks: bounded memory
+        part = su[k:k + max(1, 200_000 // len(sv))]
+        p = np.stack(np.meshgrid(part, sv, indexing="ij"), axis=-1).reshape(-1, 2)
+        best = max(best, float(np.linalg.norm(a.evaluate(p) - b.evaluate(p), axis=1).max()))
+    return best
+
+
+# ------------------------------------------------------------------ the mesh
+class _Edges:
+    """Unit edges of a T-mesh in a fixed index space: ``V[i, j]`` the unit of column ``i``
+    from row ``j`` to ``j + 1``, ``H[i, j]`` the unit of row ``j`` from column ``i`` to
+    ``i + 1``."""
+
+    def __init__(self, s_knots, t_knots):
+        self.S, self.T = tuple(s_knots), tuple(t_knots)
+        self.M, self.N = len(self.S) - 1, len(self.T) - 1
+        m, n = self.M, self.N
+        self.V = np.zeros((m + 1, n), dtype=bool)
+        self.H = np.zeros((m, n + 1), dtype=bool)
+        for c in (0, 1, 2, 3, m - 3, m - 2, m - 1, m):
+            self.V[c, :] = True
+        for r in (0, 1, 2, 3, n - 3, n - 2, n - 1, n):
+            self.H[:, r] = True
+
+    def close_strips(self) -> None:
+        """A line that reaches the domain boundary continues across the zero-width strip."""
+        m, n = self.M, self.N
+        rows = self.H[3, :]
+        self.H[0:3, rows] = True
+        rows = self.H[m - 4, :]
+        self.H[m - 3:m, rows] = True
+        cols = self.V[:, 3]
+        self.V[cols, 0:3] = True
+        cols = self.V[:, n - 4]
+        self.V[cols, n - 3:n] = True
+
+    def tmesh(self) -> TMesh:
+        hj, hi = np.nonzero(self.H.T)  # row j, column i
+        vi, vj = np.nonzero(self.V)
+        h = np.stack([hj, hi, hi + 1], axis=1)
+        v = np.stack([vi, vj, vj + 1], axis=1)
+        return TMesh(self.S, self.T, _maximal(h), _maximal(v))
+
+    def faces(self, ci: np.ndarray, cj: np.ndarray) -> np.ndarray:
+        """Face ``(i0, i1, j0, j1)`` of every cell (index units ``ci`` x ``cj``), shape
+        (len(ci), len(cj), 4)."""
+        m, n = self.M, self.N
+        V, H = self.V, self.H
+        idx_i = np.arange(m + 1)[:, None]
+        left = np.maximum.accumulate(np.where(V, idx_i, -1), axis=0)
+        right = np.minimum.accumulate(np.where(V, idx_i, m + 1)[::-1], axis=0)[::-1]
+        idx_j = np.arange(n + 1)[None, :]
+        below = np.maximum.accumulate(np.where(H, idx_j, -1), axis=1)
+        above = np.minimum.accumulate(np.where(H, idx_j, n + 1)[:, ::-1], axis=1)[:, ::-1]
+        i0 = left[ci][:, cj]
+        i1 = right[ci + 1][:, cj]
+        j0 = below[ci][:, cj]
+        j1 = above[ci][:, cj + 1]
+        return np.stack([i0, i1, j0, j1], axis=-1)
+
+    def split(self, face, axis: int) -> None:
+        i0, i1, j0, j1 = (int(x) for x in face)
+        if axis == 0:  # a vertical segment across the face
+            self.V[(i0 + i1) // 2, j0:j1] = True
+        else:
+            self.H[i0:i1, (j0 + j1) // 2] = True
+
+    def make_analysis_suitable(self) -> TMesh:
+        """Turn meeting T-junction extensions into edges until none meet (terminates: at
+        worst every line becomes complete, a tensor grid)."""
+        for _ in range(self.M + self.N + 8):
+            self.close_strips()
+            mesh = self.tmesh()
+            pairs = mesh.crossing_extensions()
+            if not pairs:
+                return mesh
+            for ext_h, ext_v in pairs:
+                self.H[ext_h.start:ext_h.stop, ext_h.line] = True
+                self.V[ext_v.line, ext_v.start:ext_v.stop] = True
+        raise FitError("analysis-suitable closure did not terminate")  # pragma: no cover
+
+
+def _maximal(segs: np.ndarray) -> np.ndarray:
+    """Merge unit segments ``(line, a, a + 1)`` (sorted by line, then a) into maximal ones."""
+    if len(segs) == 0:
+        return np.empty((0, 3), dtype=np.int64)
+    order = np.lexsort((segs[:, 1], segs[:, 0]))
+    segs = segs[order]
+    brk = np.ones(len(segs), dtype=bool)
+    brk[1:] = (segs[1:, 0] != segs[:-1, 0]) | (segs[1:, 1] != segs[:-1, 2])
+    starts = np.flatnonzero(brk)
+    ends = np.append(starts[1:], len(segs)) - 1
+    return np.stack([segs[starts, 0], segs[starts, 1], segs[ends, 2]], axis=1).astype(np.int64)
+
+
+# ------------------------------------------------------------------ least squares
+def _solve(E: sp.csr_array, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    Ew = E.multiply(weights[:, None]).tocsr() if weights is not None else E
+    A = (E.T @ Ew).tocsc()
+    rhs = Ew.T @ target
+    try:
+        lu = spla.splu(A)
+        return lu.solve(rhs)
+    except RuntimeError:  # singular: least squares of the (weighted) system
+        sw = np.sqrt(weights)[:, None] if weights is not None else 1.0
+        Es = E.multiply(sw).tocsr() if weights is not None else E
+        return np.column_stack([spla.lsqr(Es, (target * sw)[:, k], atol=1e-15, btol=1e-15)[0]
+                                for k in range(target.shape[1])])
+
+
+def _fit_points(E, target, n_cells, iterations: int):
+    """Control points (centred) minimising the largest Bernstein coefficient of the
+    difference: least squares, then Lawson reweighting (weights times residual norms);
+    the best iterate is kept. Returns (coef, residual, per-cell errors)."""
+    weights = None
+    best = None
+    for _ in range(iterations + 1):
+        c = _solve(E, target, weights)
+        res = E @ c - target
+        norms = np.linalg.norm(res, axis=1)
+        worst = float(norms.max()) if len(norms) else 0.0
+        if best is None or worst < best[0]:
+            best = (worst, c, res)
+        if worst <= 0:
+            break
+        w = (np.ones(len(norms)) if weights is None else weights) * norms
+        w /= w.max()
+        weights = np.maximum(w, 1e-8)
+    _, c, res = best
+    return c, res, _cell_errors(res, n_cells)
+
+
+# ------------------------------------------------------------------ the fit
+def _check_tol(tol) -> float:
+    try:
+        t = float(tol)
+    except (TypeError, ValueError):
+        raise FitError(f"tol must be a positive number, got {tol!r}") from None
+    if not (math.isfinite(t) and t > 0):
+        raise FitError(f"tol must be positive and finite, got {tol!r}")
+    return t
+
+
+def fit(data, y=None, z=None, *, tol: float, iterations: int = 6, max_rounds: int = 200,
+        progress: Callable[[FitRound], None] | None = None, measure: bool = True,
+        fraction: float = 0.3) -> Fit:
+    """Adaptive T-spline fit within ``tol`` (module docstring; ``docs/theory.md``).
+
+    ``fit(x, y, z, tol=...)`` fits the interpolating bicubic B-spline of a height grid
+    (:func:`interpolate_grid`); ``fit(surface, tol=...)`` fits a polynomial T-spline.
+
+    Parameters
+    ----------
+    tol : float, keyword-only
+        Allowed distance (model units) between the result and the reference at equal
+        parameters, full 3D.
+    iterations : int
+        Lawson reweighting steps per round (0: plain least squares).
+    max_rounds : int
+        Refinement rounds at most.
+    progress : callable
+        Called with a :class:`FitRound` after every round.
+    measure : bool
+        Measure the deviation densely (``Fit.max_deviation``; NaN when False).
+
+    Returns
+    -------
+    Fit
+        ``bound <= tol`` unless even the reference's own mesh cannot reach ``tol`` in
+        floating point (then ``within_tol`` is False).
+    """
+    tol = _check_tol(tol)
+    if isinstance(data, TSpline):
+        if y is not None or z is not None:
+            raise FitError("fit(surface, tol=...) takes no y or z")
+        reference = data
+    else:
+        if y is None or z is None:
+            raise FitError("fit needs either a TSpline or the grid x, y, z")
+        reference = interpolate_grid(data, y, z)
+    if reference.dim < 1:  # pragma: no cover (TSpline forbids it)
+        raise GeometryError("empty control points")
+    surface, bound, rounds = _adaptive(reference, tol, iterations, max_rounds, progress,
+                                       fraction)
+    final = TSpline(surface.tmesh.without_empty_lines(), surface.control_points)
+    dev = dense_deviation(reference, final) if measure else float("nan")
+    return Fit(final, reference, bound, dev, tol, tuple(rounds))
+
+
+def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, progress,
+              fraction: float = 0.3, lawson_reach: float = 3.0):
+    cells = _Cells(reference)
+    edges = _Edges(reference.tmesh.s_knots, reference.tmesh.t_knots)
+    rounds: list[FitRound] = []
+    ci, cj = cells.ci, cells.cj
+    for k in range(1, max_rounds + 1):
+        t0 = time.perf_counter()
+        mesh = edges.make_analysis_suitable()
+        si, ti = mesh.anchor_knot_indices
+        E = build_extraction(mesh.s_knots, mesh.t_knots, si, ti).matrix
+        # least squares keeps the error where the mesh is too coarse: it decides where to
+        # refine; the minimax iterations only decide whether the mesh suffices
+        coef, res, err = _fit_points(E, cells.target, cells.n_cells, 0)
+        slack = _allowance(cells, coef)
+        bound = float(err.max()) + slack
+        if bound > tol and iterations and bound <= lawson_reach * tol:
+            c2, r2, e2 = _fit_points(E, cells.target, cells.n_cells, iterations)
+            if float(e2.max()) + _allowance(cells, c2) <= tol:
+                coef, res, err = c2, r2, e2
+                slack = _allowance(cells, coef)
+                bound = float(err.max()) + slack
+        bad = err + slack > tol
+        rounds.append(FitRound(k, len(si), int(bad.sum()), bound, time.perf_counter() - t0))
+        if progress is not None:
+            progress(rounds[-1])
+        if not bad.any() or not _refine(edges, cells, ci, cj, bad, err, fraction):
+            break
+    points = coef + cells.offset
+    surface = TSpline(mesh, points)
+    return surface, bound, rounds
+
+
+def _refine(edges: _Edges, cells: _Cells, ci, cj, bad: np.ndarray, err: np.ndarray,
+            fraction: float) -> bool:
+    """Bisect the faces holding bad cells (across their longer side), the worst
+    ``fraction`` of them first; where a bad cell's face is a single unit, the faces
+    around it (growing rings). False if nothing changed."""
+    faces = edges.faces(ci, cj)
+    region = bad.copy()
+    for _ in range(max(bad.shape) + 1):
+        fs, inv = np.unique(faces[region].reshape(-1, 4), axis=0, return_inverse=True)
+        worst = np.zeros(len(fs))
+        np.maximum.at(worst, inv.reshape(-1), err[region].reshape(-1))
+        wi, wj = fs[:, 1] - fs[:, 0], fs[:, 3] - fs[:, 2]
+        ok = (wi > 1) | (wj > 1)
+        if ok.any():
+            fs, wi, wj, worst = fs[ok], wi[ok], wj[ok], worst[ok]
+            take = np.argsort(-worst)[:max(1, int(math.ceil(fraction * len(fs))))]
+            for f, a, b in zip(fs[take], wi[take], wj[take]):
+                edges.split(f, 0 if (a >= b and a > 1) or b <= 1 else 1)
+            return True
+        grown = region.copy()  # dilate by one cell in each direction
+        grown[1:] |= region[:-1]
+        grown[:-1] |= region[1:]
+        grown[:, 1:] |= region[:, :-1]
+        grown[:, :-1] |= region[:, 1:]
+        if (grown == region).all():
+            return False
+        region = grown
+    return False
