@@ -56,5 +56,9 @@ class AnchorError(TSplineError, ValueError):
     """An anchor was asked for that the surface does not have (or not uniquely)."""
 
 
+class ParameterError(TSplineError, ValueError):
+    """An option of a function has a bad value (a negative budget, a ratio below 1, ...)."""
+
+
 class FitError(TSplineError, ValueError):
     """A fitting request is malformed (bad tolerance, rational reference, ...)."""
