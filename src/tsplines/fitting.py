@@ -34,12 +34,14 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import FitError, GeometryError, KnotError
+from .errors import FitError, GeometryError, InternalError, KnotError
+from .deviation import deviation_bound
 from .extraction import build_extraction
 from .surface import TSpline
 from .tmesh import TMesh
 
 _EPS = np.finfo(float).eps
+_CERTIFY = 1.3  # cell bounds up to this factor above tol are checked with deviation_bound
 
 
 # ------------------------------------------------------------------ the reference
@@ -211,11 +213,10 @@ def convex_hull_bound(a: TSpline, b: TSpline) -> float:
 
 
 def dense_deviation(a: TSpline, b: TSpline, *, per_cell: int = 6) -> float:
-    """Measured ``max |a(p) - b(p)|`` on a grid of ``per_cell`` points per Bézier cell
-    side of ``a`` (cell boundaries included)."""
-    mesh = a.tmesh
-    u = np.unique([float(k) for k in mesh.s_knots])
-    v = np.unique([float(k) for k in mesh.t_knots])
+    """Measured ``max |a(p) - b(p)|`` on a grid of ``per_cell`` points per side of every
+    cell of the common refinement of both surfaces' Bézier cells (boundaries included)."""
+    u = np.unique([float(k) for k in a.tmesh.s_knots] + [float(k) for k in b.tmesh.s_knots])
+    v = np.unique([float(k) for k in a.tmesh.t_knots] + [float(k) for k in b.tmesh.t_knots])
     f = np.linspace(0, 1, per_cell)
     su = np.unique(np.concatenate([u[:-1, None] + np.diff(u)[:, None] * f[None, :-1]]).ravel())
     sv = np.unique(np.concatenate([v[:-1, None] + np.diff(v)[:, None] * f[None, :-1]]).ravel())
@@ -364,9 +365,9 @@ def _check_tol(tol) -> float:
     return t
 
 
-def fit(data, y=None, z=None, *, tol: float, iterations: int = 6, max_rounds: int = 200,
+def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: int = 200,
         progress: Callable[[FitRound], None] | None = None, measure: bool = True,
-        fraction: float = 0.3) -> Fit:
+        fraction: float = 0.2) -> Fit:
     """Adaptive T-spline fit within ``tol`` (module docstring; ``docs/theory.md``).
 
     ``fit(x, y, z, tol=...)`` fits the interpolating bicubic B-spline of a height grid
@@ -406,12 +407,15 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 6, max_rounds: in
     surface, bound, rounds = _adaptive(reference, tol, iterations, max_rounds, progress,
                                        fraction)
     final = TSpline(surface.tmesh.without_empty_lines(), surface.control_points)
+    # the reported bound: the guaranteed deviation of the result from the reference
+    # (deviation_bound, with midpoint splitting), never above the fit's own cell bound
+    bound = min(bound, deviation_bound(reference, final).bound)
     dev = dense_deviation(reference, final) if measure else float("nan")
     return Fit(final, reference, bound, dev, tol, tuple(rounds))
 
 
 def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, progress,
-              fraction: float = 0.3, lawson_reach: float = 3.0):
+              fraction: float, lawson_reach: float = 3.0):
     cells = _Cells(reference)
     edges = _Edges(reference.tmesh.s_knots, reference.tmesh.t_knots)
     rounds: list[FitRound] = []
@@ -421,6 +425,9 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
         mesh = edges.make_analysis_suitable()
         si, ti = mesh.anchor_knot_indices
         E = build_extraction(mesh.s_knots, mesh.t_knots, si, ti).matrix
+        pou = float(np.abs(E.sum(axis=1) - 1).max())
+        if pou > 1e-9:  # AS meshes keep it; the convex hull bound needs it
+            raise InternalError(f"fitted mesh lost the partition of unity (by {pou:.3g})")
         # least squares keeps the error where the mesh is too coarse: it decides where to
         # refine; the minimax iterations only decide whether the mesh suffices
         coef, res, err = _fit_points(E, cells.target, cells.n_cells, 0)
@@ -428,10 +435,16 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
         bound = float(err.max()) + slack
         if bound > tol and iterations and bound <= lawson_reach * tol:
             c2, r2, e2 = _fit_points(E, cells.target, cells.n_cells, iterations)
-            if float(e2.max()) + _allowance(cells, c2) <= tol:
-                coef, res, err = c2, r2, e2
-                slack = _allowance(cells, coef)
-                bound = float(err.max()) + slack
+            b2 = float(e2.max()) + _allowance(cells, c2)
+            if tol < b2 <= _CERTIFY * tol:
+                # the 16 coefficients overestimate; the sharper bound (degree-elevated
+                # product, midpoint splits) may certify the fit
+                b2 = min(b2, deviation_bound(reference, TSpline(mesh, c2 + cells.offset),
+                                             ratio=1.02).bound)
+            if b2 <= tol:
+                coef, res, bound = c2, r2, b2
+                err = np.minimum(e2, b2)  # the cells are all within tol now
+                slack = 0.0
         bad = err + slack > tol
         rounds.append(FitRound(k, len(si), int(bad.sum()), bound, time.perf_counter() - t0))
         if progress is not None:
@@ -471,3 +484,36 @@ def _refine(edges: _Edges, cells: _Cells, ci, cj, bad: np.ndarray, err: np.ndarr
             return False
         region = grown
     return False
+
+
+# ------------------------------------------------------------------ re-fitting
+@dataclass(frozen=True)
+class Refit:
+    """Result of :func:`refit`: the surface, its bound before and after (the convex hull
+    bound against the reference), and whether the new control points were taken."""
+
+    surface: TSpline
+    bound_before: float
+    bound: float
+    improved: bool
+
+
+def refit(surface: TSpline, reference: TSpline, *, iterations: int = 10) -> Refit:
+    """Fit the control points of ``surface`` (its mesh kept) to ``reference`` again.
+
+    Both must be polynomial T-splines on the same global knot vectors (the same Bézier
+    cells, e.g. a removal result before its empty lines are dropped). The new points
+    minimise the largest Bernstein coefficient of the difference (least squares, then
+    Lawson reweighting); they are taken only when their guaranteed bound is smaller, so
+    re-fitting never increases the deviation bound.
+    """
+    before = convex_hull_bound(reference, surface)
+    cells = _Cells(reference)
+    mesh = surface.tmesh
+    E = build_extraction(mesh.s_knots, mesh.t_knots, *mesh.anchor_knot_indices).matrix
+    coef, _, err = _fit_points(E, cells.target, cells.n_cells, iterations)
+    after = float(err.max()) + _allowance(cells, coef)
+    if not after < before:
+        return Refit(surface, before, before, False)
+    new = surface.with_control_points(coef + cells.offset)
+    return Refit(new, before, after, True)
