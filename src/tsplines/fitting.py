@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -147,6 +147,8 @@ class Fit:
     max_deviation: float
     tol: float
     rounds: tuple[FitRound, ...]
+    #: the result before its empty index lines are dropped: in the reference's index space
+    full_surface: TSpline = field(default=None, repr=False, compare=False)
 
     @property
     def within_tol(self) -> bool:
@@ -411,7 +413,7 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
     # (deviation_bound, with midpoint splitting), never above the fit's own cell bound
     bound = min(bound, deviation_bound(reference, final).bound)
     dev = dense_deviation(reference, final) if measure else float("nan")
-    return Fit(final, reference, bound, dev, tol, tuple(rounds))
+    return Fit(final, reference, bound, dev, tol, tuple(rounds), surface)
 
 
 def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, progress,

@@ -118,10 +118,16 @@ class Simplification:
         Anchors that removals inserted on the way (in the input's index space).
     rounds : tuple of Round
     deviation_bound : float
-        Sum of the guaranteed bounds of all removals (0.0 when exact).
+        Exact mode: the sum of the guaranteed bounds of all removals (0.0 when exact).
+        With ``tol > 0``: the guaranteed deviation of the result from the input
+        (:func:`tsplines.deviation_bound`), ``<= tol``.
     max_deviation : float
         Measured maximum distance to the input at dense sample parameters.
     strategy : str
+    path : str
+        How the result was made: ``"exact"`` (exact removals only), ``"fit"`` (the
+        top-down fit of the input, :func:`tsplines.fit`) or ``"removal"`` (exact, then
+        approximate removals); see :func:`_simplify_within`.
     """
 
     surface: TSpline
@@ -131,6 +137,7 @@ class Simplification:
     deviation_bound: float
     max_deviation: float
     strategy: str
+    path: str = "exact"
 
 
 def _removable_points(mesh) -> list[tuple[int, int]]:
@@ -169,12 +176,15 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     ----------
     surface : TSpline
     tol : float or None, keyword-only
-        ``None``: exact (every removal exact up to round-off). A number ``> 0``: keep the
-        accumulated guaranteed deviation bound within ``tol`` (model units).
+        ``None``: exact (every removal exact up to round-off). A number ``> 0``: the
+        guaranteed deviation of the result from the input stays within ``tol`` (model
+        units); exact simplification runs first, then the fewest points of the
+        approximate paths are taken (:func:`_simplify_within`, docs/simplification.md).
     strategy : {"worklist", "sweep"}, keyword-only
         See the module docstring.
     progress : callable, keyword-only
-        Called with a :class:`Progress` after every removal check.
+        Called with a :class:`Progress` after every removal check (and after every
+        round of the fit, with ``round`` ``"fit k"``).
 
     Returns
     -------
@@ -183,6 +193,8 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     tol_v = _check_tol(tol)
     if strategy not in STRATEGIES:
         raise RemovalError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
+    if tol_v:  # tolerance mode: exact first, then approximately (_simplify_within)
+        return _simplify_within(surface, tol_v, strategy, progress)
     state = _State(surface, tol_v, progress)
     if strategy == "sweep":
         state.sweeps()
@@ -436,3 +448,88 @@ def _near_t_junction(mesh, r) -> bool:
     full_row = any(a == 0 and b == mesh.M for a, b in ws.row(j))
     full_col = any(a == 0 and b == mesh.N for a, b in ws.col(i))
     return not (full_row and full_col)
+
+
+# ------------------------------------------------------------------ tolerance mode
+def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> Simplification:
+    """``simplify(surface, tol=tol)`` for ``tol > 0`` (docs/simplification.md, "With a
+    tolerance").
+
+    1. Exact simplification, so that nothing exact mode removes is kept.
+    2. Polynomial input: the top-down fit (:func:`tsplines.fit`) of the exact result, in
+       the exact result's index space, within what is left of ``tol``; taken only when it
+       has fewer points and removes every anchor that exact mode removed (always so when
+       the exact result is a tensor grid: any mesh in its index space is a sub-mesh).
+    3. Otherwise (rational input, or the fit does not help): the removal worklist from
+       the exact result with the budget left (per-removal bounds).
+    4. ``deviation_bound`` is the guaranteed deviation of the result from the input
+       (:func:`tsplines.deviation_bound`), not a sum of per-step bounds; ``<= tol``.
+    """
+    from .deviation import deviation_bound
+    from .errors import FitError
+    from .fitting import fit
+    from .testing import max_deviation
+
+    exact = simplify(surface, strategy=strategy, progress=progress)
+    rounds = list(exact.rounds)
+    best_surface, best_path = exact.surface, "exact"
+    best_bound = deviation_bound(surface, exact.surface).bound
+    removed, added = exact.removed, exact.added
+    if best_bound < tol and not exact.surface.is_rational:
+        def report(r):
+            if progress is not None:
+                progress(Progress(f"fit {r.round}", r.round, len(surface) - r.control_points,
+                                  0, r.control_points))
+        t1 = time.perf_counter()
+        try:
+            f = fit(exact.surface, tol=tol - best_bound, progress=report, measure=False)
+        except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
+            f = None
+        if f is not None:
+            rounds.append(Round("fit", len(f.rounds), max(len(surface) - len(f.surface), 0),
+                                0, time.perf_counter() - t1))
+            if len(f.surface) < len(best_surface):
+                gone, new = _anchor_difference(surface, f.surface)
+                bound = min(best_bound + f.bound, deviation_bound(surface, f.surface).bound)
+                if bound <= tol and set(exact.removed) <= set(gone):
+                    best_surface, best_path, best_bound = f.surface, "fit", bound
+                    removed, added = gone, new
+    if best_path == "exact" and best_bound < tol:
+        t1 = time.perf_counter()
+        state = _State(exact.surface, tol - best_bound, progress)
+        state._round = "removal"
+        state.worklist()
+        final = state.surface
+        final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
+                                 final.weights)
+        rounds.extend(state.rounds)
+        if len(final) < len(best_surface):
+            bound = min(best_bound + state.bound, deviation_bound(surface, final).bound)
+            if bound <= tol:
+                best_surface, best_path, best_bound = final, "removal", bound
+                removed, added = _anchor_difference(surface, final)
+    measured, _ = max_deviation(surface, best_surface)
+    return Simplification(best_surface, tuple(removed), tuple(added), tuple(rounds),
+                          float(best_bound), float(measured), strategy, best_path)
+
+
+def _anchor_difference(before: TSpline, after: TSpline):
+    """Anchors of ``before`` whose knot values ``after`` lacks (as anchors of ``before``)
+    and anchors of ``after`` that ``before`` lacks (as anchors of ``after``), counted with
+    multiplicity (two anchors share values on a clamped boundary)."""
+    from collections import Counter
+    have = Counter(a.knots for a in after.anchors)
+    removed = []
+    for a in before.anchors:
+        if have[a.knots]:
+            have[a.knots] -= 1
+        else:
+            removed.append(a)
+    had = Counter(a.knots for a in before.anchors)
+    added = []
+    for a in after.anchors:
+        if had[a.knots]:
+            had[a.knots] -= 1
+        else:
+            added.append(a)
+    return removed, added
