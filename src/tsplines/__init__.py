@@ -15,6 +15,8 @@ from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, re
                       remove_many)
 from .deviation import DeviationBound, deviation_bound
 from .simplify import Progress, Round, Simplification, simplify  # noqa: E402  (rebinds the name)
+from .errors import FitError
+from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
 
 __version__ = "0.1.0"
 
@@ -27,5 +29,6 @@ __all__ = [
     "Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove", "remove_many",
     "DeviationBound", "deviation_bound",
     "Progress", "Round", "Simplification", "simplify", "plot",
+    "FitError", "Fit", "FitRound", "Refit", "fit", "interpolate_grid", "refit",
 ]
 from .plotting import plot  # noqa: E402  (matplotlib is imported only when plot() runs)

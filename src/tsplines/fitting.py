@@ -108,7 +108,7 @@ def interpolate_grid(x, y, z) -> TSpline:
     cp = np.empty((len(x), len(y), 3))
     cp[:, :, 0] = gx[:, None]
     cp[:, :, 1] = gy[None, :]
-    cp[:, :, 2] = sy.c
+    cp[:, :, 2] = sy.c.T  # BSpline keeps the interpolation axis first in c
     return TSpline.from_bspline(tx, ty, cp)
 
 
