@@ -16,8 +16,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import tsplines
+import tsplines.testing as tt
 from removal_cases import single_blas_thread
 from tsplines import RefinementError, RemovalError, insert, insert_knot_line
 from tsplines.testing import (max_relative_deviation, random_bspline, random_knot_vector,
@@ -82,9 +85,13 @@ def check_result(surface, res, strategy, *, tol=None):
     assert all(r.checked >= 0 and r.removed >= 0 and r.added >= 0 and r.seconds >= 0
                for r in res.rounds)
     names = [r.name for r in res.rounds]
+    rounds = res.rounds
+    if getattr(res, "path", "exact") != "exact":  # tolerance mode: exact rounds, then one
+        assert names[-1] == res.path
+        names, rounds = names[:-1], rounds[:-1]
     if strategy == "sweep":
         assert names == [f"sweep {k}" for k in range(1, len(names) + 1)]
-        assert res.rounds[-1].removed == 0 and all(r.removed > 0 for r in res.rounds[:-1])
+        assert rounds[-1].removed == 0 and all(r.removed > 0 for r in rounds[:-1])
     else:  # the skeleton and whole-line rounds, then worklist and group phases in turn
         head = names[:2] if names[:2] == ["skeleton", "lines"] else []
         k = (len(names) - len(head)) // 2
@@ -195,7 +202,7 @@ def test_tolerance_bound_holds(seed, strategy):
     """Inserted points moved by ~1e-6: exact simplification keeps them, ``tol = 1e-4``
     removes more (the default strategy: back to the B-spline's mesh); the measured
     deviation stays within the reported bound and the bound within tol. A tiny tol
-    removes no more than the exact run."""
+    removes at least what the exact run removes, within its bound."""
     b, s = refined_case(seed, k=3)
     rng = np.random.default_rng(100 + seed)
     new = inserted_positions(b, s)
@@ -206,11 +213,12 @@ def test_tolerance_bound_holds(seed, strategy):
     exact = run(moved, strategy)
     tight = run(moved, strategy, tol=1e-9)
     loose = run(moved, strategy, tol=1e-4)
-    assert len(tight.surface) == len(exact.surface)
+    # tolerance mode runs exact mode first: never more points, a tiny bound
+    assert len(tight.surface) <= len(exact.surface) and tight.deviation_bound <= 1e-9
     assert len(loose.surface) < len(exact.surface)
     assert 1e-7 < loose.deviation_bound <= 1e-4
-    if strategy == "worklist":
-        assert loose.surface.tmesh == b.tmesh
+    if strategy == "worklist":  # as few points as the B-spline's mesh (exact first, then
+        assert len(loose.surface) <= len(b)  # approximately: not always the same mesh)
 
 
 # ---------------------------------------------------------------------- 3. knot lines
@@ -498,3 +506,61 @@ def test_no_stray_frame_edges_after_groups():
     points[[a.knots for a in s.anchors].index((F(2), F(5, 2)))] += 0.1
     res = run(s.with_control_points(points), "worklist")
     assert stray_frame_edges(res.surface.tmesh) == []
+
+
+# ---------------------------------------------------------------------- 8. tolerance mode
+def _spread(surface):
+    cp = surface.control_points
+    return float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)))
+
+
+def _check_superset(surface, exact, res, tol):
+    """Tolerance mode keeps nothing that exact mode removed, has at most as many points,
+    and its bound is guaranteed (above the dense measurement) and within tol."""
+    assert set(exact.removed) <= set(res.removed)
+    assert len(res.surface) <= len(exact.surface)
+    gone = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
+    assert not gone & {a.knots for a in res.surface.anchors}
+    measured, _ = tt.max_deviation(surface, res.surface)
+    assert measured <= res.deviation_bound <= tol
+    assert res.max_deviation <= res.deviation_bound
+
+
+@pytest.mark.parametrize("name", ["tensor_grid", "rational"])
+def test_tolerance_superset_of_exact_on_examples(name):
+    surface = tsplines.io.example(name)
+    exact = run(surface, "worklist")
+    tol = 1e-3 * _spread(surface)
+    res = run(surface, "worklist", tol=tol)
+    _check_superset(surface, exact, res, tol)
+    if name == "tensor_grid":  # polynomial: the fit of the exact result is taken
+        assert res.path == "fit" and len(res.surface) < len(exact.surface)
+
+
+@settings(max_examples=4)
+@given(seed=st.integers(0, 10 ** 6), rational=st.booleans(),
+       rel=st.sampled_from([1e-3, 3e-2]))
+def test_tolerance_superset_of_exact_random(seed, rational, rel):
+    _, s = refined_case(seed, k=2, rational=rational)
+    rng = np.random.default_rng(seed)
+    s = s.with_control_points(s.control_points + 1e-3 * rng.normal(size=s.control_points.shape))
+    exact = run(s, "worklist")
+    tol = rel * _spread(s)
+    res = run(s, "worklist", tol=tol)
+    _check_superset(s, exact, res, tol)
+
+
+def test_tolerance_mode_fits_a_height_grid():
+    """The interpolating spline of a 12 x 12 grid: nothing is exactly removable, the fit
+    path takes most points away within the guaranteed bound."""
+    x = np.linspace(-3, 3, 12)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    z = np.sin(X) * np.cos(0.7 * Y)
+    ref = tsplines.interpolate_grid(x, x, (z - z.min()) / (z.max() - z.min()))
+    seen = []
+    res = run(ref, "worklist", tol=1e-2)
+    assert res.path == "fit" and len(res.surface) < len(ref) // 2
+    assert res.max_deviation <= res.deviation_bound <= 1e-2
+    assert res.deviation_bound <= 2 * res.max_deviation  # tight
+    tsplines.simplify(ref, tol=1e-2, progress=seen.append)
+    assert any(p.round.startswith("fit") for p in seen)

@@ -168,7 +168,7 @@ class _Cells:
         ext = build_extraction(mesh.s_knots, mesh.t_knots, *mesh.anchor_knot_indices)
         h = ext.matrix @ reference.homogeneous_control_points
         w = h[:, -1]
-        if reference.is_rational or np.abs(w - 1).max() > 1e-12:
+        if np.abs(w - 1).max() > 1e-12:  # weights 1 up to round-off are polynomial
             raise FitError("fit needs a polynomial reference (unit weights and partition of "
                            f"unity); the weights' Bézier coefficients deviate from 1 by up to "
                            f"{float(np.abs(w - 1).max()):.3g}")
@@ -207,7 +207,7 @@ def convex_hull_bound(a: TSpline, b: TSpline) -> float:
     cells = _Cells(a)
     ext = build_extraction(b.tmesh.s_knots, b.tmesh.t_knots, *b.tmesh.anchor_knot_indices)
     hb = ext.matrix @ b.homogeneous_control_points
-    if b.is_rational or np.abs(hb[:, -1] - 1).max() > 1e-12:
+    if np.abs(hb[:, -1] - 1).max() > 1e-12:
         raise FitError("convex_hull_bound needs polynomial surfaces")
     coef = hb[:, :-1] - cells.offset
     res = coef - cells.target

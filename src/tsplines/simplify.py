@@ -62,7 +62,7 @@ input) is reported beside it.
 from __future__ import annotations
 
 import time
-from collections import deque
+from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
@@ -458,12 +458,17 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> S
     1. Exact simplification, so that nothing exact mode removes is kept.
     2. Polynomial input: the top-down fit (:func:`tsplines.fit`) of the exact result, in
        the exact result's index space, within what is left of ``tol``; taken only when it
-       has fewer points and removes every anchor that exact mode removed (always so when
-       the exact result is a tensor grid: any mesh in its index space is a sub-mesh).
+       has fewer points and none of the anchors that exact mode removed comes back
+       (always so when the exact result is a tensor grid: every mesh in its index space
+       is a sub-mesh, whose vertices are vertices of the grid).
     3. Otherwise (rational input, or the fit does not help): the removal worklist from
        the exact result with the budget left (per-removal bounds).
     4. ``deviation_bound`` is the guaranteed deviation of the result from the input
        (:func:`tsplines.deviation_bound`), not a sum of per-step bounds; ``<= tol``.
+
+    The result's ``removed`` and ``added`` are the exact run's, followed by what the
+    approximate path took away from the exact result and added to it (as anchors of the
+    input's index space); its rounds are the exact run's plus one round for that path.
     """
     from .deviation import deviation_bound
     from .errors import FitError
@@ -471,11 +476,10 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> S
     from .testing import max_deviation
 
     exact = simplify(surface, strategy=strategy, progress=progress)
-    rounds = list(exact.rounds)
-    best_surface, best_path = exact.surface, "exact"
+    best, best_path = exact.surface, "exact"
     best_bound = deviation_bound(surface, exact.surface).bound
-    removed, added = exact.removed, exact.added
-    if best_bound < tol and not exact.surface.is_rational:
+    extra: tuple = ()
+    if best_bound < tol and np.abs(exact.surface.weights - 1).max() <= 1e-12:
         def report(r):
             if progress is not None:
                 progress(Progress(f"fit {r.round}", r.round, len(surface) - r.control_points,
@@ -485,15 +489,12 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> S
             f = fit(exact.surface, tol=tol - best_bound, progress=report, measure=False)
         except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
             f = None
-        if f is not None:
-            rounds.append(Round("fit", len(f.rounds), max(len(surface) - len(f.surface), 0),
-                                0, time.perf_counter() - t1))
-            if len(f.surface) < len(best_surface):
-                gone, new = _anchor_difference(surface, f.surface)
-                bound = min(best_bound + f.bound, deviation_bound(surface, f.surface).bound)
-                if bound <= tol and set(exact.removed) <= set(gone):
-                    best_surface, best_path, best_bound = f.surface, "fit", bound
-                    removed, added = gone, new
+        if f is not None and len(f.surface) < len(best):
+            bound = min(best_bound + f.bound, deviation_bound(surface, f.surface).bound)
+            gone = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
+            if bound <= tol and not gone & {a.knots for a in f.surface.anchors}:
+                best, best_path, best_bound = f.surface, "fit", bound
+                extra = (len(f.rounds), time.perf_counter() - t1)
     if best_path == "exact" and best_bound < tol:
         t1 = time.perf_counter()
         state = _State(exact.surface, tol - best_bound, progress)
@@ -502,34 +503,55 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> S
         final = state.surface
         final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
                                  final.weights)
-        rounds.extend(state.rounds)
-        if len(final) < len(best_surface):
+        if len(final) < len(best):
             bound = min(best_bound + state.bound, deviation_bound(surface, final).bound)
             if bound <= tol:
-                best_surface, best_path, best_bound = final, "removal", bound
-                removed, added = _anchor_difference(surface, final)
-    measured, _ = max_deviation(surface, best_surface)
-    return Simplification(best_surface, tuple(removed), tuple(added), tuple(rounds),
+                best, best_path, best_bound = final, "removal", bound
+                extra = (state._checked, time.perf_counter() - t1)
+    removed, added, rounds = list(exact.removed), list(exact.added), list(exact.rounds)
+    if best_path != "exact":
+        gone, new = _continued(surface, exact, best)
+        removed += gone
+        added += new
+        rounds.append(Round(best_path, extra[0], len(gone), len(new), extra[1]))
+    measured, _ = max_deviation(surface, best)
+    return Simplification(best, tuple(removed), tuple(added), tuple(rounds),
                           float(best_bound), float(measured), strategy, best_path)
 
 
-def _anchor_difference(before: TSpline, after: TSpline):
-    """Anchors of ``before`` whose knot values ``after`` lacks (as anchors of ``before``)
-    and anchors of ``after`` that ``before`` lacks (as anchors of ``after``), counted with
-    multiplicity (two anchors share values on a clamped boundary)."""
-    from collections import Counter
-    have = Counter(a.knots for a in after.anchors)
-    removed = []
-    for a in before.anchors:
-        if have[a.knots]:
-            have[a.knots] -= 1
+def _continued(surface: TSpline, exact: Simplification, final: TSpline):
+    """Anchors of ``exact.surface`` that ``final`` lacks and anchors of ``final`` that
+    ``exact.surface`` lacks, both as anchors of the input's index space (compared by knot
+    values, with multiplicity: two anchors share values on a clamped boundary)."""
+    # the exact result's anchors in the input's index space: input - removed + added
+    pool: dict = {}
+    left = Counter(exact.removed)
+    for a in list(surface.anchors) + list(exact.added):
+        if left[a]:
+            left[a] -= 1
         else:
-            removed.append(a)
-    had = Counter(a.knots for a in before.anchors)
-    added = []
-    for a in after.anchors:
+            pool.setdefault(a.knots, []).append(a)
+    have = Counter(a.knots for a in final.anchors)
+    gone = []
+    for key, items in pool.items():
+        surplus = len(items) - have[key]
+        if surplus > 0:
+            gone.extend(items[-surplus:])
+    had = Counter({k: len(v) for k, v in pool.items()})
+    new = []
+    for a in final.anchors:
         if had[a.knots]:
             had[a.knots] -= 1
         else:
-            added.append(a)
-    return removed, added
+            new.append(_in_index_space(a, final.tmesh, surface.tmesh))
+    return gone, new
+
+
+def _in_index_space(a: Anchor, mesh, target) -> Anchor:
+    """``a`` (an anchor of ``mesh``) in the index space of ``target``, whose knot vectors
+    hold every knot value of ``mesh``: the same offset among equal values."""
+    from bisect import bisect_left
+    (i, j), (s, t) = a
+    i2 = bisect_left(target.s_knots, s) + (i - bisect_left(mesh.s_knots, s))
+    j2 = bisect_left(target.t_knots, t) + (j - bisect_left(mesh.t_knots, t))
+    return Anchor((i2, j2), (s, t))
