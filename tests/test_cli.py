@@ -682,6 +682,7 @@ def command_args(name, src, out_dir):
         "insert": ["insert", src, "3/2", "1", "-o", out_dir / "out.json"],
         "remove": ["remove", src, "--anchor", "5,4", "-o", out_dir / "out.json"],
         "simplify": ["simplify", src, "--strategy", "sweep", "-o", out_dir / "out.json"],
+        "fit": ["fit", src, "--tol", "0.1", "-o", out_dir / "out.json"],
         "plot": ["plot", src, "-o", out_dir / "out.png"],
         "export": ["export", src, "-o", out_dir / "out.obj"],
         "convert": ["convert", src, out_dir / "out.json"],

@@ -208,3 +208,32 @@ def test_refit_never_increases_the_bound():
     same = refit(f.reference, f.reference)
     assert same.bound <= same.bound_before
     assert dense_deviation(f.reference, same.surface) <= 1e-12 * spread(f.reference)
+
+
+# ---------------------------------------------------------------- command line
+def test_cli_fit_grid_and_surface(tmp_path, capsys):
+    import json
+
+    from tsplines.cli import main
+    x, y, z = grid(12)
+    np.savez(tmp_path / "h.npz", x=x, y=y, z=z)
+    code = main(["fit", str(tmp_path / "h.npz"), "--tol", "0.01", "-o", str(tmp_path / "f.json"),
+                 "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["within_tol"] and out["control_points_reference"] == 144
+    assert out["max_deviation"] <= out["bound"] <= 0.01
+    fitted = tsplines.read(tmp_path / "f.json")
+    assert len(fitted) == out["control_points"] < 144
+    ref = interpolate_grid(x, y, z)
+    assert max_deviation(ref, fitted)[0] <= out["bound"]
+    tsplines.write(ref, tmp_path / "ref.json")
+    code = main(["fit", str(tmp_path / "ref.json"), "--tol", "0.01", "-o",
+                 str(tmp_path / "g.json")])
+    text = capsys.readouterr().out
+    assert code == 0 and "deviation bound" in text and "measured maximum" in text
+    np.savez(tmp_path / "bad.npz", x=x, y=y)
+    code = main(["fit", str(tmp_path / "bad.npz"), "--tol", "0.01", "-o", str(tmp_path / "b.json")])
+    err = capsys.readouterr().err
+    assert code == 2 and "missing z" in err and not (tmp_path / "b.json").exists()
+    code = main(["fit", str(tmp_path / "h.npz"), "--tol", "-1", "-o", str(tmp_path / "b.json")])
+    assert code == 2 and "tol" in capsys.readouterr().err

@@ -15,7 +15,8 @@ import sys
 
 __all__ = ["COMMANDS", "build", "entry_point", "main"]
 
-COMMANDS = ("info", "evaluate", "insert", "remove", "simplify", "plot", "export", "convert")
+COMMANDS = ("info", "evaluate", "insert", "remove", "simplify", "fit", "plot", "export",
+            "convert")
 
 INSTALL_HINT = "tsplines: the command line tool needs click and rich: pip install 'tsplines[cli]'"
 

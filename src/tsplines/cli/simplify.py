@@ -68,8 +68,10 @@ def _map_added(added, final):
 Two strategies: 'worklist' (default) checks every control point once, re-checks the
 neighbours of every removal and then tries groups of points along edge lines (it
 removes what knot insertion added); 'sweep' is the paper's repeated sweep over all
-points. Without --tol every removal is exact up to round-off; with --tol the sum of the
-guaranteed deviation bounds stays within TOL (model units).
+points. Without --tol every removal is exact up to round-off. With --tol the exact run
+comes first, then the fewest points within TOL (model units) of the top-down fit
+(polynomial surfaces) or of further approximate removals; the guaranteed deviation
+bound of the result from the input is at most TOL.
 
 A progress bar is shown on stderr when it is a terminal (not with --quiet; force it
 with --progress). At the end a table lists every round. --plot writes a before/after
@@ -82,7 +84,7 @@ Examples:
 """)
 @click.argument("file", type=click.Path())
 @click.option("--tol", type=click.FloatRange(min=0.0), default=None, metavar="TOL",
-              help="Allowed total deviation bound (default: exact).")
+              help="Allowed deviation from the input, guaranteed (default: exact).")
 @click.option("--strategy", type=click.Choice(["worklist", "sweep"]), default="worklist",
               show_default=True)
 @click.option("-o", "--output", type=click.Path(), help="Output file (.json).")
@@ -138,6 +140,7 @@ def command(file, tol, strategy, output, plot_path, plot_space, quiet, show_prog
     if as_json:
         emit_json({
             "file": file, "output": output, "plot": plot_path, "strategy": result.strategy,
+            "path": result.path,
             "tol": tol, "control_points_before": len(surface), "control_points_after": len(final),
             "removed": [anchor_json(a) for a in result.removed],
             "added": [anchor_json(a) for a in result.added],
@@ -150,7 +153,7 @@ def command(file, tol, strategy, output, plot_path, plot_space, quiet, show_prog
     if not quiet:
         _round_table(result.rounds)
     click.echo(f"{len(surface)} -> {len(final)} control points: removed {len(result.removed)}, "
-               f"added {len(result.added)} ({result.strategy}, {seconds:.2f} s)")
+               f"added {len(result.added)} ({result.strategy}, {result.path}, {seconds:.2f} s)")
     click.echo(f"deviation bound {fmt_float(result.deviation_bound)}, measured maximum "
                f"deviation {fmt_float(result.max_deviation)}")
     click.echo(f"wrote {output}" + (f" and {plot_path}" if plot_path else ""))
