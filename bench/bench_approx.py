@@ -7,8 +7,9 @@ Data (heights normalised to [0, 1] on the grid, x and y on [0, 1]):
 * ``franke``: Franke's function (R. Franke 1979, the standard smooth test surface for
   scattered-data and spline fitting) on [0, 1]^2, our smooth analytic surface;
 * ``terrain``: matplotlib's sample DEM ``jacksboro_fault_dem.npz`` (344 x 403 int16
-  elevations), the top-left 340 x 340 block, subsampled at rows and columns
-  ``round(linspace(0, 339, n))`` (no averaging, reproducible).
+  elevations, 1 m steps, 840 m range), the top-left 340 x 340 block, resampled to n x n
+  by area means over the blocks between ``round(linspace(0, 340, n + 1))`` (reproducible).
+  Rough at these resolutions: no method gets far below the grid's own count here.
 
 Grids n x n with n in 30, 60, 100 (``--sizes``); tol 1e-2 and 1e-3 of the height range
 (``--tols``; the heights span exactly [0, 1], so tol is absolute).
@@ -76,6 +77,7 @@ SIZES = (30, 60, 100)
 TOLS = (1e-2, 1e-3)
 OVERSAMPLE = 8   # measurement samples per grid cell and direction
 FIT_SAMPLES = 4  # samples per grid cell of the reference for the LSQ and THB fits
+THB_FIT_POINTS = 250_000  # above, THB fits the FIT_SAMPLES grid instead
 TERRAIN_BLOCK = 340
 
 
@@ -111,8 +113,11 @@ def height_grid(name: str, n: int):
         X, Y = np.meshgrid(x, y, indexing="ij")
         z = franke(X, Y)
     elif name == "terrain":
-        idx = np.round(np.linspace(0, TERRAIN_BLOCK - 1, n)).astype(int)
-        z = terrain_block()[np.ix_(idx, idx)]
+        # area means over n x n blocks (anti-aliased, and the 1 m steps averaged out)
+        e = np.round(np.linspace(0, TERRAIN_BLOCK, n + 1)).astype(int)
+        dem = terrain_block()
+        z = np.add.reduceat(np.add.reduceat(dem, e[:-1], axis=0), e[:-1], axis=1)
+        z = z / np.outer(np.diff(e), np.diff(e))
     else:
         raise SystemExit(f"unknown data {name!r}; choose from {DATA}")
     z = (z - z.min()) / (z.max() - z.min())
@@ -333,12 +338,18 @@ def run_thb(ref: Reference, tol: float, iterations: int = 12, e0: int = 4):
     thb = gs.hsplines.gsTHBSplineBasis2(tb)
     U, V = np.meshgrid(ref.u, ref.v, indexing="ij")
     meas_pts = np.vstack([U.ravel(), V.ravel()])
-    # fitted to the reference on the measurement grid itself (in the peer's favour; a
-    # coarser sample leaves fine elements without data and gsFitting without a result)
-    fit_pts, fit_z = meas_pts, ref.zd.ravel()[None, :]
-    # elements at least 2 measurement spacings wide; our record of the level of every
-    # finest cell (the refinement we asked for)
-    maxlev = max(1, int(math.log2(OVERSAMPLE * (len(ref.x) - 1) / 2 / e0)))
+    # fitted to the reference on the measurement grid itself (in the peer's favour) up to
+    # THB_FIT_POINTS points, else on the FIT_SAMPLES grid (gsFitting's time grows with the
+    # points); elements at least 2 fitting spacings wide (finer ones would have too few
+    # samples and gsFitting no result)
+    if meas_pts.shape[1] <= THB_FIT_POINTS:
+        fit_pts, fit_z, per_cell = meas_pts, ref.zd.ravel()[None, :], OVERSAMPLE
+    else:
+        FU, FV = np.meshgrid(ref.fu, ref.fv, indexing="ij")
+        fit_pts, fit_z = np.vstack([FU.ravel(), FV.ravel()]), ref.fz.ravel()[None, :]
+        per_cell = FIT_SAMPLES
+    maxlev = max(1, int(math.log2(per_cell * (len(ref.x) - 1) / 2 / e0)))
+    # our record of the level of every finest cell (the refinement we asked for)
     fine = e0 * 2 ** maxlev
     level = np.zeros((fine, fine), dtype=np.int8)
     history = []
@@ -380,7 +391,7 @@ def run_thb(ref: Reference, tol: float, iterations: int = 12, e0: int = 4):
             np.maximum(blk, lv + 1, out=blk)
         thb.refineElements(boxes)
     return {"control_points": history[-1][0], "measured": dev, "bound": None,
-            "note": f"{len(history) - 1} refinements; sizes "
+            "note": f"{per_cell}/cell, {len(history) - 1} refinements; sizes "
                     + ",".join(str(s) for s, _ in history)}
 
 
@@ -492,8 +503,8 @@ def main(argv=None) -> int:
           "| met tol? | seconds | note |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     rows, summaries = [], []
-    for name in data:
-        for n in sizes:
+    for n in sizes:
+        for name in data:
             for tol in tols:
                 summaries.append(run_case(name, n, tol, args.limit, args.thb_iterations, rows,
                                           args.methods))
