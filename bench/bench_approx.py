@@ -77,7 +77,7 @@ SIZES = (30, 60, 100)
 TOLS = (1e-2, 1e-3)
 OVERSAMPLE = 8   # measurement samples per grid cell and direction
 FIT_SAMPLES = 4  # samples per grid cell of the reference for the LSQ and THB fits
-THB_FIT_POINTS = 250_000  # above, THB fits the FIT_SAMPLES grid instead
+ADAPTIVE_FIT_POINTS = 250_000  # above, THB and LR fit the FIT_SAMPLES grid instead
 TERRAIN_BLOCK = 340
 
 
@@ -339,10 +339,10 @@ def run_thb(ref: Reference, tol: float, iterations: int = 12, e0: int = 4):
     U, V = np.meshgrid(ref.u, ref.v, indexing="ij")
     meas_pts = np.vstack([U.ravel(), V.ravel()])
     # fitted to the reference on the measurement grid itself (in the peer's favour) up to
-    # THB_FIT_POINTS points, else on the FIT_SAMPLES grid (gsFitting's time grows with the
+    # ADAPTIVE_FIT_POINTS points, else on the FIT_SAMPLES grid (gsFitting's time grows with the
     # points); elements at least 2 fitting spacings wide (finer ones would have too few
     # samples and gsFitting no result)
-    if meas_pts.shape[1] <= THB_FIT_POINTS:
+    if meas_pts.shape[1] <= ADAPTIVE_FIT_POINTS:
         fit_pts, fit_z, per_cell = meas_pts, ref.zd.ravel()[None, :], OVERSAMPLE
     else:
         FU, FV = np.meshgrid(ref.fu, ref.fv, indexing="ij")
@@ -395,9 +395,95 @@ def run_thb(ref: Reference, tol: float, iterations: int = 12, e0: int = 4):
                     + ",".join(str(s) for s, _ in history)}
 
 
-def lr_note() -> str:
-    return ("not run: the lrspline bindings (1.15.1) expose refinement and evaluation but no "
-            "least-squares fitting; an LR fit would be our own solver on its basis")
+def _lr_matrix(funcs, weights, u, v):
+    """Sparse values of LR B-splines (local knot vectors ``funcs[k] = (ku, kv)``, scaling
+    weights) on the tensor grid u x v (row ``i * len(v) + j``); at a support's right end
+    on the domain's end the left limit is taken (as everywhere in a clamped spline)."""
+    import scipy.sparse as sp
+    rows, cols, vals = [], [], []
+    nv = len(v)
+    for k, ((ku, kv), g) in enumerate(zip(funcs, weights)):
+        vals_uv = []
+        for knots, x in ((ku, u), (kv, v)):
+            i0 = np.searchsorted(x, knots[0], side="left")
+            i1 = np.searchsorted(x, knots[-1], side="right")
+            xs = x[i0:i1]
+            b = BSpline.basis_element(knots, extrapolate=False)
+            val = b(np.minimum(xs, np.nextafter(knots[-1], -np.inf)))
+            vals_uv.append((i0, np.nan_to_num(val)))
+        (iu, bu), (iv, bv) = vals_uv
+        blk = g * np.outer(bu, bv)
+        r = (iu + np.arange(len(bu)))[:, None] * nv + (iv + np.arange(len(bv)))[None, :]
+        nz = blk != 0
+        rows.append(r[nz])
+        cols.append(np.full(int(nz.sum()), k))
+        vals.append(blk[nz])
+    return sp.csr_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                        shape=(len(u) * nv, len(funcs)))
+
+
+def run_lr(ref: Reference, tol: float, iterations: int = 12, e0: int = 4):
+    """Adaptive LR B-spline fit: lrspline gives the mesh, its refinement (marked elements,
+    the library's default strategy) and the evaluation; the least squares are ours (the
+    bindings have no fitting), checked against lrspline's own evaluation."""
+    import scipy.sparse.linalg as spla
+    import lrspline
+    kv = [0.0] * 3 + list(np.linspace(0.0, 1.0, e0 + 1)) + [1.0] * 3
+    lr = lrspline.LRSplineSurface(e0 + 3, e0 + 3, 4, 4, kv, kv)
+    n = len(ref.x)
+    if len(ref.u) * len(ref.v) <= ADAPTIVE_FIT_POINTS:
+        fu, fv, fz, per_cell = ref.u, ref.v, ref.zd, OVERSAMPLE
+    else:
+        fu, fv, fz, per_cell = ref.fu, ref.fv, ref.fz, FIT_SAMPLES
+    min_width = 2.0 / (per_cell * (n - 1))  # elements at least 2 fitting spacings wide
+    rng = np.random.default_rng(0)
+    history, dev, agree = [], None, 0.0
+    for it in range(iterations + 1):
+        basis = list(lr.basis)
+        funcs = [(np.asarray(b[0], float), np.asarray(b[1], float)) for b in basis]
+        # LR B-splines carry a scaling weight (partition of unity): read it off lrspline
+        weights = []
+        for b, (ku, kv_) in zip(basis, funcs):
+            um, vm = 0.5 * (ku[0] + ku[4]), 0.5 * (kv_[0] + kv_[4])  # inside the support
+            plain = (BSpline.basis_element(ku, extrapolate=False)(um)
+                     * BSpline.basis_element(kv_, extrapolate=False)(vm))
+            weights.append(b.w.evaluate(um, vm, True, True) / plain)
+        a = _lr_matrix(funcs, weights, fu, fv)
+        ata = (a.T @ a).tocsc()
+        coef = spla.spsolve(ata, a.T @ fz.ravel())
+        if not np.all(np.isfinite(coef)):
+            return {"control_points": None, "measured": None, "bound": None,
+                    "note": f"singular least squares at {len(basis)} functions"}
+        lr.controlpoints = coef[:, None]
+        zd = (_lr_matrix(funcs, weights, ref.u, ref.v) @ coef).reshape(ref.zd.shape)
+        # our evaluation against lrspline's at random measurement points
+        iu = rng.integers(0, len(ref.u), 200)
+        iv = rng.integers(0, len(ref.v), 200)
+        theirs = np.array([lr.evaluate(ref.u[i], ref.v[j])[0] for i, j in zip(iu, iv)])
+        agree = max(agree, float(np.abs(theirs - zd[iu, iv]).max()))
+        dev = ref.measure(ref.height_points(zd))
+        history.append((len(basis), dev))
+        if dev <= tol or it == iterations:
+            break
+        err = np.abs(zd - ref.zd)
+        marked = []
+        for el in lr.elements:
+            (u0, v0), (u1, v1) = el.start(), el.end()
+            if min(u1 - u0, v1 - v0) < 2 * min_width:
+                continue
+            i0, i1 = np.searchsorted(ref.u, [u0, u1])
+            j0, j1 = np.searchsorted(ref.v, [v0, v1])
+            if err[i0:i1 + 1, j0:j1 + 1].max() > tol:
+                marked.append(el)
+        if not marked:
+            break
+        lr.refine(marked)
+    if agree > 1e-9:
+        raise RuntimeError(f"our LR evaluation disagrees with lrspline's by {agree:.3g}")
+    return {"control_points": history[-1][0], "measured": dev, "bound": None,
+            "note": f"{per_cell}/cell, {len(history) - 1} refinements; sizes "
+                    + ",".join(str(s) for s, _ in history)
+                    + f"; vs lrspline eval {agree:.1e}"}
 
 
 METHODS = (
@@ -406,10 +492,19 @@ METHODS = (
     ("FITPACK smoothing", run_fitpack, False),
     ("uniform LSQ", run_lsq, False),
     ("THB (G+Smo)", run_thb, False),
+    ("LR B-splines (lrspline)", run_lr, False),
 )
 
 
 # ---------------------------------------------------------------------- driver
+def _version(dist: str):
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return None
+
+
 def fmt(x, spec=".3g"):
     return "n/a" if x is None else format(x, spec)
 
@@ -432,7 +527,7 @@ def run_case(name, n, tol, limit, thb_iterations, rows, methods=None):
             r = {"control_points": None, "measured": None, "bound": None,
                  "note": "n/a: tsplines has no fit", "seconds": None}
         else:
-            kw = {"iterations": thb_iterations} if fn is run_thb else {}
+            kw = {"iterations": thb_iterations} if fn in (run_thb, run_lr) else {}
             try:
                 secs, r = limited(lambda: fn(ref, tol, **kw), limit)
             except ImportError as exc:
@@ -495,10 +590,12 @@ def main(argv=None) -> int:
     t0 = begin("approx", args)
     cmd = " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv])
     print(f"# command: {cmd}")
-    print(f"# tsplines.fit available: {hasattr(tsplines, 'fit')}; LR B-splines: {lr_note()}")
+    print(f"# tsplines.fit available: {hasattr(tsplines, 'fit')}; peers: "
+          + ", ".join(f"{m} {_version(m)}" for m in ("pygismo", "lrspline")))
     emit({"bench": "approx", "record": "setup", "command": cmd, "sizes": sizes, "tols": tols,
           "data": data, "oversample": OVERSAMPLE, "fit_samples": FIT_SAMPLES,
-          "limit": args.limit, "has_fit": hasattr(tsplines, "fit"), "lrspline": lr_note()})
+          "limit": args.limit, "has_fit": hasattr(tsplines, "fit"),
+          "pygismo": _version("pygismo"), "lrspline": _version("lrspline")})
     print("\n| data | grid | tol | method | control points | measured max | bound (tsplines) "
           "| met tol? | seconds | note |")
     print("|---|---|---|---|---|---|---|---|---|---|")
