@@ -2,8 +2,9 @@
 
 Usage: ``.venv/bin/python bench/run_all.py [--quick] [--json FILE]``. ``--quick`` runs small
 sizes only (a smoke test of the scripts, not a measurement); ``--json FILE`` also appends
-every benchmark's machine-readable records to FILE. The output of each script ends with
-its records as JSON lines. Exits non-zero if a benchmark fails.
+every benchmark's machine-readable records to FILE. ``bench_approx.py`` (issue 12's
+approximation benchmark against the fitting libraries) is not in ``--quick``. The output
+of each script ends with its records as JSON lines. Exits non-zero if a benchmark fails.
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BENCHMARKS = ("bench_evaluate.py", "bench_inference.py", "bench_insert.py", "bench_remove.py",
-              "bench_recovery.py", "bench_scale.py")
+              "bench_recovery.py", "bench_scale.py", "bench_approx.py")
+# not in the --quick smoke run: minutes even at their smallest size
+NOT_QUICK = ("bench_approx.py",)
 
 
 def main(argv=None) -> int:
@@ -28,6 +31,9 @@ def main(argv=None) -> int:
     failed = []
     t0 = time.perf_counter()
     for name in BENCHMARKS:
+        if args.quick and name in NOT_QUICK:
+            print(f"\n======== {name}: not in --quick (run it alone with --quick) ========")
+            continue
         print(f"\n======== {name} ========", flush=True)
         rc = subprocess.call([sys.executable, str(HERE / name), *extra])
         if rc:
