@@ -32,11 +32,23 @@ Methods (control points = coefficients / basis functions / anchors):
   least squares to the reference sampled 4x per grid cell (separable: pinv(Bx) Z pinv(By)^T);
   every nx is tried with the smallest ny found by bisection, the fewest nx * ny that meets tol;
 * ``THB (G+Smo)``: ``pygismo`` ``gsTHBSplineBasis2`` over a 4 x 4 element cubic tensor
-  basis, ``gsFitting`` (lambda = 0) to the reference sampled 4x per grid cell; the elements
-  that contain a point of the measurement grid with error > tol are refined one level
-  (dyadic, ``refine`` with the element's parameter box), refit, until tol is met (at most
-  ``--thb-iterations``); count = THB basis size;
-* ``LR B-splines (lrspline)``: see ``lr_note()`` below (not run).
+  basis, ``gsFitting`` (lambda = 0) to the reference on the measurement grid itself (up to
+  250 000 points; beyond, on the 4x grid); every element that contains a point of the
+  measurement grid with error > tol is made one level finer (dyadic) together with a ring
+  of one element around it (``refineElements``; a lone element would add no finer
+  function), elements at least 2 sample spacings wide; refit, until tol is met (at most
+  ``--thb-iterations`` rounds); count = THB basis size;
+* ``LR B-splines (lrspline)``: ``lrspline.LRSplineSurface`` cubic over 4 x 4 elements; the
+  elements whose part of the measurement grid has an error > tol are refined with the
+  library's default strategy (``refine(elements)``), until tol is met. The bindings have
+  no fitting, so the least squares (same samples and element size limit as THB) are ours: the LR B-splines'
+  local knot vectors and scaling weights from lrspline, values by scipy's
+  ``BSpline.basis_element``, normal equations by ``spsolve``; our evaluation is checked
+  against lrspline's own at 200 random points per round (agreement in the note);
+  count = number of LR B-splines.
+
+Seconds: the whole method, its search or refinement loop included (wall time; a shared
+machine inflates it: see the load average printed at the start and the end).
 
 Deviation: ONE routine (``measure``) for every method: a tensor grid of parameters with 8
 samples per grid cell and direction (the grid points included), the full 3D distance at
@@ -47,8 +59,10 @@ Each method runs under a wall-time limit (``--limit`` seconds, SIGALRM); a metho
 reported as "timeout". Ratio per case: the fewer control points of the two tsplines methods
 that meet tol, over the fewest of the peers that meet tol (goal of issue 12: <= 1, aim 0.7).
 
-Run: ``.venv/bin/python bench/bench_approx.py`` (all, several minutes), ``--quick`` (30 x 30,
-tol 1e-2), ``--sizes 30 60 --tols 1e-2 --data peaks franke``, ``--json OUT``.
+Run: ``.venv/bin/python bench/bench_approx.py`` (all; long with today's ``simplify``, up to
+``--limit`` s per method and case), ``--quick`` (30 x 30, tol 1e-2, ~5 min), ``--sizes 30 60
+--tols 1e-2 --data peaks franke --methods "uniform LSQ"``, ``--json OUT``. Needs the
+``bench`` extra (``pip install -e '.[bench]'``: matplotlib, pygismo, lrspline).
 """
 
 from __future__ import annotations
@@ -332,6 +346,7 @@ def run_lsq(ref: Reference, tol: float):
 
 
 def run_thb(ref: Reference, tol: float, iterations: int = 12, e0: int = 4):
+    """Adaptive THB fit with G+Smo: fit, refine the marked elements (with a ring), refit."""
     import pygismo as gs
     kv = [0.0] * 4 + list(np.linspace(0.0, 1.0, e0 + 1)[1:-1]) + [1.0] * 4
     tb = gs.nurbs.gsTensorBSplineBasis2(gs.nurbs.gsKnotVector(kv, 3), gs.nurbs.gsKnotVector(kv, 3))
@@ -540,6 +555,8 @@ def run_case(name, n, tol, limit, thb_iterations, rows, methods=None):
         r["met"] = None if r["measured"] is None else bool(r["measured"] <= tol)
         if r["bound"] is not None and r["measured"] is not None:
             r["bound_ok"] = bool(r["measured"] <= r["bound"])
+            if not r["bound_ok"]:
+                r["note"] = ("REPORTED BOUND BELOW THE MEASURED MAXIMUM; " + r["note"]).rstrip("; ")
         row = {"data": name, "grid": n, "tol": tol, "method": label, "ours": ours, **r}
         case.append(row)
         rows.append(row)
