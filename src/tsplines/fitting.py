@@ -447,6 +447,13 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
                 coef, res, bound = c2, r2, b2
                 err = np.minimum(e2, b2)  # the cells are all within tol now
                 slack = 0.0
+            else:
+                # minimax lowers the largest error by bound / b2: refine only the cells
+                # whose least-squares error that gain cannot bring under tol
+                gain = max(bound / b2, 1.0)
+                bad = err + slack > tol * gain
+                if bad.any():
+                    err = err / gain
         bad = err + slack > tol
         rounds.append(FitRound(k, len(si), int(bad.sum()), bound, time.perf_counter() - t0))
         if progress is not None:
