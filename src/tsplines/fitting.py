@@ -411,7 +411,7 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
     final = TSpline(surface.tmesh.without_empty_lines(), surface.control_points)
     # the reported bound: the guaranteed deviation of the result from the reference
     # (deviation_bound, with midpoint splitting), never above the fit's own cell bound
-    bound = min(bound, deviation_bound(reference, final).bound)
+    bound = float(min(bound, deviation_bound(reference, final).bound))
     dev = dense_deviation(reference, final) if measure else float("nan")
     return Fit(final, reference, bound, dev, tol, tuple(rounds), surface)
 
@@ -455,7 +455,8 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
                 if bad.any():
                     err = err / gain
         bad = err + slack > tol
-        rounds.append(FitRound(k, len(si), int(bad.sum()), bound, time.perf_counter() - t0))
+        rounds.append(FitRound(k, len(si), int(bad.sum()), float(bound),
+                               time.perf_counter() - t0))
         if progress is not None:
             progress(rounds[-1])
         if not bad.any() or not _refine(edges, cells, ci, cj, bad, err, fraction):
