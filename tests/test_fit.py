@@ -78,6 +78,14 @@ def test_bad_tol(tol):
         fit(x, y, z, tol=tol)
 
 
+@pytest.mark.parametrize("kw", [dict(iterations=-1), dict(iterations=1.5), dict(max_rounds=0),
+                                dict(fraction=0), dict(fraction=1.5), dict(final_fraction=True)])
+def test_bad_options(kw):
+    x, y, z = grid(6)
+    with pytest.raises(tsplines.ParameterError):
+        fit(x, y, z, tol=0.1, **kw)
+
+
 def test_bad_call():
     x, y, z = grid(6)
     ref = interpolate_grid(x, y, z)

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import FitError, GeometryError, InternalError, KnotError
+from .errors import FitError, GeometryError, InternalError, KnotError, ParameterError
 from .deviation import deviation_bound
 from .extraction import build_extraction
 from .surface import TSpline
@@ -369,7 +369,7 @@ def _check_tol(tol) -> float:
 
 def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: int = 200,
         progress: Callable[[FitRound], None] | None = None, measure: bool = True,
-        fraction: float = 0.2) -> Fit:
+        fraction: float = 0.2, final_fraction: float = 0.07) -> Fit:
     """Adaptive T-spline fit within ``tol`` (module docstring; ``docs/theory.md``).
 
     ``fit(x, y, z, tol=...)`` fits the interpolating bicubic B-spline of a height grid
@@ -388,6 +388,13 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
         Called with a :class:`FitRound` after every round.
     measure : bool
         Measure the deviation densely (``Fit.max_deviation``; NaN when False).
+    fraction, final_fraction : float in (0, 1]
+        Share of the faces with too large an error that a round bisects (the worst
+        first), and the share once the least-squares bound is within 3 tol (small steps
+        near the goal: fewer points, more rounds).
+
+    Raises :class:`FitError` for a bad ``tol`` or a rational reference,
+    :class:`ParameterError` for a bad option.
 
     Returns
     -------
@@ -396,6 +403,13 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
         floating point (then ``within_tol`` is False).
     """
     tol = _check_tol(tol)
+    for name, value, lo in (("iterations", iterations, 0), ("max_rounds", max_rounds, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+            raise ParameterError(f"{name} must be an integer >= {lo}, got {value!r}")
+    for name, value in (("fraction", fraction), ("final_fraction", final_fraction)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not 0 < value <= 1:
+            raise ParameterError(f"{name} must be a number in (0, 1], got {value!r}")
     if isinstance(data, TSpline):
         if y is not None or z is not None:
             raise FitError("fit(surface, tol=...) takes no y or z")
@@ -407,7 +421,7 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
     if reference.dim < 1:  # pragma: no cover (TSpline forbids it)
         raise GeometryError("empty control points")
     surface, bound, rounds = _adaptive(reference, tol, iterations, max_rounds, progress,
-                                       fraction)
+                                       fraction, final_fraction)
     final = TSpline(surface.tmesh.without_empty_lines(), surface.control_points)
     # the reported bound: the guaranteed deviation of the result from the reference
     # (deviation_bound, with midpoint splitting), never above the fit's own cell bound
@@ -417,7 +431,7 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
 
 
 def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, progress,
-              fraction: float, lawson_reach: float = 3.0):
+              fraction: float, final_fraction: float, lawson_reach: float = 3.0):
     cells = _Cells(reference)
     edges = _Edges(reference.tmesh.s_knots, reference.tmesh.t_knots)
     rounds: list[FitRound] = []
@@ -459,7 +473,10 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
                                time.perf_counter() - t0))
         if progress is not None:
             progress(rounds[-1])
-        if not bad.any() or not _refine(edges, cells, ci, cj, bad, err, fraction):
+        # near the goal, small steps: a round's splits are then few and necessary
+        near = bound <= lawson_reach * tol
+        if not bad.any() or not _refine(edges, cells, ci, cj, bad, err,
+                                        final_fraction if near else fraction):
             break
     points = coef + cells.offset
     surface = TSpline(mesh, points)
