@@ -16,6 +16,8 @@ from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, re
 from .deviation import DeviationBound, deviation_bound
 from .knot_lines import remove_knot_line
 from .simplify import Progress, Round, Simplification, simplify  # noqa: E402  (rebinds the name)
+from .errors import FitError
+from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
 
 __version__ = "0.1.0"
 
@@ -30,5 +32,6 @@ __all__ = [
     "DeviationBound", "deviation_bound",
     "remove_knot_line",
     "Progress", "Round", "Simplification", "simplify", "plot",
+    "FitError", "Fit", "FitRound", "Refit", "fit", "interpolate_grid", "refit",
 ]
 from .plotting import plot  # noqa: E402  (matplotlib is imported only when plot() runs)

@@ -63,3 +63,7 @@ class AnchorError(TSplineError, ValueError):
 
 class ParameterError(TSplineError, ValueError):
     """An option of a function has a bad value (a negative budget, a ratio below 1, ...)."""
+
+
+class FitError(TSplineError, ValueError):
+    """A fitting request is malformed (bad tolerance, rational reference, ...)."""

@@ -62,7 +62,7 @@ input) is reported beside it.
 from __future__ import annotations
 
 import time
-from collections import deque
+from collections import Counter, deque
 import math
 from dataclasses import dataclass
 from typing import Callable, NamedTuple
@@ -119,11 +119,17 @@ class Simplification:
         Anchors that removals inserted on the way (in the input's index space).
     rounds : tuple of Round
     deviation_bound : float
-        Sum of the guaranteed bounds of all removals (for exact ones their round-off
-        bounds, against the input's denominator: :func:`tsplines.removal.bound_parts`).
+        Exact mode: the sum of the guaranteed bounds of all removals (for exact ones
+        their round-off bounds, against the input's denominator:
+        :func:`tsplines.removal.bound_parts`). With ``tol > 0``: the guaranteed deviation
+        of the result from the input (:func:`tsplines.deviation_bound`), ``<= tol``.
     max_deviation : float
         Measured maximum distance to the input at dense sample parameters.
     strategy : str
+    path : str
+        How the result was made: ``"exact"`` (exact removals only), ``"fit"`` (the
+        top-down fit of the input, :func:`tsplines.fit`) or ``"removal"`` (exact, then
+        approximate removals); see :func:`_simplify_within`.
     """
 
     surface: TSpline
@@ -133,6 +139,7 @@ class Simplification:
     deviation_bound: float
     max_deviation: float
     strategy: str
+    path: str = "exact"
 
 
 def _removable_points(mesh) -> list[tuple[int, int]]:
@@ -171,12 +178,15 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     ----------
     surface : TSpline
     tol : float or None, keyword-only
-        ``None``: exact (every removal exact up to round-off). A number ``> 0``: keep the
-        accumulated guaranteed deviation bound within ``tol`` (model units).
+        ``None``: exact (every removal exact up to round-off). A number ``> 0``: the
+        guaranteed deviation of the result from the input stays within ``tol`` (model
+        units); exact simplification runs first, then the fewest points of the
+        approximate paths are taken (:func:`_simplify_within`, docs/simplification.md).
     strategy : {"worklist", "sweep"}, keyword-only
         See the module docstring.
     progress : callable, keyword-only
-        Called with a :class:`Progress` after every removal check.
+        Called with a :class:`Progress` after every removal check (and after every
+        round of the fit, with ``round`` ``"fit k"``).
 
     Returns
     -------
@@ -185,6 +195,8 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     tol_v = _check_tol(tol)
     if strategy not in STRATEGIES:
         raise RemovalError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
+    if tol_v:  # tolerance mode: exact first, then approximately (_simplify_within)
+        return _simplify_within(surface, tol_v, strategy, progress)
     state = _State(surface, tol_v, progress)
     if strategy == "sweep":
         state.sweeps()
@@ -453,3 +465,110 @@ def _near_t_junction(mesh, r) -> bool:
     full_row = any(a == 0 and b == mesh.M for a, b in ws.row(j))
     full_col = any(a == 0 and b == mesh.N for a, b in ws.col(i))
     return not (full_row and full_col)
+
+
+# ------------------------------------------------------------------ tolerance mode
+def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> Simplification:
+    """``simplify(surface, tol=tol)`` for ``tol > 0`` (docs/simplification.md, "With a
+    tolerance").
+
+    1. Exact simplification, so that nothing exact mode removes is kept.
+    2. Polynomial input: the top-down fit (:func:`tsplines.fit`) of the exact result, in
+       the exact result's index space, within what is left of ``tol``; taken only when it
+       has fewer points and none of the anchors that exact mode removed comes back
+       (always so when the exact result is a tensor grid: every mesh in its index space
+       is a sub-mesh, whose vertices are vertices of the grid).
+    3. Otherwise (rational input, or the fit does not help): the removal worklist from
+       the exact result with the budget left (per-removal bounds).
+    4. ``deviation_bound`` is the guaranteed deviation of the result from the input
+       (:func:`tsplines.deviation_bound`), not a sum of per-step bounds; ``<= tol``.
+
+    The result's ``removed`` and ``added`` are the exact run's, followed by what the
+    approximate path took away from the exact result and added to it (as anchors of the
+    input's index space); its rounds are the exact run's plus one round for that path.
+    """
+    from .deviation import deviation_bound
+    from .errors import FitError
+    from .fitting import fit
+    from .testing import max_deviation
+
+    exact = simplify(surface, strategy=strategy, progress=progress)
+    best, best_path = exact.surface, "exact"
+    best_bound = deviation_bound(surface, exact.surface).bound
+    extra: tuple = ()
+    if best_bound < tol and np.abs(exact.surface.weights - 1).max() <= 1e-12:
+        def report(r):
+            if progress is not None:
+                progress(Progress(f"fit {r.round}", r.round, len(surface) - r.control_points,
+                                  0, r.control_points))
+        t1 = time.perf_counter()
+        try:
+            f = fit(exact.surface, tol=tol - best_bound, progress=report, measure=False)
+        except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
+            f = None
+        if f is not None and len(f.surface) < len(best):
+            bound = min(best_bound + f.bound, deviation_bound(surface, f.surface).bound)
+            gone = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
+            if bound <= tol and not gone & {a.knots for a in f.surface.anchors}:
+                best, best_path, best_bound = f.surface, "fit", bound
+                extra = (len(f.rounds), time.perf_counter() - t1)
+    if best_path == "exact" and best_bound < tol:
+        t1 = time.perf_counter()
+        state = _State(exact.surface, tol - best_bound, progress)
+        state._round = "removal"
+        state.worklist()
+        final = state.surface
+        final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
+                                 final.weights)
+        if len(final) < len(best):
+            bound = min(best_bound + state.bound, deviation_bound(surface, final).bound)
+            if bound <= tol:
+                best, best_path, best_bound = final, "removal", bound
+                extra = (state._checked, time.perf_counter() - t1)
+    removed, added, rounds = list(exact.removed), list(exact.added), list(exact.rounds)
+    if best_path != "exact":
+        gone, new = _continued(surface, exact, best)
+        removed += gone
+        added += new
+        rounds.append(Round(best_path, extra[0], len(gone), len(new), extra[1]))
+    measured, _ = max_deviation(surface, best)
+    return Simplification(best, tuple(removed), tuple(added), tuple(rounds),
+                          float(best_bound), float(measured), strategy, best_path)
+
+
+def _continued(surface: TSpline, exact: Simplification, final: TSpline):
+    """Anchors of ``exact.surface`` that ``final`` lacks and anchors of ``final`` that
+    ``exact.surface`` lacks, both as anchors of the input's index space (compared by knot
+    values, with multiplicity: two anchors share values on a clamped boundary)."""
+    # the exact result's anchors in the input's index space: input - removed + added
+    pool: dict = {}
+    left = Counter(exact.removed)
+    for a in list(surface.anchors) + list(exact.added):
+        if left[a]:
+            left[a] -= 1
+        else:
+            pool.setdefault(a.knots, []).append(a)
+    have = Counter(a.knots for a in final.anchors)
+    gone = []
+    for key, items in pool.items():
+        surplus = len(items) - have[key]
+        if surplus > 0:
+            gone.extend(items[-surplus:])
+    had = Counter({k: len(v) for k, v in pool.items()})
+    new = []
+    for a in final.anchors:
+        if had[a.knots]:
+            had[a.knots] -= 1
+        else:
+            new.append(_in_index_space(a, final.tmesh, surface.tmesh))
+    return gone, new
+
+
+def _in_index_space(a: Anchor, mesh, target) -> Anchor:
+    """``a`` (an anchor of ``mesh``) in the index space of ``target``, whose knot vectors
+    hold every knot value of ``mesh``: the same offset among equal values."""
+    from bisect import bisect_left
+    (i, j), (s, t) = a
+    i2 = bisect_left(target.s_knots, s) + (i - bisect_left(mesh.s_knots, s))
+    j2 = bisect_left(target.t_knots, t) + (j - bisect_left(mesh.t_knots, t))
+    return Anchor((i2, j2), (s, t))
