@@ -21,7 +21,7 @@ import removal_cases as rc
 from reference import reference_surface
 from tsplines.blending import reverse_1d
 from tsplines.refinement import insert, insert_knot_line, refinement_matrix
-from tsplines.removal import TOPOLOGIES, remove, removal_candidates
+from tsplines.removal import TOPOLOGIES, candidate_meshes, remove, removal_candidates
 from tsplines.testing import (max_relative_deviation, random_bspline, random_tspline,
                               sample_params)
 from tsplines.workspace import Workspace
@@ -528,7 +528,9 @@ def test_knot_line_removal_equals_bspline_knot_removal(seed, axis):
     assert all(ok for *_, ok in decisions)
     n_interior = len(ins.inserted) - 4
     names = [name for _, name, _ in decisions]
-    assert names[n_interior:] == ["drop-boundary", "drop-boundary"]
+    # the last interior point takes the two boundary stubs it leaves bare with it (the
+    # cascade of remove): no "drop-boundary" step is left
+    assert len(names) == n_interior
     assert set(names[:n_interior]) <= {"drop-vertical", "drop-horizontal", "drop-stem"}
     assert same_surface(back, surf)
     # splinepy removes the same knot from the same surface with the same control points
@@ -650,10 +652,14 @@ def test_non_positive_weight_is_rejected():
 
 # ====================================================================== 9. least-squares oracle
 def _candidate_mesh(surface, r, name):
-    from tsplines.removal import _apply_topology
-    ws = Workspace(surface.tmesh)
-    _apply_topology(ws, r, name)
-    return ws.to_tmesh()
+    """The first candidate mesh of the cascaded edit (bare boundary stubs dropped)."""
+    return candidate_meshes(surface, r, name)[0]
+
+
+def _candidate_fits(surface, r, name, params):
+    """Some variant of the cascaded edit (stubs dropped or kept) fits the surface."""
+    return any(_fit_residual(surface, mesh, params) < 1e-10
+               for mesh in candidate_meshes(surface, r, name))
 
 
 def _fit_residual(surface, mesh, params):
@@ -723,7 +729,7 @@ def test_least_squares_oracle_agrees(one_blas_thread):
                 continue  # corner anchor
             for name in names:
                 res = remove(surf, a, topology=name)
-                fit_ok = _fit_residual(surf, _candidate_mesh(surf, a.index, name), p) < 1e-10
+                fit_ok = _candidate_fits(surf, a.index, name, p)
                 if res.removable:
                     check_exact(surf, res)
                 if fit_ok == res.removable:

@@ -212,16 +212,76 @@ def _apply_topology(ws: Workspace, r, name: str) -> None:
             _extend(ws, r, missing)
 
 
+def _cascade(ws: Workspace) -> None:
+    """Complete an edit (ours): a vertex that the edit left with one edge (dangling) or
+    bent into an L-shaped corner loses its remaining edges, each up to the next vertex,
+    and again at their far ends, until no such point is left. The closure is unique
+    (every such point loses all its edges), so the order does not matter."""
+    for _ in range(4 * (ws.M + ws.N) + 8):
+        found = _edit_defects(ws)
+        if found is None:
+            return
+        p, dirs = found
+        for d in dirs:
+            if ws.flags(*p) & d:
+                _retract(ws, p, d)
+    raise InternalError("the cascade of an edit did not terminate")
+
+
+def _drop_bare_stubs(ws: Workspace, base_ws: Workspace) -> bool:
+    """Drop the boundary stubs that an edit left bare (ours): a line piece from the
+    frame to a boundary strip line (e.g. column ``i`` over rows 0..3) whose continuation
+    into the interior the edit took away. By the frame rule a line that reaches a
+    boundary strip line runs on to the frame, so the stub is the end of the removed
+    line; its two strip anchors go with it. True if any was dropped."""
+    dropped = False
+    m, n = ws.M, ws.N
+    for i in sorted(ws.mod_cols):
+        if not 3 < i < m - 3:
+            continue
+        if ws.has_v(i, 2) and not ws.has_v(i, 3) and base_ws.has_v(i, 3):
+            ws.remove_v(i, 0, 3)
+            dropped = True
+        if ws.has_v(i, n - 3) and not ws.has_v(i, n - 4) and base_ws.has_v(i, n - 4):
+            ws.remove_v(i, n - 3, n)
+            dropped = True
+    for j in sorted(ws.mod_rows):
+        if not 3 < j < n - 3:
+            continue
+        if ws.has_h(2, j) and not ws.has_h(3, j) and base_ws.has_h(3, j):
+            ws.remove_h(j, 0, 3)
+            dropped = True
+        if ws.has_h(m - 3, j) and not ws.has_h(m - 4, j) and base_ws.has_h(m - 4, j):
+            ws.remove_h(j, m - 3, m)
+            dropped = True
+    return dropped
+
+
+def _topology_edit(mesh: TMesh, r, name: str, *, drop_stubs: bool = True):
+    """The edit of candidate topology ``name`` at ``r`` with its cascade (see
+    :func:`remove`): ``(base_ws, ws, gone, stubs)`` with ``gone`` every anchor it takes
+    off the mesh (``r`` and, on the boundary, its partner first of all) and ``stubs``
+    whether bare boundary stubs were dropped."""
+    base_ws, ws = Workspace(mesh), Workspace(mesh)
+    _apply_topology(ws, r, name)
+    _cascade(ws)
+    stubs = drop_stubs and name != "drop-boundary" and _drop_bare_stubs(ws, base_ws)
+    gone = tuple(sorted(set(_lost_anchors(ws, base_ws)) | set(_gone(mesh, r))))
+    return base_ws, ws, gone, stubs
+
+
 def _topology_defect(ws: Workspace, base_ws: Workspace, gone) -> str | None:
     """Why the edited mesh is no valid candidate (None if it is one).
 
     ``gone`` are the anchors that must disappear; every other anchor must stay one and
     no anchor may appear (vertices outside the anchor region carry no control point).
     """
+    m, n = ws.M, ws.N
     for r in gone:
         if ws.is_vertex(*r):
             return f"{r} is still a vertex"
-    m, n = ws.M, ws.N
+        if r[0] in (2, 3, m - 3, m - 2) and r[1] in (2, 3, n - 3, n - 2):
+            return f"the edit would also remove the corner anchor {r} (fixed)"
     corners = {(0, 0), (m, 0), (0, n), (m, n)}
     for p in sorted(ws.modified_points):
         f = ws.flags(*p)
@@ -265,17 +325,38 @@ def _candidates_for(mesh: TMesh, r, flags: int) -> tuple[str, ...]:
 
 
 def removal_candidates(surface: TSpline, anchor) -> tuple[str, ...]:
-    """Names of the candidate topologies that give a valid T-mesh without ``anchor``."""
+    """Names of the candidate topologies that give a valid T-mesh without ``anchor``
+    (with the cascade of :func:`remove`)."""
     pos = surface.position(anchor)
     r = tuple(surface.tmesh.anchors[pos].tolist())
     _check_removable_anchor(surface.tmesh, r)
-    base_ws = Workspace(surface.tmesh)
     out = []
-    for name in _candidates_for(surface.tmesh, r, base_ws.flags(*r)):
-        ws = Workspace(surface.tmesh)
-        _apply_topology(ws, r, name)
-        if _topology_defect(ws, base_ws, _gone(surface.tmesh, r)) is None:
-            out.append(name)
+    for name in _candidates_for(surface.tmesh, r, Workspace(surface.tmesh).flags(*r)):
+        for drop in (True, False):
+            base_ws, ws, gone, stubs = _topology_edit(surface.tmesh, r, name, drop_stubs=drop)
+            if _topology_defect(ws, base_ws, gone) is None:
+                out.append(name)
+                break
+            if not stubs:
+                break
+    return tuple(out)
+
+
+def candidate_meshes(surface: TSpline, anchor, topology: str) -> tuple[TMesh, ...]:
+    """The T-meshes of the edit of ``topology`` at ``anchor`` with its cascade
+    (:func:`remove`), before the fixed point: the one with bare boundary stubs dropped
+    first, then (when it differs) the one keeping them; only valid ones. For oracles
+    and pictures."""
+    r = _resolve(surface, anchor)
+    if topology not in _candidates_for(surface.tmesh, r, Workspace(surface.tmesh).flags(*r)):
+        raise RemovalError(f"topology {topology!r} does not apply to anchor {r}")
+    out = []
+    for drop in (True, False):
+        base_ws, ws, gone, stubs = _topology_edit(surface.tmesh, r, topology, drop_stubs=drop)
+        if _topology_defect(ws, base_ws, gone) is None:
+            out.append(ws.to_tmesh())
+        if not stubs:
+            break
     return tuple(out)
 
 
@@ -404,13 +485,45 @@ def _local_old_floor(surface: TSpline, box) -> float:
 
 
 def _remove_with(surface: TSpline, r, name: str, tol: float | None, cands, *,
-                 compact: bool = True, completion: int = 0) -> Removal:
-    mesh = surface.tmesh
-    base_ws = Workspace(mesh)
-    ws = Workspace(mesh)
-    _apply_topology(ws, r, name)
-    return _finish_removal(surface, ws, base_ws, _gone(mesh, r), name, tol, cands, compact,
-                           completion)
+                 compact: bool = True, completion: int = 0, keep_as: bool = False) -> Removal:
+    """Removal of ``r`` by topology ``name`` with its cascade (:func:`remove`): the edit
+    with the bare boundary stubs dropped first; if that is not removable (or breaks
+    analysis suitability with ``keep_as``), the same edit keeping them."""
+    first = None
+    for drop in (True, False):
+        base_ws, ws, gone, stubs = _topology_edit(surface.tmesh, r, name, drop_stubs=drop)
+        # a cascaded group gets the exact local projection as the fallback, as the
+        # groups of simplify do (the fixed point misses some exact group removals)
+        fallback = completion or (_PROJECT_MAX if tol is None and
+                                  len(gone) > len(_gone(surface.tmesh, r)) else 0)
+        res = _finish_removal(surface, ws, base_ws, gone, name, tol, cands, compact, fallback)
+        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+            res = _not_as(res)
+        if res.removable:
+            return res
+        first = first or res
+        if not stubs:
+            break  # keeping the stubs is the same edit
+    return first
+
+
+def _not_as(res: Removal) -> Removal:
+    """``res`` refused because its result is not analysis-suitable."""
+    return Removal(False, None, res.residue, res.residue_terms, res.deviation_bound, res.added,
+                   res.topology, res.candidates,
+                   "the result would not be analysis-suitable (keep_analysis_suitable=True)",
+                   res.removed)
+
+
+def _check_as_input(surface: TSpline, keep_as) -> bool:
+    if not isinstance(keep_as, (bool, np.bool_)):
+        raise RemovalError(f"keep_analysis_suitable must be True or False, got {keep_as!r}")
+    if keep_as and not surface.tmesh.is_analysis_suitable():
+        n = len(surface.tmesh.crossing_extensions())
+        raise RemovalError("keep_analysis_suitable=True needs an analysis-suitable input, but "
+                           f"the T-mesh is not ({n} pairs of crossing T-junction extensions; "
+                           "TMesh.crossing_extensions lists them)")
+    return bool(keep_as)
 
 
 def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name, tol,
@@ -555,8 +668,21 @@ def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
     return r
 
 
-def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str = "auto") -> Removal:
+def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str = "auto",
+           keep_analysis_suitable: bool = False) -> Removal:
     """Remove one control point without changing the surface, if it can be done.
+
+    The chosen topology takes the point's edges away (module docstring, step 1). Where
+    that leaves another vertex as no vertex, the edit *cascades* (ours; see
+    ``docs/removal.md``, "Removal that cascades"): a vertex left on a straight line (the
+    other end of a stem) is removed with the point; a vertex left with one edge or bent
+    into an L-shaped corner loses its remaining edges up to their next vertices (the arm
+    of an L-corner), and so on; a boundary stub whose continuation into the interior the
+    edit took away (by the frame rule it is the end of that line) goes too, with its two
+    strip anchors. All these points are removed simultaneously (paper section 4: one
+    residue term per removed point, all must vanish) and listed in ``removed``; if the
+    edit with the stubs dropped is not removable, the same edit keeping them is tried.
+    Points added by the fixed point (paper Fig. 5) are listed in ``added``.
 
     Parameters
     ----------
@@ -571,9 +697,15 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
         and ``deviation_bound`` is reported as 0. A number ``>= 0``: accept when the
         guaranteed deviation bound (module docstring) is at most ``tol``, in model units.
     topology : str, keyword-only
-        ``"auto"`` tries every candidate (:func:`removal_candidates`) and keeps a
-        removable one with the fewest added control points; or one of
-        :data:`TOPOLOGIES` to force it.
+        ``"auto"`` tries every candidate (:func:`removal_candidates`), each with its
+        cascade, and keeps the removable result with the fewest added control points,
+        then the fewest removed ones (the least extra change), then the smallest
+        deviation bound; or one of :data:`TOPOLOGIES` to force it (it cascades the same
+        way).
+    keep_analysis_suitable : bool, keyword-only
+        Take only a result whose T-mesh is analysis-suitable (coarsening for analysis;
+        ``docs/removal.md``). In ``"auto"`` mode a candidate whose result is not AS is
+        skipped and the next one tried. The input must be analysis-suitable.
 
     Returns
     -------
@@ -585,13 +717,17 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
     AnchorError
         ``anchor`` is not an anchor of ``surface``.
     RemovalError
-        Boundary anchor, invalid ``tol`` or ``topology``.
+        Corner anchor, invalid ``tol`` or ``topology``, ``keep_analysis_suitable`` not a
+        bool, or ``keep_analysis_suitable=True`` on a non-AS input.
     """
-    return _remove_one(surface, _resolve(surface, anchor), _check_tol(tol), topology)
+    r = _resolve(surface, anchor)
+    tol_v = _check_tol(tol)
+    keep_as = _check_as_input(surface, keep_analysis_suitable)
+    return _remove_one(surface, r, tol_v, topology, keep_as=keep_as)
 
 
 def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = True,
-                completion: int = 0) -> Removal:
+                completion: int = 0, keep_as: bool = False) -> Removal:
     flags = Workspace(surface.tmesh).flags(*r)
     kinds = _candidates_for(surface.tmesh, r, flags)
     if topology != "auto":
@@ -601,12 +737,12 @@ def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = 
             raise RemovalError(f"topology {topology!r} does not apply to anchor {r} "
                                f"(candidates: {kinds})")
         return _remove_with(surface, r, topology, tol_v, kinds, compact=compact,
-                            completion=completion)
+                            completion=completion, keep_as=keep_as)
     results = [_remove_with(surface, r, name, tol_v, kinds, compact=compact,
-                            completion=completion) for name in kinds]
+                            completion=completion, keep_as=keep_as) for name in kinds]
     good = [res for res in results if res.removable]
     if good:
-        return min(good, key=lambda res: (len(res.added), res.deviation_bound))
+        return min(good, key=lambda res: (len(res.added), len(res.removed), res.deviation_bound))
     valid = [res for res in results if res.residue_terms]
     if valid:
         return min(valid, key=lambda res: max(np.linalg.norm(t.value) for t in res.residue_terms))
@@ -618,14 +754,28 @@ def is_removable(surface: TSpline, anchor, *, tol: float | None = None) -> bool:
     return remove(surface, anchor, tol=tol).removable
 
 
-def remove_many(surface: TSpline, anchors, *, tol: float | None = None) -> Removal:
+def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
+                keep_analysis_suitable: bool = False) -> Removal:
     """Remove several control points simultaneously (the paper's section 4).
 
-    The topology update removes every given anchor (each by the first of its candidate
-    topologies that keeps the mesh valid, given the edits made for the earlier ones);
-    the residue then has one term per removed point and all must vanish (or the total
-    deviation bound stay within ``tol``). This removes groups that no single removal
-    can, e.g. the two ends of a one-face edge.
+    The topology update makes every given anchor (and, on the boundary, its partner
+    across the strip) a non-vertex by taking edges away; the residue then has one term
+    per removed point and all must vanish (or the total deviation bound stay within
+    ``tol``). This removes groups that no single removal can, e.g. the two ends of a
+    one-face edge, or every point an insertion added.
+
+    The edits tried first (ours): at each given anchor keep nothing, its horizontal pair
+    or its vertical pair of edges and take the others away up to their next vertices,
+    consistently between neighbouring given anchors, such that every other anchor stays
+    one; bare boundary stubs go too (as in :func:`remove`). They are tried in the order
+    of fewest edges taken away, then shortest total length (the pieces an insertion
+    brought are short), the first removable one wins; a group of more than one
+    point that the paper's fixed point does not show removable gets the exact local
+    projection as a fallback. When no such edit is removable, the sequential choice of
+    each anchor's first candidate topology (as before) is tried.
+
+    ``keep_analysis_suitable=True``: only an analysis-suitable result is taken (the
+    input must be AS), see :func:`remove`.
 
     Returns a :class:`Removal` whose ``removed`` lists every removed anchor.
     """
@@ -637,7 +787,124 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None) -> Remov
             rs.append(r)
     if not rs:
         raise RemovalError("remove_many needs at least one anchor")
-    return _remove_group(surface, rs, tol_v)
+    keep_as = _check_as_input(surface, keep_analysis_suitable)
+    mesh = surface.tmesh
+    gone = tuple(sorted({g for r in rs for g in _gone(mesh, r)}))
+    first = None
+    completion = _PROJECT_MAX if tol_v is None and len(gone) > 1 else 0
+    for base_ws, ws in _link_edits(mesh, gone):
+        res = _finish_removal(surface, ws, base_ws, gone, "edges", tol_v, (), True, completion)
+        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+            res = _not_as(res)
+        if res.removable:
+            return res
+        first = first or res
+    res = _remove_group(surface, rs, tol_v)
+    if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+        res = _not_as(res)
+    return res if res.removable or first is None else first
+
+
+_LINK_EDITS = 64  # valid edits tried by remove_many
+_LINK_NODES = 4096  # search nodes
+
+
+def _links(ws: Workspace, p):
+    """``{direction: (far vertex, length)}`` of the edges at vertex ``p``, each up to the
+    next vertex along it."""
+    out = {}
+    f = ws.flags(*p)
+    for d in (LEFT, RIGHT, DOWN, UP):
+        if not f & d:
+            continue
+        perp = (UP | DOWN) if d in (LEFT, RIGHT) else (LEFT | RIGHT)
+        di, dj = _STEP[d]
+        q, n = p, 0
+        while True:
+            q, n = (q[0] + di, q[1] + dj), n + 1
+            g = ws.flags(*q)
+            if g & perp or not g & d:
+                break
+        out[d] = (q, n)
+    return out
+
+
+def _link_edits(mesh: TMesh, gone):
+    """Valid edits that make every point of ``gone`` a non-vertex by taking away whole
+    edges between vertices (see :func:`remove_many`); yields ``(base_ws, ws)``, fewest
+    and shortest edges taken away first."""
+    base_ws = Workspace(mesh)
+    links = {g: _links(base_ws, g) for g in gone}
+    gone_set = set(gone)
+    options = []
+    for g in gone:
+        dirs = set(links[g])
+        opts = [frozenset()]
+        for pair in ((LEFT, RIGHT), (DOWN, UP)):
+            if set(pair) <= dirs:
+                opts.append(frozenset(pair))
+        options.append([dirs - keep for keep in opts])
+
+    def key(p, d, q):
+        return (min(p, q), max(p, q))
+
+    found = []
+    nodes = 0
+
+    def search(k, state):
+        nonlocal nodes
+        nodes += 1
+        if nodes > _LINK_NODES:
+            return
+        if k == len(gone):
+            found.append(dict(state))
+            return
+        g = gone[k]
+        for drop in options[k]:
+            new = {}
+            ok = True
+            for d, (q, n) in links[g].items():
+                lk = key(g, d, q)
+                removed = d in drop
+                if state.get(lk, removed) != removed or new.get(lk, removed) != removed:
+                    ok = False
+                    break
+                if q in gone_set or removed:
+                    new[lk] = removed
+            if ok:
+                search(k + 1, {**state, **new})
+
+    search(0, {})
+    scored = []
+    for state in found:
+        cut = sorted(lk for lk, removed in state.items() if removed)
+        length = sum(abs(a[0] - b[0]) + abs(a[1] - b[1]) for a, b in cut)
+        scored.append((len(cut), length, cut))
+    scored.sort()
+    tried = 0
+    seen = set()
+    for _, _, cut in scored:
+        plain = Workspace(mesh)
+        for a, b in cut:
+            if a[1] == b[1]:
+                plain.remove_h(a[1], a[0], b[0])
+            else:
+                plain.remove_v(a[0], a[1], b[1])
+        stubbed = plain.copy()
+        variants = (stubbed, plain) if _drop_bare_stubs(stubbed, base_ws) else (plain,)
+        for ws in variants:  # the given anchors decide whether a bare stub goes
+            _drop_frame_stubs(ws)
+            k = _edit_key(ws)
+            if k in seen:
+                continue
+            seen.add(k)
+            lost = set(_lost_anchors(ws, base_ws))
+            if lost != gone_set or _topology_defect(ws, base_ws, gone) is not None:
+                continue
+            yield base_ws, ws
+            tried += 1
+            if tried >= _LINK_EDITS:
+                return
 
 
 def _remove_group(surface: TSpline, rs, tol_v, *, compact: bool = True) -> Removal:
