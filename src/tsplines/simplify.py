@@ -69,7 +69,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from .errors import RemovalError
-from .removal import (_PROJECT_MAX, Removal, _check_tol, _edit_key, _remove_edit, _remove_one,
+from .removal import (_PROJECT_MAX, Removal, _check_as_input, _check_tol, _edit_key, _remove_edit, _remove_one,
                       _remove_lines, _remove_partial_lines, _remove_units, _repaired_unit_edits,
                       partial_line_levels, segment_removals)
 from .surface import Anchor, TSpline
@@ -162,7 +162,8 @@ def _neighbours(surface: TSpline, res: Removal, old_surface: TSpline) -> list[tu
 
 
 def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "worklist",
-             progress: Callable[[Progress], None] | None = None) -> Simplification:
+             progress: Callable[[Progress], None] | None = None,
+             keep_analysis_suitable: bool = False) -> Simplification:
     """Remove as many control points as possible while keeping the surface.
 
     Parameters
@@ -175,6 +176,11 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
         See the module docstring.
     progress : callable, keyword-only
         Called with a :class:`Progress` after every removal check.
+    keep_analysis_suitable : bool, keyword-only
+        Coarsening for analysis: on an analysis-suitable input take only removals whose
+        result is analysis-suitable (a candidate that breaks it is skipped and the next
+        one tried), so every intermediate and the final mesh are AS. A non-AS input
+        raises ``RemovalError``.
 
     Returns
     -------
@@ -183,7 +189,8 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     tol_v = _check_tol(tol)
     if strategy not in STRATEGIES:
         raise RemovalError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
-    state = _State(surface, tol_v, progress)
+    keep_as = _check_as_input(surface, keep_analysis_suitable)
+    state = _State(surface, tol_v, progress, keep_as)
     if strategy == "sweep":
         state.sweeps()
     else:
@@ -197,8 +204,9 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
 
 
 class _State:
-    def __init__(self, surface: TSpline, tol: float | None, progress):
+    def __init__(self, surface: TSpline, tol: float | None, progress, keep_as: bool = False):
         self.surface = surface
+        self.keep_as = keep_as
         self.tol = tol
         self.progress = progress
         self.bound = 0.0
@@ -210,6 +218,9 @@ class _State:
         self._skeleton_tried = None
         self._before: TSpline | None = None  # the surface before the last group removal
         self._last: Removal | None = None  # and that removal
+
+    def _accept(self, res: Removal) -> bool:
+        return _accept(res) and (not self.keep_as or res.surface.tmesh.is_analysis_suitable())
 
     def _tol_left(self):
         return None if self.tol is None else max(self.tol - self.bound, 0.0)
@@ -229,8 +240,9 @@ class _State:
         if self.surface.tmesh.anchor_position(*r) is None:
             return None
         self._checked += 1
-        res = _remove_one(self.surface, r, self._tol_left(), compact=False)
-        return res if _accept(res) else None
+        res = _remove_one(self.surface, r, self._tol_left(), compact=False,
+                          keep_as=self.keep_as)
+        return res if self._accept(res) else None
 
     def sweeps(self) -> None:
         k = 0
@@ -268,7 +280,7 @@ class _State:
                     res = _remove_units(self.surface, 1 - axis, k, 0, other, self._tol_left(),
                                         compact=False)
                     self._report(0)
-                    if _accept(res):
+                    if self._accept(res):
                         self._take(res)
                 k += 1
 
@@ -285,7 +297,7 @@ class _State:
                 self._checked += 1
                 res = _remove_edit(self.surface, ws, base_ws, gone, name, self._tol_left(),
                                    compact=False, completion=completion)
-                if _accept(res):
+                if self._accept(res):
                     self._before = self.surface
                     self._last = res
                     self._take(res)
@@ -305,7 +317,7 @@ class _State:
         # beyond _SKELETON_FIT unknowns only the paper's fixed point decides
         res = _remove_partial_lines(self.surface, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT if self.tol is None else 0)
-        if _accept(res):
+        if self._accept(res):
             self._take(res)
         elif not self._levels():
             return False
@@ -326,7 +338,7 @@ class _State:
                 res = _remove_lines(self.surface, lines, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT)
                 self._report(0)
-                if _accept(res):
+                if self._accept(res):
                     self._take(res)
                     took = True
                     break

@@ -57,10 +57,13 @@ Examples:
               help="Accept an approximate removal whose deviation bound is at most TOL.")
 @click.option("--topology", type=click.Choice(TOPOLOGIES), default="auto", show_default=True,
               help="The T-mesh edit to use (auto tries every candidate).")
+@click.option("--keep-as", "keep_as", is_flag=True,
+              help="Take only a removal that keeps an analysis-suitable mesh analysis-suitable "
+                   "(error for a non-AS input).")
 @click.option("-o", "--output", type=click.Path(), help="Output file (.json).")
 @common_output_options
 @json_option
-def command(file, anchors, at, tol, topology, output, in_place, force, as_json):
+def command(file, anchors, at, tol, topology, keep_as, output, in_place, force, as_json):
     from ..removal import remove, remove_many
     if not anchors and not at:
         raise click.UsageError("give the point to remove with --anchor I,J or --at S,T")
@@ -74,11 +77,16 @@ def command(file, anchors, at, tol, topology, output, in_place, force, as_json):
     unique = list(dict.fromkeys(selected))
     if len(unique) > 1 and topology != "auto":
         raise click.UsageError("--topology applies to a single point only")
+    if keep_as and not surface.tmesh.is_analysis_suitable():
+        raise RemovalError(f"{file}: --keep-as needs an analysis-suitable input, but the T-mesh "
+                           f"is not ({len(surface.tmesh.crossing_extensions())} pairs of crossing "
+                           "T-junction extensions; 'tsplines info' lists them)")
     try:
         if len(unique) == 1:
-            res = remove(surface, unique[0], tol=tol, topology=topology)
+            res = remove(surface, unique[0], tol=tol, topology=topology,
+                         keep_analysis_suitable=keep_as)
         else:
-            res = remove_many(surface, unique, tol=tol)
+            res = remove_many(surface, unique, tol=tol, keep_analysis_suitable=keep_as)
     except RemovalError as exc:  # e.g. a domain corner anchor: not removable, with reason
         res = _not_removable(unique, str(exc))
     if res.removable and output is not None:

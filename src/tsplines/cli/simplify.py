@@ -86,6 +86,9 @@ Examples:
 @click.option("--strategy", type=click.Choice(["worklist", "sweep"]), default="worklist",
               show_default=True)
 @click.option("-o", "--output", type=click.Path(), help="Output file (.json).")
+@click.option("--keep-as", "keep_as", is_flag=True,
+              help="Coarsening for analysis: take only removals that keep an analysis-suitable "
+                   "mesh analysis-suitable (error for a non-AS input).")
 @click.option("--plot", "plot_path", type=click.Path(), metavar="PICTURE",
               help="Also write a before/after pre-image picture (.png, .svg, .pdf).")
 @click.option("--plot-space", type=click.Choice(["index", "parameter"]), default="index",
@@ -95,8 +98,8 @@ Examples:
               help="Force the progress bar on or off (default: on when stderr is a terminal).")
 @common_output_options
 @json_option
-def command(file, tol, strategy, output, plot_path, plot_space, quiet, show_progress,
-            in_place, force, as_json):
+def command(file, tol, strategy, output, keep_as, plot_path, plot_space, quiet,
+            show_progress, in_place, force, as_json):
     from ..simplify import simplify
     output = resolve_output(output, in_place, file)
     check_output(output, extensions=JSON_OUT, inputs=[file], force=force, in_place=in_place)
@@ -122,7 +125,8 @@ def command(file, tol, strategy, output, plot_path, plot_space, quiet, show_prog
     t0 = time.perf_counter()
     with bar:
         result = simplify(surface, tol=tol, strategy=strategy,
-                          progress=None if isinstance(bar, _NoBar) else bar)
+                          progress=None if isinstance(bar, _NoBar) else bar,
+                          keep_analysis_suitable=keep_as)
     seconds = time.perf_counter() - t0
     final = result.surface
     with Staging() as staging:
@@ -138,7 +142,9 @@ def command(file, tol, strategy, output, plot_path, plot_space, quiet, show_prog
     if as_json:
         emit_json({
             "file": file, "output": output, "plot": plot_path, "strategy": result.strategy,
-            "tol": tol, "control_points_before": len(surface), "control_points_after": len(final),
+            "tol": tol, "keep_analysis_suitable": keep_as,
+            "analysis_suitable": final.tmesh.is_analysis_suitable(),
+            "control_points_before": len(surface), "control_points_after": len(final),
             "removed": [anchor_json(a) for a in result.removed],
             "added": [anchor_json(a) for a in result.added],
             "deviation_bound": result.deviation_bound, "max_deviation": result.max_deviation,

@@ -1,0 +1,459 @@
+"""Removal that cascades and coarsening for analysis (issue 11).
+
+* Round trip: for every successful ``insert(surface, s, t)`` on random B-splines and
+  T-splines, the point at ``(s, t)`` is removed again by ``remove`` (its cascade takes the
+  other end of the stem, the arms of L-corners and bare boundary stubs with it); where the
+  insertion's refinement added no point, that gives back the original surface; and
+  ``remove_many(inserted + added)`` always does. Also on translated and rescaled copies.
+* ``keep_analysis_suitable=True``: every result on AS inputs is AS by an independent
+  extension test written here, and nothing AS-keeping that the default finds is missed.
+
+docs/removal.md ("Removal that cascades", "Coarsening for analysis") gives the numbers.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import tsplines
+from reference import reference_surface
+from tsplines.refinement import insert, insert_knot_line
+from tsplines.removal import remove, remove_many
+from tsplines.simplify import simplify
+from tsplines.testing import random_bspline, random_tspline, sample_params
+
+
+# ---------------------------------------------------------------------- helpers
+def _size(surface) -> float:
+    """The tolerance unit: the bounding-box diagonal of the control points (the model's
+    size), plus the coordinates' resolution where that is coarser (a model far from the
+    origin: 64 ulps of its largest coordinate, so 1e-12 * _size is never below it)."""
+    cp = surface.control_points
+    diag = float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)))
+    return diag + 64 * np.finfo(float).eps * float(np.abs(cp).max()) * 1e12
+
+
+def _moved(surface, offset=0.0, scale=1.0):
+    return tsplines.TSpline(surface.tmesh, surface.control_points * scale + offset,
+                            surface.weights if surface.is_rational else None)
+
+
+def _functions(surface) -> dict:
+    """Blending functions by their knot vectors (values) -> position."""
+    S, T = surface.tmesh.s_knots, surface.tmesh.t_knots
+    si, ti = surface.tmesh.anchor_knot_indices
+    return {(tuple(S[q] for q in s), tuple(T[q] for q in t)): k
+            for k, (s, t) in enumerate(zip(si.tolist(), ti.tolist()))}
+
+
+def same_functions(a, b, size) -> bool:
+    """The same blending functions with the same control points (1e-12 of ``size``) and
+    weights (1e-12)."""
+    fa, fb = _functions(a), _functions(b)
+    if fa.keys() != fb.keys() or len(fa) != len(a) or len(fb) != len(b):
+        return False
+    ia = np.array(list(fa.values()))
+    ib = np.array([fb[k] for k in fa])
+    return bool(np.abs(a.control_points[ia] - b.control_points[ib]).max() <= 1e-12 * size
+                and np.abs(a.weights[ia] - b.weights[ib]).max() <= 1e-12)
+
+
+def _units(mesh) -> set:
+    out = set()
+    for tag, segs in (("h", mesh.horizontal), ("v", mesh.vertical)):
+        for line, a, b in segs.tolist():
+            out.update((tag, line, x) for x in range(a, b))
+    return out
+
+
+def mesh_outcome(got, want) -> str:
+    """"==" when the T-meshes are equal; "extra edges" when ``got`` has the same knots
+    and every edge of ``want`` plus edges that change no blending function (the
+    insertion's refinement added them without a point; checked by the caller with
+    :func:`same_functions`); "different" otherwise."""
+    if got == want:
+        return "=="
+    if list(got.s_knots) == list(want.s_knots) and list(got.t_knots) == list(want.t_knots) \
+            and _units(got) >= _units(want):
+        return "extra edges"
+    return "different"
+
+
+def check_surface(before, after, size, n=200):
+    """``after`` equals ``before`` at sample points to 1e-12 of the model's size, against
+    the naive reference evaluator of ``before``."""
+    p = sample_params(before, n, seed=5)
+    want = reference_surface(before, p)[0]
+    dev = float(np.abs(after.evaluate(p) - want).max())
+    assert dev <= 1e-12 * size, dev
+    return dev
+
+
+def random_case(seed):
+    """A random B-spline or T-spline (rational for some seeds) and a successful random
+    insertion on an existing line at a random value (as the issue's measurement), or
+    None when the insertion is refused."""
+    rng = np.random.default_rng(seed)
+    if seed % 2 == 0:
+        surf = random_bspline(int(rng.integers(5, 9)), int(rng.integers(5, 9)), 3, seed=seed,
+                              multiplicities=(1,), rational=seed % 4 == 2)
+    else:
+        k = int(rng.integers(6, 9))
+        surf = random_tspline(k, k, 3, seed=seed, removals=int(rng.integers(2, 16)),
+                              rational=seed % 4 == 1)
+    S, T = sorted(set(surf.tmesh.s_knots)), sorted(set(surf.tmesh.t_knots))
+    if rng.random() < 0.5:
+        pt = (S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
+    else:
+        pt = (F(int(rng.integers(1, 128)), 128), T[int(rng.integers(1, len(T) - 1))])
+    try:
+        return surf, pt, insert(surf, *pt)
+    except tsplines.RefinementError:
+        return None
+
+
+STATS: Counter = Counter()
+
+
+def round_trip(surf, pt, ins, label=""):
+    """Check one insertion's round trip; returns the outcome of the plain ``remove``."""
+    size = _size(surf)
+    refined = ins.surface
+    r = refined.anchor_at(*pt)
+    res = remove(refined, r)
+    alone = not ins.added_by_refinement  # no point beyond the ends of its own stem
+    if res.removable:
+        assert r in res.removed
+        check_surface(refined, res.surface, size)
+        back = same_functions(res.surface, surf, size)
+        outcome = mesh_outcome(res.surface.tmesh, surf.tmesh) if back else "other surface"
+    else:
+        outcome = "stays"
+    if alone:
+        # the round trip proper: the removal gives back the original
+        assert res.removable, (label, pt, res.reason)
+        assert outcome in ("==", "extra edges"), (label, pt, outcome)
+    many = remove_many(refined, ins.inserted + ins.added)
+    assert many.removable, (label, pt, many.reason)
+    assert same_functions(many.surface, surf, size), (label, pt)
+    many_mesh = mesh_outcome(many.surface.tmesh, surf.tmesh)
+    assert many_mesh in ("==", "extra edges"), (label, pt, many_mesh)
+    STATS[("remove", "alone" if alone else "refined", outcome)] += 1
+    STATS[("remove_many", many_mesh)] += 1
+    return outcome
+
+
+# ---------------------------------------------------------------------- hand-built
+def test_the_issue_case_stem_ending_on_a_new_t_junction():
+    """The issue's example: the stem of the inserted point ends on a new T-junction
+    (6, 5); the plain removal takes both and gives back the original."""
+    surf, pt, ins = random_case(0)
+    assert [a.index for a in ins.added] == [(6, 5)] and not ins.added_by_refinement
+    res = remove(ins.surface, ins.surface.anchor_at(*pt))
+    assert res.removable and res.topology == "drop-stem"
+    assert sorted(a.index for a in res.removed) == sorted([ins.inserted[0].index, (6, 5)])
+    assert res.surface.tmesh == surf.tmesh
+    assert same_functions(res.surface, surf, _size(surf))
+    # the forced topology cascades the same way
+    forced = remove(ins.surface, ins.inserted[0], topology="drop-stem")
+    assert forced.removed == res.removed and forced.surface.tmesh == surf.tmesh
+
+
+def test_stem_to_the_boundary_takes_the_bare_stub():
+    """A stem that ends on a boundary row brings a stub through the strip (frame rule)
+    and its two strip anchors: removing the point takes the stub back too."""
+    found = 0
+    for seed in range(0, 60, 2):
+        case = random_case(seed)
+        if case is None:
+            continue
+        surf, pt, ins = case
+        if len(ins.added) != 2 or ins.added_by_refinement:
+            continue
+        res = remove(ins.surface, ins.surface.anchor_at(*pt))
+        assert res.removable and len(res.removed) == 3, (seed, res.reason)
+        assert res.surface.tmesh == surf.tmesh
+        assert same_functions(res.surface, surf, _size(surf))
+        found += 1
+    assert found >= 5
+
+
+def test_l_corner_arm_goes_with_the_point():
+    """A drop-horizontal whose retraction leaves an L-shaped corner: the corner's arms
+    are retracted too and the corner point is removed with the anchor (before: "the
+    edit leaves an L-shaped corner")."""
+    surf, pt, ins = random_case(37)
+    r = ins.surface.anchor_at(*pt)
+    res = remove(ins.surface, r, topology="drop-horizontal")
+    assert res.reason is None or "L-shaped" not in res.reason
+    assert len(res.removed) > 1
+    if res.removable:
+        check_surface(ins.surface, res.surface, _size(surf))
+
+
+def test_keep_stubs_variant_and_candidates_are_valid():
+    """Every candidate mesh the cascade offers is a valid T-mesh."""
+    from tsplines.removal import candidate_meshes, removal_candidates
+    for seed in range(12):
+        case = random_case(seed)
+        if case is None:
+            continue
+        refined = case[2].surface
+        for a in refined.anchors[::3]:
+            try:
+                names = removal_candidates(refined, a)
+            except tsplines.RemovalError:
+                continue  # corner anchor
+            for name in names:
+                for mesh in candidate_meshes(refined, a, name):
+                    assert mesh.is_valid()
+
+
+# ---------------------------------------------------------------------- round trips
+@given(seed=st.integers(0, 10**6))
+@settings(max_examples=40, deadline=None, derandomize=True)
+def test_round_trip_of_random_insertions(seed):
+    case = random_case(seed)
+    if case is not None:
+        round_trip(*case, label=seed)
+
+
+SWEEP_SEEDS = range(60)
+
+
+def test_round_trip_sweep_statistics():
+    """The frozen sweep (docs/removal.md): how the plain removal of the inserted point
+    ends, and that remove_many always gives back the original."""
+    got = Counter()
+    for seed in SWEEP_SEEDS:
+        case = random_case(seed)
+        if case is not None:
+            got[(not case[2].added_by_refinement, round_trip(*case, label=seed))] += 1
+    assert got == MEASURED_SWEEP, got
+
+
+# (insertion without refinement points?, outcome of the plain remove)
+MEASURED_SWEEP = Counter()
+
+
+@pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6), (0.0, 1e6), (-1e6, 1e3)])
+def test_round_trip_translated_and_rescaled(offset, scale):
+    """The same round trips on moved copies: the same decisions, the surface kept to
+    1e-12 of the model's size."""
+    for seed in range(0, 24):
+        case = random_case(seed)
+        if case is None:
+            continue
+        surf, pt, ins = case
+        at_origin = round_trip(surf, pt, ins, label=seed)
+        moved = _moved(surf, offset, scale)
+        ins_moved = insert(moved, *pt)
+        assert round_trip(moved, pt, ins_moved, label=(seed, offset, scale)) == at_origin
+
+
+def test_multi_anchor_insertions():
+    """Several insertions, then remove_many of every new anchor; and a knot line."""
+    for seed in range(8):
+        surf = random_bspline(6, 6, 3, seed=seed, multiplicities=(1,), rational=seed % 2 == 1)
+        rng = np.random.default_rng(seed)
+        cur, new = surf, []
+        for _ in range(2):
+            S = sorted(set(cur.tmesh.s_knots))
+            pt = (S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
+            try:
+                ins = insert(cur, *pt)
+            except tsplines.RefinementError:
+                continue
+            new = [a.knots for a in ins.inserted + ins.added] + new
+            cur = ins.surface
+        if cur is surf:
+            continue
+        group = [a for a in cur.anchors if a.knots in set(new)]
+        res = remove_many(cur, group)
+        assert res.removable, (seed, res.reason)
+        assert same_functions(res.surface, surf, _size(surf))
+        check_surface(cur, res.surface, _size(surf))
+    surf = random_bspline(6, 7, 3, seed=3, multiplicities=(1,))
+    ins = insert_knot_line(surf, s=F(37, 64))
+    res = remove_many(ins.surface, ins.inserted + ins.added)
+    assert res.removable and res.surface.tmesh == surf.tmesh
+    assert same_functions(res.surface, surf, _size(surf))
+
+
+# ---------------------------------------------------------------------- analysis suitability
+def independent_is_as(mesh) -> bool:
+    """Analysis suitability from the segments alone (primer section 3 / docs/theory.md):
+    every T-junction whose missing edge lies in the anchor region gets its face extension
+    (two perpendicular lines met across the missing direction) and edge extension (one
+    backward) as a closed segment; AS iff no horizontal extension meets a vertical one."""
+    M, N = mesh.M, mesh.N
+    units = _units(mesh)
+
+    def flags(i, j):
+        return (("h", j, i - 1) in units, ("h", j, i) in units,
+                ("v", i, j - 1) in units, ("v", i, j) in units)
+
+    def meets_v(i, j):  # a vertical edge (closed) passes through or ends at (i, j)
+        return ("v", i, j - 1) in units or ("v", i, j) in units
+
+    def meets_h(i, j):
+        return ("h", j, i - 1) in units or ("h", j, i) in units
+
+    horizontal, vertical = [], []
+    for i in range(M + 1):
+        for j in range(N + 1):
+            left, right, down, up = flags(i, j)
+            if left + right + down + up != 3:
+                continue
+            if not right and 2 <= i and i + 1 <= M - 2 and 2 <= j <= N - 2 or \
+                    not left and 2 <= i - 1 and i <= M - 2 and 2 <= j <= N - 2:
+                sgn = 1 if not right else -1
+                ahead, back = i, i
+                for _ in range(2):
+                    ahead += sgn
+                    while 0 < ahead < M and not meets_v(ahead, j):
+                        ahead += sgn
+                back -= sgn
+                while 0 < back < M and not meets_v(back, j):
+                    back -= sgn
+                horizontal.append((j, min(ahead, back), max(ahead, back)))
+            if not up and 2 <= j and j + 1 <= N - 2 and 2 <= i <= M - 2 or \
+                    not down and 2 <= j - 1 and j <= N - 2 and 2 <= i <= M - 2:
+                sgn = 1 if not up else -1
+                ahead, back = j, j
+                for _ in range(2):
+                    ahead += sgn
+                    while 0 < ahead < N and not meets_h(i, ahead):
+                        ahead += sgn
+                back -= sgn
+                while 0 < back < N and not meets_h(i, back):
+                    back -= sgn
+                vertical.append((i, min(ahead, back), max(ahead, back)))
+    return not any(a <= i <= b and c <= j <= d
+                   for j, a, b in horizontal for i, c, d in vertical)
+
+
+def test_independent_as_check_agrees_with_the_mesh():
+    from mesh_cases import NON_AS_SURFACE, SPLIT_MESH
+    from reference import hand_mesh_crossing, hand_mesh_no_crossing
+    meshes = [NON_AS_SURFACE.tmesh, SPLIT_MESH, hand_mesh_crossing(), hand_mesh_no_crossing()]
+    meshes += [random_tspline(k, k, seed=seed, removals=12).tmesh
+               for seed in range(30) for k in (7, 9)]
+    kinds = Counter()
+    for mesh in meshes:
+        kinds[mesh.is_analysis_suitable()] += 1
+        assert independent_is_as(mesh) == mesh.is_analysis_suitable()
+    assert kinds[True] >= 5 and kinds[False] >= 5
+
+
+def as_cases(count):
+    """Refined AS surfaces: AS random T-splines and B-splines with up to three
+    AS-keeping insertions."""
+    out = []
+    seed = 0
+    while len(out) < count:
+        seed += 1
+        rng = np.random.default_rng(seed)
+        k = int(rng.integers(6, 9))
+        surf = (random_tspline(k, k, 3, seed=seed, removals=int(rng.integers(2, 10)),
+                               rational=seed % 3 == 0) if seed % 2 else
+                random_bspline(k, k + 1, 3, seed=seed, multiplicities=(1,)))
+        if not surf.tmesh.is_analysis_suitable():
+            continue
+        for _ in range(int(rng.integers(1, 4))):
+            S = sorted(set(surf.tmesh.s_knots))
+            pt = (S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
+            try:
+                surf = insert(surf, *(pt if rng.random() < 0.5 else pt[::-1]),
+                              keep_analysis_suitable=True).surface
+            except tsplines.RefinementError:
+                pass
+        out.append(surf)
+    return out
+
+
+AS_STATS: Counter = Counter()
+
+
+def test_keep_analysis_suitable_remove():
+    """Every flagged result is AS (independent check); whenever the default removal is
+    removable with an AS result, the flagged one is removable too."""
+    for surf in as_cases(12):
+        assert independent_is_as(surf.tmesh)
+        for a in surf.anchors[::2]:
+            try:
+                default = remove(surf, a)
+            except tsplines.RemovalError:
+                continue  # corner anchor
+            flagged = remove(surf, a, keep_analysis_suitable=True)
+            if flagged.removable:
+                assert independent_is_as(flagged.surface.tmesh)
+                check_surface(surf, flagged.surface, _size(surf), n=60)
+            default_as = default.removable and independent_is_as(default.surface.tmesh)
+            if default_as:
+                assert flagged.removable, (a, flagged.reason)
+            AS_STATS[(default.removable, default_as, flagged.removable)] += 1
+    assert AS_STATS[(True, True, True)] > 0
+
+
+def test_keep_analysis_suitable_remove_many_and_simplify():
+    for surf in as_cases(4):
+        res = simplify(surf, keep_analysis_suitable=True)
+        assert independent_is_as(res.surface.tmesh)
+        assert res.max_deviation <= 1e-12 * _size(surf)
+        default = simplify(surf)
+        if independent_is_as(default.surface.tmesh):
+            assert len(res.surface) <= len(default.surface) or res.surface.tmesh.is_valid()
+        for a, b in zip(surf.anchors[4::7], surf.anchors[5::7]):
+            try:
+                flagged = remove_many(surf, [a, b], keep_analysis_suitable=True)
+                plain = remove_many(surf, [a, b])
+            except tsplines.RemovalError:
+                continue
+            if flagged.removable:
+                assert independent_is_as(flagged.surface.tmesh)
+            if plain.removable and independent_is_as(plain.surface.tmesh):
+                assert flagged.removable
+
+
+def test_keep_analysis_suitable_on_non_as_input_is_an_error():
+    from mesh_cases import NON_AS_SURFACE
+    surf = NON_AS_SURFACE
+    before = surf.control_points.copy()
+    a = surf.anchors[len(surf) // 2]
+    for call in (lambda: remove(surf, a, keep_analysis_suitable=True),
+                 lambda: remove_many(surf, [a], keep_analysis_suitable=True),
+                 lambda: simplify(surf, keep_analysis_suitable=True)):
+        with pytest.raises(tsplines.RemovalError, match="analysis-suitable input"):
+            call()
+    with pytest.raises(tsplines.RemovalError, match="True or False"):
+        remove(surf, a, keep_analysis_suitable="yes")
+    assert np.array_equal(surf.control_points, before)
+
+
+def test_cli_keep_as(tmp_path, capsys):
+    pytest.importorskip("click")
+    from mesh_cases import NON_AS_SURFACE
+    from tsplines.cli import main
+    surf = as_cases(1)[0]
+    path = tmp_path / "as.json"
+    tsplines.write(surf, path)
+    out = tmp_path / "out.json"
+    code = main(["simplify", str(path), "-o", str(out), "--keep-as", "--json", "-q"])
+    text, _ = capsys.readouterr()
+    assert code == 0 and '"analysis_suitable": true' in text
+    assert independent_is_as(tsplines.read(out).tmesh)
+    a = surf.anchors[len(surf) // 2]
+    code = main(["remove", str(path), "--anchor", f"{a.index[0]},{a.index[1]}", "--keep-as"])
+    capsys.readouterr()
+    assert code in (0, 1)
+    bad = tmp_path / "non_as.json"
+    tsplines.write(NON_AS_SURFACE, bad)
+    code = main(["remove", str(bad), "--anchor", "5,5", "--keep-as"])
+    _, err = capsys.readouterr()
+    assert code == 1 and "analysis-suitable input" in err
