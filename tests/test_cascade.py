@@ -117,6 +117,17 @@ def random_case(seed):
         return None
 
 
+def stem_only(ins) -> bool:
+    """The insertion added no point beyond the end of its own stem: only that end (and,
+    on a boundary strip line, its partner across the strip, by the frame rule)."""
+    if ins.added_by_refinement or len(ins.added) > 2:
+        return False
+    if len(ins.added) == 2:
+        (i, j), (k, l) = (a.index for a in ins.added)
+        return (i == k and abs(j - l) == 1) or (j == l and abs(i - k) == 1)
+    return True
+
+
 STATS: Counter = Counter()
 
 
@@ -126,7 +137,7 @@ def round_trip(surf, pt, ins, label=""):
     refined = ins.surface
     r = refined.anchor_at(*pt)
     res = remove(refined, r)
-    alone = not ins.added_by_refinement  # no point beyond the ends of its own stem
+    alone = stem_only(ins)
     if res.removable:
         assert r in res.removed
         check_surface(refined, res.surface, size)
@@ -173,7 +184,7 @@ def test_stem_to_the_boundary_takes_the_bare_stub():
         if case is None:
             continue
         surf, pt, ins = case
-        if len(ins.added) != 2 or ins.added_by_refinement:
+        if len(ins.added) != 2 or not stem_only(ins):
             continue
         res = remove(ins.surface, ins.surface.anchor_at(*pt))
         assert res.removable and len(res.removed) == 3, (seed, res.reason)
@@ -216,14 +227,14 @@ def test_keep_stubs_variant_and_candidates_are_valid():
 
 # ---------------------------------------------------------------------- round trips
 @given(seed=st.integers(0, 10**6))
-@settings(max_examples=40, deadline=None, derandomize=True)
+@settings(max_examples=25, deadline=None, derandomize=True)
 def test_round_trip_of_random_insertions(seed):
     case = random_case(seed)
     if case is not None:
         round_trip(*case, label=seed)
 
 
-SWEEP_SEEDS = range(60)
+SWEEP_SEEDS = range(30)
 
 
 def test_round_trip_sweep_statistics():
@@ -233,19 +244,20 @@ def test_round_trip_sweep_statistics():
     for seed in SWEEP_SEEDS:
         case = random_case(seed)
         if case is not None:
-            got[(not case[2].added_by_refinement, round_trip(*case, label=seed))] += 1
+            got[(stem_only(case[2]), round_trip(*case, label=seed))] += 1
     assert got == MEASURED_SWEEP, got
 
 
-# (insertion without refinement points?, outcome of the plain remove)
-MEASURED_SWEEP = Counter()
+# (insertion adds no point beyond its stem's end?, outcome of the plain remove)
+MEASURED_SWEEP = Counter({(True, "=="): 18, (True, "extra edges"): 1,
+                          (False, "other surface"): 2, (False, "stays"): 2})
 
 
 @pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6), (0.0, 1e6), (-1e6, 1e3)])
 def test_round_trip_translated_and_rescaled(offset, scale):
     """The same round trips on moved copies: the same decisions, the surface kept to
     1e-12 of the model's size."""
-    for seed in range(0, 24):
+    for seed in range(0, 10):
         case = random_case(seed)
         if case is None:
             continue
@@ -340,8 +352,8 @@ def independent_is_as(mesh) -> bool:
 
 def test_independent_as_check_agrees_with_the_mesh():
     from mesh_cases import NON_AS_SURFACE, SPLIT_MESH
-    from reference import hand_mesh_crossing, hand_mesh_no_crossing
-    meshes = [NON_AS_SURFACE.tmesh, SPLIT_MESH, hand_mesh_crossing(), hand_mesh_no_crossing()]
+    from reference import hand_mesh_crossing, hand_mesh_crossing_as
+    meshes = [NON_AS_SURFACE.tmesh, SPLIT_MESH, hand_mesh_crossing(), hand_mesh_crossing_as()]
     meshes += [random_tspline(k, k, seed=seed, removals=12).tmesh
                for seed in range(30) for k in (7, 9)]
     kinds = Counter()

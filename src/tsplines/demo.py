@@ -3,9 +3,10 @@
 Reads the bundled ``t_junctions.json`` (or another bundled example by name, or a file),
 validates it, prints a summary of the T-mesh, evaluates points and normals on a parameter
 grid, and checks the partition of unity. Then the main job: the bundled ``tensor_grid``
-B-spline is refined by 12 seeded local insertions, one inserted point is tested for
-removal, and the refined surface is simplified with the paper's sweep and with the
-default strategy. Exit status 0 when every check passes.
+B-spline gets one inserted point that is removed again (the original comes back), an
+original point is tested and stays (with the reason), and the B-spline refined by 12
+seeded local insertions is simplified with the paper's sweep and with the default
+strategy. Exit status 0 when every check passes.
 """
 
 from __future__ import annotations
@@ -109,9 +110,10 @@ def main(argv=None) -> int:
 
 
 def _removal_job(*, insertions: int = 12, seed: int = 3) -> bool:
-    """The main job: refine the bundled B-spline by local insertions, then take the
-    inserted control points out again -- one by the paper's algorithm, then all of them
-    by simplification (the paper's sweep and our default)."""
+    """The main job: insert a point into the bundled B-spline and remove it again (the
+    original comes back); try an original point (it stays, with the reason); then refine
+    by local insertions and take the inserted points out by simplification (the paper's
+    sweep and our default)."""
     from fractions import Fraction
 
     from .refinement import insert
@@ -120,8 +122,26 @@ def _removal_job(*, insertions: int = 12, seed: int = 3) -> bool:
     from .io import example
 
     original = example("tensor_grid")
+    scale = max(1.0, float(np.abs(original.control_points).max()))
+    print(f"\nremoval: tensor_grid ({len(original)} points)")
+    point = (Fraction(3, 8), Fraction(1, 3))
+    ins = insert(original, *point)
+    back = remove(ins.surface, ins.surface.anchor_at(*point))
+    same = back.removable and back.surface.tmesh == original.tmesh and np.allclose(
+        back.surface.control_points, original.control_points, rtol=0, atol=1e-12 * scale)
+    print(f"  insert (s, t) = (3/8, 1/3): {len(original)} -> {len(ins.surface)} points (the "
+          f"point {ins.inserted[0].index}, the end of its stem "
+          f"{', '.join(str(a.index) for a in ins.added)})")
+    print(f"  remove it again: {'removable' if back.removable else 'NOT removable'}"
+          + (f" ({back.topology}, removed {', '.join(str(a.index) for a in back.removed)}): "
+             f"{'the original mesh and control points' if same else 'NOT the original'}"
+             if back.removable else f" -- {back.reason}"))
+    kept = original.anchor(original.position((5, 5)))  # at the double knot s = 1/2
+    stay = remove(original, kept)
+    print(f"  remove the original point {kept.index} at (1/2, 1/3): "
+          + ("removable (unexpected)" if stay.removable else f"it stays -- {stay.reason}"))
     rng = np.random.default_rng(seed)
-    current, last, tries = original, None, 0
+    current, tries, done = original, 0, 0
     while insertions and tries < 50 * insertions:
         tries += 1
         S = sorted(set(current.tmesh.s_knots))
@@ -134,14 +154,9 @@ def _removal_job(*, insertions: int = 12, seed: int = 3) -> bool:
             result = insert(current, *point)
         except TSplineError:
             continue
-        current, last, insertions = result.surface, result, insertions - 1
-    print(f"\nremoval: tensor_grid ({len(original)} points) refined by local insertions to "
-          f"{len(current)} points")
-    single = remove(current, last.inserted[0])
-    print(f"  remove the last inserted point {last.inserted[0].index}: "
-          f"{'removable' if single.removable else 'not removable'}"
-          + (f" ({single.topology})" if single.removable else f" -- {single.reason}"))
-    ok = True
+        current, insertions, done = result.surface, insertions - 1, done + 1
+    print(f"  refined by {done} seeded local insertions: {len(original)} -> {len(current)} points")
+    ok = same and not stay.removable
     for strategy in ("sweep", "worklist"):
         res = simplify(current, strategy=strategy)
         back = res.surface.tmesh == original.tmesh and np.allclose(

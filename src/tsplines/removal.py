@@ -9,7 +9,10 @@ To remove the control point ``P_r`` at anchor ``r``:
    A dropped edge is retracted up to the next vertex. An anchor on a boundary strip
    line is removed together with its partner across the strip, by taking away the stub
    of its line in the frame ("drop-boundary"); the four corner anchors of each domain
-   corner are fixed.
+   corner are fixed. The edit then *cascades* (ours, :func:`remove`): vertices it
+   leaves on a straight line go with ``r``, vertices it leaves dangling or bent into an
+   L-shaped corner lose their remaining edges, and boundary stubs it leaves bare go
+   too; every anchor this takes off the mesh is removed simultaneously (section 4).
 2. *Split.* The surface is a sum of exact terms (:mod:`tsplines.blending`); the term of
    ``r`` is the residue.
 3. *Fixed point.* Repeat: refine terms that lack a knot the mesh dictates (violation 1);
@@ -485,10 +488,20 @@ def _local_old_floor(surface: TSpline, box) -> float:
 
 
 def _remove_with(surface: TSpline, r, name: str, tol: float | None, cands, *,
-                 compact: bool = True, completion: int = 0, keep_as: bool = False) -> Removal:
+                 compact: bool = True, completion: int = 0, keep_as: bool = False,
+                 cascade: bool = True) -> Removal:
     """Removal of ``r`` by topology ``name`` with its cascade (:func:`remove`): the edit
     with the bare boundary stubs dropped first; if that is not removable (or breaks
-    analysis suitability with ``keep_as``), the same edit keeping them."""
+    analysis suitability with ``keep_as``), the same edit keeping them. Without
+    ``cascade`` only ``r`` (and its boundary partner) may go, as in the paper."""
+    if not cascade:
+        base_ws, ws = Workspace(surface.tmesh), Workspace(surface.tmesh)
+        _apply_topology(ws, r, name)
+        res = _finish_removal(surface, ws, base_ws, _gone(surface.tmesh, r), name, tol, cands,
+                              compact, completion)
+        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+            res = _not_as(res)
+        return res
     first = None
     for drop in (True, False):
         base_ws, ws, gone, stubs = _topology_edit(surface.tmesh, r, name, drop_stubs=drop)
@@ -727,7 +740,7 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
 
 
 def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = True,
-                completion: int = 0, keep_as: bool = False) -> Removal:
+                completion: int = 0, keep_as: bool = False, cascade: bool = True) -> Removal:
     flags = Workspace(surface.tmesh).flags(*r)
     kinds = _candidates_for(surface.tmesh, r, flags)
     if topology != "auto":
@@ -737,9 +750,10 @@ def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = 
             raise RemovalError(f"topology {topology!r} does not apply to anchor {r} "
                                f"(candidates: {kinds})")
         return _remove_with(surface, r, topology, tol_v, kinds, compact=compact,
-                            completion=completion, keep_as=keep_as)
+                            completion=completion, keep_as=keep_as, cascade=cascade)
     results = [_remove_with(surface, r, name, tol_v, kinds, compact=compact,
-                            completion=completion, keep_as=keep_as) for name in kinds]
+                            completion=completion, keep_as=keep_as, cascade=cascade)
+               for name in kinds]
     good = [res for res in results if res.removable]
     if good:
         return min(good, key=lambda res: (len(res.added), len(res.removed), res.deviation_bound))

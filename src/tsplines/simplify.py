@@ -240,8 +240,11 @@ class _State:
         if self.surface.tmesh.anchor_position(*r) is None:
             return None
         self._checked += 1
+        # single removals without the cascade of remove(): simplify's own groups take
+        # the pieces away (the cascade there would also remove original points that
+        # are redundant only together, a change of simplify's results left to decide)
         res = _remove_one(self.surface, r, self._tol_left(), compact=False,
-                          keep_as=self.keep_as)
+                          keep_as=self.keep_as, cascade=False)
         return res if self._accept(res) else None
 
     def sweeps(self) -> None:

@@ -36,7 +36,9 @@ pre-image plot) or by its knot values (--at S,T, exact: 3/2 is 1.5). Give severa
 
 Prints whether the point is removable and, if not, why; the residue norm (the
 homogeneous coefficient left over, zero for an exact removal), the guaranteed deviation
-bound and the control points the algorithm had to add. With --tol the removal is
+bound and the control points the algorithm had to add. The removal takes with the
+point the vertices its edit leaves as non-vertices (the other end of a stem, the arm of
+an L-corner) and lists every removed point. With --tol the removal is
 accepted when the deviation bound is at most TOL (model units); without it the removal
 must be exact up to round-off.
 
@@ -119,6 +121,8 @@ def _print_text(res, selected, residue, term_max, surface, output) -> None:
     if res.removable:
         echo(f"removable: {what}")
         echo(f"  topology:        {res.topology}")
+        if set(res.removed) != set(selected):  # the edit cascaded (tsplines.remove)
+            echo(f"  removed:         {', '.join(anchor_text(a) for a in res.removed)}")
     else:
         echo(f"not removable: {what}")
         echo(f"  reason:          {res.reason}")

@@ -1,0 +1,106 @@
+"""Insert, then remove: of N random insertions, how many does the plain ``remove`` of the
+inserted point (``refined.anchor_at(s, t)``) and ``remove_many(inserted + added)`` take
+back to the original (issue 11).
+
+The cases are the ones of ``tests/test_cascade.py`` (``random_case``): random B-splines
+and T-splines (some rational), one insertion on an existing line at a random value.
+Run against another tree for a before/after, e.g.
+
+    PYTHONPATH=src .venv/bin/python bench/bench_round_trip.py -n 100
+    PYTHONPATH=/path/to/old/src .venv/bin/python bench/bench_round_trip.py -n 100
+
+Outcomes: ``==`` (original T-mesh and control points, 1e-12 of the model's size),
+``extra edges`` (the same blending functions and points, the mesh keeps edges that the
+insertion's refinement added without a point), ``other`` (removable, another surface
+representation), ``not removable`` (with the first words of the reason).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+from fractions import Fraction as F
+
+import numpy as np
+
+import tsplines
+from tsplines.refinement import insert
+from tsplines.removal import remove, remove_many
+from tsplines.testing import random_bspline, random_tspline
+
+
+def random_case(seed):
+    rng = np.random.default_rng(seed)
+    if seed % 2 == 0:
+        surf = random_bspline(int(rng.integers(5, 9)), int(rng.integers(5, 9)), 3, seed=seed,
+                              multiplicities=(1,), rational=seed % 4 == 2)
+    else:
+        k = int(rng.integers(6, 9))
+        surf = random_tspline(k, k, 3, seed=seed, removals=int(rng.integers(2, 16)),
+                              rational=seed % 4 == 1)
+    S, T = sorted(set(surf.tmesh.s_knots)), sorted(set(surf.tmesh.t_knots))
+    if rng.random() < 0.5:
+        pt = (S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
+    else:
+        pt = (F(int(rng.integers(1, 128)), 128), T[int(rng.integers(1, len(T) - 1))])
+    try:
+        return surf, pt, insert(surf, *pt)
+    except tsplines.RefinementError:
+        return None
+
+
+def _functions(surface):
+    S, T = surface.tmesh.s_knots, surface.tmesh.t_knots
+    si, ti = surface.tmesh.anchor_knot_indices
+    return {(tuple(S[q] for q in s), tuple(T[q] for q in t)): k
+            for k, (s, t) in enumerate(zip(si.tolist(), ti.tolist()))}
+
+
+def outcome(res, surf) -> str:
+    if not res.removable:
+        return "not removable: " + res.reason.split(":")[0]
+    got = res.surface
+    cp = surf.control_points
+    size = float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)))
+    fa, fb = _functions(got), _functions(surf)
+    if fa.keys() != fb.keys():
+        return "other"
+    ia = np.array(list(fa.values()))
+    ib = np.array([fb[k] for k in fa])
+    if np.abs(got.control_points[ia] - surf.control_points[ib]).max() > 1e-12 * size:
+        return "other"
+    return "==" if got.tmesh == surf.tmesh else "extra edges"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("-n", type=int, default=100, help="number of successful insertions")
+    args = ap.parse_args(argv)
+    plain, many, alone = Counter(), Counter(), Counter()
+    t0, seed, done = time.perf_counter(), 0, 0
+    while done < args.n:
+        case = random_case(seed)
+        seed += 1
+        if case is None:
+            continue
+        done += 1
+        surf, pt, ins = case
+        o = outcome(remove(ins.surface, ins.surface.anchor_at(*pt)), surf)
+        plain[o] += 1
+        alone[(not ins.added_by_refinement, o)] += 1
+        many[outcome(remove_many(ins.surface, ins.inserted + ins.added), surf)] += 1
+    print(f"{args.n} random insertions (seeds 0..{seed - 1}), {time.perf_counter() - t0:.1f} s")
+    print("remove(refined, refined.anchor_at(s, t)):")
+    for k, v in plain.most_common():
+        print(f"  {v:4d}  {k}")
+    print("  by kind (insertion without refinement-added points?, outcome):")
+    for k, v in sorted(alone.items()):
+        print(f"  {v:4d}  {k}")
+    print("remove_many(refined, inserted + added):")
+    for k, v in many.most_common():
+        print(f"  {v:4d}  {k}")
+
+
+if __name__ == "__main__":
+    main()
