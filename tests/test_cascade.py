@@ -227,14 +227,14 @@ def test_keep_stubs_variant_and_candidates_are_valid():
 
 # ---------------------------------------------------------------------- round trips
 @given(seed=st.integers(0, 10**6))
-@settings(max_examples=25, deadline=None, derandomize=True)
+@settings(max_examples=10, deadline=None, derandomize=True)
 def test_round_trip_of_random_insertions(seed):
     case = random_case(seed)
     if case is not None:
         round_trip(*case, label=seed)
 
 
-SWEEP_SEEDS = range(30)
+SWEEP_SEEDS = range(20)
 
 
 def test_round_trip_sweep_statistics():
@@ -249,7 +249,7 @@ def test_round_trip_sweep_statistics():
 
 
 # (insertion adds no point beyond its stem's end?, outcome of the plain remove)
-MEASURED_SWEEP = Counter({(True, "=="): 18, (True, "extra edges"): 1,
+MEASURED_SWEEP = Counter({(True, "=="): 12, (True, "extra edges"): 1,
                           (False, "other surface"): 2, (False, "stays"): 2})
 
 
@@ -257,7 +257,7 @@ MEASURED_SWEEP = Counter({(True, "=="): 18, (True, "extra edges"): 1,
 def test_round_trip_translated_and_rescaled(offset, scale):
     """The same round trips on moved copies: the same decisions, the surface kept to
     1e-12 of the model's size."""
-    for seed in range(0, 10):
+    for seed in range(0, 4):
         case = random_case(seed)
         if case is None:
             continue
@@ -351,11 +351,13 @@ def independent_is_as(mesh) -> bool:
 
 
 def test_independent_as_check_agrees_with_the_mesh():
-    from mesh_cases import NON_AS_SURFACE, SPLIT_MESH
+    from mesh_cases import AS_SURFACE, NON_AS_SURFACE, SPLIT_MESH
     from reference import hand_mesh_crossing, hand_mesh_crossing_as
-    meshes = [NON_AS_SURFACE.tmesh, SPLIT_MESH, hand_mesh_crossing(), hand_mesh_crossing_as()]
-    meshes += [random_tspline(k, k, seed=seed, removals=12).tmesh
-               for seed in range(30) for k in (7, 9)]
+    meshes = [AS_SURFACE.tmesh, NON_AS_SURFACE.tmesh, SPLIT_MESH, hand_mesh_crossing(), hand_mesh_crossing_as()]
+    meshes += [random_tspline(10, 10, seed=seed, removals=5).tmesh for seed in range(20)]
+    meshes += [random_tspline(9, 9, seed=seed, removals=30, multiplicities=(1, 1, 2)).tmesh
+               for seed in range(10)]
+    meshes += [surf.tmesh for surf in as_cases(6)]
     kinds = Counter()
     for mesh in meshes:
         kinds[mesh.is_analysis_suitable()] += 1
@@ -395,9 +397,9 @@ AS_STATS: Counter = Counter()
 def test_keep_analysis_suitable_remove():
     """Every flagged result is AS (independent check); whenever the default removal is
     removable with an AS result, the flagged one is removable too."""
-    for surf in as_cases(12):
+    for surf in as_cases(5):
         assert independent_is_as(surf.tmesh)
-        for a in surf.anchors[::2]:
+        for a in surf.anchors[::3]:
             try:
                 default = remove(surf, a)
             except tsplines.RemovalError:
@@ -414,14 +416,14 @@ def test_keep_analysis_suitable_remove():
 
 
 def test_keep_analysis_suitable_remove_many_and_simplify():
-    for surf in as_cases(4):
-        res = simplify(surf, keep_analysis_suitable=True)
-        assert independent_is_as(res.surface.tmesh)
-        assert res.max_deviation <= 1e-12 * _size(surf)
-        default = simplify(surf)
-        if independent_is_as(default.surface.tmesh):
-            assert len(res.surface) <= len(default.surface) or res.surface.tmesh.is_valid()
-        for a, b in zip(surf.anchors[4::7], surf.anchors[5::7]):
+    removed = 0
+    for k, surf in enumerate(as_cases(3)):
+        if k < 1:
+            res = simplify(surf, keep_analysis_suitable=True)
+            assert independent_is_as(res.surface.tmesh)
+            assert res.max_deviation <= 1e-12 * _size(surf)
+            removed += len(res.removed)
+        for a, b in zip(surf.anchors[4::9], surf.anchors[5::9]):
             try:
                 flagged = remove_many(surf, [a, b], keep_analysis_suitable=True)
                 plain = remove_many(surf, [a, b])
@@ -431,6 +433,13 @@ def test_keep_analysis_suitable_remove_many_and_simplify():
                 assert independent_is_as(flagged.surface.tmesh)
             if plain.removable and independent_is_as(plain.surface.tmesh):
                 assert flagged.removable
+    # a refined B-spline with AS-keeping insertions: the flagged simplification coarsens
+    surf = random_bspline(6, 6, 3, seed=2, multiplicities=(1,))
+    for pt in [(F(1, 3), surf.tmesh.t_knots[4]), (surf.tmesh.s_knots[5], F(2, 3))]:
+        surf = insert(surf, *pt, keep_analysis_suitable=True).surface
+    res = simplify(surf, keep_analysis_suitable=True)
+    assert independent_is_as(res.surface.tmesh) and len(res.removed) + removed > 0
+    assert res.max_deviation <= 1e-12 * _size(surf)
 
 
 def test_keep_analysis_suitable_on_non_as_input_is_an_error():

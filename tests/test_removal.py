@@ -741,12 +741,12 @@ def test_least_squares_oracle_agrees(one_blas_thread):
     for index, name, fit_ok, res in disagree:
         assert not fit_ok and res.removable and res.added, (index, name)
         assert _fit_residual(res.surface, res.surface.tmesh, sample_params(res.surface, 1200, seed=1)) < 1e-10
-    # measured (docs/removal.md): 119 + 154 agreements, 1 disagreement (seed 258: the
+    # measured (docs/removal.md): 174 + 315 agreements, 1 disagreement (seed 258: the
     # removal of (4, 5) adds (4, 7) and (5, 7))
     assert (agree[True], agree[False], len(disagree)) == MEASURED_ORACLE, (agree, len(disagree))
 
 
-MEASURED_ORACLE = (119, 154, 1)
+MEASURED_ORACLE = (174, 315, 1)
 
 
 def test_least_squares_oracle_disagrees_where_points_are_added(one_blas_thread):
