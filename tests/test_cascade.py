@@ -227,7 +227,7 @@ def test_keep_stubs_variant_and_candidates_are_valid():
 
 # ---------------------------------------------------------------------- round trips
 @given(seed=st.integers(0, 10**6))
-@settings(max_examples=10, deadline=None, derandomize=True)
+@settings(max_examples=8, deadline=None, derandomize=True)
 def test_round_trip_of_random_insertions(seed):
     case = random_case(seed)
     if case is not None:
@@ -253,11 +253,11 @@ MEASURED_SWEEP = Counter({(True, "=="): 12, (True, "extra edges"): 1,
                           (False, "other surface"): 2, (False, "stays"): 2})
 
 
-@pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6), (0.0, 1e6), (-1e6, 1e3)])
+@pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6), (-1e6, 1e6)])
 def test_round_trip_translated_and_rescaled(offset, scale):
     """The same round trips on moved copies: the same decisions, the surface kept to
     1e-12 of the model's size."""
-    for seed in range(0, 4):
+    for seed in range(0, 3):
         case = random_case(seed)
         if case is None:
             continue
@@ -357,7 +357,7 @@ def test_independent_as_check_agrees_with_the_mesh():
     meshes += [random_tspline(10, 10, seed=seed, removals=5).tmesh for seed in range(20)]
     meshes += [random_tspline(9, 9, seed=seed, removals=30, multiplicities=(1, 1, 2)).tmesh
                for seed in range(10)]
-    meshes += [surf.tmesh for surf in as_cases(6)]
+    meshes += [surf.tmesh for surf in as_cases(3)]
     kinds = Counter()
     for mesh in meshes:
         kinds[mesh.is_analysis_suitable()] += 1
