@@ -70,7 +70,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from .errors import RemovalError
-from .removal import (_PROJECT_MAX, Removal, _check_tol, bound_parts, _edit_key, _remove_edit, _remove_one,
+from .removal import (_PROJECT_MAX, Removal, _check_as_input, _check_tol, bound_parts, _edit_key, _remove_edit, _remove_one,
                       _remove_lines, _remove_partial_lines, _remove_units, _repaired_unit_edits,
                       partial_line_levels, segment_removals)
 from .surface import Anchor, TSpline
@@ -171,7 +171,8 @@ def _neighbours(surface: TSpline, res: Removal, old_surface: TSpline) -> list[tu
 
 
 def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "worklist",
-             progress: Callable[[Progress], None] | None = None) -> Simplification:
+             progress: Callable[[Progress], None] | None = None,
+             keep_analysis_suitable: bool = False) -> Simplification:
     """Remove as many control points as possible while keeping the surface.
 
     Parameters
@@ -187,6 +188,11 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     progress : callable, keyword-only
         Called with a :class:`Progress` after every removal check (and after every
         round of the fit, with ``round`` ``"fit k"``).
+    keep_analysis_suitable : bool, keyword-only
+        Coarsening for analysis: on an analysis-suitable input take only removals whose
+        result is analysis-suitable (a candidate that breaks it is skipped and the next
+        one tried), so every intermediate and the final mesh are AS. A non-AS input
+        raises ``RemovalError``.
 
     Returns
     -------
@@ -195,9 +201,10 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     tol_v = _check_tol(tol)
     if strategy not in STRATEGIES:
         raise RemovalError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
+    keep_as = _check_as_input(surface, keep_analysis_suitable)
     if tol_v:  # tolerance mode: exact first, then approximately (_simplify_within)
-        return _simplify_within(surface, tol_v, strategy, progress)
-    state = _State(surface, tol_v, progress)
+        return _simplify_within(surface, tol_v, strategy, progress, keep_as)
+    state = _State(surface, tol_v, progress, keep_as)
     if strategy == "sweep":
         state.sweeps()
     else:
@@ -211,8 +218,9 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
 
 
 class _State:
-    def __init__(self, surface: TSpline, tol: float | None, progress):
+    def __init__(self, surface: TSpline, tol: float | None, progress, keep_as: bool = False):
         self.surface = surface
+        self.keep_as = keep_as
         self.tol = tol
         self.progress = progress
         self.bound = 0.0
@@ -233,6 +241,9 @@ class _State:
             return self.bound
         floor = surface.min_denominator() - self.weight
         return self.bound + (self.numerator / floor if floor > 0 else math.inf)
+
+    def _accept(self, res: Removal) -> bool:
+        return _accept(res) and (not self.keep_as or res.surface.tmesh.is_analysis_suitable())
 
     def _tol_left(self):
         return None if self.tol is None else max(self.tol - self.bound, 0.0)
@@ -258,8 +269,12 @@ class _State:
         if self.surface.tmesh.anchor_position(*r) is None:
             return None
         self._checked += 1
-        res = _remove_one(self.surface, r, self._tol_left(), compact=False)
-        return res if _accept(res) else None
+        # single removals without the cascade of remove(): simplify's own groups take
+        # the pieces away (the cascade there would also remove original points that
+        # are redundant only together, a change of simplify's results left to decide)
+        res = _remove_one(self.surface, r, self._tol_left(), compact=False,
+                          keep_as=self.keep_as, cascade=False)
+        return res if self._accept(res) else None
 
     def sweeps(self) -> None:
         k = 0
@@ -297,7 +312,7 @@ class _State:
                     res = _remove_units(self.surface, 1 - axis, k, 0, other, self._tol_left(),
                                         compact=False)
                     self._report(0)
-                    if _accept(res):
+                    if self._accept(res):
                         self._take(res)
                 k += 1
 
@@ -314,7 +329,7 @@ class _State:
                 self._checked += 1
                 res = _remove_edit(self.surface, ws, base_ws, gone, name, self._tol_left(),
                                    compact=False, completion=completion)
-                if _accept(res):
+                if self._accept(res):
                     self._before = self.surface
                     self._last = res
                     self._take(res)
@@ -334,7 +349,7 @@ class _State:
         # beyond _SKELETON_FIT unknowns only the paper's fixed point decides
         res = _remove_partial_lines(self.surface, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT if self.tol is None else 0)
-        if _accept(res):
+        if self._accept(res):
             self._take(res)
         elif not self._levels():
             return False
@@ -355,7 +370,7 @@ class _State:
                 res = _remove_lines(self.surface, lines, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT)
                 self._report(0)
-                if _accept(res):
+                if self._accept(res):
                     self._take(res)
                     took = True
                     break
@@ -468,7 +483,8 @@ def _near_t_junction(mesh, r) -> bool:
 
 
 # ------------------------------------------------------------------ tolerance mode
-def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> Simplification:
+def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
+                     keep_as: bool = False) -> Simplification:
     """``simplify(surface, tol=tol)`` for ``tol > 0`` (docs/simplification.md, "With a
     tolerance").
 
@@ -492,7 +508,8 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> S
     from .fitting import fit
     from .testing import max_deviation
 
-    exact = simplify(surface, strategy=strategy, progress=progress)
+    exact = simplify(surface, strategy=strategy, progress=progress,
+                     keep_analysis_suitable=keep_as)
     best, best_path = exact.surface, "exact"
     best_bound = deviation_bound(surface, exact.surface).bound
     extra: tuple = ()
@@ -509,12 +526,13 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress) -> S
         if f is not None and len(f.surface) < len(best):
             bound = min(best_bound + f.bound, deviation_bound(surface, f.surface).bound)
             gone = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
-            if bound <= tol and not gone & {a.knots for a in f.surface.anchors}:
+            if bound <= tol and not gone & {a.knots for a in f.surface.anchors} and \
+                    (not keep_as or f.surface.tmesh.is_analysis_suitable()):
                 best, best_path, best_bound = f.surface, "fit", bound
                 extra = (len(f.rounds), time.perf_counter() - t1)
     if best_path == "exact" and best_bound < tol:
         t1 = time.perf_counter()
-        state = _State(exact.surface, tol - best_bound, progress)
+        state = _State(exact.surface, tol - best_bound, progress, keep_as)
         state._round = "removal"
         state.worklist()
         final = state.surface

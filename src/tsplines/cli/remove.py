@@ -58,7 +58,9 @@ included (the tensor-product knot removal, tsplines.remove_knot_line).
 
 Prints whether the point is removable and, if not, why; the residue norm (the
 homogeneous coefficient left over, zero for an exact removal), the guaranteed deviation
-bound and the control points the algorithm had to add. With --tol the removal is
+bound and the control points the algorithm had to add. The removal takes with the
+point the vertices its edit leaves as non-vertices (the other end of a stem, the arm of
+an L-corner) and lists every removed point. With --tol the removal is
 accepted when the deviation bound is at most TOL (model units); without it the removal
 must be exact up to round-off.
 
@@ -82,10 +84,14 @@ Examples:
               help="Accept an approximate removal whose deviation bound is at most TOL.")
 @click.option("--topology", type=click.Choice(TOPOLOGIES), default="auto", show_default=True,
               help="The T-mesh edit to use (auto tries every candidate).")
+@click.option("--keep-as", "keep_as", is_flag=True,
+              help="Take only a removal that keeps an analysis-suitable mesh analysis-suitable "
+                   "(error for a non-AS input).")
 @click.option("-o", "--output", type=click.Path(), help="Output file (.json).")
 @common_output_options
 @json_option
-def command(file, anchors, at, knot_line, tol, topology, output, in_place, force, as_json):
+def command(file, anchors, at, knot_line, tol, topology, keep_as, output, in_place, force,
+            as_json):
     from ..removal import remove, remove_many
     if knot_line is not None and (anchors or at):
         raise click.UsageError("--knot-line removes a whole line: give it without --anchor/--at")
@@ -106,11 +112,16 @@ def command(file, anchors, at, knot_line, tol, topology, output, in_place, force
     unique = list(dict.fromkeys(selected))
     if len(unique) > 1 and topology != "auto":
         raise click.UsageError("--topology applies to a single point only")
+    if keep_as and not surface.tmesh.is_analysis_suitable():
+        raise RemovalError(f"{file}: --keep-as needs an analysis-suitable input, but the T-mesh "
+                           f"is not ({len(surface.tmesh.crossing_extensions())} pairs of crossing "
+                           "T-junction extensions; 'tsplines info' lists them)")
     try:
         if len(unique) == 1:
-            res = remove(surface, unique[0], tol=tol, topology=topology)
+            res = remove(surface, unique[0], tol=tol, topology=topology,
+                         keep_analysis_suitable=keep_as)
         else:
-            res = remove_many(surface, unique, tol=tol)
+            res = remove_many(surface, unique, tol=tol, keep_analysis_suitable=keep_as)
     except RemovalError as exc:  # e.g. a domain corner anchor: not removable, with reason
         res = _not_removable(unique, str(exc))
     return _report(doc, file, res, unique, output, as_json)
@@ -167,6 +178,8 @@ def _print_text(res, selected, residue, term_max, surface, output, knot_line=Non
     if res.removable:
         echo(f"removable: {what}")
         echo(f"  topology:        {res.topology}")
+        if set(res.removed) != set(selected):  # the edit cascaded (tsplines.remove)
+            echo(f"  removed:         {', '.join(anchor_text(a) for a in res.removed)}")
     else:
         echo(f"not removable: {what}")
         echo(f"  reason:          {res.reason}")
