@@ -26,8 +26,9 @@ Methods (control points = coefficients / basis functions / anchors):
 * ``tsplines fit``: ``tsplines.fit(x, y, z, tol=tol)`` when the library has ``fit``
   (else n/a); reported bound = its ``deviation_bound`` (or ``bound``) attribute;
 * ``FITPACK smoothing``: scipy ``RectBivariateSpline(x, y, z, kx=3, ky=3, s=s)`` on the
-  grid samples, s bisected on log s (40 steps between 1e-10 and 1e3 x the sum of squares);
-  the fewest coefficients among all tried fits that meet tol;
+  grid samples, s = 0 and then s bisected on log s (40 steps between 1e-10 and 1e3 x the
+  sum of squares; FITPACK's "s too small" error counts as a step to larger s); the fewest
+  coefficients among all tried fits that meet tol;
 * ``uniform LSQ``: clamped cubic tensor spline with uniform knots, nx x ny coefficients,
   least squares to the reference sampled 4x per grid cell (separable: pinv(Bx) Z pinv(By)^T);
   every nx is tried with the smallest ny found by bisection, the fewest nx * ny that meets tol;
@@ -272,7 +273,10 @@ def run_fitpack(ref: Reference, tol: float, steps: int = 40):
         tried += 1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            spl = RectBivariateSpline(x, y, z, kx=3, ky=3, s=s)
+            try:
+                spl = RectBivariateSpline(x, y, z, kx=3, ky=3, s=s)
+            except ValueError:  # FITPACK's "s too small" (maxit reached): go to larger s
+                return True
         dev = ref.measure(ref.height_points(spl(ref.u, ref.v)))
         ncoef = len(spl.get_coeffs())
         ok = dev <= tol
@@ -281,9 +285,10 @@ def run_fitpack(ref: Reference, tol: float, steps: int = 40):
         return ok
 
     lo, hi = math.log(1e-10 * ss), math.log(1e3 * ss)
-    if not attempt(math.exp(lo)):
+    attempt(0.0)  # the interpolant: meets tol
+    if best is None:
         return {"control_points": None, "measured": None, "bound": None,
-                "note": "even the smallest s misses tol"}
+                "note": "even the interpolant (s = 0) misses tol"}
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
         if attempt(math.exp(mid)):
