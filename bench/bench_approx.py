@@ -612,11 +612,14 @@ def main(argv=None) -> int:
     t0 = begin("approx", args)
     cmd = " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv])
     print(f"# command: {cmd}")
+    print(f"# tsplines imported from {Path(tsplines.__file__).parent} (the git HEAD above is "
+          f"this script's tree)")
     print(f"# tsplines.fit available: {hasattr(tsplines, 'fit')}; peers: "
           + ", ".join(f"{m} {_version(m)}" for m in ("pygismo", "lrspline")))
     emit({"bench": "approx", "record": "setup", "command": cmd, "sizes": sizes, "tols": tols,
           "data": data, "oversample": OVERSAMPLE, "fit_samples": FIT_SAMPLES,
           "limit": args.limit, "has_fit": hasattr(tsplines, "fit"),
+          "tsplines_path": str(Path(tsplines.__file__).parent),
           "pygismo": _version("pygismo"), "lrspline": _version("lrspline")})
     print("\n| data | grid | tol | method | control points | measured max | bound (tsplines) "
           "| met tol? | seconds | note |")
