@@ -73,20 +73,22 @@ def judge_many(keys: np.ndarray, rho: np.ndarray, h: np.ndarray):
     centre = x.mean(axis=1)
     d = x - centre[:, None, :]
     g = w[..., None] * d
-    arw = np.abs(rho)[None, :] * w  # (n, m)
-    centred = np.einsum("m,nmd->nd", rho, g)
+    arw = (np.abs(rho) * w)[:, None, :]  # (n, 1, m)
+    centred = np.matmul(rho, g)
     weight = w @ rho
     w_max = w.max(axis=1)
     spread = np.sqrt((d * d).sum(axis=2)).max(axis=1) * w_max
-    noise = np.minimum(ROUNDOFF * np.einsum("nm,nmd->nd", arw, np.abs(g)),
+    noise = np.minimum(ROUNDOFF * np.matmul(arw, np.abs(g))[:, 0],
                        EXACT * spread[:, None])
-    allowance = noise + RESOLUTION * np.einsum("nm,nmd->nd", arw, np.spacing(np.abs(x)))
-    w_noise = ROUNDOFF * arw.sum(axis=1) + RESOLUTION * (np.spacing(w) @ np.abs(rho))
+    allowance = noise + RESOLUTION * np.matmul(arw, np.spacing(np.abs(x)))[:, 0]
+    w_noise = ROUNDOFF * arw.sum(axis=2)[:, 0] + RESOLUTION * (np.spacing(w) @ np.abs(rho))
     size = np.abs(centred)
     zero = np.all(size <= allowance, axis=1) & (np.abs(weight) <= w_noise)
-    typical = _typical_spread(x, w)
-    undecidable = zero & np.any(size > EXACT * typical[:, None], axis=1) & np.any(
-        allowance > UNDECIDABLE * typical[:, None], axis=1)
+    undecidable = np.zeros_like(zero)
+    if zero.any():  # only an accepted residue can be undecidable
+        typical = _typical_spread(x, w)
+        undecidable = zero & np.any(size > EXACT * typical[:, None], axis=1) & np.any(
+            allowance > UNDECIDABLE * typical[:, None], axis=1)
     return zero & ~undecidable, undecidable, centred, weight, centre
 
 

@@ -178,7 +178,7 @@ def _print_text(res, selected, residue, term_max, surface, output, knot_line=Non
     if res.removable:
         echo(f"removable: {what}")
         echo(f"  topology:        {res.topology}")
-        if set(res.removed) != set(selected):  # the edit cascaded (tsplines.remove)
+        if selected is not None and set(res.removed) != set(selected):  # it cascaded
             echo(f"  removed:         {', '.join(anchor_text(a) for a in res.removed)}")
     else:
         echo(f"not removable: {what}")

@@ -7,6 +7,8 @@
 * ``refined.json``: ``grid6`` with the control point (s, t) = (3/2, 1) inserted (39);
 * ``line5.json``: a 5 x 5 B-spline with the knot line s = 1/2 inserted (30 points, 5 of
   them removable);
+* ``heights.npz``: MATLAB's ``peaks`` on a 30 x 30 grid of [0, 1]^2, heights normalised to
+  [0, 1] (arrays ``x``, ``y``, ``z``; the ``peaks`` grid of ``bench/bench_approx.py``);
 * ``patch.3dm``: ``grid6`` as one Rhino NURBS surface (only when rhino3dm is installed).
 """
 
@@ -30,6 +32,18 @@ def _bspline(n: int):
     knots = [0] * 4 + list(range(1, n - 3)) + [n - 3] * 4
     cp = np.random.default_rng(0).random((n, n, 3))
     return TSpline.from_bspline(knots, knots, cp)
+
+
+def peaks_grid(n: int = 30):
+    """``(x, y, z)``: MATLAB's peaks on an n x n grid of [0, 1]^2 (z[i, j] at x[i], y[j]),
+    heights normalised to [0, 1]."""
+    x = np.linspace(0.0, 1.0, n)
+    y = np.linspace(0.0, 1.0, n)
+    X, Y = np.meshgrid(6 * x - 3, 6 * y - 3, indexing="ij")
+    z = (3 * (1 - X) ** 2 * np.exp(-X ** 2 - (Y + 1) ** 2)
+         - 10 * (X / 5 - X ** 3 - Y ** 5) * np.exp(-X ** 2 - Y ** 2)
+         - np.exp(-(X + 1) ** 2 - Y ** 2) / 3)
+    return x, y, (z - z.min()) / (z.max() - z.min())
 
 
 def sample(name: str):
@@ -73,6 +87,14 @@ def write_examples(folder=".") -> list[Path]:
         target = folder / f"{name}.json"
         write(sample(name), target, name=name)
         out.append(target)
+    target = folder / "heights.npz"
+    x, y, z = peaks_grid(30)
+    try:
+        with open(target, "wb") as fh:
+            np.savez(fh, x=x, y=y, z=z)
+    except OSError as exc:
+        raise WriteError(f"cannot write {target}: {exc.strerror or exc}") from None
+    out.append(target)
     try:
         import rhino3dm  # noqa: F401
     except ImportError:

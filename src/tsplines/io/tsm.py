@@ -46,7 +46,7 @@ import numpy as np
 
 from ..errors import ReadError, TSplineError, UnsupportedModelError, WriteError
 from ..knots import snap_knot, to_knot
-from ..surface import TSpline
+from ..surface import TSpline, control_point_defect
 from ..tmesh import TMesh
 
 __all__ = ["read", "write"]
@@ -593,6 +593,11 @@ def read(data: bytes, source: str) -> TSpline:
         n = int(np.flatnonzero(np.isnan(w))[0])
         raise UnsupportedModelError(f"{source}: anchor {tuple(mesh.anchors[n].tolist())} has "
                                     "no grip")
+    problem = control_point_defect(cp, w)
+    if problem:  # e.g. coordinates so large that evaluation would overflow
+        what, n, message = problem
+        raise ReadError(f"{source}: the grip of anchor {tuple(mesh.anchors[n].tolist())}: "
+                        f"{'point' if what == 'point' else 'weight'} {message}")
     return TSpline(mesh, cp, None if np.all(w == 1.0) else w)
 
 
