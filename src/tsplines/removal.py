@@ -1288,6 +1288,19 @@ def partial_line_levels(mesh: TMesh) -> list[tuple[tuple[int, int], ...]]:
     return out
 
 
+def _take_lines_away(ws: Workspace, lines) -> None:
+    """Take away every edge of the index lines ``(axis, line)`` (axis 0: a row), then the
+    frame stubs this leaves."""
+    for axis, line in lines:
+        if axis == 0:
+            for a, b in list(ws.row(line)):
+                ws.remove_h(line, a, b)
+        else:
+            for a, b in list(ws.col(line)):
+                ws.remove_v(line, a, b)
+    _drop_frame_stubs(ws)
+
+
 def _remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
                   completion: int = 0, max_nodes: int = 64) -> Removal:
     """Take away every edge of the given index lines (``(axis, line)``, axis 0: a row),
@@ -1302,14 +1315,7 @@ def _remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
     mesh = surface.tmesh
     base_ws = Workspace(mesh)
     ws = Workspace(mesh)
-    for axis, line in lines:
-        if axis == 0:
-            for a, b in list(ws.row(line)):
-                ws.remove_h(line, a, b)
-        else:
-            for a, b in list(ws.col(line)):
-                ws.remove_v(line, a, b)
-    _drop_frame_stubs(ws)
+    _take_lines_away(ws, lines)
     name = f"lines ({len(lines)})"
     d1 = surface.dim + 1
     for done in _repairs(ws, max_edits=4 * len(lines) + 16, max_nodes=max_nodes):
@@ -1367,13 +1373,7 @@ def remove_index_line(surface: TSpline, axis: int, line: int, tol_v: float | Non
     mesh = surface.tmesh
     base_ws = Workspace(mesh)
     ws = Workspace(mesh)
-    if axis == 0:
-        for a, b in list(ws.row(line)):
-            ws.remove_h(line, a, b)
-    else:
-        for a, b in list(ws.col(line)):
-            ws.remove_v(line, a, b)
-    _drop_frame_stubs(ws)
+    _take_lines_away(ws, [(axis, line)])
     name = name or f"line {'row' if axis == 0 else 'column'} {line}"
     for done in _repairs(ws, max_edits=16, max_nodes=32):
         _drop_frame_stubs(done)

@@ -70,7 +70,7 @@ def nurbs_surface(knots_u, knots_v, homogeneous, *, rational: bool = True):
     return srf
 
 
-def _homogeneous3(surface, hom: np.ndarray) -> np.ndarray:
+def pad_homogeneous(surface, hom: np.ndarray) -> np.ndarray:
     """Pad homogeneous points (..., dim + 1) of a 1D/2D surface to (..., 4)."""
     dim = surface.dim
     if dim == 3:
@@ -114,7 +114,7 @@ def write_3dm(surface, path, *, as_elements: bool = True, version: int = 7) -> i
     rational = surface.is_rational
     if as_elements:
         ext = bezier_extraction(surface)
-        q = _homogeneous3(surface, ext.bezier_points(surface))  # (e, 16, 4), index 4q + p
+        q = pad_homogeneous(surface, ext.bezier_points(surface))  # (e, 16, 4), index 4q + p
         # unit control weights do not make unit Bézier weights where the blending functions
         # do not sum to 1 (non-AS meshes): such a patch must be rational; a sum of 1 in
         # floating point may differ from 1 by rounding (UNIT_WEIGHT_TOL), not by more
@@ -136,7 +136,7 @@ def write_3dm(surface, path, *, as_elements: bool = True, version: int = 7) -> i
             raise WriteError(f"cannot write {os.fspath(path)} as one NURBS surface: the "
                              "T-mesh is not a full tensor grid (use as_elements=True)")
         nu, nv = mesh.M - 3, mesh.N - 3
-        hom = _homogeneous3(surface, surface.homogeneous_control_points).reshape(nu, nv, 4)
+        hom = pad_homogeneous(surface, surface.homogeneous_control_points).reshape(nu, nv, 4)
         attr = rhino3dm.ObjectAttributes()
         attr.Name = "tsplines surface"
         model.Objects.AddSurface(nurbs_surface(mesh.s_knots, mesh.t_knots, hom,

@@ -30,6 +30,7 @@ import numpy as np
 from ..bezier import bezier_extraction
 from ..errors import WriteError
 from .mesh_formats import atomic_path
+from .rhino import pad_homogeneous
 
 __all__ = ["is_tensor_grid", "step_bytes", "write_step"]
 
@@ -41,15 +42,6 @@ def _ocp(path=""):
         where = f" {os.fspath(path)}" if path else ""
         raise WriteError(f"cannot write{where}: STEP export needs OpenCascade "
                          "(pip install 'tsplines[step]')") from None
-
-
-def _homogeneous3(surface, hom: np.ndarray) -> np.ndarray:
-    """Homogeneous points (..., dim + 1) of a 1D/2D surface padded to (..., 4)."""
-    dim = surface.dim
-    if dim == 3:
-        return hom
-    pad = np.zeros(hom.shape[:-1] + (3 - dim,))
-    return np.concatenate([hom[..., :dim], pad, hom[..., dim:]], axis=-1)
 
 
 def _arrays():
@@ -134,7 +126,7 @@ def _shape(surface):
     tol = _tolerance(surface)
     if is_tensor_grid(mesh):
         nu, nv = mesh.M - 3, mesh.N - 3
-        hom = _homogeneous3(surface, surface.homogeneous_control_points)
+        hom = pad_homogeneous(surface, surface.homogeneous_control_points)
         hom = hom.reshape(nu, nv, 4)
         geom = _bspline_surface(mesh.s_knots, mesh.t_knots, hom, surface.is_rational)
         return _face(geom, tol), 1
@@ -142,7 +134,7 @@ def _shape(surface):
     from OCP.TopAbs import TopAbs_SHELL
     from OCP.TopExp import TopExp_Explorer
     ext = bezier_extraction(surface)
-    q = _homogeneous3(surface, ext.bezier_points(surface))  # (e, 16, 4), index 4q + p
+    q = pad_homogeneous(surface, ext.bezier_points(surface))  # (e, 16, 4), index 4q + p
     sewing = BRepBuilderAPI_Sewing(tol)
     for e in ext.elements:
         pts = q[e.index].reshape(4, 4, 4).transpose(1, 0, 2)  # -> [p (along s), q]
