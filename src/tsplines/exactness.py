@@ -7,9 +7,11 @@ rule judges it about a local centre ``c`` (the centroid of the points involved),
 Cartesian coordinate at a time and the weight apart, so that the verdict is the same when
 the model is translated or its units change:
 
-- *round-off at the geometry's scale*: ``ROUNDOFF * sum_i |rho_i| w_i |x_i - c|`` per
-  coordinate, capped at ``EXACT`` times the local spread ``w_max max_i |x_i - c|``, so that
-  an exact decision never moves the surface by more than 1e-12 of the local spread;
+- *round-off at the geometry's scale*: ``ROUNDOFF * sum_i |rho_i| w_i |x_i - c|`` (the
+  Euclidean distance, for every coordinate: a refined model's own rounding mixes its
+  coordinates' magnitudes), capped at ``EXACT`` times the local spread ``w_max max_i
+  |x_i - c|``, so that an exact decision never moves the surface by more than 1e-12 of
+  the local spread;
 - *the float resolution of the stored coordinates*: ``RESOLUTION * sum_i |rho_i| w_i
   ulp(x_i)`` -- a model far from the origin is only known to the float spacing at its
   offset, and its exact decisions are exact to that resolution;
@@ -78,7 +80,10 @@ def judge_many(keys: np.ndarray, rho: np.ndarray, h: np.ndarray):
     weight = w @ rho
     w_max = w.max(axis=1)
     spread = np.sqrt((d * d).sum(axis=2)).max(axis=1) * w_max
-    noise = np.minimum(ROUNDOFF * np.matmul(arw, np.abs(g))[:, 0],
+    # the round-off of a coordinate follows the size of the whole local geometry (the
+    # inputs' own history mixes the coordinates' magnitudes), not that coordinate's spread
+    dist = np.sqrt((g * g).sum(axis=2))  # (n, m): w_i |x_i - c|
+    noise = np.minimum(ROUNDOFF * np.matmul(arw, dist[..., None])[:, 0],
                        EXACT * spread[:, None])
     allowance = noise + RESOLUTION * np.matmul(arw, np.spacing(np.abs(x)))[:, 0]
     w_noise = ROUNDOFF * arw.sum(axis=2)[:, 0] + RESOLUTION * (np.spacing(w) @ np.abs(rho))
