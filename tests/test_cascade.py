@@ -2,7 +2,8 @@
 
 * Round trip: for every successful ``insert(surface, s, t)`` on random B-splines and
   T-splines, the point at ``(s, t)`` is removed again by ``remove`` (its cascade takes the
-  other end of the stem, the arms of L-corners and bare boundary stubs with it); where the
+  other end of the stem, the arms of L-corners and bare boundary stubs with it; as the
+  last resort, the other anchors of its line piece go with it); where the
   insertion's refinement added no point, that gives back the original surface; and
   ``remove_many(inserted + added)`` always does. Also on translated and rescaled copies.
 * ``keep_analysis_suitable=True``: every result on AS inputs is AS by an independent
@@ -138,16 +139,15 @@ def round_trip(surf, pt, ins, label=""):
     r = refined.anchor_at(*pt)
     res = remove(refined, r)
     alone = stem_only(ins)
-    if res.removable:
-        assert r in res.removed
-        check_surface(refined, res.surface, size)
-        back = same_functions(res.surface, surf, size)
-        outcome = mesh_outcome(res.surface.tmesh, surf.tmesh) if back else "other surface"
-    else:
-        outcome = "stays"
+    # every inserted point is removable again (issue 11), with its cascade or, as the
+    # last resort, with the other anchors of its line piece
+    assert res.removable, (label, pt, res.reason)
+    assert r in res.removed
+    check_surface(refined, res.surface, size)
+    back = same_functions(res.surface, surf, size)
+    outcome = mesh_outcome(res.surface.tmesh, surf.tmesh) if back else "other surface"
     if alone:
         # the round trip proper: the removal gives back the original
-        assert res.removable, (label, pt, res.reason)
         assert outcome in ("==", "extra edges"), (label, pt, outcome)
     many = remove_many(refined, ins.inserted + ins.added)
     assert many.removable, (label, pt, many.reason)
@@ -250,7 +250,56 @@ def test_round_trip_sweep_statistics():
 
 # (insertion adds no point beyond its stem's end?, outcome of the plain remove)
 MEASURED_SWEEP = Counter({(True, "=="): 12, (True, "extra edges"): 1,
-                          (False, "other surface"): 2, (False, "stays"): 2})
+                          (False, "other surface"): 4})
+
+
+# The insertions whose point stayed before the last resort of ``remove`` (found with
+# ``bench/bench_round_trip.py -n 100`` on main at d75eb0c: 4 of 100, "the residue is not
+# zero"): the refinement put further points on the inserted point's new line, and they
+# go only together. Outcome of the plain remove now (docs/removal.md).
+LINE_PIECE_CASES = {5: "other surface", 13: "other surface", 55: "other surface", 99: "=="}
+
+
+@pytest.mark.parametrize("seed", sorted(LINE_PIECE_CASES))
+def test_line_piece_last_resort(seed):
+    """No single cascaded candidate removes the point; the last resort removes it with
+    the other anchors of its line piece, all brought by the insertion, keeping the
+    surface; the rest of the insertion's points then go by remove_many, back to the
+    original."""
+    from tsplines.removal import removal_candidates
+    surf, pt, ins = random_case(seed)
+    refined, size = ins.surface, _size(surf)
+    r = refined.anchor_at(*pt)
+    for name in removal_candidates(refined, r):
+        assert not remove(refined, r, topology=name).removable, name
+    res = remove(refined, r)
+    assert res.removable and res.topology.startswith("line piece"), res.reason
+    removed = {a.index for a in res.removed}
+    new = {a.index for a in ins.inserted + ins.added}
+    assert r.index in removed and len(removed) >= 4 and removed <= new, removed
+    check_surface(refined, res.surface, size)
+    assert round_trip(surf, pt, ins, label=seed) == LINE_PIECE_CASES[seed]
+    # what the insertion brought and the last resort left goes by remove_many
+    left = {a.knots for a in ins.inserted + ins.added if a.index not in removed}
+    rest = [a for a in res.surface.anchors if a.knots in left]
+    back = remove_many(res.surface, rest) if rest else res
+    assert back.removable, back.reason
+    assert same_functions(back.surface, surf, size)
+    check_surface(refined, back.surface, size)
+
+
+@pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6), (-1e9, 1e3)])
+def test_line_piece_last_resort_translated_and_rescaled(offset, scale):
+    """The same verdict and removed set on moved copies of two of the cases."""
+    for seed in (13, 55):
+        surf, pt, ins = random_case(seed)
+        at_origin = remove(ins.surface, ins.surface.anchor_at(*pt))
+        moved = _moved(surf, offset, scale)
+        refined = insert(moved, *pt).surface
+        res = remove(refined, refined.anchor_at(*pt))
+        assert res.removable and res.topology == at_origin.topology, (seed, res.reason)
+        assert res.removed == at_origin.removed
+        check_surface(refined, res.surface, _size(moved))
 
 
 @pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6), (-1e6, 1e6)])

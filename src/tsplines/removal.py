@@ -830,10 +830,79 @@ def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = 
     good = [res for res in results if res.removable]
     if good:
         return min(good, key=lambda res: (len(res.added), len(res.removed), _bound_key(res)))
+    if cascade:
+        res = _remove_line_piece(surface, r, tol_v, compact=compact, completion=completion,
+                                 keep_as=keep_as)
+        if res is not None:
+            return res
     valid = [res for res in results if res.residue_terms]
     if valid:
         return min(valid, key=lambda res: max(np.linalg.norm(t.value) for t in res.residue_terms))
     return results[0]
+
+
+_PIECE_GAP = 1  # pieces of one index line joined across gaps of up to this many units
+_PIECE_ANCHORS = 8  # anchors in one line-piece group, at most
+
+
+def line_piece_groups(mesh: TMesh, r) -> list[tuple[str, int, int, int, tuple]]:
+    """The line-piece groups of the last resort of :func:`remove` at anchor ``r``.
+
+    For each edge line through ``r`` -- only the stem's line of a T-junction, both lines
+    of a crossing -- the piece of the index line containing ``r``, joined with the
+    collinear pieces next to it across gaps of at most one unit (the refinement of an
+    insertion puts its further points on the new line in such pieces). Skipped when that
+    is the complete index line (:func:`tsplines.remove_knot_line` removes those) or
+    holds fewer than two or more than eight anchors. Returns ``[(what, line, a, b,
+    anchors)]`` (``what``: "row" or "column", ``a``, ``b``: the run's ends along it),
+    fewest anchors first.
+    """
+    ws = Workspace(mesh)
+    f = ws.flags(*r)
+    axes = (0, 1)
+    if _POPCOUNT[f] == 3:  # the stem's line: the axis whose pair of edges is incomplete
+        axes = (0,) if f & (LEFT | RIGHT) != (LEFT | RIGHT) else (1,)
+    out = []
+    for axis in axes:
+        line, pos = (r[1], r[0]) if axis == 0 else (r[0], r[1])
+        pieces = ws.row(line) if axis == 0 else ws.col(line)
+        last = mesh.M if axis == 0 else mesh.N
+        k = next((n for n, (a, b) in enumerate(pieces) if a <= pos <= b), None)
+        if k is None:
+            continue
+        lo = hi = k
+        while lo > 0 and pieces[lo][0] - pieces[lo - 1][1] <= _PIECE_GAP:
+            lo -= 1
+        while hi + 1 < len(pieces) and pieces[hi + 1][0] - pieces[hi][1] <= _PIECE_GAP:
+            hi += 1
+        a, b = pieces[lo][0], pieces[hi][1]
+        if a == 0 and b == last:
+            continue
+        pts = [(x, line) if axis == 0 else (line, x) for x in range(a, b + 1)]
+        group = tuple(p for p in pts if ws.is_anchor(*p))
+        if 2 <= len(group) <= _PIECE_ANCHORS:
+            out.append((len(group), axis, ("row" if axis == 0 else "column", line, a, b, group)))
+    return [g for _, _, g in sorted(out)]
+
+
+def _remove_line_piece(surface: TSpline, r, tol_v, *, compact: bool = True,
+                       completion: int = 0, keep_as: bool = False) -> Removal | None:
+    """The last resort of :func:`remove`: ``r`` with the other anchors of its line piece
+    (:func:`line_piece_groups`), removed simultaneously by the first (fewest, shortest
+    edges) edit of :func:`remove_many`'s search; ``None`` when none is removable. One
+    edit per group and at most two groups, so a point that stays stays cheap."""
+    mesh = surface.tmesh
+    for what, line, a, b, group in line_piece_groups(mesh, r):
+        gone = tuple(sorted({g for p in group for g in _gone(mesh, p)}))
+        for base_ws, ws in _link_edits(mesh, gone):
+            res = _finish_removal(surface, ws, base_ws, gone, f"line piece {what} {line} [{a}, {b}]",
+                                  tol_v, (), compact, completion or _PROJECT_MAX)
+            if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+                res = _not_as(res)
+            if res.removable:
+                return res
+            break
+    return None
 
 
 def _bound_key(res: Removal) -> float:
