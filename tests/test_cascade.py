@@ -256,8 +256,11 @@ MEASURED_SWEEP = Counter({(True, "=="): 12, (True, "extra edges"): 1,
 # The insertions whose point stayed before the last resort of ``remove`` (found with
 # ``bench/bench_round_trip.py -n 100`` on main at d75eb0c: 4 of 100, "the residue is not
 # zero"): the refinement put further points on the inserted point's new line, and they
-# go only together. Outcome of the plain remove now (docs/removal.md).
-LINE_PIECE_CASES = {5: "other surface", 13: "other surface", 55: "other surface", 99: "=="}
+# go only together; and seed 163 (found with -n 400), where a short piece that the
+# refinement carried across the new line goes too. Outcome of the plain remove now
+# (docs/removal.md).
+LINE_PIECE_CASES = {5: "other surface", 13: "other surface", 55: "other surface", 99: "==",
+                    163: "other surface"}
 
 
 @pytest.mark.parametrize("seed", sorted(LINE_PIECE_CASES))
@@ -274,6 +277,7 @@ def test_line_piece_last_resort(seed):
         assert not remove(refined, r, topology=name).removable, name
     res = remove(refined, r)
     assert res.removable and res.topology.startswith("line piece"), res.reason
+    assert ("with crossing pieces" in res.topology) == (seed == 163), res.topology
     removed = {a.index for a in res.removed}
     new = {a.index for a in ins.inserted + ins.added}
     assert r.index in removed and len(removed) >= 4 and removed <= new, removed

@@ -889,13 +889,22 @@ def _remove_line_piece(surface: TSpline, r, tol_v, *, compact: bool = True,
                        completion: int = 0, keep_as: bool = False) -> Removal | None:
     """The last resort of :func:`remove`: ``r`` with the other anchors of its line piece
     (:func:`line_piece_groups`), removed simultaneously by the first (fewest, shortest
-    edges) edit of :func:`remove_many`'s search; ``None`` when none is removable. One
-    edit per group and at most two groups, so a point that stays stays cheap."""
+    edges) edit of :func:`remove_many`'s search; where no edit takes exactly that group,
+    the group with the short pieces crossing it (:func:`_short_crossing_pieces`).
+    ``None`` when none is removable. One fixed point per group and at most two groups,
+    so a point that stays stays cheap."""
     mesh = surface.tmesh
     for what, line, a, b, group in line_piece_groups(mesh, r):
-        gone = tuple(sorted({g for p in group for g in _gone(mesh, p)}))
-        for base_ws, ws in _link_edits(mesh, gone):
-            res = _finish_removal(surface, ws, base_ws, gone, f"line piece {what} {line} [{a}, {b}]",
+        name = f"line piece {what} {line} [{a}, {b}]"
+        for extra in ((), _short_crossing_pieces(mesh, group, what == "row")):
+            if extra is None:
+                break
+            gone = tuple(sorted({g for p in group + extra for g in _gone(mesh, p)}))
+            edit = next(_link_edits(mesh, gone), None)
+            if edit is None:
+                continue  # no valid edit takes exactly these: the short crossing pieces too
+            res = _finish_removal(surface, edit[1], edit[0], gone,
+                                  name + (" with crossing pieces" if extra else ""),
                                   tol_v, (), compact, completion or _PROJECT_MAX)
             if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
                 res = _not_as(res)
@@ -903,6 +912,24 @@ def _remove_line_piece(surface: TSpline, r, tol_v, *, compact: bool = True,
                 return res
             break
     return None
+
+
+def _short_crossing_pieces(mesh: TMesh, group, on_row: bool):
+    """The anchors off ``group`` on the short pieces (at most two more anchors each, not
+    complete lines) of the perpendicular lines through ``group`` (the refinement of an
+    insertion carries such pieces across the new line); ``None`` when there are none."""
+    ws = Workspace(mesh)
+    extra = []
+    for p in group:
+        line, pos = (p[0], p[1]) if on_row else (p[1], p[0])
+        last = mesh.N if on_row else mesh.M
+        for a, b in ws.col(line) if on_row else ws.row(line):
+            if a <= pos <= b and not (a == 0 and b == last):
+                pts = [(line, x) if on_row else (x, line) for x in range(a, b + 1)]
+                more = [q for q in pts if q not in group and ws.is_anchor(*q)]
+                if len(more) <= 2:
+                    extra += [q for q in more if q not in extra]
+    return tuple(extra) or None
 
 
 def _bound_key(res: Removal) -> float:
