@@ -4,7 +4,7 @@ piece, docs/removal.md "Removal that cascades") costs on points that genuinely s
 The points: every other anchor of the refined surfaces of the round-trip cases
 (``bench_round_trip.random_case``, odd seeds: random T-splines) that ``remove`` does not
 take. Each is timed with and without the last resort (it is switched off by replacing
-``removal._remove_line_piece``), best of ``-r`` runs, in one process:
+``removal._remove_line_piece``), interleaved, best of ``-r`` runs each, in one process:
 
     PYTHONPATH=src .venv/bin/python bench/bench_remove_stays.py
 """
@@ -40,23 +40,32 @@ def main(argv=None) -> None:
             except tsplines.RemovalError:
                 pass  # a corner anchor
     grouped = [bool(removal.line_piece_groups(s.tmesh, a.index)) for s, a in points]
-    total, in_groups = {}, {}
-    for name, fn in (("without", without), ("with", with_lr)):
-        removal._remove_line_piece = fn
-        times = [min(timeit.repeat(lambda: removal.remove(surf, a), number=1, repeat=args.r))
-                 for surf, a in points]
-        total[name] = sum(times)
-        in_groups[name] = sum(t for t, g in zip(times, grouped) if g)
-    removal._remove_line_piece = with_lr
+    # interleaved per point (without, with, without, ...), so that a change of the
+    # machine's load between the two does not bias the ratio
+    times = {"without": [], "with": []}
+    try:
+        for surf, a in points:
+            best = {"without": float("inf"), "with": float("inf")}
+            for _ in range(args.r):
+                for name, fn in (("without", without), ("with", with_lr)):
+                    removal._remove_line_piece = fn
+                    t = timeit.timeit(lambda: removal.remove(surf, a), number=1)
+                    best[name] = min(best[name], t)
+            for name in times:
+                times[name].append(best[name])
+    finally:
+        removal._remove_line_piece = with_lr
+    total = {k: sum(v) for k, v in times.items()}
+    in_groups = {k: sum(t for t, g in zip(v, grouped) if g) for k, v in times.items()}
     n, m = len(points), sum(grouped)
     print(f"{n} points that stay (seeds 1..{args.seeds - 1} odd), {m} with a line-piece group")
     print(f"remove without the last resort: {total['without'] / n * 1e3:.1f} ms per point")
     print(f"remove with it:                 {total['with'] / n * 1e3:.1f} ms per point "
-          f"(+{total['with'] / total['without'] - 1:.0%})")
+          f"({total['with'] / total['without'] - 1:+.0%})")
     if m:
         print(f"  on the {m} with a group: {in_groups['without'] / m * 1e3:.1f} -> "
               f"{in_groups['with'] / m * 1e3:.1f} ms "
-              f"(+{in_groups['with'] / in_groups['without'] - 1:.0%})")
+              f"({in_groups['with'] / in_groups['without'] - 1:+.0%})")
 
 
 if __name__ == "__main__":

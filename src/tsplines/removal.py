@@ -766,6 +766,16 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
     edit with the stubs dropped is not removable, the same edit keeping them is tried.
     Points added by the fixed point (paper Fig. 5) are listed in ``added``.
 
+    Last resort (``topology="auto"`` only, when no candidate is removable): the point
+    together with the other anchors of its line piece (:func:`line_piece_groups`: the
+    piece of the stem's index line -- of both lines at a crossing -- joined with the
+    collinear pieces next to it across one-unit gaps, not a complete line, 2 to 8
+    anchors), by the first valid edit of :func:`remove_many`'s search; where no edit
+    takes exactly that group, the short pieces crossing it (at most two more anchors
+    each) go too. This takes back an insertion whose refinement put further points on
+    the new line. One fixed point (with the exact projection fallback) per group, at
+    most two groups; ``topology`` then names the piece, ``removed`` lists every anchor.
+
     Parameters
     ----------
     surface : TSpline
@@ -786,8 +796,8 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
         ``"auto"`` tries every candidate (:func:`removal_candidates`), each with its
         cascade, and keeps the removable result with the fewest added control points,
         then the fewest removed ones (the least extra change), then the smallest
-        deviation bound; or one of :data:`TOPOLOGIES` to force it (it cascades the same
-        way).
+        deviation bound; if none is removable, the line-piece last resort above. Or one
+        of :data:`TOPOLOGIES` to force it (it cascades the same way, no last resort).
     keep_analysis_suitable : bool, keyword-only
         Take only a result whose T-mesh is analysis-suitable (coarsening for analysis;
         ``docs/removal.md``). In ``"auto"`` mode a candidate whose result is not AS is
