@@ -841,8 +841,8 @@ def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = 
     if good:
         return min(good, key=lambda res: (len(res.added), len(res.removed), _bound_key(res)))
     if cascade:
-        res = _remove_line_piece(surface, r, tol_v, compact=compact, completion=completion,
-                                 keep_as=keep_as)
+        res = _remove_line_piece(surface, r, tol_v, kinds, compact=compact,
+                                 completion=completion, keep_as=keep_as)
         if res is not None:
             return res
     valid = [res for res in results if res.residue_terms]
@@ -895,7 +895,7 @@ def line_piece_groups(mesh: TMesh, r) -> list[tuple[str, int, int, int, tuple]]:
     return [g for _, _, g in sorted(out)]
 
 
-def _remove_line_piece(surface: TSpline, r, tol_v, *, compact: bool = True,
+def _remove_line_piece(surface: TSpline, r, tol_v, cands=(), *, compact: bool = True,
                        completion: int = 0, keep_as: bool = False) -> Removal | None:
     """The last resort of :func:`remove`: ``r`` with the other anchors of its line piece
     (:func:`line_piece_groups`), removed simultaneously by the first (fewest, shortest
@@ -915,7 +915,7 @@ def _remove_line_piece(surface: TSpline, r, tol_v, *, compact: bool = True,
                 continue  # no valid edit takes exactly these: the short crossing pieces too
             res = _finish_removal(surface, edit[1], edit[0], gone,
                                   name + (" with crossing pieces" if extra else ""),
-                                  tol_v, (), compact, completion or _PROJECT_MAX)
+                                  tol_v, cands, compact, completion or _PROJECT_MAX)
             if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
                 res = _not_as(res)
             if res.removable:
