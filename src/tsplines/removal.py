@@ -766,6 +766,16 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
     edit with the stubs dropped is not removable, the same edit keeping them is tried.
     Points added by the fixed point (paper Fig. 5) are listed in ``added``.
 
+    Last resort (``topology="auto"`` only, when no candidate is removable): the point
+    together with the other anchors of its line piece (:func:`line_piece_groups`: the
+    piece of the stem's index line -- of both lines at a crossing -- joined with the
+    collinear pieces next to it across one-unit gaps, not a complete line, 2 to 8
+    anchors), by the first valid edit of :func:`remove_many`'s search; where no edit
+    takes exactly that group, the short pieces crossing it (at most two more anchors
+    each) go too. This takes back an insertion whose refinement put further points on
+    the new line. One fixed point (with the exact projection fallback) per group, at
+    most two groups; ``topology`` then names the piece, ``removed`` lists every anchor.
+
     Parameters
     ----------
     surface : TSpline
@@ -786,8 +796,8 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
         ``"auto"`` tries every candidate (:func:`removal_candidates`), each with its
         cascade, and keeps the removable result with the fewest added control points,
         then the fewest removed ones (the least extra change), then the smallest
-        deviation bound; or one of :data:`TOPOLOGIES` to force it (it cascades the same
-        way).
+        deviation bound; if none is removable, the line-piece last resort above. Or one
+        of :data:`TOPOLOGIES` to force it (it cascades the same way, no last resort).
     keep_analysis_suitable : bool, keyword-only
         Take only a result whose T-mesh is analysis-suitable (coarsening for analysis;
         ``docs/removal.md``). In ``"auto"`` mode a candidate whose result is not AS is
@@ -830,10 +840,106 @@ def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = 
     good = [res for res in results if res.removable]
     if good:
         return min(good, key=lambda res: (len(res.added), len(res.removed), _bound_key(res)))
+    if cascade:
+        res = _remove_line_piece(surface, r, tol_v, kinds, compact=compact,
+                                 completion=completion, keep_as=keep_as)
+        if res is not None:
+            return res
     valid = [res for res in results if res.residue_terms]
     if valid:
         return min(valid, key=lambda res: max(np.linalg.norm(t.value) for t in res.residue_terms))
     return results[0]
+
+
+_PIECE_GAP = 1  # pieces of one index line joined across gaps of up to this many units
+_PIECE_ANCHORS = 8  # anchors in one line-piece group, at most
+
+
+def line_piece_groups(mesh: TMesh, r) -> list[tuple[str, int, int, int, tuple]]:
+    """The line-piece groups of the last resort of :func:`remove` at anchor ``r``.
+
+    For each edge line through ``r`` -- only the stem's line of a T-junction, both lines
+    of a crossing -- the piece of the index line containing ``r``, joined with the
+    collinear pieces next to it across gaps of at most one unit (the refinement of an
+    insertion puts its further points on the new line in such pieces). Skipped when that
+    is the complete index line (:func:`tsplines.remove_knot_line` removes those) or
+    holds fewer than two or more than eight anchors. Returns ``[(what, line, a, b,
+    anchors)]`` (``what``: "row" or "column", ``a``, ``b``: the run's ends along it),
+    fewest anchors first.
+    """
+    ws = Workspace(mesh)
+    f = ws.flags(*r)
+    axes = (0, 1)
+    if _POPCOUNT[f] == 3:  # the stem's line: the axis whose pair of edges is incomplete
+        axes = (0,) if f & (LEFT | RIGHT) != (LEFT | RIGHT) else (1,)
+    out = []
+    for axis in axes:
+        line, pos = (r[1], r[0]) if axis == 0 else (r[0], r[1])
+        pieces = ws.row(line) if axis == 0 else ws.col(line)
+        last = mesh.M if axis == 0 else mesh.N
+        k = next((n for n, (a, b) in enumerate(pieces) if a <= pos <= b), None)
+        if k is None:
+            continue
+        lo = hi = k
+        while lo > 0 and pieces[lo][0] - pieces[lo - 1][1] <= _PIECE_GAP:
+            lo -= 1
+        while hi + 1 < len(pieces) and pieces[hi + 1][0] - pieces[hi][1] <= _PIECE_GAP:
+            hi += 1
+        a, b = pieces[lo][0], pieces[hi][1]
+        if a == 0 and b == last:
+            continue
+        pts = [(x, line) if axis == 0 else (line, x) for x in range(a, b + 1)]
+        group = tuple(p for p in pts if ws.is_anchor(*p))
+        if 2 <= len(group) <= _PIECE_ANCHORS:
+            out.append((len(group), axis, ("row" if axis == 0 else "column", line, a, b, group)))
+    return [g for _, _, g in sorted(out)]
+
+
+def _remove_line_piece(surface: TSpline, r, tol_v, cands=(), *, compact: bool = True,
+                       completion: int = 0, keep_as: bool = False) -> Removal | None:
+    """The last resort of :func:`remove`: ``r`` with the other anchors of its line piece
+    (:func:`line_piece_groups`), removed simultaneously by the first (fewest, shortest
+    edges) edit of :func:`remove_many`'s search; where no edit takes exactly that group,
+    the group with the short pieces crossing it (:func:`_short_crossing_pieces`).
+    ``None`` when none is removable. One fixed point per group and at most two groups,
+    so a point that stays stays cheap."""
+    mesh = surface.tmesh
+    for what, line, a, b, group in line_piece_groups(mesh, r):
+        name = f"line piece {what} {line} [{a}, {b}]"
+        for extra in ((), _short_crossing_pieces(mesh, group, what == "row")):
+            if extra is None:
+                break
+            gone = tuple(sorted({g for p in group + extra for g in _gone(mesh, p)}))
+            edit = next(_link_edits(mesh, gone), None)
+            if edit is None:
+                continue  # no valid edit takes exactly these: the short crossing pieces too
+            res = _finish_removal(surface, edit[1], edit[0], gone,
+                                  name + (" with crossing pieces" if extra else ""),
+                                  tol_v, cands, compact, completion or _PROJECT_MAX)
+            if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+                res = _not_as(res)
+            if res.removable:
+                return res
+            break
+    return None
+
+
+def _short_crossing_pieces(mesh: TMesh, group, on_row: bool):
+    """The anchors off ``group`` on the short pieces (at most two more anchors each, not
+    complete lines) of the perpendicular lines through ``group`` (the refinement of an
+    insertion carries such pieces across the new line); ``None`` when there are none."""
+    ws = Workspace(mesh)
+    extra = []
+    for p in group:
+        line, pos = (p[0], p[1]) if on_row else (p[1], p[0])
+        last = mesh.N if on_row else mesh.M
+        for a, b in ws.col(line) if on_row else ws.row(line):
+            if a <= pos <= b and not (a == 0 and b == last):
+                pts = [(line, x) if on_row else (x, line) for x in range(a, b + 1)]
+                more = [q for q in pts if q not in group and ws.is_anchor(*q)]
+                if len(more) <= 2:
+                    extra += [q for q in more if q not in extra]
+    return tuple(extra) or None
 
 
 def _bound_key(res: Removal) -> float:
