@@ -20,34 +20,15 @@ from __future__ import annotations
 import argparse
 import time
 from collections import Counter
-from fractions import Fraction as F
 
 import numpy as np
 
-import tsplines
-from tsplines.refinement import insert
 from tsplines.removal import remove, remove_many
-from tsplines.testing import random_bspline, random_tspline
+from tsplines.testing import random_insertion_case
 
 
 def random_case(seed):
-    rng = np.random.default_rng(seed)
-    if seed % 2 == 0:
-        surf = random_bspline(int(rng.integers(5, 9)), int(rng.integers(5, 9)), 3, seed=seed,
-                              multiplicities=(1,), rational=seed % 4 == 2)
-    else:
-        k = int(rng.integers(6, 9))
-        surf = random_tspline(k, k, 3, seed=seed, removals=int(rng.integers(2, 16)),
-                              rational=seed % 4 == 1)
-    S, T = sorted(set(surf.tmesh.s_knots)), sorted(set(surf.tmesh.t_knots))
-    if rng.random() < 0.5:
-        pt = (S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
-    else:
-        pt = (F(int(rng.integers(1, 128)), 128), T[int(rng.integers(1, len(T) - 1))])
-    try:
-        return surf, pt, insert(surf, *pt)
-    except tsplines.RefinementError:
-        return None
+    return random_insertion_case(seed)
 
 
 def _functions(surface):

@@ -26,7 +26,8 @@ from reference import reference_surface
 from tsplines.refinement import insert, insert_knot_line
 from tsplines.removal import remove, remove_many
 from tsplines.simplify import simplify
-from tsplines.testing import random_bspline, random_tspline, sample_params
+from tsplines.testing import (random_bspline, random_insertion_case, random_tspline,
+                              sample_params)
 
 
 # ---------------------------------------------------------------------- helpers
@@ -96,26 +97,7 @@ def check_surface(before, after, size, n=200):
 
 
 def random_case(seed):
-    """A random B-spline or T-spline (rational for some seeds) and a successful random
-    insertion on an existing line at a random value (as the issue's measurement), or
-    None when the insertion is refused."""
-    rng = np.random.default_rng(seed)
-    if seed % 2 == 0:
-        surf = random_bspline(int(rng.integers(5, 9)), int(rng.integers(5, 9)), 3, seed=seed,
-                              multiplicities=(1,), rational=seed % 4 == 2)
-    else:
-        k = int(rng.integers(6, 9))
-        surf = random_tspline(k, k, 3, seed=seed, removals=int(rng.integers(2, 16)),
-                              rational=seed % 4 == 1)
-    S, T = sorted(set(surf.tmesh.s_knots)), sorted(set(surf.tmesh.t_knots))
-    if rng.random() < 0.5:
-        pt = (S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
-    else:
-        pt = (F(int(rng.integers(1, 128)), 128), T[int(rng.integers(1, len(T) - 1))])
-    try:
-        return surf, pt, insert(surf, *pt)
-    except tsplines.RefinementError:
-        return None
+    return random_insertion_case(seed)
 
 
 def stem_only(ins) -> bool:

@@ -48,7 +48,7 @@ from typing import Callable
 
 import numpy as np
 
-from .blending import Coef, Key, reverse_1d
+from .blending import Key, reverse_1d
 from .errors import InternalError, RemovalError
 from .exactness import judge, judge_many
 from .extraction import build_extraction
@@ -675,18 +675,16 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         def numerator():
             return _bound_numerator(surface, residue_keys, judged, local)
 
-        def parts() -> tuple[float, float]:
-            return numerator()[:2]
-
-        def bound() -> float:
+        def lazy_bound() -> float:
             value, _, box = numerator()
             floor = _local_old_floor(surface, box)
             return value / floor if floor > 0 else math.inf
 
+        parts, bound = (lambda: numerator()[:2]), lazy_bound
         # a tolerance never does less than exact mode: what is zero up to round-off is
         # taken, and its round-off bound is only computed when asked for
         if tol is not None and not all(j.zero for j in judged):
-            bound = bound()
+            bound = lazy_bound()
             if not bound <= tol:
                 return fail(f"the deviation bound {bound:.3e} exceeds tol = {tol:.3e}", bound)
             parts = None

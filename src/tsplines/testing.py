@@ -226,3 +226,31 @@ def random_tspline(n_s: int = 8, n_t: int = 8, dim: int = 3, *, seed=0, removals
     n = len(mesh.anchors)
     w = rng.uniform(0.5, 2.0, size=n) if rational else None
     return TSpline(mesh, rng.normal(size=(n, dim)), w)
+
+
+def random_insertion_case(seed: int):
+    """``(surface, (s, t), insertion)``: a random B-spline (even seeds) or T-spline (odd
+    seeds), rational for some seeds, and a successful :func:`tsplines.insert` at a random
+    dyadic value on one of its knot lines; ``None`` when that insertion is refused (the
+    round-trip cases of ``tests/test_cascade.py`` and ``bench/bench_round_trip.py``)."""
+    from fractions import Fraction as F
+
+    from .errors import RefinementError
+    from .refinement import insert
+    rng = np.random.default_rng(seed)
+    if seed % 2 == 0:
+        surf = random_bspline(int(rng.integers(5, 9)), int(rng.integers(5, 9)), 3, seed=seed,
+                              multiplicities=(1,), rational=seed % 4 == 2)
+    else:
+        k = int(rng.integers(6, 9))
+        surf = random_tspline(k, k, 3, seed=seed, removals=int(rng.integers(2, 16)),
+                              rational=seed % 4 == 1)
+    S, T = sorted(set(surf.tmesh.s_knots)), sorted(set(surf.tmesh.t_knots))
+    if rng.random() < 0.5:
+        pt = (S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
+    else:
+        pt = (F(int(rng.integers(1, 128)), 128), T[int(rng.integers(1, len(T) - 1))])
+    try:
+        return surf, pt, insert(surf, *pt)
+    except RefinementError:
+        return None
