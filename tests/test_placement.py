@@ -135,3 +135,20 @@ def test_inputs_unchanged():
     remove(model, model.anchors[len(model) // 2].index)
     simplify(model)
     assert np.array_equal(model.control_points, cp)
+
+
+def test_typical_spread_one_residue_path_is_the_vectorised_one():
+    """The single-residue path of the typical spread (plain Python for a few points) gives
+    the vectorised path's value, repeated points (a zero median) included."""
+    from tsplines import exactness as ex
+    rng = np.random.default_rng(0)
+    for m in (1, 2, 3, 5, 6, 16):
+        for trial in range(20):
+            x = rng.normal(size=(1, m, 3)) * rng.choice([1e-6, 1.0, 1e6])
+            w = rng.uniform(0.5, 2.0, (1, m))
+            if trial % 4 == 0:
+                x[0, : m // 2 + 1] = x[0, 0]
+            one = ex._typical_spread(x, w)
+            two = ex._typical_spread(np.concatenate([x, x]), np.concatenate([w, w]))
+            assert one.shape == (1,)
+            assert one[0] == pytest.approx(two[0], rel=1e-14, abs=0)

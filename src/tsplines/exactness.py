@@ -31,6 +31,7 @@ the first two terms.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,11 +103,22 @@ def _typical_spread(x: np.ndarray, w: np.ndarray):
     scale of the geometry most of them describe (one far point, whose float spacing is
     coarse, does not set it). Over the last two axes of ``x`` (points, coordinates)."""
     m = x.shape[-2]
+    if x.ndim == 3 and x.shape[0] == 1 and m <= 16:  # one residue of a few points: in Python
+        pts = x[0].tolist()
+        med = [_median(sorted(col)) for col in zip(*pts)]
+        dist = [math.dist(p, med) for p in pts]
+        typical = _median(sorted(dist)) or max(dist, default=0.0)
+        return np.array([typical * float(w.max(initial=0.0))])
     med = _middle(np.sort(x, axis=-2), m, axis=-2)
     dist = np.sqrt(((x - med[..., None, :]) ** 2).sum(axis=-1))
     typical = _middle(np.sort(dist, axis=-1), m, axis=-1)
     typical = np.where(typical > 0, typical, dist.max(axis=-1, initial=0.0))
     return typical * w.max(axis=-1, initial=0.0)
+
+
+def _median(ordered: list) -> float:
+    m = len(ordered)
+    return ordered[(m - 1) // 2] if m % 2 else 0.5 * (ordered[m // 2 - 1] + ordered[m // 2])
 
 
 def _middle(ordered: np.ndarray, m: int, *, axis: int) -> np.ndarray:
