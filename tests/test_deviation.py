@@ -361,7 +361,7 @@ def test_errors_and_inputs_unchanged():
             deviation_bound(a, b, max_splits=bad)
     with pytest.raises(ParameterError):
         deviation_bound(a, b, ratio=0.5)
-    for bad in [-1e-3, math.inf, "x"]:
+    for bad in [-1e-3, math.inf, "x", "1e-3", True]:
         with pytest.raises(ParameterError):
             deviation_bound(a, b, tol=bad)
     assert np.array_equal(a.control_points, cp)

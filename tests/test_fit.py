@@ -71,7 +71,7 @@ def test_bad_grid(kw, error, fragment):
         fit(args["x"], args["y"], args["z"], tol=0.1)
 
 
-@pytest.mark.parametrize("tol", [0, -1, np.nan, np.inf, "a", None])
+@pytest.mark.parametrize("tol", [0, -1, np.nan, np.inf, "a", None, "1e-2", True])
 def test_bad_tol(tol):
     x, y, z = grid(6)
     with pytest.raises(FitError, match="tol"):

@@ -38,6 +38,7 @@ import scipy.sparse as sp
 from .errors import DomainError, GeometryError, ParameterError
 from .extraction import extraction_pairs
 from .surface import TSpline
+from .validation import check_tolerance
 
 __all__ = ["DeviationBound", "deviation_bound", "restriction_matrices"]
 
@@ -192,16 +193,7 @@ def _ratio(ratio) -> float:
 
 
 def _tolerance(tol) -> float | None:
-    if tol is None:
-        return None
-    try:
-        t = float(tol)
-    except (TypeError, ValueError):
-        t = math.nan
-    if not (t >= 0.0 and math.isfinite(t)):
-        raise ParameterError(f"deviation_bound: tol must be a finite number >= 0 or None, "
-                             f"got {tol!r}")
-    return t
+    return check_tolerance(tol, error=ParameterError, prefix="deviation_bound: ")
 
 
 # ---------------------------------------------------------------- per-mesh data

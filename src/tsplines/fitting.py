@@ -39,6 +39,7 @@ from .deviation import deviation_bound
 from .extraction import build_extraction
 from .surface import TSpline
 from .tmesh import TMesh
+from .validation import check_tolerance
 
 _EPS = np.finfo(float).eps
 _CERTIFY = 1.3  # cell bounds up to this factor above tol are checked with deviation_bound
@@ -358,13 +359,7 @@ def _fit_points(E, target, n_cells, iterations: int):
 
 # ------------------------------------------------------------------ the fit
 def _check_tol(tol) -> float:
-    try:
-        t = float(tol)
-    except (TypeError, ValueError):
-        raise FitError(f"tol must be a positive number, got {tol!r}") from None
-    if not (math.isfinite(t) and t > 0):
-        raise FitError(f"tol must be positive and finite, got {tol!r}")
-    return t
+    return check_tolerance(tol, error=FitError, optional=False, positive=True)
 
 
 def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: int = 200,

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import functools
 import math
-import numbers
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
@@ -55,6 +54,7 @@ from .extraction import build_extraction
 from .projection import project_edit
 from .refinement import _Refiner
 from .surface import Anchor, TSpline
+from . import validation
 from .tmesh import DOWN, LEFT, RIGHT, TMesh, UP, _L_CORNERS, _POPCOUNT
 from .workspace import Workspace
 
@@ -401,20 +401,9 @@ def _check_removable_anchor(mesh: TMesh, r) -> None:
 
 
 def _check_tol(tol, *, name: str = "tol") -> float | None:
-    """The one validator of a removal tolerance (``remove``, ``remove_many``, ``simplify``):
-    ``None`` or a real, finite number >= 0 (not a bool, str or complex), as a float."""
-    if tol is None:
-        return None
-    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, numbers.Real):
-        raise RemovalError(f"{name} must be a finite number >= 0 or None, got "
-                           f"{type(tol).__name__} {tol!r}")
-    try:
-        t = float(tol)
-    except (TypeError, ValueError, OverflowError):
-        raise RemovalError(f"{name} must be a finite number >= 0 or None, got {tol!r}") from None
-    if not (math.isfinite(t) and t >= 0):
-        raise RemovalError(f"{name} must be a finite number >= 0 or None, got {tol!r}")
-    return t
+    """A removal tolerance (``remove``, ``remove_many``, ``simplify``): ``None`` or a real,
+    finite number >= 0, as a float (:func:`tsplines.validation.check_tolerance`)."""
+    return validation.check_tolerance(tol, error=RemovalError, name=name)
 
 
 # ---------------------------------------------------------------------- the loop
