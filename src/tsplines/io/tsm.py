@@ -25,8 +25,8 @@ knot lines; the boundary values get the clamped frame (four lines each), interio
 line each; lines of equal value (zero knot intervals: repeated knots) are ordered by the
 zero-length edges between them. A boundary vertex's own grip sits on the boundary anchor
 (index 2 or M-2), its Bézier end-condition grip on the anchor next to it (index 3 or M-3):
-the clamped B-spline's pair of boundary control points. Knot intervals are snapped to exact rationals
-by :func:`tsplines.knots.snap_knot` relative to the interval itself.
+the clamped B-spline's pair of boundary control points. Knot intervals are snapped to exact
+rationals by :func:`tsplines.knots.snap_knot` relative to the interval itself.
 
 Refused with :class:`~tsplines.errors.UnsupportedModelError` (naming the record and line):
 star points, holes, several regions, a non-rectangular domain, zero knot intervals on the
@@ -98,6 +98,17 @@ def _float(tok: str, where: str, source: str) -> float:
     return x
 
 
+def _values(args: list[str], kind: str, where: str, source: str) -> tuple:
+    """``args`` as integers (``i``) and numbers (``f``) per ``kind``, exactly one each."""
+    if len(args) != len(kind):
+        raise ReadError(f"{source}: {where}: expected {len(kind)} values, got {len(args)}")
+    return tuple((_int if c == "i" else _float)(a, where, source) for c, a in zip(kind, args))
+
+
+# the value kinds of the entity records; a vertex ("v") has a link and a direction name
+_ENTITY_KINDS = {"f": "ii", "e": "if", "l": "iiiiiii"}
+
+
 def _parse(text: str, source: str) -> _Parsed:
     out = _Parsed()
     lines = text.splitlines()
@@ -105,77 +116,83 @@ def _parse(text: str, source: str) -> _Parsed:
     if first is None or lines[first].split()[0] != HEADER:
         raise ReadError(f"{source}: not a TSM file: the first line must be {HEADER!r}")
     for k in range(first + 1, len(lines)):
-        no = k + 1
         toks = lines[k].split()
-        if not toks:
-            continue
-        key, args = toks[0], toks[1:]
-        where = f"line {no} ({key!r} record)"
-
-        def need(n, kind):
-            if len(args) != n:
-                raise ReadError(f"{source}: {where}: expected {n} values, got {len(args)}")
-            return [(_int if c == "i" else _float)(a, where, source) for c, a in zip(kind, args)]
-
-        if key == ORIGIN_COMMENT:
-            if len(args) != 2:
-                raise ReadError(f"{source}: {where}: expected the knot values s and t")
-            try:
-                out.origin = _Rec(no, tuple(to_knot(a, where=where) for a in args))
-            except TSplineError as exc:
-                raise ReadError(f"{source}: {exc}") from None
-        elif key.startswith("#"):
-            continue
-        elif key in _HEADER_KEYS:
-            out.header[key] = _Rec(no, tuple(args))
-        elif key in ("f", "e", "v", "l"):
-            table = {"f": out.faces, "e": out.edges, "v": out.verts, "l": out.links}[key]
-            if not args:  # an empty slot (a deleted entity); it must not be referenced
-                table.append(None)
-            elif key == "f":
-                table.append(_Rec(no, tuple(need(2, "ii"))))
-            elif key == "e":
-                table.append(_Rec(no, tuple(need(2, "if"))))
-            elif key == "v":
-                if len(args) != 2:
-                    raise ReadError(f"{source}: {where}: expected a link and a direction")
-                if args[1] not in DIRECTIONS:
-                    raise ReadError(f"{source}: {where}: unknown direction {args[1]!r} "
-                                    f"(known: {', '.join(DIRECTIONS)})")
-                table.append(_Rec(no, (_int(args[0], where, source), DIRECTIONS.index(args[1]))))
-            else:
-                table.append(_Rec(no, tuple(need(7, "iiiiiii"))))
-        elif key == "ec":
-            out.conds.append(_Rec(no, tuple(need(2, "ii"))))
-        elif key == "0g":
-            out.grips.append(_Rec(no, tuple(need(4, "ffff"))))
-        elif key == "0m":
-            if not args:
-                raise ReadError(f"{source}: {where}: empty meta record")
-            sub, rest = args[0], args[1:]
-            if sub == "odd-grip-map":
-                continue
-            if sub in ("gvp", "gv"):
-                if len(rest) != 1:
-                    raise ReadError(f"{source}: {where}: expected one vertex index")
-                out.grip_map.append(_Rec(no, (_int(rest[0], where, source), sub == "gvp")))
-            elif sub == "cg":
-                vals = [_int(a, where, source) for a in rest]
-                if len(vals) < 6 or vals[1] != 4:
-                    raise UnsupportedModelError(
-                        f"{source}: {where}: only compound grips of valence 4 with four "
-                        "direction counts are supported")
-                v = vals[0]
-                if v in out.compound:
-                    raise ReadError(f"{source}: {where}: second compound grip record for "
-                                    f"vertex {v} (first on line {out.compound[v].line})")
-                out.compound[v] = _Rec(no, (tuple(vals[2:6]), tuple(vals[6:])))
-            else:
-                raise UnsupportedModelError(f"{source}: {where}: meta record {sub!r} is not "
-                                            "supported")
-        else:
-            raise UnsupportedModelError(f"{source}: {where}: record {key!r} is not supported")
+        if toks:
+            _parse_record(out, k + 1, toks[0], toks[1:], source)
     return out
+
+
+def _parse_record(out: _Parsed, no: int, key: str, args: list[str], source: str) -> None:
+    """Store the record ``key args`` of line ``no`` in ``out``."""
+    where = f"line {no} ({key!r} record)"
+    if key == ORIGIN_COMMENT:
+        out.origin = _Rec(no, _origin(args, where, source))
+    elif key.startswith("#"):
+        return
+    elif key in _HEADER_KEYS:
+        out.header[key] = _Rec(no, tuple(args))
+    elif key in ("f", "e", "v", "l"):
+        table = {"f": out.faces, "e": out.edges, "v": out.verts, "l": out.links}[key]
+        table.append(_entity(key, args, no, where, source))
+    elif key == "ec":
+        out.conds.append(_Rec(no, _values(args, "ii", where, source)))
+    elif key == "0g":
+        out.grips.append(_Rec(no, _values(args, "ffff", where, source)))
+    elif key == "0m":
+        _parse_meta(out, no, args, where, source)
+    else:
+        raise UnsupportedModelError(f"{source}: {where}: record {key!r} is not supported")
+
+
+def _origin(args: list[str], where: str, source: str) -> tuple:
+    """Our origin comment's knot values s and t."""
+    if len(args) != 2:
+        raise ReadError(f"{source}: {where}: expected the knot values s and t")
+    try:
+        return tuple(to_knot(a, where=where) for a in args)
+    except TSplineError as exc:
+        raise ReadError(f"{source}: {exc}") from None
+
+
+def _entity(key: str, args: list[str], no: int, where: str, source: str) -> _Rec | None:
+    """A face, edge, vertex or link record; ``None`` for an empty slot."""
+    if not args:  # an empty slot (a deleted entity); it must not be referenced
+        return None
+    if key != "v":
+        return _Rec(no, _values(args, _ENTITY_KINDS[key], where, source))
+    if len(args) != 2:
+        raise ReadError(f"{source}: {where}: expected a link and a direction")
+    if args[1] not in DIRECTIONS:
+        raise ReadError(f"{source}: {where}: unknown direction {args[1]!r} "
+                        f"(known: {', '.join(DIRECTIONS)})")
+    return _Rec(no, (_int(args[0], where, source), DIRECTIONS.index(args[1])))
+
+
+def _parse_meta(out: _Parsed, no: int, args: list[str], where: str, source: str) -> None:
+    """A ``0m`` record: grip-to-vertex map or compound grip."""
+    if not args:
+        raise ReadError(f"{source}: {where}: empty meta record")
+    sub, rest = args[0], args[1:]
+    if sub == "odd-grip-map":
+        return
+    if sub in ("gvp", "gv"):
+        if len(rest) != 1:
+            raise ReadError(f"{source}: {where}: expected one vertex index")
+        out.grip_map.append(_Rec(no, (_int(rest[0], where, source), sub == "gvp")))
+    elif sub == "cg":
+        vals = [_int(a, where, source) for a in rest]
+        if len(vals) < 6 or vals[1] != 4:
+            raise UnsupportedModelError(
+                f"{source}: {where}: only compound grips of valence 4 with four "
+                "direction counts are supported")
+        v = vals[0]
+        if v in out.compound:
+            raise ReadError(f"{source}: {where}: second compound grip record for "
+                            f"vertex {v} (first on line {out.compound[v].line})")
+        out.compound[v] = _Rec(no, (tuple(vals[2:6]), tuple(vals[6:])))
+    else:
+        raise UnsupportedModelError(f"{source}: {where}: meta record {sub!r} is not "
+                                    "supported")
 
 
 def _check_header(p: _Parsed, source: str) -> None:
@@ -206,8 +223,24 @@ def _ref(p: _Parsed, table: str, k: int, where: str, source: str) -> _Rec:
 def _topology(p: _Parsed, source: str):
     """The checked half-edge structure: direction per link, knot coordinates per vertex,
     knot interval per edge, the boundary loop."""
+    _check_links(p, source)
+    _check_entity_links(p, source)
+    live = [k for k in range(len(p.links)) if p.links[k] is not None]
+    if not live:
+        raise ReadError(f"{source}: the file has no links (no mesh)")
+    _check_vertex_angles(p, live, source)
+    boundary = _boundary_loop(p, live, source)
+    seed = next(v for v, rec in enumerate(p.verts) if rec is not None)
+    direction = _directions(p, live, seed, source)
+    _check_rectangles(p, live, boundary, source)
+    interval = _intervals(p, source)
+    coord = _coordinates(p, live, seed, direction, interval, source)
+    return direction, coord, interval, boundary
+
+
+def _check_links(p: _Parsed, source: str) -> None:
+    """Every link's references exist and agree with its twin and its next link."""
     links = p.links
-    nl = len(links)
     for k, rec in enumerate(links):
         if rec is None:
             continue
@@ -233,6 +266,10 @@ def _topology(p: _Parsed, source: str):
         if flag not in (0, 1, 2):
             raise UnsupportedModelError(f"{source}: {where}: corner flag {flag} is not "
                                         "supported (0, 1, 2)")
+
+
+def _check_entity_links(p: _Parsed, source: str) -> None:
+    """The link a face, edge or vertex record names belongs to it."""
     for kind, table, pos in (("face", p.faces, 4), ("edge", p.edges, 5), ("vertex", p.verts, 3)):
         for k, rec in enumerate(table):
             if rec is None:
@@ -241,18 +278,17 @@ def _topology(p: _Parsed, source: str):
             lk = _ref(p, "links", rec.values[0], where, source)
             if lk.values[pos] != k:
                 raise ReadError(f"{source}: {where}: link {rec.values[0]} does not belong to it")
-    live = [k for k in range(nl) if links[k] is not None]
-    if not live:
-        raise ReadError(f"{source}: the file has no links (no mesh)")
-    # corners: the angles (quarter turns) of the faces around each vertex sum to 4
+
+
+def _check_vertex_angles(p: _Parsed, live: list[int], source: str) -> None:
+    """No star points: the angles (quarter turns) of the faces around each vertex sum to 4."""
+    links = p.links
     angle: dict[int, int] = {}
     valences: dict[int, int] = {}
-    by_face: dict[int, list[int]] = {}
     for k in live:
-        v, f, flag = links[k].values[3], links[k].values[4], links[k].values[6]
+        v, flag = links[k].values[3], links[k].values[6]
         angle[v] = angle.get(v, 0) + flag + 1
         valences[v] = valences.get(v, 0) + 1
-        by_face.setdefault(f, []).append(k)
     for v, rec in enumerate(p.verts):
         if rec is None:
             continue
@@ -264,23 +300,18 @@ def _topology(p: _Parsed, source: str):
                 f"{source}: line {rec.line} (vertex {v}): a star point (valence {valence}, "
                 f"face angles {90 * angle[v]} degrees); only T-meshes without star points "
                 "are supported")
-    # outside loops: exactly one (several: holes or several regions)
-    outside = [k for k in live if links[k].values[4] == -1]
+
+
+def _boundary_loop(p: _Parsed, live: list[int], source: str) -> list[int]:
+    """The one loop of outside links (several: holes or several regions)."""
+    links = p.links
     loops = []
     seen = set()
-    for k in outside:
-        if k in seen:
+    for k in live:
+        if links[k].values[4] != -1 or k in seen:
             continue
-        loop = [k]
-        seen.add(k)
-        nxt = links[k].values[1]
-        while nxt != k:
-            loop.append(nxt)
-            seen.add(nxt)
-            nxt = links[nxt].values[1]
-            if len(loop) > nl:
-                raise ReadError(f"{source}: line {links[k].line} (link {k}): its face loop "
-                                "does not close")
+        loop = _face_loop(p, k, source)
+        seen.update(loop)
         loops.append(loop)
     if not loops:
         raise UnsupportedModelError(f"{source}: the mesh has no boundary (a closed surface); "
@@ -290,11 +321,29 @@ def _topology(p: _Parsed, source: str):
         raise UnsupportedModelError(
             f"{source}: the mesh has {len(loops)} boundary loops (links on lines {lines}): "
             "holes or several regions; only one rectangular region is supported")
-    # directions: seeded by the vertex records, propagated along face loops and twins
+    return loops[0]
+
+
+def _face_loop(p: _Parsed, k: int, source: str) -> list[int]:
+    """The links of link ``k``'s face loop, from ``k`` on."""
+    links = p.links
+    loop = [k]
+    nxt = links[k].values[1]
+    while nxt != k:
+        loop.append(nxt)
+        nxt = links[nxt].values[1]
+        if len(loop) > len(links):
+            raise ReadError(f"{source}: line {links[k].line} (link {k}): its face loop "
+                            "does not close")
+    return loop
+
+
+def _directions(p: _Parsed, live: list[int], seed: int, source: str) -> dict[int, int]:
+    """Direction per link: seeded by vertex ``seed``'s record, propagated along face loops
+    and twins; checked against every vertex record."""
+    links = p.links
     direction: dict[int, int] = {}
-    origin_of: dict[int, int] = {}
     queue = deque()
-    seed = next(v for v, rec in enumerate(p.verts) if rec is not None)
     direction[p.verts[seed].values[0]] = p.verts[seed].values[1]
     queue.append(p.verts[seed].values[0])
 
@@ -308,12 +357,11 @@ def _topology(p: _Parsed, source: str):
                     f"another (from link {via}): not a rectangular T-mesh")
             return
         direction[k] = d
-        origin_of[k] = via
         queue.append(k)
 
     while queue:
         k = queue.popleft()
-        prev, nxt, opp, v, f, e, flag = links[k].values
+        prev, nxt, opp, _, _, _, flag = links[k].values
         d = direction[k]
         assign(opp, d + 2, k)
         assign(nxt, d + 1 - links[nxt].values[6], k)
@@ -329,7 +377,15 @@ def _topology(p: _Parsed, source: str):
                 f"{source}: line {rec.line} (vertex {v}): its link {rec.values[0]} runs "
                 f"{DIRECTIONS[direction[rec.values[0]]]}, the record says "
                 f"{DIRECTIONS[rec.values[1]]}")
-    # faces are rectangles: four left turns; the outside: four right turns
+    return direction
+
+
+def _check_rectangles(p: _Parsed, live: list[int], boundary: list[int], source: str) -> None:
+    """Faces are rectangles (four left turns); the outside has four right turns."""
+    links = p.links
+    by_face: dict[int, list[int]] = {}
+    for k in live:
+        by_face.setdefault(links[k].values[4], []).append(k)
     for f, rec in enumerate(p.faces):
         if rec is None:
             continue
@@ -338,11 +394,14 @@ def _topology(p: _Parsed, source: str):
         if corners != 4 or any(links[k].values[6] == 2 for k in loop):
             raise UnsupportedModelError(f"{source}: line {rec.line} (face {f}): not a "
                                         "rectangle")
-    if sum(1 for k in loops[0] if links[k].values[6] == 2) != 4 or any(
-            links[k].values[6] == 0 for k in loops[0]):
+    if sum(1 for k in boundary if links[k].values[6] == 2) != 4 or any(
+            links[k].values[6] == 0 for k in boundary):
         raise UnsupportedModelError(f"{source}: the boundary is not a rectangle (a domain "
                                     "with reflex corners)")
-    # knot intervals, exact
+
+
+def _intervals(p: _Parsed, source: str) -> dict[int, Fraction]:
+    """Knot interval per edge, exact."""
     interval: dict[int, Fraction] = {}
     for e, rec in enumerate(p.edges):
         if rec is None:
@@ -352,7 +411,13 @@ def _topology(p: _Parsed, source: str):
             raise ReadError(f"{source}: line {rec.line} (edge {e}): negative knot interval "
                             f"{x!r}")
         interval[e] = snap_knot(x, scale=x, where=f"line {rec.line}")
-    # vertex coordinates, exact, by walking the links
+    return interval
+
+
+def _coordinates(p: _Parsed, live: list[int], seed: int, direction: dict[int, int],
+                 interval: dict[int, Fraction], source: str):
+    """Knot coordinates per vertex, exact, by walking the links from vertex ``seed``."""
+    links = p.links
     coord: dict[int, tuple[Fraction, Fraction]] = {seed: (Fraction(0), Fraction(0))}
     todo = deque([seed])
     out_links: dict[int, list[int]] = {}
@@ -373,7 +438,7 @@ def _topology(p: _Parsed, source: str):
             else:
                 coord[w] = c
                 todo.append(w)
-    return direction, coord, interval, loops[0]
+    return coord
 
 
 def _line_keys(p: _Parsed, direction, coord, interval, source: str):
@@ -404,32 +469,83 @@ def _line_keys(p: _Parsed, direction, coord, interval, source: str):
                 a = find(links[k].values[3])
                 b = find(links[links[k].values[2]].values[3])
                 after.setdefault(a, set()).add(b)
-        pieces = {find(v) for v in coord}
-        indeg = {q: 0 for q in pieces}
-        for a, bs in after.items():
-            for b in bs:
-                indeg[b] += 1
-        rank = {q: 0 for q in pieces}
-        ready = deque(q for q in pieces if indeg[q] == 0)
-        done = 0
-        while ready:
-            a = ready.popleft()
-            done += 1
-            for b in after.get(a, ()):
-                rank[b] = max(rank[b], rank[a] + 1)
-                indeg[b] -= 1
-                if indeg[b] == 0:
-                    ready.append(b)
-        if done != len(pieces):
-            raise UnsupportedModelError(f"{source}: zero knot intervals form a cycle: not a "
-                                        "T-mesh")
+        rank = _ranks({find(v) for v in coord}, after, source)
         for v in coord:
             keys[v][axis] = (coord[v][axis], rank[find(v)])
     return {v: tuple(k) for v, k in keys.items()}
 
 
+def _cg_rows(west: bool, south: bool, east: bool, north: bool) -> tuple[int, ...]:
+    """The end-condition grip rows of a vertex on the given boundaries (north, west, south,
+    east): one row pointing inward from each boundary it lies on."""
+    inward = {0: west, 1: south, 2: east, 3: north}
+    return tuple(int(inward[d]) for d in _CG_ORDER)
+
+
+def _cg_offsets(dims) -> list[tuple[int, int]]:
+    """The index offsets of a compound grip's grips from the vertex's own grip, in file
+    order: per direction with a row its grip, then the diagonal one when the next has one."""
+    order = []
+    for pos, d in enumerate(_CG_ORDER):
+        if dims[pos]:
+            step = _STEP[d]
+            order.append(step)
+            nd = _CG_ORDER[(pos + 1) % 4]
+            if dims[(pos + 1) % 4]:
+                order.append((step[0] + _STEP[nd][0], step[1] + _STEP[nd][1]))
+    return order
+
+
+def _ranks(pieces: set, after: dict, source: str) -> dict:
+    """Per line piece the length of the longest chain of zero-length steps ``after`` it
+    (a topological order; a cycle is no T-mesh)."""
+    indeg = {q: 0 for q in pieces}
+    for a, bs in after.items():
+        for b in bs:
+            indeg[b] += 1
+    rank = {q: 0 for q in pieces}
+    ready = deque(q for q in pieces if indeg[q] == 0)
+    done = 0
+    while ready:
+        a = ready.popleft()
+        done += 1
+        for b in after.get(a, ()):
+            rank[b] = max(rank[b], rank[a] + 1)
+            indeg[b] -= 1
+            if indeg[b] == 0:
+                ready.append(b)
+    if done != len(pieces):
+        raise UnsupportedModelError(f"{source}: zero knot intervals form a cycle: not a "
+                                    "T-mesh")
+    return rank
+
+
 def _grips(p: _Parsed, coord, source: str):
     """Per vertex: its grip and its end-condition grips by (ds, dt) offset."""
+    by_vertex, prime = _grip_owners(p, source)
+    for v, rec in p.compound.items():
+        _ref(p, "verts", v, f"line {rec.line} (compound grip record)", source)
+    s_vals = sorted({c[0] for c in coord.values()})
+    t_vals = sorted({c[1] for c in coord.values()})
+    layout: dict[int, dict[tuple[int, int], int]] = {}
+    for v, rec in enumerate(p.verts):
+        if rec is None:
+            continue
+        where = f"line {rec.line} (vertex {v})"
+        if v not in prime:
+            raise UnsupportedModelError(f"{source}: {where}: the vertex has no grip of its own")
+        s, t = coord[v]
+        want = _cg_rows(s == s_vals[0], t == t_vals[0], s == s_vals[-1], t == t_vals[-1])
+        slots = _vertex_slots(p, v, rec, prime[v], want, source)
+        if sorted(slots.values()) != sorted(by_vertex.get(v, [])):
+            raise ReadError(f"{source}: {where}: grips {sorted(by_vertex.get(v, []))} belong "
+                            f"to the vertex, its records place {sorted(slots.values())}")
+        layout[v] = slots
+    return layout, s_vals, t_vals
+
+
+def _grip_owners(p: _Parsed, source: str):
+    """The grips of each vertex, and each vertex's own grip ('gvp')."""
     if len(p.grip_map) != len(p.grips):
         where = f"line {p.grips[0].line}" if p.grips else "the file"
         raise ReadError(f"{source}: {where}: {len(p.grips)} grips ('0g' records) but "
@@ -445,47 +561,28 @@ def _grips(p: _Parsed, coord, source: str):
                 raise ReadError(f"{source}: line {rec.line}: vertex {v} has a second own grip "
                                 f"('gvp'; the first is grip {prime[v]})")
             prime[v] = g
-    for v, rec in p.compound.items():
-        _ref(p, "verts", v, f"line {rec.line} (compound grip record)", source)
-    s_vals = sorted({c[0] for c in coord.values()})
-    t_vals = sorted({c[1] for c in coord.values()})
-    layout: dict[int, dict[tuple[int, int], int]] = {}
-    for v, rec in enumerate(p.verts):
-        if rec is None:
-            continue
-        where = f"line {rec.line} (vertex {v})"
-        if v not in prime:
-            raise UnsupportedModelError(f"{source}: {where}: the vertex has no grip of its own")
-        s, t = coord[v]
-        inward = {1: t == t_vals[0], 2: s == s_vals[-1], 3: t == t_vals[-1], 0: s == s_vals[0]}
-        want = tuple(int(inward[d]) for d in _CG_ORDER)
-        cg = p.compound.get(v)
-        dims, extra = (cg.values if cg else ((0, 0, 0, 0), ()))
-        if dims != want:
-            line = cg.line if cg else rec.line
-            raise UnsupportedModelError(
-                f"{source}: line {line} (vertex {v}): end-condition grip rows {list(dims)} "
-                f"(north, west, south, east); a Bézier end condition here has {list(want)}")
-        slots = {(0, 0): prime[v]}
-        order = []
-        for pos, d in enumerate(_CG_ORDER):
-            if dims[pos]:
-                step = _STEP[d]
-                order.append(step)
-                nd = _CG_ORDER[(pos + 1) % 4]
-                if dims[(pos + 1) % 4]:
-                    order.append((step[0] + _STEP[nd][0], step[1] + _STEP[nd][1]))
-        if len(extra) != len(order):
-            raise UnsupportedModelError(f"{source}: line {cg.line}: vertex {v} lists "
-                                        f"{len(extra)} end-condition grips, its rows need "
-                                        f"{len(order)}")
-        for off, g in zip(order, extra):
-            slots[off] = g
-        if sorted(slots.values()) != sorted(by_vertex.get(v, [])):
-            raise ReadError(f"{source}: {where}: grips {sorted(by_vertex.get(v, []))} belong "
-                            f"to the vertex, its records place {sorted(slots.values())}")
-        layout[v] = slots
-    return layout, s_vals, t_vals
+    return by_vertex, prime
+
+
+def _vertex_slots(p: _Parsed, v: int, rec: _Rec, own: int, want: tuple, source: str):
+    """Vertex ``v``'s grips by offset, its compound grip record checked against the
+    Bézier end condition's rows ``want``."""
+    cg = p.compound.get(v)
+    dims, extra = (cg.values if cg else ((0, 0, 0, 0), ()))
+    if dims != want:
+        line = cg.line if cg else rec.line
+        raise UnsupportedModelError(
+            f"{source}: line {line} (vertex {v}): end-condition grip rows {list(dims)} "
+            f"(north, west, south, east); a Bézier end condition here has {list(want)}")
+    order = _cg_offsets(dims)
+    if len(extra) != len(order):
+        raise UnsupportedModelError(f"{source}: line {cg.line}: vertex {v} lists "
+                                    f"{len(extra)} end-condition grips, its rows need "
+                                    f"{len(order)}")
+    slots = {(0, 0): own}
+    for off, g in zip(order, extra):
+        slots[off] = g
+    return slots
 
 
 def _index_map(vals):
@@ -502,20 +599,43 @@ def _index_map(vals):
 
 def read(data: bytes, source: str) -> TSpline:
     """Read a ``.tsm`` file's bytes as a :class:`TSpline` (format in the module docstring)."""
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        try:
-            text = data.decode("latin-1")
-        except UnicodeDecodeError:  # pragma: no cover - latin-1 decodes every byte
-            raise ReadError(f"{source}: not a text file") from None
-    p = _parse(text, source)
+    p = _parse(_decode(data, source), source)
     _check_header(p, source)
     for rec in p.conds:
-        e, cond = rec.values
-        _ref(p, "edges", e, f"line {rec.line}", source)
+        _ref(p, "edges", rec.values[0], f"line {rec.line}", source)
     direction, values, interval, boundary = _topology(p, source)
     coord = _line_keys(p, direction, values, interval, source)
+    _check_edge_conditions(p, boundary, source)
+    layout, s_vals, t_vals = _grips(p, coord, source)
+    _check_extent(s_vals, t_vals, source)
+    s_line, s_anchor, S = _index_map(s_vals)
+    t_line, t_anchor, T = _index_map(t_vals)
+    horizontal, vertical = _index_lines(p, direction, coord, (s_vals, s_line, len(S) - 1),
+                                        (t_vals, t_line, len(T) - 1))
+    origin = p.origin.values if p.origin else (Fraction(0), Fraction(0))
+    S = [x + origin[0] for x in S]
+    T = [x + origin[1] for x in T]
+    mesh = TMesh(S, T, horizontal, vertical)
+    defects = mesh.validate()
+    if defects:
+        raise UnsupportedModelError(f"{source}: the T-mesh in index space is not valid: "
+                                    f"{defects[0].message}")
+    cp, w = _control_points(p, mesh, layout, coord, s_anchor, t_anchor, source)
+    return TSpline(mesh, cp, None if np.all(w == 1.0) else w)
+
+
+def _decode(data: bytes, source: str) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        try:
+            return data.decode("latin-1")
+        except UnicodeDecodeError:  # pragma: no cover - latin-1 decodes every byte
+            raise ReadError(f"{source}: not a text file") from None
+
+
+def _check_edge_conditions(p: _Parsed, boundary: list[int], source: str) -> None:
+    """Only the Bézier end condition (0), and only on boundary edges (no creases)."""
     boundary_edges = {p.links[k].values[5] for k in boundary}
     for rec in p.conds:
         e, cond = rec.values
@@ -525,7 +645,10 @@ def read(data: bytes, source: str) -> TSpline:
         if cond != 0:
             raise UnsupportedModelError(f"{source}: line {rec.line}: edge condition {cond} "
                                         f"on edge {e} is not supported (0)")
-    layout, s_vals, t_vals = _grips(p, coord, source)
+
+
+def _check_extent(s_vals, t_vals, source: str) -> None:
+    """An area in both directions, and no repeated knot lines on the boundary."""
     for name, vals in (("s", s_vals), ("t", t_vals)):
         if len(vals) < 2 or vals[0][0] == vals[-1][0]:
             raise UnsupportedModelError(f"{source}: the mesh has no area (one {name} value)")
@@ -534,13 +657,17 @@ def read(data: bytes, source: str) -> TSpline:
                 raise UnsupportedModelError(
                     f"{source}: a zero knot interval on the {name} = {end[0]} boundary "
                     "(boundary knot multiplicity above 4) is not supported")
-    s_line, s_anchor, S = _index_map(s_vals)
-    t_line, t_anchor, T = _index_map(t_vals)
-    M, N = len(S) - 1, len(T) - 1
+
+
+def _index_lines(p: _Parsed, direction, coord, s_axis, t_axis):
+    """The T-mesh's horizontal and vertical index lines: the clamped frame, the file's
+    edges, and the lines of the boundary strips. ``s_axis`` and ``t_axis`` are the line
+    keys, key -> index line, and the last index (M or N)."""
+    (s_vals, s_line, M), (t_vals, t_line, N) = s_axis, t_axis
     lo_s, hi_s, lo_t, hi_t = s_vals[0], s_vals[-1], t_vals[0], t_vals[-1]
     horizontal = [(j, 0, M) for j in (0, 1, 2, 3, N - 3, N - 2, N - 1, N)]
     vertical = [(i, 0, N) for i in (0, 1, 2, 3, M - 3, M - 2, M - 1, M)]
-    for e, rec in enumerate(p.edges):
+    for rec in p.edges:
         if rec is None:
             continue
         k = rec.values[0]
@@ -561,14 +688,11 @@ def read(data: bytes, source: str) -> TSpline:
             horizontal.append((t_line[t], 0, 3) if s == lo_s else (t_line[t], M - 3, M))
         if t in (lo_t, hi_t):
             vertical.append((s_line[s], 0, 3) if t == lo_t else (s_line[s], N - 3, N))
-    origin = p.origin.values if p.origin else (Fraction(0), Fraction(0))
-    S = [x + origin[0] for x in S]
-    T = [x + origin[1] for x in T]
-    mesh = TMesh(S, T, horizontal, vertical)
-    defects = mesh.validate()
-    if defects:
-        raise UnsupportedModelError(f"{source}: the T-mesh in index space is not valid: "
-                                    f"{defects[0].message}")
+    return horizontal, vertical
+
+
+def _control_points(p: _Parsed, mesh: TMesh, layout, coord, s_anchor, t_anchor, source: str):
+    """The grips placed on the anchors: points and weights, one grip per anchor."""
     anchors = {tuple(a): n for n, a in enumerate(mesh.anchors.tolist())}
     cp = np.full((len(anchors), 3), np.nan)
     w = np.full(len(anchors), np.nan)
@@ -598,7 +722,7 @@ def read(data: bytes, source: str) -> TSpline:
         what, n, message = problem
         raise ReadError(f"{source}: the grip of anchor {tuple(mesh.anchors[n].tolist())}: "
                         f"{'point' if what == 'point' else 'weight'} {message}")
-    return TSpline(mesh, cp, None if np.all(w == 1.0) else w)
+    return cp, w
 
 
 # ------------------------------------------------------------------------- writer
@@ -640,19 +764,22 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
-def write(surface: TSpline, stream: IO[str]) -> None:
-    """Write ``surface`` as a ``.tsm`` file (the subset :func:`read` reads).
+@dataclass
+class _Links:
+    """The writer's half-edge structure; links ``2e`` and ``2e + 1`` are edge ``e``'s twins."""
+    edges: list    # per edge: (vertex, direction east or north)
+    link_of: dict  # (vertex, direction) -> link
+    start: list    # per link: its vertex
+    dirs: list     # per link: its direction
+    nxt: list      # per link: the next link of its face loop
+    prev: list     # per link: the previous link of its face loop
+    flag: list     # per link: the face's corner at its start (0 left, 1 straight, 2 right)
+    face: list     # per link: its face (-1: the outside)
+    faces: list    # per face: its first link
 
-    Repeated interior knots become zero knot intervals. Raises :class:`WriteError` for a
-    dimension above 3.
-    """
-    mesh = surface.tmesh
-    if surface.dim > 3:
-        raise WriteError(f"a TSM grip has 3 coordinates; the surface has dimension {surface.dim}")
-    S, T, M, N = mesh.s_knots, mesh.t_knots, mesh.M, mesh.N
-    verts, nbr = _domain_vertices(mesh)
-    vid = {ij: n for n, ij in enumerate(verts)}
-    # links: one per vertex and direction; twins are consecutive (2e, 2e + 1) per edge
+
+def _half_edges(verts, nbr) -> _Links:
+    """Links: one per vertex and direction, face loops turning as far left as they can."""
     link_of: dict[tuple, int] = {}
     edges = []
     for ij in verts:
@@ -678,9 +805,16 @@ def write(surface: TSpline, stream: IO[str]) -> None:
     prev = [None] * n_links
     for k in range(n_links):
         prev[nxt[k]] = k
+    face, faces = _face_numbers(start, dirs, nxt)
+    return _Links(edges, link_of, start, dirs, nxt, prev, flag, face, faces)
+
+
+def _face_numbers(start, dirs, nxt):
+    """Face per link and first link per face; the outside (-1) is the loop through the
+    link running west on the bottom boundary."""
+    n_links = len(nxt)
     face = [None] * n_links
     faces = []
-    # the outside: the loop through the link running west on the bottom boundary
     bottom = next(k for k in range(n_links) if dirs[k] == 2 and start[k][1] == 3)
     for k0 in [bottom] + list(range(n_links)):
         if face[k0] is not None:
@@ -692,42 +826,38 @@ def write(surface: TSpline, stream: IO[str]) -> None:
         while face[k] is None:
             face[k] = f
             k = nxt[k]
-    w = surface.weights
-    cp = np.zeros((len(surface), 3))
-    cp[:, :surface.dim] = surface.control_points
-    anchors = {tuple(a): n for n, a in enumerate(mesh.anchors.tolist())}
-    out = [HEADER, "", "degree 3", "cap-type 1", "star-smoothness 0", "units 1 millimeters",
-           "force-bezier-end-conditions 1"]
-    if S[0] != 0 or T[0] != 0:
-        out.append(f"{ORIGIN_COMMENT} {S[0]} {T[0]}")
-    out += [f"f {k} 0" for k in faces]
-    for ij, d in edges:
+    return face, faces
+
+
+def _topology_records(links: _Links, verts, nbr, S, T) -> list[str]:
+    """The face, edge, vertex, link and edge-condition records."""
+    vid = {ij: n for n, ij in enumerate(verts)}
+    out = [f"f {k} 0" for k in links.faces]
+    for ij, d in links.edges:
         a, b = ij, nbr[ij, d]
         interval = S[b[0]] - S[a[0]] if d == 0 else T[b[1]] - T[a[1]]
-        out.append(f"e {link_of[ij, d]} {_fmt(interval)}")
+        out.append(f"e {links.link_of[ij, d]} {_fmt(interval)}")
     for ij in verts:
-        d = next(d for d in range(4) if (ij, d) in link_of)
-        out.append(f"v {link_of[ij, d]} {DIRECTIONS[d]}")
-    for k in range(n_links):
-        f = face[k]
-        out.append(f"l {prev[k]} {nxt[k]} {k ^ 1} {vid[start[k]]} {f} {k // 2} {flag[k]}")
-    boundary = sorted({k // 2 for k in range(n_links) if face[k] == -1})
+        d = next(d for d in range(4) if (ij, d) in links.link_of)
+        out.append(f"v {links.link_of[ij, d]} {DIRECTIONS[d]}")
+    for k in range(len(links.nxt)):
+        out.append(f"l {links.prev[k]} {links.nxt[k]} {k ^ 1} {vid[links.start[k]]} "
+                   f"{links.face[k]} {k // 2} {links.flag[k]}")
+    boundary = sorted({k // 2 for k in range(len(links.nxt)) if links.face[k] == -1})
     out += [f"ec {e} 0" for e in boundary]
+    return out
+
+
+def _grip_records(verts, anchors: dict, M: int, N: int):
+    """Per vertex its own grip and its Bézier end-condition grips: the anchors in grip
+    order, the grip-to-vertex records and the compound grip records."""
     grips, gmap, compound = [], [], []
     for v, (i, j) in enumerate(verts):
         own = (2 if i == 3 else M - 2 if i == M - 3 else i,
                2 if j == 3 else N - 2 if j == N - 3 else j)
-        inward = {1: j == 3, 2: i == M - 3, 3: j == N - 3, 0: i == 3}
-        dims = [int(inward[d]) for d in _CG_ORDER]
-        order = []
-        for pos, d in enumerate(_CG_ORDER):
-            if dims[pos]:
-                order.append(_STEP[d])
-                if dims[(pos + 1) % 4]:
-                    nd = _CG_ORDER[(pos + 1) % 4]
-                    order.append((_STEP[d][0] + _STEP[nd][0], _STEP[d][1] + _STEP[nd][1]))
+        dims = _cg_rows(i == 3, j == 3, i == M - 3, j == N - 3)
         extra = []
-        for off in [(0, 0)] + order:
+        for off in [(0, 0)] + _cg_offsets(dims):
             g = len(grips)
             grips.append(anchors[own[0] + off[0], own[1] + off[1]])
             gmap.append(f"0m {'gvp' if off == (0, 0) else 'gv'} {v}")
@@ -736,6 +866,31 @@ def write(surface: TSpline, stream: IO[str]) -> None:
         if extra:
             compound.append(f"0m cg {v} 4 {' '.join(map(str, dims))} "
                             f"{' '.join(map(str, extra))}")
+    return grips, gmap, compound
+
+
+def write(surface: TSpline, stream: IO[str]) -> None:
+    """Write ``surface`` as a ``.tsm`` file (the subset :func:`read` reads).
+
+    Repeated interior knots become zero knot intervals. Raises :class:`WriteError` for a
+    dimension above 3.
+    """
+    mesh = surface.tmesh
+    if surface.dim > 3:
+        raise WriteError(f"a TSM grip has 3 coordinates; the surface has dimension {surface.dim}")
+    S, T = mesh.s_knots, mesh.t_knots
+    verts, nbr = _domain_vertices(mesh)
+    links = _half_edges(verts, nbr)
+    w = surface.weights
+    cp = np.zeros((len(surface), 3))
+    cp[:, :surface.dim] = surface.control_points
+    anchors = {tuple(a): n for n, a in enumerate(mesh.anchors.tolist())}
+    out = [HEADER, "", "degree 3", "cap-type 1", "star-smoothness 0", "units 1 millimeters",
+           "force-bezier-end-conditions 1"]
+    if S[0] != 0 or T[0] != 0:
+        out.append(f"{ORIGIN_COMMENT} {S[0]} {T[0]}")
+    out += _topology_records(links, verts, nbr, S, T)
+    grips, gmap, compound = _grip_records(verts, anchors, mesh.M, mesh.N)
     if len(grips) != len(anchors):
         raise WriteError(f"the T-mesh's {len(anchors)} anchors do not map onto the "
                          f"{len(grips)} grips of its domain vertices")
