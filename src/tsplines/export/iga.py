@@ -182,142 +182,180 @@ def read_iga(path) -> IgaData:
         raise ReadError(f"cannot read {name}: {getattr(exc, 'strerror', None) or exc}") from None
     lines = [(k + 1, ln.strip()) for k, ln in enumerate(text.splitlines())]
     lines = [(k, ln) for k, ln in lines if ln and not ln.startswith("#")]
-    pos = 0
+    reader = _IgaReader(name, lines)
+    reader.read_records()
+    return reader.result()
 
-    def fail(lineno, msg):
-        raise ReadError(f"{name}, line {lineno}: {msg}")
 
-    def numbers(lineno, items, kind, what):
+class _IgaReader:
+    """An ``.iga`` file's records read in order; errors name the file and the line."""
+
+    def __init__(self, name: str, lines: list[tuple[int, str]]):
+        self.name = name
+        self.lines = lines  # (line number, stripped text), blank and comment lines left out
+        self.pos = 0
+        self.kind = None
+        self.n_nodes = None
+        self.n_elem = None
+        self.nodes: list[list[float]] = []
+        self.elements: list[IgaElement] = []
+        self.sets: list[str] = []
+        self.side_sets: dict = {}  # name -> (line number, ((element, position), ...))
+        self.domains: list = []  # (line number, elements, dofs, [(line number, row), ...])
+
+    def fail(self, lineno, msg):
+        raise ReadError(f"{self.name}, line {lineno}: {msg}")
+
+    def numbers(self, lineno, items, kind, what):
         try:
             return [kind(x) for x in items]
         except ValueError:
-            fail(lineno, f"cannot read {what} from {' '.join(items)[:60]!r}")
+            self.fail(lineno, f"cannot read {what} from {' '.join(items)[:60]!r}")
 
-    def next_line(what):
-        nonlocal pos
-        if pos >= len(lines):
-            raise ReadError(f"{name}: file ends before {what}")
-        pos += 1
-        return lines[pos - 1]
+    def next_line(self, what):
+        if self.pos >= len(self.lines):
+            raise ReadError(f"{self.name}: file ends before {what}")
+        self.pos += 1
+        return self.lines[self.pos - 1]
 
-    kind, n_nodes, n_elem = None, None, None
-    nodes: list[list[float]] = []
-    elements: list[IgaElement] = []
-    sets: list[str] = []
-    side_sets: dict = {}
-    domains: list = []
-    while pos < len(lines):
-        lineno, ln = next_line("the end")
-        words = ln.split()
+    def read_records(self) -> None:
+        handlers = {"type": self._type, "noden": self._count, "elemn": self._count,
+                    "node": self._node, "belem": self._element, "set": self._set,
+                    "domain": self._domain}
+        while self.pos < len(self.lines):
+            lineno, ln = self.next_line("the end")
+            words = ln.split()
+            handler = handlers.get(words[0].lower())
+            if handler is None:
+                self.fail(lineno, f"unknown keyword {words[0]!r}")
+            handler(lineno, ln, words)
+
+    def _type(self, lineno, ln, words):
+        if len(words) < 2:
+            self.fail(lineno, "the type line names no type")
+        self.kind = words[1].lower()
+        if self.kind in _SOLID_TYPES:
+            raise UnsupportedModelError(
+                f"{self.name}, line {lineno}: 'type {words[1]}': volume elements are not "
+                "supported (surfaces only: type plane or surface)")
+
+    def _count(self, lineno, ln, words):
         tag = words[0].lower()
-        if tag == "type":
-            if len(words) < 2:
-                fail(lineno, "the type line names no type")
-            kind = words[1].lower()
-            if kind in _SOLID_TYPES:
-                raise UnsupportedModelError(
-                    f"{name}, line {lineno}: 'type {words[1]}': volume elements are not "
-                    "supported (surfaces only: type plane or surface)")
-        elif tag in ("noden", "elemn"):
-            what = "nodes" if tag == "noden" else "elements"
-            if len(words) != 2:
-                fail(lineno, f"the {words[0]} line needs one number (of {what})")
-            (count,) = numbers(lineno, words[1:2], int, f"the number of {what}")
-            if tag == "noden":
-                n_nodes = count
-            else:
-                n_elem = count
-        elif tag == "node":
-            vals = numbers(lineno, words[1:], float, "node coordinates")
-            if len(vals) != 4:
-                fail(lineno, f"a node line needs x y z w, got {len(vals)} numbers")
-            if not vals[3] > 0:
-                fail(lineno, f"node weight must be positive, got {vals[3]}")
-            nodes.append(vals)
-        elif tag == "belem":
-            head = numbers(lineno, words[1:], int, "the element header")
-            if len(head) == 4:
-                raise UnsupportedModelError(
-                    f"{name}, line {lineno}: a belem line with three degrees is a volume "
-                    "element; only surface elements (two degrees) are supported")
-            if len(head) != 3 or head[0] < 1 or min(head[1:]) < 0:
-                fail(lineno, "a belem line needs: number of functions, degree u, degree v")
-            nf, p, q = head
-            k2, ids_line = next_line(f"the ids of element {len(elements)}")
-            ids = numbers(k2, ids_line.split(), int, "control point ids")
-            if len(ids) != nf:
-                fail(k2, f"element {len(elements)} lists {len(ids)} ids, its belem line "
-                     f"says {nf}")
-            rows = []
-            for _ in range(nf):
-                k3, row_line = next_line(f"the extraction rows of element {len(elements)}")
-                row = numbers(k3, row_line.split(), float, "extraction coefficients")
-                if len(row) != (p + 1) * (q + 1):
-                    fail(k3, f"an extraction row of element {len(elements)} has {len(row)} "
-                         f"entries, degrees ({p}, {q}) need {(p + 1) * (q + 1)}")
-                rows.append(row)
-            elements.append(IgaElement(np.array(ids, dtype=np.int64), (p, q), np.array(rows)))
-        elif tag == "set":
-            sets.append(ln)
-            if len(words) >= 3 and words[2].lower() == "side":
-                if len(words) < 4:
-                    fail(lineno, "a side set needs: set <count> side <name> <element> <side> ...")
-                (count,) = numbers(lineno, words[1:2], int, "the number of sides")
-                pairs = words[4:]
-                if len(pairs) != 2 * count:
-                    fail(lineno, f"side set {words[3]!r} says {count} sides and lists "
-                         f"{len(pairs) / 2:g}")
-                ids = numbers(lineno, pairs[0::2], int, "element numbers")
-                where = [p.upper() for p in pairs[1::2]]
-                bad = [p for p in where if p not in ("LEFT", "RIGHT", "BOTTOM", "TOP")]
-                if bad:
-                    fail(lineno, f"unknown side {bad[0]!r} (LEFT, RIGHT, BOTTOM, TOP)")
-                if words[3] in side_sets:
-                    fail(lineno, f"a second side set named {words[3]!r}")
-                side_sets[words[3]] = (lineno, tuple(zip(ids, where)))
-        elif tag == "domain":
-            head = numbers(lineno, words[1:], int, "the domain header")
-            if len(head) != 2 or min(head) < 0:
-                fail(lineno, "a domain line needs: number of elements, number of functions")
-            n_dom_el, n_dofs = head
-            k1, el_line = next_line(f"the elements of domain {len(domains)}")
-            dom_el = numbers(k1, el_line.split(), int, "element numbers")
-            if len(dom_el) != n_dom_el:
-                fail(k1, f"domain {len(domains)} lists {len(dom_el)} elements, its domain "
-                     f"line says {n_dom_el}")
-            k2, dof_line = next_line(f"the functions of domain {len(domains)}")
-            dofs = numbers(k2, dof_line.split(), int, "control point ids")
-            if len(dofs) != n_dofs:
-                fail(k2, f"domain {len(domains)} lists {len(dofs)} functions, its domain "
-                     f"line says {n_dofs}")
-            conn = []
-            for _ in range(n_dom_el):
-                k3, c_line = next_line(f"the connectivity of domain {len(domains)}")
-                row = numbers(k3, c_line.split(), int, "domain indices")
-                if row and (min(row) < 0 or max(row) >= n_dofs):
-                    fail(k3, f"domain {len(domains)}: index outside 0..{n_dofs - 1}")
-                conn.append((k3, row))
-            domains.append((lineno, dom_el, dofs, conn))
+        what = "nodes" if tag == "noden" else "elements"
+        if len(words) != 2:
+            self.fail(lineno, f"the {words[0]} line needs one number (of {what})")
+        (count,) = self.numbers(lineno, words[1:2], int, f"the number of {what}")
+        if tag == "noden":
+            self.n_nodes = count
         else:
-            fail(lineno, f"unknown keyword {words[0]!r}")
-    if kind is None:
-        raise ReadError(f"{name}: no 'type' line")
-    if n_nodes is not None and n_nodes != len(nodes):
-        raise ReadError(f"{name}: nodeN says {n_nodes} nodes, the file has {len(nodes)}")
-    if n_elem is not None and n_elem != len(elements):
-        raise ReadError(f"{name}: elemN says {n_elem} elements, the file has {len(elements)}")
-    node_arr = np.array(nodes, dtype=np.float64).reshape(-1, 4)
-    for k, e in enumerate(elements):
-        if len(e.functions) and (e.functions.min() < 0 or e.functions.max() >= len(node_arr)):
-            raise ReadError(f"{name}: element {k} refers to a node id outside "
-                            f"0..{len(node_arr) - 1}")
-    for set_name, (lineno, items) in side_sets.items():
-        for k, _ in items:
-            if not 0 <= k < len(elements):
-                raise ReadError(f"{name}, line {lineno}: side set {set_name!r} names element "
-                                f"{k}; the file has {len(elements)}")
-    parsed = []
-    for d, (lineno, dom_el, dofs, conn) in enumerate(domains):
+            self.n_elem = count
+
+    def _node(self, lineno, ln, words):
+        vals = self.numbers(lineno, words[1:], float, "node coordinates")
+        if len(vals) != 4:
+            self.fail(lineno, f"a node line needs x y z w, got {len(vals)} numbers")
+        if not vals[3] > 0:
+            self.fail(lineno, f"node weight must be positive, got {vals[3]}")
+        self.nodes.append(vals)
+
+    def _element(self, lineno, ln, words):
+        head = self.numbers(lineno, words[1:], int, "the element header")
+        if len(head) == 4:
+            raise UnsupportedModelError(
+                f"{self.name}, line {lineno}: a belem line with three degrees is a volume "
+                "element; only surface elements (two degrees) are supported")
+        if len(head) != 3 or head[0] < 1 or min(head[1:]) < 0:
+            self.fail(lineno, "a belem line needs: number of functions, degree u, degree v")
+        nf, p, q = head
+        e = len(self.elements)
+        k2, ids_line = self.next_line(f"the ids of element {e}")
+        ids = self.numbers(k2, ids_line.split(), int, "control point ids")
+        if len(ids) != nf:
+            self.fail(k2, f"element {e} lists {len(ids)} ids, its belem line says {nf}")
+        rows = []
+        for _ in range(nf):
+            k3, row_line = self.next_line(f"the extraction rows of element {e}")
+            row = self.numbers(k3, row_line.split(), float, "extraction coefficients")
+            if len(row) != (p + 1) * (q + 1):
+                self.fail(k3, f"an extraction row of element {e} has {len(row)} "
+                          f"entries, degrees ({p}, {q}) need {(p + 1) * (q + 1)}")
+            rows.append(row)
+        self.elements.append(IgaElement(np.array(ids, dtype=np.int64), (p, q), np.array(rows)))
+
+    def _set(self, lineno, ln, words):
+        self.sets.append(ln)
+        if not (len(words) >= 3 and words[2].lower() == "side"):
+            return
+        if len(words) < 4:
+            self.fail(lineno, "a side set needs: set <count> side <name> <element> <side> ...")
+        (count,) = self.numbers(lineno, words[1:2], int, "the number of sides")
+        pairs = words[4:]
+        if len(pairs) != 2 * count:
+            self.fail(lineno, f"side set {words[3]!r} says {count} sides and lists "
+                      f"{len(pairs) / 2:g}")
+        ids = self.numbers(lineno, pairs[0::2], int, "element numbers")
+        where = [p.upper() for p in pairs[1::2]]
+        bad = [p for p in where if p not in ("LEFT", "RIGHT", "BOTTOM", "TOP")]
+        if bad:
+            self.fail(lineno, f"unknown side {bad[0]!r} (LEFT, RIGHT, BOTTOM, TOP)")
+        if words[3] in self.side_sets:
+            self.fail(lineno, f"a second side set named {words[3]!r}")
+        self.side_sets[words[3]] = (lineno, tuple(zip(ids, where)))
+
+    def _domain(self, lineno, ln, words):
+        head = self.numbers(lineno, words[1:], int, "the domain header")
+        if len(head) != 2 or min(head) < 0:
+            self.fail(lineno, "a domain line needs: number of elements, number of functions")
+        n_dom_el, n_dofs = head
+        d = len(self.domains)
+        k1, el_line = self.next_line(f"the elements of domain {d}")
+        dom_el = self.numbers(k1, el_line.split(), int, "element numbers")
+        if len(dom_el) != n_dom_el:
+            self.fail(k1, f"domain {d} lists {len(dom_el)} elements, its domain "
+                      f"line says {n_dom_el}")
+        k2, dof_line = self.next_line(f"the functions of domain {d}")
+        dofs = self.numbers(k2, dof_line.split(), int, "control point ids")
+        if len(dofs) != n_dofs:
+            self.fail(k2, f"domain {d} lists {len(dofs)} functions, its domain "
+                      f"line says {n_dofs}")
+        conn = []
+        for _ in range(n_dom_el):
+            k3, c_line = self.next_line(f"the connectivity of domain {d}")
+            row = self.numbers(k3, c_line.split(), int, "domain indices")
+            if row and (min(row) < 0 or max(row) >= n_dofs):
+                self.fail(k3, f"domain {d}: index outside 0..{n_dofs - 1}")
+            conn.append((k3, row))
+        self.domains.append((lineno, dom_el, dofs, conn))
+
+    def result(self) -> IgaData:
+        """The file's content, its counts and cross references checked."""
+        name, elements = self.name, self.elements
+        if self.kind is None:
+            raise ReadError(f"{name}: no 'type' line")
+        if self.n_nodes is not None and self.n_nodes != len(self.nodes):
+            raise ReadError(f"{name}: nodeN says {self.n_nodes} nodes, the file has "
+                            f"{len(self.nodes)}")
+        if self.n_elem is not None and self.n_elem != len(elements):
+            raise ReadError(f"{name}: elemN says {self.n_elem} elements, the file has "
+                            f"{len(elements)}")
+        node_arr = np.array(self.nodes, dtype=np.float64).reshape(-1, 4)
+        for k, e in enumerate(elements):
+            if len(e.functions) and (e.functions.min() < 0 or e.functions.max() >= len(node_arr)):
+                raise ReadError(f"{name}: element {k} refers to a node id outside "
+                                f"0..{len(node_arr) - 1}")
+        for set_name, (lineno, items) in self.side_sets.items():
+            for k, _ in items:
+                if not 0 <= k < len(elements):
+                    raise ReadError(f"{name}, line {lineno}: side set {set_name!r} names "
+                                    f"element {k}; the file has {len(elements)}")
+        domains = tuple(self._checked_domain(d) for d in range(len(self.domains)))
+        return IgaData(self.kind, node_arr, tuple(elements), tuple(self.sets),
+                       {k: v for k, (_, v) in self.side_sets.items()}, domains)
+
+    def _checked_domain(self, d: int) -> IgaDomain:
+        """Domain ``d``: its elements exist, its connectivity gives their control points."""
+        name, elements = self.name, self.elements
+        lineno, dom_el, dofs, conn = self.domains[d]
         for k, (k3, row) in zip(dom_el, conn):
             if not 0 <= k < len(elements):
                 raise ReadError(f"{name}, line {lineno}: domain {d} names element {k}; the "
@@ -325,10 +363,8 @@ def read_iga(path) -> IgaData:
             if [dofs[r] for r in row] != elements[k].functions.tolist():
                 raise ReadError(f"{name}, line {k3}: domain {d}: the connectivity of element "
                                 f"{k} does not give its control point ids")
-        parsed.append(IgaDomain(np.array(dom_el, dtype=np.int64), np.array(dofs, dtype=np.int64),
-                                tuple(np.array(r, dtype=np.int64) for _, r in conn)))
-    return IgaData(kind, node_arr, tuple(elements), tuple(sets),
-                   {k: v for k, (_, v) in side_sets.items()}, tuple(parsed))
+        return IgaDomain(np.array(dom_el, dtype=np.int64), np.array(dofs, dtype=np.int64),
+                         tuple(np.array(r, dtype=np.int64) for _, r in conn))
 
 
 def _bernstein_pm1(degree: int, x: np.ndarray) -> np.ndarray:
