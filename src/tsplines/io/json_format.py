@@ -201,7 +201,8 @@ def _parse(data: bytes | str, source: str):
         try:
             data = data.decode("utf-8-sig")
         except UnicodeDecodeError as exc:
-            raise ReadError(f"{source}: not UTF-8 text (invalid byte at offset {exc.start})") from None
+            raise ReadError(f"{source}: not UTF-8 text (invalid byte at offset "
+                            f"{exc.start})") from None
     try:
         return json.loads(data, parse_constant=_BadNumber, parse_float=_parse_float,
                           object_pairs_hook=_object_pairs)
@@ -235,51 +236,73 @@ def from_dict(doc, *, source: str = "<document>") -> TSpline:
 def document_from_dict(doc, *, source: str = "<document>") -> JsonDocument:
     """Like :func:`from_dict`, also returning the document's ``name`` and ``description``."""
     r = _Reader(source)
+    _check_format(r, doc)
+    r.obj(doc, "", _TOP_REQUIRED, _TOP_OPTIONAL)
+    name = r.string(doc["name"], "name") if "name" in doc else None
+    description = r.string(doc["description"], "description") if "description" in doc else None
+    mesh = _read_tmesh(r, doc, source)
+    points, weights = _read_control_points(r, doc["control_points"], mesh)
+    try:
+        surface = TSpline(mesh, points, weights)
+    except (GeometryError, TMeshError) as exc:  # the checks above should prevent this
+        raise ReadError(f"{source}: {exc}") from exc
+    return JsonDocument(surface, name, description)
+
+
+def _check_format(r: _Reader, doc) -> None:
+    """A JSON object of format "tsplines" in a version this reader knows."""
     if not isinstance(doc, dict):
         r.fail("", f"expected a JSON object at the top level, got {_describe(doc)}")
     if "format" not in doc:
         r.fail("", "not a tsplines file: missing field 'format' (expected \"tsplines\")")
     if doc["format"] != FORMAT:
-        r.fail("format", f"not a tsplines file: expected \"tsplines\", got {_describe(doc['format'])}")
+        r.fail("format", "not a tsplines file: expected \"tsplines\", got "
+               f"{_describe(doc['format'])}")
     if "version" not in doc:
         r.fail("", "missing field 'version'")
     version = r.integer(doc["version"], "version")
     if version not in SUPPORTED_VERSIONS:
         r.fail("version", f"unsupported format version {version} (this reader knows "
-               f"version {', '.join(map(str, SUPPORTED_VERSIONS))}); a newer tsplines may read it")
-    r.obj(doc, "", _TOP_REQUIRED, _TOP_OPTIONAL)
-    name = r.string(doc["name"], "name") if "name" in doc else None
-    description = r.string(doc["description"], "description") if "description" in doc else None
+               f"version {', '.join(map(str, SUPPORTED_VERSIONS))}); a newer tsplines may "
+               "read it")
 
+
+def _read_tmesh(r: _Reader, doc, source: str) -> TMesh:
+    """The checked T-mesh of the document's knots and edges."""
     knots = r.obj(doc["knots"], "knots", ("s", "t"))
     s = [r.knot(v, f"knots.s[{k}]") for k, v in enumerate(r.array(knots["s"], "knots.s"))]
     t = [r.knot(v, f"knots.t[{k}]") for k, v in enumerate(r.array(knots["t"], "knots.t"))]
     m, n = len(s) - 1, len(t) - 1
-
     edges = r.obj(doc["edges"], "edges", ("horizontal", "vertical"))
-    segs = {}
-    for kind, line_max, pos_max, line_what, pos_what in (
-            ("horizontal", n, m, "row", "column"), ("vertical", m, n, "column", "row")):
-        out = []
-        for k, seg in enumerate(r.array(edges[kind], f"edges.{kind}")):
-            where = f"edges.{kind}[{k}]"
-            r.array(seg, where, 3)
-            line = r.index(seg[0], f"{where}[0]", line_max, line_what)
-            a = r.index(seg[1], f"{where}[1]", pos_max, pos_what)
-            b = r.index(seg[2], f"{where}[2]", pos_max, pos_what)
-            if a >= b:
-                r.fail(where, f"start {a} must be less than stop {b}")
-            out.append((line, a, b))
-        segs[kind] = out
-
+    horizontal = _read_segments(r, edges, "horizontal", n, m, "row", "column")
+    vertical = _read_segments(r, edges, "vertical", m, n, "column", "row")
     try:
-        mesh = TMesh(s, t, segs["horizontal"], segs["vertical"]).check()
+        return TMesh(s, t, horizontal, vertical).check()
     except (TMeshError, KnotError) as exc:
         raise ReadError(f"{source}: {exc}") from exc
 
+
+def _read_segments(r: _Reader, edges, kind: str, line_max: int, pos_max: int,
+                   line_what: str, pos_what: str) -> list[tuple[int, int, int]]:
+    """The ``edges.<kind>`` segments ``[line, start, stop]``, indices in range."""
+    out = []
+    for k, seg in enumerate(r.array(edges[kind], f"edges.{kind}")):
+        where = f"edges.{kind}[{k}]"
+        r.array(seg, where, 3)
+        line = r.index(seg[0], f"{where}[0]", line_max, line_what)
+        a = r.index(seg[1], f"{where}[1]", pos_max, pos_what)
+        b = r.index(seg[2], f"{where}[2]", pos_max, pos_what)
+        if a >= b:
+            r.fail(where, f"start {a} must be less than stop {b}")
+        out.append((line, a, b))
+    return out
+
+
+def _read_control_points(r: _Reader, items, mesh: TMesh):
+    """Points (one per anchor, in anchor order) and weights of ``control_points``."""
     anchors = mesh.anchors
     position = {(int(i), int(j)): p for p, (i, j) in enumerate(anchors.tolist())}
-    cps = r.array(doc["control_points"], "control_points")
+    cps = r.array(items, "control_points")
     n_anchors = len(anchors)
     points = [None] * n_anchors
     weights = np.ones(n_anchors)
@@ -288,16 +311,7 @@ def document_from_dict(doc, *, source: str = "<document>") -> JsonDocument:
     for k, cp in enumerate(cps):
         where = f"control_points[{k}]"
         r.obj(cp, where, ("anchor", "point"), ("weight",))
-        anchor = r.array(cp["anchor"], f"{where}.anchor", 2)
-        i = r.index(anchor[0], f"{where}.anchor[0]", m, "column")
-        j = r.index(anchor[1], f"{where}.anchor[1]", n, "row")
-        p = position.get((i, j))
-        if p is None:
-            r.fail(f"{where}.anchor", f"index point ({i}, {j}) is not an anchor of the T-mesh "
-                   "(anchors are the vertices with 2 <= i <= M-2 and 2 <= j <= N-2)")
-        if p in seen:
-            r.fail(f"{where}.anchor", f"duplicate anchor ({i}, {j}), already given by "
-                   f"control_points[{seen[p]}]")
+        p = _control_point_anchor(r, cp, where, mesh, position, seen)
         seen[p] = k
         coords = r.array(cp["point"], f"{where}.point")
         if not coords:
@@ -323,11 +337,23 @@ def document_from_dict(doc, *, source: str = "<document>") -> JsonDocument:
         what, p, message = problem
         r.fail(f"control_points[{seen[p]}].{what}", f"anchor {tuple(anchors[p].tolist())} "
                f"{'point' if what == 'point' else 'weight'} {message}")
-    try:
-        surface = TSpline(mesh, points, weights)
-    except (GeometryError, TMeshError) as exc:  # the checks above should prevent this
-        raise ReadError(f"{source}: {exc}") from exc
-    return JsonDocument(surface, name, description)
+    return points, weights
+
+
+def _control_point_anchor(r: _Reader, cp, where: str, mesh: TMesh, position: dict,
+                          seen: dict) -> int:
+    """The position of a control point's anchor: an anchor of the mesh, not given before."""
+    anchor = r.array(cp["anchor"], f"{where}.anchor", 2)
+    i = r.index(anchor[0], f"{where}.anchor[0]", mesh.M, "column")
+    j = r.index(anchor[1], f"{where}.anchor[1]", mesh.N, "row")
+    p = position.get((i, j))
+    if p is None:
+        r.fail(f"{where}.anchor", f"index point ({i}, {j}) is not an anchor of the T-mesh "
+               "(anchors are the vertices with 2 <= i <= M-2 and 2 <= j <= N-2)")
+    if p in seen:
+        r.fail(f"{where}.anchor", f"duplicate anchor ({i}, {j}), already given by "
+               f"control_points[{seen[p]}]")
+    return p
 
 
 def loads(data: bytes | str, source: str = "<string>") -> TSpline:
