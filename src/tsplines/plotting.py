@@ -218,120 +218,35 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
         fig.set_layout_engine("constrained")
         ax = fig.add_subplot()
     _mpl()
-    from matplotlib.collections import LineCollection
-    from matplotlib.ticker import MaxNLocator
-
     k = _scale(ax)
     compact = _compact(ax)
-
-    S = np.array([float(x) for x in mesh.s_knots])
-    T = np.array([float(x) for x in mesh.t_knots])
-    m, n = mesh.M, mesh.N
     if space == "index":
-        xs, ys = np.arange(m + 1, dtype=float), np.arange(n + 1, dtype=float)
+        xs, ys = np.arange(mesh.M + 1, dtype=float), np.arange(mesh.N + 1, dtype=float)
     else:
-        xs, ys = S, T
-    frame_i = {0, 1, 2, m - 2, m - 1, m}
-    frame_j = {0, 1, 2, n - 2, n - 1, n}
-    segs, fsegs = [], []
-    for j, i0, i1 in mesh.horizontal.tolist():
-        (fsegs if j in frame_j else segs).append([(xs[i0], ys[j]), (xs[i1], ys[j])])
-    for i, j0, j1 in mesh.vertical.tolist():
-        (fsegs if i in frame_i else segs).append([(xs[i], ys[j0]), (xs[i], ys[j1])])
-    # frame lines inside the domain boundary are real edges: draw the domain boundary dark
-    ax.add_collection(LineCollection(fsegs, colors=_FRAME, linewidths=0.9 * k, zorder=1,
-                                     label="frame (zero-width boundary strips)"
-                                     if space == "index" else None))
-    ax.add_collection(LineCollection(segs, colors=_EDGE, linewidths=1.4 * k, zorder=2,
-                                     label="edges (knot lines)"))
-    (s0, s1), (t0, t1) = mesh.domain
-    if space == "index":
-        box = [(3, 3), (m - 3, 3), (m - 3, n - 3), (3, n - 3), (3, 3)]
-        box = [(xs[a], ys[b]) for a, b in box]
-    else:
-        box = [(float(s0), float(t0)), (float(s1), float(t0)), (float(s1), float(t1)),
-               (float(s0), float(t1)), (float(s0), float(t0))]
-    bx, by = zip(*box)
-    ax.fill(bx, by, facecolor=_DOMAIN, edgecolor="none", zorder=0, label="domain")
-    ax.plot(bx, by, color=_EDGE, linewidth=2.2 * k, zorder=2, solid_capstyle="butt")
+        xs = np.array([float(x) for x in mesh.s_knots])
+        ys = np.array([float(x) for x in mesh.t_knots])
+    _draw_knot_lines(ax, mesh, xs, ys, space, k)
+    _draw_domain(ax, mesh, xs, ys, space, k)
     if show_extensions:
-        ext = mesh.extensions()
-        esegs = []
-        for e in ext:
-            if e.direction == "s":
-                esegs.append([(xs[e.start], ys[e.line]), (xs[e.stop], ys[e.line])])
-            else:
-                esegs.append([(xs[e.line], ys[e.start]), (xs[e.line], ys[e.stop])])
-        if esegs:
-            ax.add_collection(LineCollection(esegs, colors=_EXT, linewidths=1.2 * k,
-                                             linestyles=(0, (4, 3)), zorder=3,
-                                             label="T-junction extensions"))
-    marker_size = (34 if max(m, n) <= 30 else 14) * k * k  # an area
+        _draw_extensions(ax, mesh, xs, ys, k)
+    marker_size = (34 if max(mesh.M, mesh.N) <= 30 else 14) * k * k  # an area
     if show_anchors:
         anc = mesh.anchors
         ax.scatter(xs[anc[:, 0]], ys[anc[:, 1]], s=marker_size, color=_ANCHOR, zorder=4,
                    edgecolors="white", linewidths=0.6 * k,
                    label=f"anchors ({len(anc)} control points)")
     tj = mesh.t_junctions()
-    for bit, (marker, label) in _TJ_MARKERS.items():
-        pts = np.array([p for p, miss in tj if miss == bit], dtype=int).reshape(-1, 2)
-        if len(pts):
-            ax.scatter(xs[pts[:, 0]], ys[pts[:, 1]], s=marker_size * 2.2, marker=marker,
-                       color=_TJ, edgecolors="#7a5200", linewidths=0.6 * k, zorder=5,
-                       label=label)
-    rem = _points(highlight_removed, mesh, space, "removed")
-    if len(rem):
-        ax.scatter(rem[:, 0], rem[:, 1], s=marker_size * 6, facecolors="none",
-                   edgecolors=_REMOVED, linewidths=2.0 * k, zorder=6)
-        ax.scatter(rem[:, 0], rem[:, 1], s=marker_size * 2.5, marker="x", color=_REMOVED,
-                   linewidths=2.0 * k, zorder=6, label=f"removed ({len(rem)})")
-    add = _points(highlight_added, mesh, space, "added")
-    if len(add):
-        ax.scatter(add[:, 0], add[:, 1], s=marker_size * 5, marker="s", facecolors="none",
-                   edgecolors=_ADDED, linewidths=2.0 * k, zorder=6,
-                   label=f"added ({len(add)})")
+    _draw_t_junctions(ax, tj, xs, ys, marker_size, k)
+    _draw_highlights(ax, mesh, space, highlight_removed, highlight_added, marker_size, k)
     pad_x = 0.04 * (xs[-1] - xs[0] or 1.0)
     pad_y = 0.04 * (ys[-1] - ys[0] or 1.0)
     ax.set_xlim(xs[0] - pad_x, xs[-1] + pad_x)
     ax.set_ylim(ys[0] - pad_y, ys[-1] + pad_y)
     label_size, tick_size = _font(ax, 10), _font(ax, 8)
     if space == "index":
-        ax.set_aspect("equal")
-        if not compact:
-            ax.set_xlabel("index i (vertical knot lines)", fontsize=label_size)
-            ax.set_ylabel("index j (horizontal knot lines)", fontsize=label_size)
-        # as many integer ticks as fit the panel at this font size
-        ax.xaxis.set_major_locator(MaxNLocator(nbins="auto", integer=True))
-        ax.yaxis.set_major_locator(MaxNLocator(nbins="auto", integer=True))
-        if not compact:  # knot values on the opposite axes
-            step_x = max(1, int(np.ceil((m + 1) / 24)))
-            step_y = max(1, int(np.ceil((n + 1) / 24)))
-            top = ax.secondary_xaxis("top")
-            ti = np.arange(3, m - 2, step_x)
-            top_labels = [_knot_label(mesh.s_knots[i]) for i in ti]
-            crowded = sum(len(x) for x in top_labels) > 2.5 * len(top_labels) and len(ti) > 4
-            top.set_xticks(ti, top_labels, fontsize=_font(ax, 7),
-                           rotation=90 if crowded else 0)
-            top.set_xlabel("s knot value", fontsize=tick_size)
-            right = ax.secondary_yaxis("right")
-            tj_ = np.arange(3, n - 2, step_y)
-            right.set_yticks(tj_, [_knot_label(mesh.t_knots[j]) for j in tj_],
-                             fontsize=_font(ax, 7))
-            right.set_ylabel("t knot value", fontsize=tick_size)
-            top.xaxis.labelpad = right.yaxis.labelpad = 4 * k
-            for sec in (top, right):
-                sec.tick_params(length=3.5 * k, width=0.8 * k, pad=3.5 * k)
-                for spine in sec.spines.values():
-                    spine.set_visible(False)
+        _index_axes(ax, mesh, compact, label_size, tick_size, k)
     else:
-        w, h = float(s1 - s0), float(t1 - t0)
-        if w > 0 and h > 0 and 0.2 <= w / h <= 5:
-            ax.set_aspect("equal")
-        if not compact:
-            ax.set_xlabel("s", fontsize=label_size)
-            ax.set_ylabel("t", fontsize=label_size)
-        ax.xaxis.set_major_locator(MaxNLocator(nbins="auto"))
-        ax.yaxis.set_major_locator(MaxNLocator(nbins="auto"))
+        _parameter_axes(ax, mesh, compact, label_size)
     ax.tick_params(labelsize=tick_size, length=3.5 * k, width=0.8 * k, pad=3.5 * k)
     ax.xaxis.labelpad = ax.yaxis.labelpad = 4 * k
     ax.grid(False)
@@ -349,6 +264,132 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
                       ncol=3, fontsize=_font(ax, 7.5), frameon=False, handlelength=1.6,
                       columnspacing=1.2)
     return ax
+
+
+def _draw_knot_lines(ax, mesh, xs, ys, space, k) -> None:
+    """The edges, the lines of the clamped frame lighter."""
+    from matplotlib.collections import LineCollection
+    m, n = mesh.M, mesh.N
+    frame_i = {0, 1, 2, m - 2, m - 1, m}
+    frame_j = {0, 1, 2, n - 2, n - 1, n}
+    segs, fsegs = [], []
+    for j, i0, i1 in mesh.horizontal.tolist():
+        (fsegs if j in frame_j else segs).append([(xs[i0], ys[j]), (xs[i1], ys[j])])
+    for i, j0, j1 in mesh.vertical.tolist():
+        (fsegs if i in frame_i else segs).append([(xs[i], ys[j0]), (xs[i], ys[j1])])
+    # frame lines inside the domain boundary are real edges: draw the domain boundary dark
+    ax.add_collection(LineCollection(fsegs, colors=_FRAME, linewidths=0.9 * k, zorder=1,
+                                     label="frame (zero-width boundary strips)"
+                                     if space == "index" else None))
+    ax.add_collection(LineCollection(segs, colors=_EDGE, linewidths=1.4 * k, zorder=2,
+                                     label="edges (knot lines)"))
+
+
+def _draw_domain(ax, mesh, xs, ys, space, k) -> None:
+    """The parameter domain, shaded, with a dark boundary."""
+    m, n = mesh.M, mesh.N
+    if space == "index":
+        box = [(3, 3), (m - 3, 3), (m - 3, n - 3), (3, n - 3), (3, 3)]
+        box = [(xs[a], ys[b]) for a, b in box]
+    else:
+        (s0, s1), (t0, t1) = mesh.domain
+        box = [(float(s0), float(t0)), (float(s1), float(t0)), (float(s1), float(t1)),
+               (float(s0), float(t1)), (float(s0), float(t0))]
+    bx, by = zip(*box)
+    ax.fill(bx, by, facecolor=_DOMAIN, edgecolor="none", zorder=0, label="domain")
+    ax.plot(bx, by, color=_EDGE, linewidth=2.2 * k, zorder=2, solid_capstyle="butt")
+
+
+def _draw_extensions(ax, mesh, xs, ys, k) -> None:
+    """The T-junction extensions, dashed."""
+    from matplotlib.collections import LineCollection
+    esegs = []
+    for e in mesh.extensions():
+        if e.direction == "s":
+            esegs.append([(xs[e.start], ys[e.line]), (xs[e.stop], ys[e.line])])
+        else:
+            esegs.append([(xs[e.line], ys[e.start]), (xs[e.line], ys[e.stop])])
+    if esegs:
+        ax.add_collection(LineCollection(esegs, colors=_EXT, linewidths=1.2 * k,
+                                         linestyles=(0, (4, 3)), zorder=3,
+                                         label="T-junction extensions"))
+
+
+def _draw_t_junctions(ax, tj, xs, ys, marker_size, k) -> None:
+    """One marker per orientation, pointing to the missing edge."""
+    for bit, (marker, label) in _TJ_MARKERS.items():
+        pts = np.array([p for p, miss in tj if miss == bit], dtype=int).reshape(-1, 2)
+        if len(pts):
+            ax.scatter(xs[pts[:, 0]], ys[pts[:, 1]], s=marker_size * 2.2, marker=marker,
+                       color=_TJ, edgecolors="#7a5200", linewidths=0.6 * k, zorder=5,
+                       label=label)
+
+
+def _draw_highlights(ax, mesh, space, removed, added, marker_size, k) -> None:
+    """Removed points (crosses in circles) and added points (squares)."""
+    rem = _points(removed, mesh, space, "removed")
+    if len(rem):
+        ax.scatter(rem[:, 0], rem[:, 1], s=marker_size * 6, facecolors="none",
+                   edgecolors=_REMOVED, linewidths=2.0 * k, zorder=6)
+        ax.scatter(rem[:, 0], rem[:, 1], s=marker_size * 2.5, marker="x", color=_REMOVED,
+                   linewidths=2.0 * k, zorder=6, label=f"removed ({len(rem)})")
+    add = _points(added, mesh, space, "added")
+    if len(add):
+        ax.scatter(add[:, 0], add[:, 1], s=marker_size * 5, marker="s", facecolors="none",
+                   edgecolors=_ADDED, linewidths=2.0 * k, zorder=6,
+                   label=f"added ({len(add)})")
+
+
+def _index_axes(ax, mesh, compact, label_size, tick_size, k) -> None:
+    """Index space: equal aspect, integer ticks, knot values on the opposite axes."""
+    from matplotlib.ticker import MaxNLocator
+    ax.set_aspect("equal")
+    if not compact:
+        ax.set_xlabel("index i (vertical knot lines)", fontsize=label_size)
+        ax.set_ylabel("index j (horizontal knot lines)", fontsize=label_size)
+    # as many integer ticks as fit the panel at this font size
+    ax.xaxis.set_major_locator(MaxNLocator(nbins="auto", integer=True))
+    ax.yaxis.set_major_locator(MaxNLocator(nbins="auto", integer=True))
+    if not compact:
+        _knot_value_axes(ax, mesh, tick_size, k)
+
+
+def _knot_value_axes(ax, mesh, tick_size, k) -> None:
+    """Secondary axes (top, right) labelled with the knot values of the index lines."""
+    m, n = mesh.M, mesh.N
+    step_x = max(1, int(np.ceil((m + 1) / 24)))
+    step_y = max(1, int(np.ceil((n + 1) / 24)))
+    top = ax.secondary_xaxis("top")
+    ti = np.arange(3, m - 2, step_x)
+    top_labels = [_knot_label(mesh.s_knots[i]) for i in ti]
+    crowded = sum(len(x) for x in top_labels) > 2.5 * len(top_labels) and len(ti) > 4
+    top.set_xticks(ti, top_labels, fontsize=_font(ax, 7),
+                   rotation=90 if crowded else 0)
+    top.set_xlabel("s knot value", fontsize=tick_size)
+    right = ax.secondary_yaxis("right")
+    tj_ = np.arange(3, n - 2, step_y)
+    right.set_yticks(tj_, [_knot_label(mesh.t_knots[j]) for j in tj_],
+                     fontsize=_font(ax, 7))
+    right.set_ylabel("t knot value", fontsize=tick_size)
+    top.xaxis.labelpad = right.yaxis.labelpad = 4 * k
+    for sec in (top, right):
+        sec.tick_params(length=3.5 * k, width=0.8 * k, pad=3.5 * k)
+        for spine in sec.spines.values():
+            spine.set_visible(False)
+
+
+def _parameter_axes(ax, mesh, compact, label_size) -> None:
+    """Parameter space: equal aspect unless the domain is very long and thin."""
+    from matplotlib.ticker import MaxNLocator
+    (s0, s1), (t0, t1) = mesh.domain
+    w, h = float(s1 - s0), float(t1 - t0)
+    if w > 0 and h > 0 and 0.2 <= w / h <= 5:
+        ax.set_aspect("equal")
+    if not compact:
+        ax.set_xlabel("s", fontsize=label_size)
+        ax.set_ylabel("t", fontsize=label_size)
+    ax.xaxis.set_major_locator(MaxNLocator(nbins="auto"))
+    ax.yaxis.set_major_locator(MaxNLocator(nbins="auto"))
 
 
 def plot_before_after(before, after, removed=(), added=(), path=None, *, space: str = "index",
