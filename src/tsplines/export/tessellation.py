@@ -125,10 +125,37 @@ def tessellate(surface, resolution: int = 4, *, extraction=None) -> TriangleMesh
     n = int(resolution)
     ext = bezier_extraction(surface) if extraction is None else extraction
     fr = [Fraction(a, n) for a in range(n + 1)]
-    # the edge samples on every horizontal (t = const) and vertical (s = const) line
+    line_h, line_v = _edge_samples(ext.elements, fr)
+    vertices = _Vertices()
+    tris: list[tuple[int, int, int]] = []
+    owner: list[int] = []
+    for e in ext.elements:
+        start = len(tris)
+        _element_triangles(e, fr, line_h, line_v, vertices.id, tris)
+        owner += [e.index] * (len(tris) - start)
+
+    params = np.array([[float(s), float(t)] for s, t in vertices.keys]).reshape(-1, 2)
+    (d0, d1), (e0, e1) = surface.domain
+    params[:, 0] = np.clip(params[:, 0], float(d0), float(d1))
+    params[:, 1] = np.clip(params[:, 1], float(e0), float(e1))
+    tri = np.array(tris, dtype=np.int64).reshape(-1, 3)
+    pts = surface.evaluate(params)
+    if surface.dim < 3:
+        pts = np.hstack([pts, np.zeros((len(pts), 3 - surface.dim))])
+    nrm = _vertex_normals(surface, params, pts, tri)
+    for arr in (params, pts, nrm, tri):
+        arr.flags.writeable = False
+    elem = np.array(owner, dtype=np.int64)
+    elem.flags.writeable = False
+    return TriangleMesh(params, pts, nrm, tri, elem)
+
+
+def _edge_samples(elements, fr):
+    """The sorted edge samples on every horizontal (t = const) and vertical (s = const)
+    line, from all elements with a side on it."""
     on_h: dict[Fraction, set] = {}
     on_v: dict[Fraction, set] = {}
-    for e in ext.elements:
+    for e in elements:
         (s0, s1), (t0, t1) = e.s, e.t
         ss = [s0 + (s1 - s0) * x for x in fr]
         tt = [t0 + (t1 - t0) * x for x in fr]
@@ -138,66 +165,75 @@ def tessellate(surface, resolution: int = 4, *, extraction=None) -> TriangleMesh
         on_v.setdefault(s1, set()).update(tt)
     line_h = {k: sorted(v) for k, v in on_h.items()}
     line_v = {k: sorted(v) for k, v in on_v.items()}
+    return line_h, line_v
 
-    index: dict[tuple[Fraction, Fraction], int] = {}
-    keys: list[tuple[Fraction, Fraction]] = []
 
-    def vid(s, t) -> int:
+class _Vertices:
+    """Vertex numbers by exact parameters: same parameters, same vertex."""
+
+    def __init__(self):
+        self.index: dict[tuple[Fraction, Fraction], int] = {}
+        self.keys: list[tuple[Fraction, Fraction]] = []
+
+    def id(self, s, t) -> int:
         k = (s, t)
-        v = index.get(k)
+        v = self.index.get(k)
         if v is None:
-            v = index[k] = len(keys)
-            keys.append(k)
+            v = self.index[k] = len(self.keys)
+            self.keys.append(k)
         return v
 
-    def between(line, lo, hi):
-        return line[bisect_left(line, lo):bisect_right(line, hi)]
 
-    tris: list[tuple[int, int, int]] = []
-    owner: list[int] = []
-    for e in ext.elements:
-        (s0, s1), (t0, t1) = e.s, e.t
-        start = len(tris)
-        bottom = between(line_h[t0], s0, s1)
-        top = between(line_h[t1], s0, s1)[::-1]
-        right = between(line_v[s1], t0, t1)
-        left = between(line_v[s0], t0, t1)[::-1]
-        if n >= 2:
-            gs = [s0 + (s1 - s0) * x for x in fr]
-            gt = [t0 + (t1 - t0) * x for x in fr]
-            grid = {(a, b): vid(gs[a], gt[b]) for a in range(1, n) for b in range(1, n)}
-            for a in range(1, n - 1):
-                for b in range(1, n - 1):
-                    p00, p10 = grid[a, b], grid[a + 1, b]
-                    p01, p11 = grid[a, b + 1], grid[a + 1, b + 1]
-                    tris += [(p00, p10, p11), (p00, p11, p01)]
-            rng = range(1, n)
-            inner_b = [(gs[a], gt[1]) for a in rng]
-            inner_r = [(gs[n - 1], gt[b]) for b in rng]
-            inner_t = [(gs[a], gt[n - 1]) for a in reversed(rng)]
-            inner_l = [(gs[1], gt[b]) for b in reversed(rng)]
-        else:
-            c = ((s0 + s1) / 2, (t0 + t1) / 2)
-            inner_b = inner_r = inner_t = inner_l = [c]
-        sides = (
-            ([(x, t0) for x in bottom], inner_b, lambda p: p[0]),
-            ([(s1, y) for y in right], inner_r, lambda p: p[1]),
-            ([(x, t1) for x in top], inner_t, lambda p: -p[0]),
-            ([(s0, y) for y in left], inner_l, lambda p: -p[1]),
-        )
-        for outer, inner, along in sides:
-            _zip([vid(*p) for p in outer], [vid(*p) for p in inner],
-                 [along(p) for p in outer], [along(p) for p in inner], tris)
-        owner += [e.index] * (len(tris) - start)
+def _between(line, lo, hi):
+    return line[bisect_left(line, lo):bisect_right(line, hi)]
 
-    params = np.array([[float(s), float(t)] for s, t in keys]).reshape(-1, 2)
-    (d0, d1), (e0, e1) = surface.domain
-    params[:, 0] = np.clip(params[:, 0], float(d0), float(d1))
-    params[:, 1] = np.clip(params[:, 1], float(e0), float(e1))
-    tri = np.array(tris, dtype=np.int64).reshape(-1, 3)
-    pts = surface.evaluate(params)
-    if surface.dim < 3:
-        pts = np.hstack([pts, np.zeros((len(pts), 3 - surface.dim))])
+
+def _element_triangles(e, fr, line_h, line_v, vid, tris: list) -> None:
+    """Append the triangles of element ``e``: its inner grid, and the ring zipped between
+    the grid and the element's boundary vertices (all edge samples on its sides)."""
+    n = len(fr) - 1
+    (s0, s1), (t0, t1) = e.s, e.t
+    bottom = _between(line_h[t0], s0, s1)
+    top = _between(line_h[t1], s0, s1)[::-1]
+    right = _between(line_v[s1], t0, t1)
+    left = _between(line_v[s0], t0, t1)[::-1]
+    if n >= 2:
+        inner_b, inner_r, inner_t, inner_l = _inner_grid(e, fr, vid, tris)
+    else:
+        c = ((s0 + s1) / 2, (t0 + t1) / 2)
+        inner_b = inner_r = inner_t = inner_l = [c]
+    sides = (
+        ([(x, t0) for x in bottom], inner_b, lambda p: p[0]),
+        ([(s1, y) for y in right], inner_r, lambda p: p[1]),
+        ([(x, t1) for x in top], inner_t, lambda p: -p[0]),
+        ([(s0, y) for y in left], inner_l, lambda p: -p[1]),
+    )
+    for outer, inner, along in sides:
+        _zip([vid(*p) for p in outer], [vid(*p) for p in inner],
+             [along(p) for p in outer], [along(p) for p in inner], tris)
+
+
+def _inner_grid(e, fr, vid, tris: list):
+    """Append the triangles of element ``e``'s inner grid (samples 1..n-1 both ways); return
+    the grid's bottom, right, top and left chains, counter-clockwise."""
+    n = len(fr) - 1
+    (s0, s1), (t0, t1) = e.s, e.t
+    gs = [s0 + (s1 - s0) * x for x in fr]
+    gt = [t0 + (t1 - t0) * x for x in fr]
+    grid = {(a, b): vid(gs[a], gt[b]) for a in range(1, n) for b in range(1, n)}
+    for a in range(1, n - 1):
+        for b in range(1, n - 1):
+            p00, p10 = grid[a, b], grid[a + 1, b]
+            p01, p11 = grid[a, b + 1], grid[a + 1, b + 1]
+            tris += [(p00, p10, p11), (p00, p11, p01)]
+    rng = range(1, n)
+    return ([(gs[a], gt[1]) for a in rng], [(gs[n - 1], gt[b]) for b in rng],
+            [(gs[a], gt[n - 1]) for a in reversed(rng)], [(gs[1], gt[b]) for b in reversed(rng)])
+
+
+def _vertex_normals(surface, params, pts, tri):
+    """``surface.normals`` (``+z`` below dimension 3); where the tangent plane degenerates,
+    the normalised sum of the incident triangle normals."""
     if surface.dim == 3:
         nrm = surface.normals(params)
     else:
@@ -212,8 +248,4 @@ def tessellate(surface, resolution: int = 4, *, extraction=None) -> TriangleMesh
         with np.errstate(invalid="ignore", divide="ignore"):
             fix = np.where(length > 0, acc / length, [[0.0, 0.0, 1.0]])
         nrm = np.where(bad[:, None], fix, nrm)
-    for arr in (params, pts, nrm, tri):
-        arr.flags.writeable = False
-    elem = np.array(owner, dtype=np.int64)
-    elem.flags.writeable = False
-    return TriangleMesh(params, pts, nrm, tri, elem)
+    return nrm
