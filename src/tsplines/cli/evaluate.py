@@ -53,42 +53,47 @@ def command(file, params, grid, derivatives, normals, as_json):
     surface = doc.surface
     if normals and surface.dim != 3:
         raise CliError(f"{file}: normals need a 3D surface, this one has dim={surface.dim}")
-    if grid is not None:
-        p = grid_params(surface, grid)
-    else:
-        (s0, s1), (t0, t1) = surface.domain
-        for s, t in params:
-            if not (s0 <= s <= s1 and t0 <= t <= t1):
-                raise CliError(f"parameter ({s}, {t}) lies outside the domain "
-                               f"[{s0}, {s1}] x [{t0}, {t1}]")
-        p = np.array([[float(s), float(t)] for s, t in params])
-    points = surface.evaluate(p)
-    ds = dt = nrm = None
+    p = grid_params(surface, grid) if grid is not None else _checked_params(surface, params)
+    columns = {"points": surface.evaluate(p)}
     if derivatives:
-        ds, dt = surface.derivatives(p)
+        columns["ds"], columns["dt"] = surface.derivatives(p)
     if normals:
-        nrm = surface.normals(p)
+        columns["normals"] = surface.normals(p)
     if as_json:
-        out = {"file": file, "dim": surface.dim, "params": p, "points": points}
+        out = {"file": file, "dim": surface.dim, "params": p, "points": columns["points"]}
         if derivatives:
-            out["derivatives"] = {"s": ds, "t": dt}
+            out["derivatives"] = {"s": columns["ds"], "t": columns["dt"]}
         if normals:
-            out["normals"] = nrm
+            out["normals"] = columns["normals"]
         emit_json(out)
         return 0
-    dim = surface.dim
+    _echo_table(surface.dim, p, columns)
+    return 0
+
+
+def _checked_params(surface, params) -> np.ndarray:
+    """The ``--params`` pairs as floats, each inside the domain."""
+    (s0, s1), (t0, t1) = surface.domain
+    for s, t in params:
+        if not (s0 <= s <= s1 and t0 <= t <= t1):
+            raise CliError(f"parameter ({s}, {t}) lies outside the domain "
+                           f"[{s0}, {s1}] x [{t0}, {t1}]")
+    return np.array([[float(s), float(t)] for s, t in params])
+
+
+def _echo_table(dim: int, p: np.ndarray, columns: dict) -> None:
+    """One header line, then per parameter: s t, the point, the derivatives and the normal
+    (those of ``columns`` given)."""
     names = ["x", "y", "z"] if dim <= 3 else [f"x{k}" for k in range(dim)]
     header = ["s", "t"] + names[:dim]
-    if derivatives:
+    if "ds" in columns:
         header += [f"d{c}/ds" for c in names[:dim]] + [f"d{c}/dt" for c in names[:dim]]
-    if normals:
+    if "normals" in columns:
         header += ["nx", "ny", "nz"]
     click.echo("# " + " ".join(header))
+    blocks = [columns[key] for key in ("points", "ds", "dt", "normals") if key in columns]
     for k in range(len(p)):
-        row = list(p[k]) + list(points[k])
-        if derivatives:
-            row += list(ds[k]) + list(dt[k])
-        if normals:
-            row += list(nrm[k])
+        row = list(p[k])
+        for block in blocks:
+            row += list(block[k])
         click.echo(_row(row))
-    return 0
