@@ -92,7 +92,8 @@ def _format_for(path: str, file_format, error, role: str) -> Format:
     if file_format is not None:
         fmt = _FORMATS.get(file_format)
         if fmt is None:
-            raise error(f"unknown file format {file_format!r} (known: {', '.join(sorted(_FORMATS))})")
+            raise error(f"unknown file format {file_format!r} "
+                        f"(known: {', '.join(sorted(_FORMATS))})")
     else:
         ext = os.path.splitext(path)[1].lower()
         # the extensions that can be read (written), e.g. not .step for reading
@@ -104,7 +105,8 @@ def _format_for(path: str, file_format, error, role: str) -> Format:
         if fmt is None:
             raise error(f"{path}: unknown file extension {ext!r} (known: {known})")
     if getattr(fmt, role) is None:
-        raise error(f"{path}: format {fmt.name!r} cannot be {'read' if role == 'reader' else 'written'}")
+        raise error(f"{path}: format {fmt.name!r} cannot be "
+                    f"{'read' if role == 'reader' else 'written'}")
     return fmt
 
 
@@ -215,7 +217,8 @@ def _atomic_write(path: str, write_to: Callable, *, binary: bool) -> None:
     except NotADirectoryError:
         raise WriteError(f"cannot write {path}: {directory} is not a directory") from None
     except PermissionError:
-        raise WriteError(f"cannot write {path}: permission denied in directory {directory}") from None
+        raise WriteError(f"cannot write {path}: permission denied in directory "
+                         f"{directory}") from None
     except OSError as exc:
         raise WriteError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
