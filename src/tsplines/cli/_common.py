@@ -128,9 +128,11 @@ def parse_size(text: str) -> tuple[int, int]:
             raise ValueError
         w, h = int(parts[0]), int(parts[1])
     except ValueError:
-        raise click.BadParameter(f"expected WIDTHxHEIGHT in pixels (e.g. 800x600), got {text!r}") from None
+        raise click.BadParameter(f"expected WIDTHxHEIGHT in pixels (e.g. 800x600), got "
+                                 f"{text!r}") from None
     if not (50 <= w <= 20000 and 50 <= h <= 20000):
-        raise click.BadParameter(f"width and height must be between 50 and 20000 pixels, got {text!r}")
+        raise click.BadParameter(f"width and height must be between 50 and 20000 pixels, got "
+                                 f"{text!r}")
     return w, h
 
 
@@ -296,7 +298,8 @@ class Staging:
                 os.chmod(tmp, mode)
                 os.replace(tmp, target)
             except OSError as exc:
-                raise CliError(f"cannot write {target}: {exc.strerror or exc}", EXIT_WRITE) from None
+                raise CliError(f"cannot write {target}: {exc.strerror or exc}",
+                               EXIT_WRITE) from None
             self._items[k] = (None, target)
             WRITTEN.append(target)
 

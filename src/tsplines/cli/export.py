@@ -66,7 +66,8 @@ def command(file, output, resolution, ascii_, single_nurbs, force, as_json):
         try:
             import rhino3dm  # noqa: F401
         except ImportError:
-            raise CliError("writing .3dm files needs rhino3dm: pip install 'tsplines[rhino]'") from None
+            raise CliError("writing .3dm files needs rhino3dm: pip install "
+                           "'tsplines[rhino]'") from None
         if surface.dim > 3:
             raise CliError(f"{file}: a surface of dimension {surface.dim} does not fit a 3dm file")
         mesh = surface.tmesh
