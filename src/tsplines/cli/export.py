@@ -49,8 +49,6 @@ Examples:
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
 @json_option
 def command(file, output, resolution, ascii_, single_nurbs, force, as_json):
-    from ..export import write_3dm, write_iga, write_mesh
-    from ..tmesh import TMesh
     check_output(output, extensions=FORMATS, inputs=[file], force=force)
     ext = Path(output).suffix.lower()
     if ascii_ and ext not in (".stl", ".ply"):
@@ -58,7 +56,23 @@ def command(file, output, resolution, ascii_, single_nurbs, force, as_json):
     if single_nurbs and ext != ".3dm":
         raise click.UsageError("--single-nurbs applies to .3dm only")
     doc = load(file)
-    surface = doc.surface
+    _check_writable(file, doc.surface, ext, single_nurbs)
+    info = {"file": file, "output": output, "format": ext[1:]}
+    with Staging() as staging:
+        tmp = staging.path(output)
+        with writing(output, tmp):
+            counts, summary = _write(doc, tmp, ext, resolution, ascii_, single_nurbs)
+    info.update(counts)
+    if as_json:
+        emit_json(info)
+    else:
+        click.echo(f"wrote {output}: {FORMATS[ext]}, {summary}")
+    return 0
+
+
+def _check_writable(file, surface, ext: str, single_nurbs: bool) -> None:
+    """Refuse, before writing, what the output format cannot hold or needs installed."""
+    from ..tmesh import TMesh
     if ext == ".iga" and surface.dim not in (2, 3):
         raise CliError(f"{file}: the .iga format holds 2D or 3D control points, this surface "
                        f"has dim={surface.dim}")
@@ -83,36 +97,30 @@ def command(file, output, resolution, ascii_, single_nurbs, force, as_json):
         if surface.dim not in (2, 3):
             raise CliError(f"{file}: STEP holds surfaces of dimension 2 or 3, this one has "
                            f"dimension {surface.dim}")
-    info = {"file": file, "output": output, "format": ext[1:]}
-    with Staging() as staging:
-        tmp = staging.path(output)
-        with writing(output, tmp):
-            if ext in MESHES:
-                tri = write_mesh(surface, tmp, format=ext[1:], resolution=resolution,
-                                 binary=not ascii_)
-                info.update(vertices=tri.n_vertices, triangles=tri.n_triangles,
-                            resolution=resolution)
-                summary = (f"{tri.n_vertices} vertices, {tri.n_triangles} triangles "
-                           f"(resolution {resolution})")
-            elif ext == ".iga":
-                from ..bezier import bezier_extraction
-                write_iga(surface, tmp)
-                n = len(bezier_extraction(surface))
-                info.update(elements=n, nodes=len(surface))
-                summary = f"{len(surface)} control points, {n} Bezier elements"
-            elif ext in (".step", ".stp"):
-                from ..export.step import is_tensor_grid, write_step
-                n = write_step(surface, tmp, name=doc.name or None)
-                info.update(faces=n)
-                summary = ("one B-spline surface" if is_tensor_grid(surface.tmesh)
-                           else f"{n} Bezier patches sewn into one shell")
-            else:
-                n = write_3dm(surface, tmp, as_elements=not single_nurbs)
-                info.update(surfaces=n)
-                summary = ("one NURBS surface for the whole grid" if single_nurbs
-                           else f"{n} bicubic Bezier patches (one per element)")
-    if as_json:
-        emit_json(info)
-    else:
-        click.echo(f"wrote {output}: {FORMATS[ext]}, {summary}")
-    return 0
+
+
+def _write(doc, tmp, ext: str, resolution: int, ascii_: bool, single_nurbs: bool):
+    """Write ``doc``'s surface to ``tmp`` in the format of ``ext``; the counts for the
+    JSON report and the summary line."""
+    from ..export import write_3dm, write_iga, write_mesh
+    surface = doc.surface
+    if ext in MESHES:
+        tri = write_mesh(surface, tmp, format=ext[1:], resolution=resolution,
+                         binary=not ascii_)
+        return (dict(vertices=tri.n_vertices, triangles=tri.n_triangles, resolution=resolution),
+                f"{tri.n_vertices} vertices, {tri.n_triangles} triangles "
+                f"(resolution {resolution})")
+    if ext == ".iga":
+        from ..bezier import bezier_extraction
+        write_iga(surface, tmp)
+        n = len(bezier_extraction(surface))
+        return (dict(elements=n, nodes=len(surface)),
+                f"{len(surface)} control points, {n} Bezier elements")
+    if ext in (".step", ".stp"):
+        from ..export.step import is_tensor_grid, write_step
+        n = write_step(surface, tmp, name=doc.name or None)
+        return (dict(faces=n), "one B-spline surface" if is_tensor_grid(surface.tmesh)
+                else f"{n} Bezier patches sewn into one shell")
+    n = write_3dm(surface, tmp, as_elements=not single_nurbs)
+    return (dict(surfaces=n), "one NURBS surface for the whole grid" if single_nurbs
+            else f"{n} bicubic Bezier patches (one per element)")
