@@ -79,26 +79,7 @@ def command(source, target, index, skip_unsupported, name, description, force, a
         raise click.UsageError("--name and --description apply to .json output only (a .tsm "
                                "file has neither)")
     check_output(target, extensions=OUTPUTS, inputs=[source], force=force)
-    if ext == ".3dm":
-        surface, count = _read_3dm(source, index, skip_unsupported)
-        options = {}
-        stem = Path(source).stem
-        options["name"] = name if name is not None else (
-            stem if count == 1 else f"{stem} [{index or 0}]")
-        if description is not None:
-            options["description"] = description
-    else:
-        if index is not None or skip_unsupported:
-            raise click.UsageError("--index and --skip-unsupported apply to .3dm input only")
-        doc = load(source)
-        surface = doc.surface
-        options = doc.write_options()
-        if ext == ".tsm" and name is None:  # a .tsm has no name: the file's, as for .3dm
-            options["name"] = Path(source).stem
-        if name is not None:
-            options["name"] = name
-        if description is not None:
-            options["description"] = description
+    surface, options = _read_input(source, ext, index, skip_unsupported, name, description)
     with Staging() as staging:
         if out_ext == ".tsm":
             from ..io import write
@@ -115,6 +96,31 @@ def command(source, target, index, skip_unsupported, name, description, force, a
         click.echo(f"wrote {target}: {len(surface)} control points, dim {surface.dim}"
                    f"{', rational' if surface.is_rational else ''}")
     return 0
+
+
+def _read_input(source: str, ext: str, index, skip_unsupported: bool, name, description):
+    """The input surface and the write options of the output (name, description)."""
+    if ext == ".3dm":
+        surface, count = _read_3dm(source, index, skip_unsupported)
+        options = {}
+        stem = Path(source).stem
+        options["name"] = name if name is not None else (
+            stem if count == 1 else f"{stem} [{index or 0}]")
+        if description is not None:
+            options["description"] = description
+        return surface, options
+    if index is not None or skip_unsupported:
+        raise click.UsageError("--index and --skip-unsupported apply to .3dm input only")
+    doc = load(source)
+    surface = doc.surface
+    options = doc.write_options()
+    if ext == ".tsm" and name is None:  # a .tsm has no name: the file's, as for .3dm
+        options["name"] = Path(source).stem
+    if name is not None:
+        options["name"] = name
+    if description is not None:
+        options["description"] = description
+    return surface, options
 
 
 def _same(a: str, b: str) -> bool:
