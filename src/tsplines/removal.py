@@ -56,6 +56,7 @@ from .refinement import _Refiner
 from .surface import Anchor, TSpline
 from . import validation
 from .tmesh import DOWN, LEFT, RIGHT, TMesh, UP, _L_CORNERS, _POPCOUNT
+from .values import frozen_array, value_semantics
 from .workspace import Workspace
 
 _STEP = {LEFT: (-1, 0), RIGHT: (1, 0), DOWN: (0, -1), UP: (0, 1)}
@@ -63,6 +64,7 @@ _OPPOSITE = {LEFT: RIGHT, RIGHT: LEFT, DOWN: UP, UP: DOWN}
 TOPOLOGIES = ("drop-stem", "drop-through", "drop-horizontal", "drop-vertical", "drop-boundary")
 
 
+@value_semantics()
 @dataclass(frozen=True)
 class ResidueTerm:
     """One term ``R B`` of the residue.
@@ -77,7 +79,15 @@ class ResidueTerm:
     combination: dict[int, Fraction]
     value: np.ndarray
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", frozen_array(self.value))
 
+    def __setstate__(self, state: dict) -> None:  # an unpickled array is writable again
+        self.__dict__.update(state, value=frozen_array(state["value"]))
+
+
+# == compares the surfaces too (building them), by value; hash leaves them out
+@value_semantics(also=("surface",))
 @dataclass(frozen=True)
 class Removal:
     """Result of :func:`remove` (and :func:`tsplines.remove_many`).
@@ -90,7 +100,7 @@ class Removal:
         surface (a copy of every control point) is built on first access.
     residue : ndarray, shape (dim + 1,)
         Homogeneous residue coefficient of the term centred at the removed anchor (the
-        paper's ``R``; zero when that term vanished exactly).
+        paper's ``R``; zero when that term vanished exactly); read-only.
     residue_terms : tuple of ResidueTerm
         Every residue term (usually one).
     deviation_bound : float
@@ -124,6 +134,9 @@ class Removal:
     _bound_parts: tuple[float, float] | Callable[[], tuple[float, float]] | None = field(
         default=None, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "residue", frozen_array(self.residue))
+
     @property
     def surface(self) -> TSpline | None:
         got = self._surface
@@ -145,6 +158,9 @@ class Removal:
         self.deviation_bound  # noqa: B018
         bound_parts(self)
         return dict(self.__dict__)
+
+    def __setstate__(self, state: dict) -> None:  # an unpickled array is writable again
+        self.__dict__.update(state, residue=frozen_array(state["residue"]))
 
 
 def bound_parts(res: Removal) -> tuple[float, float] | None:

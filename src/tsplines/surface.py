@@ -135,7 +135,8 @@ class TSpline:
 
     The object is immutable: arrays are copied and made read-only. Derive new surfaces
     with ``dataclasses.replace(surface, control_points=...)`` or the library functions.
-    Derived evaluation data (the Bézier extraction) is computed once on first use.
+    Derived evaluation data (the Bézier extraction) is computed once on first use. ``==``
+    compares the T-mesh, control points and weights by value.
 
     Examples
     --------
@@ -214,6 +215,18 @@ class TSpline:
         if ropes is not None and name not in self.__dict__:
             return ropes[name]
         return Rope.of(getattr(self, name), share=True)
+
+    def __eq__(self, other) -> bool:
+        """Equal T-meshes, control points and weights (by value, exactly)."""
+        if not isinstance(other, TSpline):
+            return NotImplemented
+        return self is other or (self.tmesh == other.tmesh
+                                 and np.array_equal(self.control_points, other.control_points)
+                                 and np.array_equal(self.weights, other.weights))
+
+    def __hash__(self) -> int:
+        # the mesh and the shape only: cheap, and equal surfaces have equal ones
+        return hash((self.tmesh, self.dim))
 
     def __getstate__(self) -> dict:
         # a pickle holds the arrays, not the ropes (or cached evaluation data)

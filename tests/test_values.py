@@ -1,0 +1,93 @@
+"""Results are immutable values: == by value, hash consistent with it, arrays read-only
+(issue 13, small surprises)."""
+
+import copy
+import pickle
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+import tsplines
+from tsplines.testing import random_tspline
+from tsplines.values import same_value, value_key
+
+import removal_cases as rc
+
+
+def _fig4_surface(seed=4):
+    with_pr, without_pr = rc.fig4_meshes()
+    n = len(without_pr.anchors)
+    base = tsplines.TSpline(without_pr, np.random.default_rng(seed).normal(size=(n, 3)))
+    return tsplines.insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
+
+
+def test_surface_equality_is_by_value():
+    a = random_tspline(6, 6, 3, seed=3, removals=3, rational=True)
+    b = tsplines.TSpline(a.tmesh, np.array(a.control_points), np.array(a.weights))
+    assert a == b and a is not b and hash(a) == hash(b)
+    moved = tsplines.TSpline(a.tmesh, a.control_points + 1e-9, a.weights)
+    assert a != moved
+    reweighted = tsplines.TSpline(a.tmesh, a.control_points, a.weights * 2)
+    assert a != reweighted
+    assert a != random_tspline(6, 6, 3, seed=4, removals=3)
+    assert pickle.loads(pickle.dumps(a)) == a
+    assert (a == "a surface") is False
+
+
+@pytest.mark.parametrize("removable", [True, False])
+def test_removal_compares_and_hashes_by_value(removable):
+    surf = _fig4_surface()
+    if removable:  # the inserted point goes again exactly
+        anchor = surf.anchor_at(rc.FIG4_S[7], rc.FIG4_T[7])
+    else:  # an original point carrying a free control point
+        anchor = surf.anchors[len(surf) // 2]
+    r1 = tsplines.remove(surf, anchor)
+    r2 = tsplines.remove(surf, anchor)
+    assert r1.removable is removable
+    assert r1 == r2 and hash(r1) == hash(r2)
+    assert len({r1, r2}) == 1
+    back = pickle.loads(pickle.dumps(r1))
+    assert back == r1 and hash(back) == hash(r1)
+    assert not back.residue.flags.writeable
+    # another anchor, or the same anchor of a surface with other points: not equal
+    other = surf.anchors[len(surf) // 2 + 7]
+    assert other != anchor and tsplines.remove(surf, other) != r1
+    moved = tsplines.TSpline(surf.tmesh, surf.control_points * 2.0)
+    assert tsplines.remove(moved, anchor) != r1
+
+
+def test_removal_residue_is_read_only():
+    surf = _fig4_surface()
+    res = tsplines.remove(surf, surf.anchors[len(surf) // 2])
+    assert not res.removable and np.linalg.norm(res.residue) > 0
+    with pytest.raises(ValueError, match="read-only"):
+        res.residue[0] = 0.0
+    for term in res.residue_terms:
+        with pytest.raises(ValueError, match="read-only"):
+            term.value[0] = 0.0
+    # a term is a value too: equal to a copy, hashable
+    term = res.residue_terms[0]
+    twin = copy.deepcopy(term)
+    assert twin == term and hash(twin) == hash(term)
+
+
+def test_insertion_compares_and_hashes_by_value():
+    knots = [0, 0, 0, 0, 1, 2, 3, 4, 4, 4, 4]
+    cp = np.random.default_rng(2).normal(size=(7, 7, 3))
+    surf = tsplines.TSpline.from_bspline(knots, knots, cp)
+    i1, i2 = tsplines.insert(surf, 2, F(3, 2)), tsplines.insert(surf, 2, F(3, 2))
+    assert i1 == i2 and hash(i1) == hash(i2) and len({i1, i2}) == 1
+    assert i1 != tsplines.insert(surf, 2, F(5, 2))
+    line = tsplines.insert_knot_line(surf, s=F(1, 3))
+    assert line == tsplines.insert_knot_line(surf, s=F(1, 3))
+    assert line != tsplines.insert_knot_line(surf, s=F(1, 4))
+
+
+def test_value_helpers_agree_on_signed_zero_and_nesting():
+    a = (np.array([0.0, 1.0]), {1: F(1, 2)}, [np.zeros(2)])
+    b = (np.array([-0.0, 1.0]), {1: F(1, 2)}, [np.zeros(2)])
+    assert same_value(a, b) and hash(value_key(a)) == hash(value_key(b))
+    assert not same_value(a, (np.array([0.0, 1.0, 2.0]), {1: F(1, 2)}, [np.zeros(2)]))
+    assert not same_value(np.zeros(2), (0.0, 0.0))
+    assert not same_value((1, 2), [1, 2])
