@@ -194,7 +194,7 @@ def main(argv=None) -> None:
         s_k, t_k, h, v = tjunction_mesh_arrays(100)
         mesh = tsplines.TMesh(s_k, t_k, h, v)
         rng = np.random.default_rng(args.seed + 2)
-        n_a = len(mesh.anchors)
+        n_a = len(mesh.anchor_indices)
 
         def make_tts():
             return tsplines.TSpline(tsplines.TMesh(s_k, t_k, h, v), cps_t)

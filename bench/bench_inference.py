@@ -58,11 +58,11 @@ def run(sides, repeats: int, seed: int) -> list[dict]:
         if not mesh.is_valid():
             defects = mesh.validate()
             raise SystemExit(f"benchmark mesh side={side} is invalid: {defects[:3]}")
-        n = len(mesh.anchors)
+        n = len(mesh.anchor_indices)
         n_tj = len(mesh.t_junctions())
         si, ti = mesh.knot_indices()
         sample = rng.choice(n, size=min(200, n), replace=False)
-        bs, bt = brute_force_knot_indices(mesh, mesh.anchors[sample])
+        bs, bt = brute_force_knot_indices(mesh, mesh.anchor_indices[sample])
         if not (np.array_equal(bs, si[sample]) and np.array_equal(bt, ti[sample])):
             raise SystemExit(f"knot inference disagrees with the brute-force march (side={side})")
 
@@ -83,7 +83,7 @@ def run(sides, repeats: int, seed: int) -> list[dict]:
             m = fresh()
             gc.collect()
             t0 = time.perf_counter()
-            m.anchors  # flag table of all grid points, vertices, anchors
+            m.anchor_indices  # flag table of all grid points, vertices, anchors
             t1 = time.perf_counter()
             m._crossings  # private: the two sorted crossing tables, built once per mesh
             t2 = time.perf_counter()

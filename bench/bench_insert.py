@@ -133,7 +133,7 @@ class Case:
         defects = mesh.validate()
         if defects:
             raise SystemExit(f"benchmark mesh side={side} is invalid: {defects[:3]}")
-        self.n = len(mesh.anchors)
+        self.n = len(mesh.anchor_indices)
         self.n_tj = len(mesh.t_junctions())
         self.M, self.N = mesh.M, mesh.N
         rng = np.random.default_rng([seed, side])

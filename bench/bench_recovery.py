@@ -74,7 +74,7 @@ def make_tspline(rng, uniform: bool, rational: bool) -> TSpline:
     from tsplines import TMesh
     b = make_bspline(rng, uniform, rational, sizes=(7, 9))
     mesh = delete_random_edges(b.tmesh, 8, seed=rng, tries=400)
-    k = len(mesh.anchors)
+    k = len(mesh.anchor_indices)
     w = rng.uniform(0.5, 2.0, size=k) if rational else None
     return TSpline(TMesh(mesh.s_knots, mesh.t_knots, mesh.horizontal, mesh.vertical),
                    rng.normal(size=(k, 3)), w)

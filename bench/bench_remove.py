@@ -211,7 +211,7 @@ def main(argv=None) -> None:
         refined, inserted, build = refined_surface(case, INSERTED[side], args.seed)
         rng = np.random.default_rng([args.seed, side, 3])
         base = case.surface()
-        anc = base.tmesh.anchors
+        anc = base.tmesh.anchor_indices
         interior = anc[(anc[:, 0] >= 4) & (anc[:, 0] <= case.M - 4)
                        & (anc[:, 1] >= 4) & (anc[:, 1] <= case.N - 4)]
         kept = interior[rng.permutation(len(interior))[:calls]].tolist()

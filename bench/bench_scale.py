@@ -117,7 +117,7 @@ def fit_params(mesh, per_function: float = 4.0) -> np.ndarray:
     u = np.unique([float(x) for x in mesh.s_knots])
     v = np.unique([float(x) for x in mesh.t_knots])
     q = 3
-    while (q * (len(u) - 1)) * (q * (len(v) - 1)) < per_function * len(mesh.anchors):
+    while (q * (len(u) - 1)) * (q * (len(v) - 1)) < per_function * len(mesh.anchor_indices):
         q += 1
     tau = (np.arange(q) + 0.5) / q
     su = (u[:-1, None] + np.diff(u)[:, None] * tau[None, :]).ravel()
@@ -130,7 +130,7 @@ def global_fit(source: TSpline, mesh, solver: str) -> dict:
     gc.collect()
     t0 = time.perf_counter()
     params = fit_params(mesh)
-    n = len(mesh.anchors)
+    n = len(mesh.anchor_indices)
     B = TSpline(mesh, np.zeros((n, 1))).basis_matrix(params, rational=False)
     y = source.basis_matrix(params, rational=False) @ source.homogeneous_control_points
     t1 = time.perf_counter()

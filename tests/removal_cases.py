@@ -71,7 +71,7 @@ def fig5_surface(seed=505, rational=False):
     insertions (70 and 82 control points)."""
     mesh = tsplines.TMesh(FIG5_S, FIG5_T, FIG5_H, FIG5_V).check()
     rng = np.random.default_rng(seed)
-    n = len(mesh.anchors)
+    n = len(mesh.anchor_indices)
     w = rng.uniform(0.5, 2.0, n) if rational else None
     surf = tsplines.TSpline(mesh, rng.normal(size=(n, 3)), w)
     cur = surf
@@ -97,7 +97,7 @@ FIG6_P2 = (F(7, 32), F(5, 64))   # knot values of the point the refinement adds,
 def fig6_surface(seed=54, rational=False):
     mesh = tsplines.TMesh(FIG6_S, FIG6_T, FIG6_H, FIG6_V).check()
     rng = np.random.default_rng(seed)
-    n = len(mesh.anchors)
+    n = len(mesh.anchor_indices)
     w = rng.uniform(0.5, 2.0, n) if rational else None
     return tsplines.TSpline(mesh, rng.normal(size=(n, 3)), w)
 

@@ -14,7 +14,7 @@ from tsplines import (AnchorError, DomainError, GeometryError, KnotError, TMesh,
 
 S, T = ref.HAND_S, ref.HAND_T
 GRID = TMesh.from_grid(S, T)
-N_ANCHORS = len(GRID.anchors)  # 64
+N_ANCHORS = len(GRID.anchor_indices)  # 64
 KU = [0, 0, 0, 0, 0.5, 1, 1, 1, 1]  # 5 functions
 KV = [0, 0, 0, 0, 1, 1, 1, 1]  # 4 functions
 
@@ -125,7 +125,7 @@ class TestControlPoints:
     def test_invalid_mesh(self):
         dangling = GRID.without_segments(horizontal=[(6, 4, 7)], vertical=[(5, 6, 7)])
         e = raises(TMeshError, "dangling edge: the edge ends at index point (5, 6)",
-                   TSpline, dangling, cp(len(dangling.anchors)))
+                   TSpline, dangling, cp(len(dangling.anchor_indices)))
         assert [d.kind for d in e.defects] == ["dangling"] and e.defects[0].location == (5, 6)
 
 

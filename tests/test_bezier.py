@@ -38,8 +38,8 @@ def exact_bernstein(u):
 
 def surfaces():
     rng = np.random.default_rng(11)
-    split = tsplines.TSpline(SPLIT_MESH, rng.normal(size=(len(SPLIT_MESH.anchors), 3)),
-                             rng.uniform(0.5, 2, len(SPLIT_MESH.anchors)))
+    split = tsplines.TSpline(SPLIT_MESH, rng.normal(size=(len(SPLIT_MESH.anchor_indices), 3)),
+                             rng.uniform(0.5, 2, len(SPLIT_MESH.anchor_indices)))
     return {
         "as": AS_SURFACE,
         "non-as": NON_AS_SURFACE,
@@ -217,7 +217,7 @@ def test_non_as_split_fallback():
                 cut |= any(S[i0] < x < S[i1] for x in ks) or any(T[j0] < x < T[j1] for x in kt)
         assert cut
     rng = np.random.default_rng(2)
-    surface = tsplines.TSpline(SPLIT_MESH, rng.normal(size=(len(SPLIT_MESH.anchors), 3)))
+    surface = tsplines.TSpline(SPLIT_MESH, rng.normal(size=(len(SPLIT_MESH.anchor_indices), 3)))
     p = tt.sample_params(surface, 400, seed=1)
     assert np.abs(ext.evaluate(surface, p) - surface.evaluate(p)).max() <= 1e-12 * max(
         1.0, float(np.abs(surface.evaluate(p)).max()))

@@ -172,7 +172,7 @@ def test_bspline_anchor_layout():
     kv = random_knot_vector(5, seed=4)
     cp = np.arange(6 * 5 * 2, dtype=float).reshape(6, 5, 2)
     surface = TSpline.from_bspline(ku, kv, cp)
-    for (i, j), row in zip(surface.tmesh.anchors.tolist(), surface.control_points):
+    for (i, j), row in zip(surface.tmesh.anchor_indices.tolist(), surface.control_points):
         assert (row == cp[i - 2, j - 2]).all()
     # the B-spline's corner points are interpolated (clamped ends)
     corners = surface.evaluate([[0, 0], [1, 1], [0, 1], [1, 0]])
@@ -204,7 +204,7 @@ def check_against_reference(surface, params):
 def test_hand_meshes_against_reference(name, rational):
     mesh = HAND[name]()
     rng = np.random.default_rng(len(name))
-    n = len(mesh.anchors)
+    n = len(mesh.anchor_indices)
     surface = TSpline(mesh, rng.normal(size=(n, 3)), rng.uniform(0.5, 2, n) if rational else None)
     check_against_reference(surface, sample_params(surface, 150, seed=2))
 
@@ -213,7 +213,7 @@ def test_hand_meshes_against_reference(name, rational):
 def test_partition_of_unity_on_hand_as_meshes(name):
     mesh = HAND[name]()
     assert mesh.is_analysis_suitable()
-    surface = TSpline(mesh, np.zeros((len(mesh.anchors), 1)))
+    surface = TSpline(mesh, np.zeros((len(mesh.anchor_indices), 1)))
     params = sample_params(surface, 300, seed=4)
     B, Bs, Bt = ref.basis_values(surface, params)
     np.testing.assert_allclose(B.sum(axis=1), 1.0, rtol=0, atol=1e-13)
@@ -235,7 +235,7 @@ def test_partition_of_unity_on_random_as_meshes():
         if not (mesh.is_analysis_suitable() and mesh.t_junctions()):
             continue
         found += 1
-        surface = TSpline(mesh, np.zeros((len(mesh.anchors), 1)))
+        surface = TSpline(mesh, np.zeros((len(mesh.anchor_indices), 1)))
         params = sample_params(surface, 40, seed=seed)
         B, _, _ = ref.basis_values(surface, params)
         np.testing.assert_allclose(B.sum(axis=1), 1.0, rtol=0, atol=1e-13)
@@ -270,10 +270,10 @@ def test_t_junctions_in_the_frame_do_not_matter():
     assert mesh.is_valid() and mesh.t_junctions() == [] and mesh.extensions() == []
     brute = ref.brute_t_junctions(*ref.mesh_topology(mesh))
     assert ((5, 1), "up") in brute and ((5, 2), "down") in brute
-    assert (mesh.anchors == grid.anchors).all()
+    assert (mesh.anchor_indices == grid.anchor_indices).all()
     for a, b in zip(mesh.knot_indices(), grid.knot_indices()):
         assert (a == b).all()
-    cp = np.random.default_rng(0).normal(size=(len(grid.anchors), 3))
+    cp = np.random.default_rng(0).normal(size=(len(grid.anchor_indices), 3))
     p = sample_params(TSpline(grid, cp), 50)
     assert rel(TSpline(mesh, cp).evaluate(p), TSpline(grid, cp).evaluate(p)) == 0.0
 
@@ -297,7 +297,7 @@ def test_non_as_meshes_lose_the_partition_of_unity_sometimes():
         mesh = random_tmesh(7, 7, seed=seed, removals=12)
         if mesh.is_analysis_suitable():
             continue
-        surface = TSpline(mesh, np.zeros((len(mesh.anchors), 1)))
+        surface = TSpline(mesh, np.zeros((len(mesh.anchor_indices), 1)))
         params = sample_params(surface, 40, seed=seed)
         B, _, _ = ref.basis_values(surface, params)
         if np.abs(B.sum(axis=1) - 1).max() > 1e-9:
@@ -346,7 +346,7 @@ def test_degenerate_normal_is_nan():
 def test_inputs_not_mutated_and_not_shared(seed, rational):
     rng = np.random.default_rng(seed)
     mesh = random_tspline(6, 6, seed=seed, removals=6).tmesh
-    n = len(mesh.anchors)
+    n = len(mesh.anchor_indices)
     cp = rng.normal(size=(n, 3))
     w = rng.uniform(0.5, 2, n) if rational else None
     cp0 = cp.copy()

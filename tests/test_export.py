@@ -34,8 +34,8 @@ needs_rhino = pytest.mark.skipif(rhino3dm is None, reason="rhino3dm is not insta
 needs_splinepy = pytest.mark.skipif(splinepy is None, reason="splinepy is not installed")
 
 rng0 = np.random.default_rng(5)
-SPLIT_SURFACE = tsplines.TSpline(SPLIT_MESH, rng0.normal(size=(len(SPLIT_MESH.anchors), 3)),
-                                 rng0.uniform(0.5, 2.0, len(SPLIT_MESH.anchors)))
+SPLIT_SURFACE = tsplines.TSpline(SPLIT_MESH, rng0.normal(size=(len(SPLIT_MESH.anchor_indices), 3)),
+                                 rng0.uniform(0.5, 2.0, len(SPLIT_MESH.anchor_indices)))
 REPEATED = tt.random_tspline(11, 11, seed=8, removals=14, multiplicities=(1, 2, 3), rational=True)
 BSPLINE = tt.random_bspline(6, 5, seed=3, rational=True)
 # long T-junction chains: the extensions do not close the gaps, so elements meet along
@@ -43,7 +43,7 @@ BSPLINE = tt.random_bspline(6, 5, seed=3, rational=True)
 _K = [0, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 8, 8, 8]
 LONG_T_MESH = tsplines.TMesh.from_grid(_K, _K).without_segments(vertical=[(5, 4, 11)],
                                                                 horizontal=[(6, 7, 11)])
-LONG_T = tsplines.TSpline(LONG_T_MESH, rng0.normal(size=(len(LONG_T_MESH.anchors), 3)))
+LONG_T = tsplines.TSpline(LONG_T_MESH, rng0.normal(size=(len(LONG_T_MESH.anchor_indices), 3)))
 SURFACES = {"as": AS_SURFACE, "non-as": NON_AS_SURFACE, "split": SPLIT_SURFACE,
             "repeated": REPEATED, "bspline": BSPLINE, "long-t": LONG_T}
 

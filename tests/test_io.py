@@ -42,7 +42,7 @@ def small_surface(rational: bool = False) -> TSpline:
     k = ["0", "0", "0", "0", "1/2", "1", "1", "1", "1"]
     mesh = TMesh.from_grid(k, k).without_segments(vertical=[(4, 3, 4)])
     rng = np.random.default_rng(7)
-    n = len(mesh.anchors)
+    n = len(mesh.anchor_indices)
     return TSpline(mesh, rng.normal(size=(n, 3)), rng.uniform(0.5, 2, n) if rational else None)
 
 
@@ -117,7 +117,7 @@ def test_docs_example_reads_and_matches_schema():
     assert surface.tmesh == small_surface().tmesh
     # column 4 stops at row 3 (missing edge up) and starts again at row 4 (missing edge down)
     assert [((i, j), b) for (i, j), b in surface.tmesh.t_junctions()] == [((4, 3), 8), ((4, 4), 4)]
-    assert len(surface.tmesh.anchors) == len(surface) == 25
+    assert len(surface.tmesh.anchor_indices) == len(surface) == 25
 
 
 def test_top_level_read_write_exported():

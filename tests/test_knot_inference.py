@@ -86,7 +86,7 @@ class TestHandStrip:
         assert values(self.mesh, (3, 5))[0] == [0, 0, 0, 2, 2]
 
     def test_two_anchors_with_equal_values(self):
-        anchors = [tuple(a) for a in self.mesh.anchors.tolist()]
+        anchors = [tuple(a) for a in self.mesh.anchor_indices.tolist()]
         assert (2, 5) in anchors and (3, 5) in anchors and (4, 5) not in anchors
         assert self.mesh.local_knots(2, 5)[0][2] == self.mesh.local_knots(3, 5)[0][2] == 0
 
@@ -112,7 +112,7 @@ def test_tensor_grid_windows():
     """A full grid: the local knot vector of anchor i is the window S[i-2..i+2]."""
     mesh = TMesh.from_grid(S, T)
     si, ti = mesh.knot_indices()
-    anchors = mesh.anchors
+    anchors = mesh.anchor_indices
     assert len(anchors) == (mesh.M - 3) * (mesh.N - 3)
     assert (si == anchors[:, :1] + np.arange(-2, 3)).all()
     assert (ti == anchors[:, 1:] + np.arange(-2, 3)).all()
@@ -121,8 +121,8 @@ def test_tensor_grid_windows():
 def test_default_points_are_the_anchors():
     mesh = ref.hand_mesh_stem()
     si, ti = mesh.knot_indices()
-    si2, ti2 = mesh.knot_indices(mesh.anchors)
-    assert (si == si2).all() and (ti == ti2).all() and len(si) == len(mesh.anchors)
+    si2, ti2 = mesh.knot_indices(mesh.anchor_indices)
+    assert (si == si2).all() and (ti == ti2).all() and len(si) == len(mesh.anchor_indices)
 
 
 def test_points_outside_the_index_range():
@@ -148,7 +148,7 @@ def test_knot_indices_equal_brute_force(seed, n_s, n_t, removals, mult):
     assert mesh.is_valid()
     H, V, M, N = ref.mesh_topology(mesh)
     # anchors first (the default), then every index point of the anchor region
-    anchors = [tuple(p) for p in mesh.anchors.tolist()]
+    anchors = [tuple(p) for p in mesh.anchor_indices.tolist()]
     assert anchors == ref.brute_anchors(H, V, M, N)
     si, ti = mesh.knot_indices()
     bsi, bti = ref.brute_knot_indices(H, V, M, N, anchors)
@@ -181,5 +181,5 @@ def test_brute_force_on_explicit_segments(seed):
     assert again == mesh
     H, V = ref.unit_edges(h, v)
     si, ti = again.knot_indices()
-    bsi, bti = ref.brute_knot_indices(H, V, mesh.M, mesh.N, again.anchors.tolist())
+    bsi, bti = ref.brute_knot_indices(H, V, mesh.M, mesh.N, again.anchor_indices.tolist())
     assert (si == bsi).all() and (ti == bti).all()

@@ -440,7 +440,7 @@ def test_incomplete_line_is_refused():
     i = 5
     cut = m.without_segments(vertical=[(i, 4, 5)])
     assert cut.is_valid()
-    t = tsplines.TSpline(cut, np.random.default_rng(0).random((len(cut.anchors), 3)))
+    t = tsplines.TSpline(cut, np.random.default_rng(0).random((len(cut.anchor_indices), 3)))
     with pytest.raises(RemovalError, match=f"no complete index line.*column {i} covers"):
         remove_knot_line(t, s=m.s_knots[i])
 

@@ -17,7 +17,7 @@ from tsplines import rope as rope_module
 from tsplines.testing import random_tspline
 
 # tables seeded by local edits; _support_reach may be an upper bound (a search window)
-EXACT = ("_flags_grid_sparse", "_vertex_keys", "anchors", "_anchor_keys", "_crossings",
+EXACT = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_anchor_keys", "_crossings",
          "anchor_knot_indices")
 
 
@@ -38,7 +38,7 @@ def assert_local_tables_match(mesh: TMesh):
     local = _from_local_tables(mesh)
     fresh = TMesh(mesh.s_knots, mesh.t_knots, local.horizontal, local.vertical)
     assert not fresh.validate()
-    for name in ("anchors", "anchor_knot_indices", "_crossings"):
+    for name in ("anchor_indices", "anchor_knot_indices", "_crossings"):
         got, want = getattr(local, name), getattr(fresh, name)
         got = got if isinstance(got, tuple) else (got,)
         want = want if isinstance(want, tuple) else (want,)
@@ -52,7 +52,7 @@ def assert_local_tables_match(mesh: TMesh):
 def assert_tables_match(mesh: TMesh):
     """Both the local tables and the arrays (patched from the parent's on first use)."""
     local_fresh = assert_local_tables_match(mesh)
-    mesh.anchors  # noqa: B018 -- runs the pending derivation, if any
+    mesh.anchor_indices  # noqa: B018 -- runs the pending derivation, if any
     fresh = _fresh(mesh)
     assert fresh == local_fresh
     seeded = [name for name in EXACT if name in mesh.__dict__]
@@ -144,11 +144,11 @@ def test_edits_patch_the_tables_and_report_where_anchors_went():
     assert_tables_match(new)
     # matrix (built on demand from the splice) maps the old anchors to the new ones
     mat = res.matrix
-    assert mat.shape == (len(new.anchors), len(surf.tmesh.anchors))
+    assert mat.shape == (len(new.anchor_indices), len(surf.tmesh.anchor_indices))
     np.testing.assert_allclose(mat @ surf.homogeneous_control_points,
                                res.surface.homogeneous_control_points, atol=1e-13)
     untouched = np.flatnonzero(np.diff(mat.indptr) == 1)
-    assert len(untouched) > len(new.anchors) // 2
+    assert len(untouched) > len(new.anchor_indices) // 2
 
 
 def _first_insertable(surf):

@@ -191,7 +191,7 @@ def _chain(seed):
         except tsplines.RefinementError:
             continue
         cur, done = res.surface, done + 1
-        bulk = {"_flags_grid_sparse", "anchors", "anchor_knot_indices", "_crossings", "_h"}
+        bulk = {"_flags_grid_sparse", "anchor_indices", "anchor_knot_indices", "_crossings", "_h"}
         assert not bulk & set(cur.tmesh.__dict__)
         assert "control_points" not in cur.__dict__
     if done:
@@ -215,7 +215,7 @@ def test_a_surface_from_ropes_reads_like_a_dense_one():
     surf, res = _inserted()
     new = res.surface
     assert "control_points" not in new.__dict__
-    assert len(new) == len(new.tmesh.anchors) and new.dim == 3
+    assert len(new) == len(new.tmesh.anchor_indices) and new.dim == 3
     dense = TSpline(new.tmesh, np.array(new.control_points), np.array(new.weights))
     for name in ("control_points", "weights", "homogeneous_control_points"):
         got = getattr(new, name)
@@ -252,4 +252,4 @@ def test_a_mesh_from_local_tables_pickles_and_compares():
     back = pickle.loads(pickle.dumps(mesh))
     assert back == mesh and hash(back) == hash(mesh)
     assert "_pending" not in back.__dict__ and "_hot" not in back.__dict__
-    np.testing.assert_array_equal(back.anchors, mesh.anchors)
+    np.testing.assert_array_equal(back.anchor_indices, mesh.anchor_indices)

@@ -82,7 +82,7 @@ def test_svg_is_xml(tmp_path):
 def test_preimage_highlights_and_extensions(tmp_path):
     mesh = SURFACE.tmesh
     ax = plot_preimage(mesh, space="index", highlight_removed=[SURFACE.anchors[12]],
-                       highlight_added=[tuple(mesh.anchors[20])], show_extensions=True,
+                       highlight_added=[tuple(mesh.anchor_indices[20])], show_extensions=True,
                        title="custom")
     labels = ax.get_legend_handles_labels()[1]
     assert "removed (1)" in labels and "added (1)" in labels

@@ -121,7 +121,7 @@ def test_insert_that_needs_an_extra_point():
     """[S04] violation 2 (the situation of Wang & Zheng's Fig. 6): refining one function
     puts a term where the mesh has no anchor, so the loop adds a control point."""
     mesh = tsplines.testing.random_tmesh(7, 7, seed=5, removals=4)
-    surf = tsplines.TSpline(mesh, np.random.default_rng(5).normal(size=(len(mesh.anchors), 3)))
+    surf = tsplines.TSpline(mesh, np.random.default_rng(5).normal(size=(len(mesh.anchor_indices), 3)))
     res = insert(surf, F(43, 128), F(5, 8))
     assert [a.index for a in res.inserted] == [(5, 6)]
     assert {a.index for a in res.added_by_refinement} == {(4, 4), (5, 5)}
@@ -191,7 +191,7 @@ def test_refinement_matrix_over_several_insertions_and_rejects_non_refinements()
 def test_keep_analysis_suitable_refuses():
     knots = [0, 0, 0, 0, 1, 2, 3, 4, 4, 4, 4]
     mesh = tsplines.TMesh.from_grid(knots, knots)
-    surf = tsplines.TSpline(mesh, np.random.default_rng(0).random((len(mesh.anchors), 3)))
+    surf = tsplines.TSpline(mesh, np.random.default_rng(0).random((len(mesh.anchor_indices), 3)))
     first = insert(surf, F(3, 2), 2, direction="+t").surface
     assert first.tmesh.is_analysis_suitable()
     refused = accepted = 0

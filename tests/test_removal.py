@@ -233,7 +233,7 @@ def ws_flags(mesh, p):
 def test_fig4_remove_redundant_pr(rational):
     with_pr, without_pr = rc.fig4_meshes()
     rng = np.random.default_rng(4)
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     base = tsplines.TSpline(without_pr, rng.normal(size=(n, 3)),
                             rng.uniform(0.5, 2, n) if rational else None)
     ins = insert(base, rc.FIG4_S[7], rc.FIG4_T[7])
@@ -270,7 +270,7 @@ def test_a_reverse_transformation_without_identity_refuses_the_removal(monkeypat
     with the function silently dropped."""
     import tsplines.removal as removal_module
     with_pr, without_pr = rc.fig4_meshes()
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     base = tsplines.TSpline(without_pr, np.random.default_rng(4).normal(size=(n, 3)))
     surf = insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
     before = surf.control_points.copy()
@@ -287,7 +287,7 @@ def test_a_reverse_transformation_without_identity_refuses_the_removal(monkeypat
 def test_fig4_not_redundant():
     """Pr carrying a free control point: not removable, residue = sum rho_i P_i."""
     with_pr, _ = rc.fig4_meshes()
-    n = len(with_pr.anchors)
+    n = len(with_pr.anchor_indices)
     surf = tsplines.TSpline(with_pr, np.random.default_rng(5).normal(size=(n, 3)))
     res = remove(surf, rc.FIG4_PR, topology="drop-stem")
     assert not res.removable and res.surface is None and "residue is not zero" in res.reason
@@ -309,7 +309,7 @@ def test_fig5_removal_adds_a_control_point(rational):
     assert [a.index for a in res.added] == rc.FIG5_ADDED
     assert [a.index for a in res.removed] == [rc.FIG5_REMOVE]
     assert len(res.surface) == len(refined)  # one removed, one added: the count does not drop
-    new_anchors = {tuple(a) for a in res.surface.tmesh.anchors.tolist()}
+    new_anchors = {tuple(a) for a in res.surface.tmesh.anchor_indices.tolist()}
     assert rc.FIG5_REMOVE not in new_anchors and set(rc.FIG5_ADDED) <= new_anchors
     check_exact(refined, res)
     _against_reference(refined, res.surface)
@@ -572,7 +572,7 @@ def test_needed_knot_line_is_refused_by_both(seed):
 def _fig4_redundant(rational):
     with_pr, without_pr = rc.fig4_meshes()
     rng = np.random.default_rng(8)
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     base = tsplines.TSpline(without_pr, rng.normal(size=(n, 3)),
                             rng.uniform(0.5, 2, n) if rational else None)
     return base, insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
@@ -639,7 +639,7 @@ def test_non_positive_weight_is_rejected():
     the mesh without Pr with a negative weight in homogeneous form, refine it onto the
     mesh with Pr (all weights positive there), then remove Pr."""
     with_pr, without_pr = rc.fig4_meshes()
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     w = np.ones(n)
     w[without_pr.anchor_position(*rc.FIG4_P1)] = -0.05
     x = np.random.default_rng(2).normal(size=(n, 3))
@@ -669,7 +669,7 @@ def _candidate_fits(surface, r, name, params):
 def _fit_residual(surface, mesh, params):
     """Relative residual of the best fit of the homogeneous surface by ``mesh``'s raw
     blending functions (dense least squares)."""
-    basis = tsplines.TSpline(mesh, np.zeros((len(mesh.anchors), 1))).basis_matrix(params, rational=False)
+    basis = tsplines.TSpline(mesh, np.zeros((len(mesh.anchor_indices), 1))).basis_matrix(params, rational=False)
     target = surface.basis_matrix(params, rational=False) @ surface.homogeneous_control_points
     a = basis.toarray()
     coef, *_ = np.linalg.lstsq(a, target, rcond=None)

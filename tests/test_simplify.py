@@ -366,7 +366,7 @@ def test_tspline_start_recovers_t_junctions_first():
     mesh = tsplines.TMesh([F(x) for x in c["s"]], [F(x) for x in c["t"]],
                           np.array(c["h"]), np.array(c["v"]))
     rng = np.random.default_rng(3)
-    k = len(mesh.anchors)
+    k = len(mesh.anchor_indices)
     original = tsplines.TSpline(mesh, rng.normal(size=(k, 3)), rng.uniform(0.5, 2.0, size=k))
     s = original
     for x, y in c["insert"]:

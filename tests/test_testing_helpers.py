@@ -125,7 +125,7 @@ def test_random_tmesh_small_sizes():
 @given(seed=st.integers(0, 10**6), dim=st.integers(1, 3), rational=st.booleans())
 def test_random_tspline(seed, dim, rational):
     a = random_tspline(6, 7, dim, seed=seed, removals=8, rational=rational)
-    assert a.tmesh.is_valid() and a.dim == dim and len(a) == len(a.tmesh.anchors)
+    assert a.tmesh.is_valid() and a.dim == dim and len(a) == len(a.tmesh.anchor_indices)
     assert a.is_rational == rational
     b = random_tspline(6, 7, dim, seed=seed, removals=8, rational=rational)
     assert a.tmesh == b.tmesh and (a.control_points == b.control_points).all()

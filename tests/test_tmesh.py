@@ -43,7 +43,7 @@ class TestConstruction:
 
     def test_read_only_and_hashable(self):
         mesh = ref.hand_mesh_stem()
-        for arr in (mesh.horizontal, mesh.vertical, mesh.vertices, mesh.anchors):
+        for arr in (mesh.horizontal, mesh.vertical, mesh.vertices, mesh.anchor_indices):
             with pytest.raises(ValueError):
                 arr[0, 0] = 99
         assert hash(mesh) == hash(ref.hand_mesh_stem()) and mesh == ref.hand_mesh_stem()
@@ -73,7 +73,7 @@ class TestConstruction:
 class TestHandTopology:
     def test_grid(self):
         assert len(GRID.vertices) == 12 * 12
-        assert len(GRID.anchors) == (11 - 3) * (11 - 3)
+        assert len(GRID.anchor_indices) == (11 - 3) * (11 - 3)
         assert GRID.t_junctions() == [] and GRID.extensions() == []
         assert GRID.is_analysis_suitable()
 
@@ -82,7 +82,7 @@ class TestHandTopology:
         assert mesh.is_valid()
         vx = {tuple(p) for p in mesh.vertices.tolist()}
         assert len(vx) == 144 - 1 and (5, 6) not in vx and (5, 5) in vx and (5, 7) in vx
-        assert len(mesh.anchors) == 63
+        assert len(mesh.anchor_indices) == 63
         assert mesh.anchor_position(5, 6) is None
         assert mesh.anchor_position(2, 2) == 0 and mesh.anchor_position(9, 9) == 62
         # (5, 5): the missing edge points up; (5, 7): down
@@ -92,7 +92,7 @@ class TestHandTopology:
 
     def test_anchors_lexicographic_and_in_region(self):
         mesh = ref.hand_mesh_crossing()
-        a = mesh.anchors.tolist()
+        a = mesh.anchor_indices.tolist()
         assert a == sorted(a)
         assert all(2 <= i <= 9 and 2 <= j <= 9 for i, j in a)
         assert len(a) == 64  # every T-junction is a vertex, no point lost
@@ -100,7 +100,7 @@ class TestHandTopology:
     def test_strip(self):
         mesh = ref.hand_mesh_strip()
         assert mesh.t_junctions() == [((4, 4), UP), ((4, 6), DOWN)]
-        assert len(mesh.anchors) == 63 and mesh.anchor_position(4, 5) is None
+        assert len(mesh.anchor_indices) == 63 and mesh.anchor_position(4, 5) is None
 
 
 class TestExtensionsAndAS:
@@ -146,7 +146,7 @@ def test_topology_equals_brute_force(seed, n_s, n_t, removals):
     mesh = random_tmesh(n_s, n_t, seed=seed, removals=removals, multiplicities=(1, 2))
     H, V, M, N = ref.mesh_topology(mesh)
     assert [tuple(p) for p in mesh.vertices.tolist()] == ref.brute_vertices(H, V, M, N)
-    assert [tuple(p) for p in mesh.anchors.tolist()] == ref.brute_anchors(H, V, M, N)
+    assert [tuple(p) for p in mesh.anchor_indices.tolist()] == ref.brute_anchors(H, V, M, N)
     names = {LEFT: "left", RIGHT: "right", DOWN: "down", UP: "up"}
     delta = {"left": (-1, 0), "right": (1, 0), "down": (0, -1), "up": (0, 1)}
     interior = []

@@ -101,8 +101,8 @@ def test_hand_file_index_space(name, rational):
                      [(i, 0, 8) for i in (0, 1, 2, 3, 5, 6, 7, 8)] + [(4, 0, 4)])
     assert s.tmesh == expected
     assert s.tmesh.s_knots[4] == Fraction(1, 3)  # 0.3333333333333333 in the file, snapped
-    assert [tuple(a) for a in s.tmesh.anchors.tolist()] == sorted(_hand_anchors())
-    for (i, j), p, w in zip(s.tmesh.anchors.tolist(), s.control_points, s.weights):
+    assert [tuple(a) for a in s.tmesh.anchor_indices.tolist()] == sorted(_hand_anchors())
+    for (i, j), p, w in zip(s.tmesh.anchor_indices.tolist(), s.control_points, s.weights):
         assert tuple(p) == _point(i, j)
         assert w == (_weight(i, j) if rational else 1.0)
     assert s.is_rational == rational

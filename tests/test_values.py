@@ -17,7 +17,7 @@ import removal_cases as rc
 
 def _fig4_surface(seed=4):
     with_pr, without_pr = rc.fig4_meshes()
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     base = tsplines.TSpline(without_pr, np.random.default_rng(seed).normal(size=(n, 3)))
     return tsplines.insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
 
@@ -91,3 +91,17 @@ def test_value_helpers_agree_on_signed_zero_and_nesting():
     assert not same_value(a, (np.array([0.0, 1.0, 2.0]), {1: F(1, 2)}, [np.zeros(2)]))
     assert not same_value(np.zeros(2), (0.0, 0.0))
     assert not same_value((1, 2), [1, 2])
+
+
+def test_one_meaning_per_anchors_name():
+    """``TSpline.anchors`` is the tuple of Anchor; the mesh's index array is
+    ``TMesh.anchor_indices`` (the old name warns and gives the same array)."""
+    surf = random_tspline(6, 6, 3, seed=5, removals=2)
+    mesh = surf.tmesh
+    idx = mesh.anchor_indices
+    assert idx.shape == (len(surf), 2) and not idx.flags.writeable
+    assert [a.index for a in surf.anchors] == [tuple(p) for p in idx.tolist()]
+    assert all(isinstance(a, tsplines.Anchor) for a in surf.anchors)
+    with pytest.warns(DeprecationWarning, match="anchor_indices"):
+        old = mesh.anchors
+    assert old is idx

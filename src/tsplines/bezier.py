@@ -242,7 +242,7 @@ class BezierExtraction:
 
     def __repr__(self) -> str:
         return (f"BezierExtraction({len(self.elements)} elements, {self.n_split} faces split, "
-                f"{len(self.tmesh.anchors)} functions)")
+                f"{len(self.tmesh.anchor_indices)} functions)")
 
     # ------------------------------------------------------------ per-surface data
     def _check_surface(self, surface) -> None:

@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     tj = mesh.t_junctions()
     counts = {name: sum(1 for _, bit in tj if bit == b) for b, name in _MISSING.items()}
     detail = f" (missing edge {', '.join(f'{k} {v}' for k, v in counts.items())})" if tj else ""
-    print(f"anchors: {len(mesh.anchors)} (one control point each); "
+    print(f"anchors: {len(mesh.anchor_indices)} (one control point each); "
           f"T-junctions: {len(tj)}{detail}")
     if tj:
         print("  at index points " + " ".join(f"({i},{j})" for (i, j), _ in tj[:10])

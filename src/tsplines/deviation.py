@@ -301,7 +301,7 @@ class _Part:
             j0 = max(int(np.searchsorted(data.t_f, q0, side="right")) - 1, 0)
             j1 = min(int(np.searchsorted(data.t_f, q1, side="left")), mesh.N)
             idx = mesh.anchors_overlapping((i0, i1, j0, j1))
-            si, ti = mesh.knot_indices(mesh.anchors[idx])
+            si, ti = mesh.knot_indices(mesh.anchor_indices[idx])
             cells = _cell_range(data.u, r0, r1) + _cell_range(data.v, q0, q1)
             self.asm = _Assembly(data, si, ti, cells)
             self.cp, self.w = surface.control_points[idx], surface.weights[idx]

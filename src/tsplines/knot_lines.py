@@ -177,7 +177,7 @@ def line_of_anchors(mesh: TMesh, points) -> tuple[int, int] | None:
     pts = {tuple(p) for p in points}
     if not pts:
         return None
-    anchors = mesh.anchors
+    anchors = mesh.anchor_indices
     for axis, length, last in ((0, mesh.N, mesh.M), (1, mesh.M, mesh.N)):
         line = next(iter(pts))[axis]
         if not 4 <= line <= last - 4 or any(p[axis] != line for p in pts):

@@ -268,7 +268,7 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
                                              label="T-junction extensions"))
     marker_size = (34 if max(m, n) <= 30 else 14) * k * k  # an area
     if show_anchors:
-        anc = mesh.anchors
+        anc = mesh.anchor_indices
         ax.scatter(xs[anc[:, 0]], ys[anc[:, 1]], s=marker_size, color=_ANCHOR, zorder=4,
                    edgecolors="white", linewidths=0.6 * k,
                    label=f"anchors ({len(anc)} control points)")
@@ -339,7 +339,7 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
         spine.set_visible(False)
     if title is None:
         kind = "AS" if mesh.is_analysis_suitable() else "not AS"
-        title = (f"pre-image ({space} space): {len(mesh.anchors)} control points, "
+        title = (f"pre-image ({space} space): {len(mesh.anchor_indices)} control points, "
                  f"{len(tj)} T-junctions, {kind}")
     ax.set_title(title, fontsize=_font(ax, 10), pad=6 * k)
     if legend and not compact:
@@ -378,8 +378,8 @@ def plot_before_after(before, after, removed=(), added=(), path=None, *, space: 
     mb, _ = _split(before)
     ma, _ = _split(after)
     if titles is None:
-        titles = (f"before: {len(mb.anchors)} control points",
-                  f"after: {len(ma.anchors)} control points")
+        titles = (f"before: {len(mb.anchor_indices)} control points",
+                  f"after: {len(ma.anchor_indices)} control points")
     plot_preimage(before, ax0, space, highlight_removed=removed, title=titles[0], legend=False)
     plot_preimage(after, ax1, space, highlight_added=added, title=titles[1], legend=False)
     _same_box(ax0, ax1)
@@ -415,7 +415,7 @@ def _same_box(*axes) -> None:
 
 def _control_net(mesh):
     """Pairs of control point rows joined by T-mesh edges (consecutive anchors on a segment)."""
-    anc = mesh.anchors
+    anc = mesh.anchor_indices
     pos = {(i, j): k for k, (i, j) in enumerate(anc.tolist())}
     by_row: dict[int, list[int]] = {}
     by_col: dict[int, list[int]] = {}

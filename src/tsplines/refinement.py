@@ -579,15 +579,15 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     ref.tables = ws._tables
     ref.violation1_pass()
     rows, col, val = [], [], []
-    for a, (i, j) in enumerate(nm.anchors.tolist()):
+    for a, (i, j) in enumerate(nm.anchor_indices.tolist()):
         coef = terms.get(ws.infer(i, j))
         for k, x in (coef or {}).items():
             rows.append(a)
             col.append(k)
             val.append(float(x))
-    matched = {ws.infer(i, j) for i, j in nm.anchors.tolist()}
+    matched = {ws.infer(i, j) for i, j in nm.anchor_indices.tolist()}
     stray = [key for key in terms if key not in matched]
     if stray:
         raise RefinementError(f"new is not a refinement of old: the function {stray[0]} of the "
                               "refined old surface is not a blending function of new")
-    return sp.csr_array((val, (rows, col)), shape=(len(nm.anchors), len(si)))
+    return sp.csr_array((val, (rows, col)), shape=(len(nm.anchor_indices), len(si)))

@@ -374,7 +374,7 @@ def removal_candidates(surface: TSpline, anchor) -> tuple[str, ...]:
     """Names of the candidate topologies that give a valid T-mesh without ``anchor``
     (with the cascade of :func:`remove`)."""
     pos = surface.position(anchor)
-    r = tuple(surface.tmesh.anchors[pos].tolist())
+    r = tuple(surface.tmesh.anchor_indices[pos].tolist())
     _check_removable_anchor(surface.tmesh, r)
     out = []
     for name in _candidates_for(surface.tmesh, r, Workspace(surface.tmesh).flags(*r)):
@@ -701,7 +701,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         bad = asm.first_bad_weight()
         if bad is not None:  # _local_rows checked these very points above
             raise InternalError(f"the new control point at anchor "
-                                f"{tuple(new_mesh.anchors[bad].tolist())} has the weight "
+                                f"{tuple(new_mesh.anchor_indices[bad].tolist())} has the weight "
                                 f"{asm.mid[bad - asm.a, -1]:.3e} after the local check")
         return asm.surface(new_mesh.without_empty_lines() if compact else new_mesh)
     return Removal(True, build, main, tuple(terms), bound, added, name, cands, None, removed,
@@ -748,7 +748,7 @@ def _local_rows(rem: "_Remover", ws: Workspace, base_ws: Workspace, h_old):
 
 def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
     pos = surface.position(anchor)
-    r = tuple(surface.tmesh.anchors[pos].tolist())
+    r = tuple(surface.tmesh.anchor_indices[pos].tolist())
     _check_removable_anchor(surface.tmesh, r)
     return r
 
@@ -1196,7 +1196,7 @@ def segment_removals(surface: TSpline, anchor, *, reach: int = 4):
     positions ``a`` and ``b`` (vertices of that line). These undo the insertion of an
     edge (paper section 4: several points inserted together are removed together).
     """
-    r = tuple(surface.tmesh.anchors[surface.position(anchor)].tolist())
+    r = tuple(surface.tmesh.anchor_indices[surface.position(anchor)].tolist())
     ws = Workspace(surface.tmesh)
     out = []
     for axis in (0, 1):

@@ -145,7 +145,7 @@ class Simplification:
 def _removable_points(mesh) -> list[tuple[int, int]]:
     m, n = mesh.M, mesh.N
     out = []
-    for i, j in mesh.anchors.tolist():
+    for i, j in mesh.anchor_indices.tolist():
         corner = (i in (2, 3, m - 3, m - 2)) and (j in (2, 3, n - 3, n - 2))
         if not corner:
             out.append((i, j))
@@ -167,7 +167,7 @@ def _neighbours(surface: TSpline, res: Removal, old_surface: TSpline) -> list[tu
             continue
         lo_s, hi_s, lo_t, hi_t = osi[k, 0], osi[k, 4], oti[k, 0], oti[k, 4]
         mask |= (si[:, 0] <= hi_s) & (si[:, 4] >= lo_s) & (ti[:, 0] <= hi_t) & (ti[:, 4] >= lo_t)
-    return [tuple(p) for p in surface.tmesh.anchors[mask].tolist()]
+    return [tuple(p) for p in surface.tmesh.anchor_indices[mask].tolist()]
 
 
 def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "worklist",

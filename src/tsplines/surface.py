@@ -123,7 +123,7 @@ class TSpline:
     tmesh : TMesh
         A valid T-mesh (checked with :meth:`TMesh.check`).
     control_points : array_like, shape (n, dim)
-        One point per anchor, in the order of ``tmesh.anchors``; ``dim >= 1``; real
+        One point per anchor, in the order of ``tmesh.anchor_indices``; ``dim >= 1``; real
         numbers (complex, string or boolean entries are refused).
     weights : array_like, shape (n,), optional
         Positive finite weights; default all ones.
@@ -156,7 +156,7 @@ class TSpline:
         if not isinstance(self.tmesh, TMesh):
             raise TMeshError(f"tmesh must be a TMesh, not {type(self.tmesh).__name__}")
         self.tmesh.check()
-        n = len(self.tmesh.anchors)
+        n = len(self.tmesh.anchor_indices)
         cp = _float_array(self.control_points, name="control_points")
         if cp.ndim != 2 or cp.shape[1] < 1:
             raise GeometryError(f"control_points must have shape (n, dim), got {cp.shape}")
@@ -172,7 +172,7 @@ class TSpline:
         problem = control_point_defect(cp, w)
         if problem:
             what, k, message = problem
-            anchor = tuple(self.tmesh.anchors[k].tolist())
+            anchor = tuple(self.tmesh.anchor_indices[k].tolist())
             name = "control point" if what == "point" else "weight"
             raise GeometryError(f"{name} {k} (anchor {anchor}) {message}")
         cp.flags.writeable = False
@@ -309,11 +309,11 @@ class TSpline:
     def anchors(self) -> tuple[Anchor, ...]:
         """The anchors, in control point order."""
         s, t = self.tmesh.s_knots, self.tmesh.t_knots
-        return tuple(Anchor((i, j), (s[i], t[j])) for i, j in self.tmesh.anchors.tolist())
+        return tuple(Anchor((i, j), (s[i], t[j])) for i, j in self.tmesh.anchor_indices.tolist())
 
     def anchor(self, position: int) -> Anchor:
         """The :class:`Anchor` of control point ``position`` (without building all of them)."""
-        i, j = self.tmesh.anchors[position].tolist()
+        i, j = self.tmesh.anchor_indices[position].tolist()
         return Anchor((i, j), (self.tmesh.s_knots[i], self.tmesh.t_knots[j]))
 
     def anchor_at(self, s, t) -> Anchor:

@@ -97,7 +97,7 @@ class LocalTables:
         i, j = np.divmod(hcol[2:-2], n1)
         hkeys = (cl[i] << SHIFT) | rl[j]
         h, v = mesh._h, mesh._v
-        anc = mesh.anchors
+        anc = mesh.anchor_indices
         si, ti = mesh.anchor_knot_indices
         return cls(cl, rl, _with_sentinels(vkeys), _with_sentinels(hkeys),
                    Rope.of((rl[h[:, 0]] << SHIFT) | cl[h[:, 1]], share=True),

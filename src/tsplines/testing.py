@@ -223,7 +223,7 @@ def random_tspline(n_s: int = 8, n_t: int = 8, dim: int = 3, *, seed=0, removals
     """A random T-spline on :func:`random_tmesh` with random control points (and weights)."""
     rng = _rng(seed)
     mesh = random_tmesh(n_s, n_t, seed=rng, removals=removals, multiplicities=multiplicities)
-    n = len(mesh.anchors)
+    n = len(mesh.anchor_indices)
     w = rng.uniform(0.5, 2.0, size=n) if rational else None
     return TSpline(mesh, rng.normal(size=(n, dim)), w)
 

@@ -35,6 +35,7 @@ from the parent's arrays) when first used.
 
 from __future__ import annotations
 
+import warnings
 from bisect import bisect_right
 from dataclasses import dataclass
 from fractions import Fraction
@@ -464,7 +465,7 @@ class TMesh:
 
     def __repr__(self) -> str:
         return (f"TMesh(M={self.M}, N={self.N}, {len(self._h)} horizontal and "
-                f"{len(self._v)} vertical segments, {len(self.anchors)} anchors)")
+                f"{len(self._v)} vertical segments, {len(self.anchor_indices)} anchors)")
 
     # ------------------------------------------------------------------ validity
     def validate(self) -> list[Defect]:
@@ -580,8 +581,9 @@ class TMesh:
         return out
 
     @_Table
-    def anchors(self) -> np.ndarray:
-        """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only."""
+    def anchor_indices(self) -> np.ndarray:
+        """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only
+        (:attr:`tsplines.TSpline.anchors` is the tuple of :class:`~tsplines.Anchor`)."""
         if "_hot" in self.__dict__:
             hot = self._hot
             out = hot.anchor_points(np.arange(len(hot)))
@@ -594,10 +596,18 @@ class TMesh:
         out.flags.writeable = False
         return out
 
+    @property
+    def anchors(self) -> np.ndarray:
+        """Deprecated name of :attr:`anchor_indices` (``TSpline.anchors`` is the tuple of
+        :class:`~tsplines.Anchor`: one meaning per name)."""
+        warnings.warn("TMesh.anchors is renamed TMesh.anchor_indices (TSpline.anchors is the "
+                      "tuple of Anchor)", DeprecationWarning, stacklevel=2)
+        return self.anchor_indices
+
     @_Table
     def _anchor_keys(self) -> np.ndarray:
         """Sorted keys ``i * (N + 1) + j`` of the anchors."""
-        anc = self.anchors
+        anc = self.anchor_indices
         return anc[:, 0] * (self.N + 1) + anc[:, 1]
 
     def anchors_supporting(self, points) -> np.ndarray:
@@ -606,12 +616,12 @@ class TMesh:
         if "_hot" in self.__dict__:
             return self._hot.supporting(points)
         pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
-        if not len(pts) or not len(self.anchors):
+        if not len(pts) or not len(self.anchor_indices):
             return np.empty(0, dtype=np.int64)
         si, ti = self.anchor_knot_indices
         reach_left, reach_right = self._support_reach
         lo, hi = pts.min(axis=0), pts.max(axis=0)
-        col = self.anchors[:, 0]
+        col = self.anchor_indices[:, 0]
         a = np.searchsorted(col, lo[0] - reach_right, side="left")
         b = np.searchsorted(col, hi[0] + reach_left, side="right")
         idx = np.arange(a, b)
@@ -628,11 +638,11 @@ class TMesh:
         if "_hot" in self.__dict__:
             return self._hot.overlapping(box)
         i0, i1, j0, j1 = box
-        if not len(self.anchors):
+        if not len(self.anchor_indices):
             return np.empty(0, dtype=np.int64)
         si, ti = self.anchor_knot_indices
         reach_left, reach_right = self._support_reach
-        col = self.anchors[:, 0]
+        col = self.anchor_indices[:, 0]
         a = np.searchsorted(col, i0 - reach_right, side="left")
         b = np.searchsorted(col, i1 + reach_left, side="right")
         idx = np.arange(a, b)
@@ -651,7 +661,7 @@ class TMesh:
         return int((si[:, 2] - si[:, 0]).max()), int((si[:, 4] - si[:, 2]).max())
 
     def anchor_position(self, i: int, j: int) -> int | None:
-        """Position of anchor ``(i, j)`` in :attr:`anchors`, or ``None`` if it is no anchor
+        """Position of anchor ``(i, j)`` in :attr:`anchor_indices`, or ``None`` if it is no anchor
         (also for a point outside the index range)."""
         if not (0 <= i <= self.M and 0 <= j <= self.N):
             return None
@@ -722,9 +732,9 @@ class TMesh:
                                                  (None, origin_mod))
         new_akeys = _spliced(akeys, lo, hi, wkeys)
         splice = AnchorSplice(lo, hi, worigin, len(akeys))
-        anchors = _spliced(self.anchors, lo, hi, np.stack([wkeys // n1, wkeys % n1], axis=1))
+        anchors = _spliced(self.anchor_indices, lo, hi, np.stack([wkeys // n1, wkeys % n1], axis=1))
         anchors.flags.writeable = False
-        d["_anchor_keys"], d["anchors"] = new_akeys, anchors
+        d["_anchor_keys"], d["anchor_indices"] = new_akeys, anchors
 
         if "_crossings" in self.__dict__:
             vrow, hcol = self._crossings
@@ -788,7 +798,7 @@ class TMesh:
         Parameters
         ----------
         points : array_like of int, shape (n, 2), optional
-            Index points; default :attr:`anchors`. A point need not be a vertex.
+            Index points; default :attr:`anchor_indices`. A point need not be a vertex.
 
         Returns
         -------
@@ -804,7 +814,7 @@ class TMesh:
             If a point lies outside the index range ``[0, M] x [0, N]``, or a ray meets
             fewer than two lines (only on an invalid mesh).
         """
-        pts = self.anchors if points is None else np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        pts = self.anchor_indices if points is None else np.asarray(points, dtype=np.int64).reshape(-1, 2)
         i, j = pts[:, 0], pts[:, 1]
         out = np.flatnonzero((i < 0) | (i > self.M) | (j < 0) | (j > self.N))
         if len(out):
@@ -1051,10 +1061,10 @@ class TMesh:
         vkeys, vfl = self._vertex_keys
         d["_vertex_keys"] = (_shift_sorted(vkeys, n1, idx, col_major), vfl)
         akeys = _shift_sorted(self._anchor_keys, n1, idx, col_major)
-        anchors = self.anchors.copy()
+        anchors = self.anchor_indices.copy()
         anchors[:, axis] += anchors[:, axis] >= idx
         anchors.flags.writeable = False
-        d["_anchor_keys"], d["anchors"] = akeys, anchors
+        d["_anchor_keys"], d["anchor_indices"] = akeys, anchors
         vrow, hcol = self._crossings
         v_in = _shift_sorted(vrow[2:-2], m1, idx, not col_major)  # row-major: j is major
         h_in = _shift_sorted(hcol[2:-2], n1, idx, col_major)

@@ -241,7 +241,7 @@ def to_splinepy(surface: TSpline, *, elements: bool | None = None):
                                      "spline cannot hold it (use elements=True)")
     if grid and not elements:
         nu, nv = mesh.M - 3, mesh.N - 3
-        order = np.lexsort((mesh.anchors[:, 0], mesh.anchors[:, 1]))  # i fastest
+        order = np.lexsort((mesh.anchor_indices[:, 0], mesh.anchor_indices[:, 1]))  # i fastest
         cp = surface.control_points[order]
         kvs = [[float(x) for x in mesh.s_knots], [float(x) for x in mesh.t_knots]]
         if len(cp) != nu * nv:  # pragma: no cover - a full grid has these anchors

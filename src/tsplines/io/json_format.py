@@ -277,7 +277,7 @@ def document_from_dict(doc, *, source: str = "<document>") -> JsonDocument:
     except (TMeshError, KnotError) as exc:
         raise ReadError(f"{source}: {exc}") from exc
 
-    anchors = mesh.anchors
+    anchors = mesh.anchor_indices
     position = {(int(i), int(j)): p for p, (i, j) in enumerate(anchors.tolist())}
     cps = r.array(doc["control_points"], "control_points")
     n_anchors = len(anchors)
@@ -369,7 +369,7 @@ def to_dict(surface: TSpline, *, name: str | None = None, description: str | Non
     doc["edges"] = {"horizontal": mesh.horizontal.tolist(), "vertical": mesh.vertical.tolist()}
     rational = surface.is_rational
     cps = []
-    for (i, j), point, w in zip(mesh.anchors.tolist(), surface.control_points.tolist(),
+    for (i, j), point, w in zip(mesh.anchor_indices.tolist(), surface.control_points.tolist(),
                                 surface.weights.tolist()):
         entry = {"anchor": [i, j], "point": point}
         if rational:

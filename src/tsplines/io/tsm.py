@@ -569,7 +569,7 @@ def read(data: bytes, source: str) -> TSpline:
     if defects:
         raise UnsupportedModelError(f"{source}: the T-mesh in index space is not valid: "
                                     f"{defects[0].message}")
-    anchors = {tuple(a): n for n, a in enumerate(mesh.anchors.tolist())}
+    anchors = {tuple(a): n for n, a in enumerate(mesh.anchor_indices.tolist())}
     cp = np.full((len(anchors), 3), np.nan)
     w = np.full(len(anchors), np.nan)
     for v, slots in layout.items():
@@ -591,12 +591,12 @@ def read(data: bytes, source: str) -> TSpline:
             cp[n], w[n] = (x, y, z), weight
     if np.isnan(w).any():
         n = int(np.flatnonzero(np.isnan(w))[0])
-        raise UnsupportedModelError(f"{source}: anchor {tuple(mesh.anchors[n].tolist())} has "
+        raise UnsupportedModelError(f"{source}: anchor {tuple(mesh.anchor_indices[n].tolist())} has "
                                     "no grip")
     problem = control_point_defect(cp, w)
     if problem:  # e.g. coordinates so large that evaluation would overflow
         what, n, message = problem
-        raise ReadError(f"{source}: the grip of anchor {tuple(mesh.anchors[n].tolist())}: "
+        raise ReadError(f"{source}: the grip of anchor {tuple(mesh.anchor_indices[n].tolist())}: "
                         f"{'point' if what == 'point' else 'weight'} {message}")
     return TSpline(mesh, cp, None if np.all(w == 1.0) else w)
 
@@ -695,7 +695,7 @@ def write(surface: TSpline, stream: IO[str]) -> None:
     w = surface.weights
     cp = np.zeros((len(surface), 3))
     cp[:, :surface.dim] = surface.control_points
-    anchors = {tuple(a): n for n, a in enumerate(mesh.anchors.tolist())}
+    anchors = {tuple(a): n for n, a in enumerate(mesh.anchor_indices.tolist())}
     out = [HEADER, "", "degree 3", "cap-type 1", "star-smoothness 0", "units 1 millimeters",
            "force-bezier-end-conditions 1"]
     if S[0] != 0 or T[0] != 0:
