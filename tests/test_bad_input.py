@@ -135,28 +135,28 @@ class TestKnots:
         e = raises(TMeshError, "S decreases at index 5: 2 > 1", TSpline,
                    TMesh.from_grid([0, 0, 0, 0, 2, 1, 3, 4, 5, 5, 5, 5], T), cp())
         assert e.defects[0].location == ("S", 5)
-        raises(KnotError, "knots_u decreases at index 5: 3/2 > 1", TSpline.from_bspline,
+        raises(KnotError, "knots_s decreases at index 5: 3/2 > 1", TSpline.from_bspline,
                [0, 0, 0, 0, 1.5, 1, 1, 1, 1], KV, np.zeros((5, 4, 3)))
 
     def test_unclamped(self):
-        raises(KnotError, "knots_v is not clamped at the start", TSpline.from_bspline,
+        raises(KnotError, "knots_t is not clamped at the start", TSpline.from_bspline,
                KU, [0, 0, 0, 0.5, 1, 1, 1, 1], np.zeros((5, 4, 3)))
-        raises(KnotError, "knots_u is not clamped at the end", TSpline.from_bspline,
+        raises(KnotError, "knots_s is not clamped at the end", TSpline.from_bspline,
                [0, 0, 0, 0, 0.5, 1, 1, 1, 2], KV, np.zeros((5, 4, 3)))
         raises(TMeshError, "T is not clamped at the start",
                TMesh.from_grid(S, [0, 0, 0, 1, 2, 3, 4, 5, 6, 6, 6, 6]).check)
 
     def test_interior_multiplicity_four(self):
-        raises(KnotError, "knots_u repeats the interior value 1/2 more than 3 times (at index 7)",
+        raises(KnotError, "knots_s repeats the interior value 1/2 more than 3 times (at index 7)",
                TSpline.from_bspline, [0, 0, 0, 0, 0.5, 0.5, 0.5, 0.5, 1, 1, 1, 1], KV,
                np.zeros((8, 4, 3)))
 
     def test_too_short(self):
-        raises(KnotError, "knots_u has 6 values; a clamped cubic knot vector needs at least 8",
+        raises(KnotError, "knots_s has 6 values; a clamped cubic knot vector needs at least 8",
                TSpline.from_bspline, [0, 0, 0, 1, 1, 1], KV, np.zeros((2, 4, 3)))
 
     def test_nan_and_inf_knots(self):
-        raises(KnotError, "knots_u[4]: knot value nan is not finite", TSpline.from_bspline,
+        raises(KnotError, "knots_s[4]: knot value nan is not finite", TSpline.from_bspline,
                [0, 0, 0, 0, float("nan"), 1, 1, 1, 1], KV, np.zeros((5, 4, 3)))
         raises(KnotError, "S[5]: knot value inf is not finite", TMesh,
                [0, 0, 0, 0, 1, np.inf, 2, 2, 2, 2], T, [], [])
@@ -177,13 +177,13 @@ class TestKnots:
         raises(KnotError, "S: a knot vector must be a sequence of values, not a string", TMesh,
                "00001111", T, [], [])
         raises(KnotError, "T: a knot vector must be a sequence of values", TMesh, S, None, [], [])
-        raises(KnotError, "knots_v: a knot vector must be a sequence of values",
+        raises(KnotError, "knots_t: a knot vector must be a sequence of values",
                TSpline.from_bspline, KU, 5, np.zeros((5, 4, 3)))
 
     def test_knot_vectors_are_not_mutated(self):
         ku = [0, 0, 0, 0, 1.5, 1, 1, 1, 1]
         arr = np.array(KV, dtype=float)
-        raises(KnotError, "knots_u decreases", TSpline.from_bspline, ku, arr, np.zeros((5, 4, 3)))
+        raises(KnotError, "knots_s decreases", TSpline.from_bspline, ku, arr, np.zeros((5, 4, 3)))
         assert ku == [0, 0, 0, 0, 1.5, 1, 1, 1, 1] and (arr == KV).all()
 
 
@@ -347,22 +347,22 @@ class TestKnotsTooLargeForFloats:
 
     def test_from_bspline(self):
         from fractions import Fraction
-        raises(KnotError, "knots_u[5]: knot value about 1e400 is too large",
+        raises(KnotError, "knots_s[5]: knot value about 1e400 is too large",
                TSpline.from_bspline, _huge_end(KU, HUGE), KV, np.zeros((5, 4, 3)))
-        e = raises(KnotError, "knots_v[4]: knot value about 1e400 is too large",
+        e = raises(KnotError, "knots_t[4]: knot value about 1e400 is too large",
                    TSpline.from_bspline, KU, _huge_end(KV, Fraction(HUGE, 3)), np.zeros((5, 4, 3)))
         assert "1/3" not in str(e)  # the 400 digits are not printed
-        raises(KnotError, "knots_u[5]: knot value about 1e400", TSpline.from_bspline,
+        raises(KnotError, "knots_s[5]: knot value about 1e400", TSpline.from_bspline,
                _huge_end(KU, str(HUGE)), KV, np.zeros((5, 4, 3)))
 
     def test_distinct_knots_equal_as_floats(self):
         from fractions import Fraction
         tiny = Fraction(1, HUGE)
-        raises(KnotError, "knots_u[3] = 0 and knots_u[4] = about 1e-400 are distinct but "
+        raises(KnotError, "knots_s[3] = 0 and knots_s[4] = about 1e-400 are distinct but "
                "equal as floats (0.0)", TSpline.from_bspline,
                [0, 0, 0, 0, tiny, 1, 1, 1, 1], KV, np.zeros((5, 4, 3)))
         close = 1 + Fraction(1, 10 ** 20)
-        raises(KnotError, "knots_u[4] = 1 and knots_u[5] = 100000000000000000001/"
+        raises(KnotError, "knots_s[4] = 1 and knots_s[5] = 100000000000000000001/"
                "100000000000000000000 are distinct but equal as floats (1.0)",
                TSpline.from_bspline, [0, 0, 0, 0, 1, close, 2, 2, 2, 2], KV,
                np.zeros((6, 4, 3)))
@@ -378,7 +378,7 @@ class TestKnotsTooLargeForFloats:
         assert np.isfinite(got).all()
         want = ref.reference_surface(surf, params)[0]
         assert np.abs(got - want).max() <= 1e-12 * np.ptp(pts.reshape(-1, 3), axis=0).max()
-        raises(KnotError, "knots_u[5]: knot value", TSpline.from_bspline,
+        raises(KnotError, "knots_s[5]: knot value", TSpline.from_bspline,
                [-LIMIT_KNOT] * 4 + [0] + [2 * LIMIT_KNOT] * 4, KV, pts)
 
 

@@ -7,20 +7,27 @@ In homogeneous form ``P_k = (w_k x_k, w_k y_k, w_k z_k, w_k)`` and
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import numbers
+import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from typing import NamedTuple
+from typing import Callable, NamedTuple, ParamSpec, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import AnchorError, DomainError, GeometryError, KnotError, TMeshError
+from .errors import (AnchorError, DomainError, GeometryError, KnotError, ParameterError,
+                     TMeshError)
 from .extraction import CellExtraction, build_extraction
 from .knots import knot_vector_defects, to_knot, to_knot_vector
 from .rope import Rope
 from .tmesh import TMesh
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
 class Anchor(NamedTuple):
@@ -112,6 +119,26 @@ def control_point_defect(points: np.ndarray, weights: np.ndarray):
             return "point", k, (f"is too large: |w x| = {size[k]:.3e} > {limit:.3e} (float max "
                                 f"/ (2 n), n = {len(weights)}), evaluation could overflow")
     return None
+
+
+def _renamed_keywords(**renames: str) -> Callable[[Callable[P, R]], Callable[P, R]]:
+    """Accept the old keyword names ``renames`` (old -> new) with a DeprecationWarning."""
+    def decorate(func: Callable[P, R]) -> Callable[P, R]:
+        names = list(inspect.signature(func).parameters)
+
+        @functools.wraps(func)
+        def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+            for old, new in renames.items():
+                if old in kwargs:
+                    if new in kwargs or len(args) > names.index(new):
+                        raise ParameterError(f"{func.__name__}: give {new} or {old} (its old "
+                                             "name), not both")
+                    warnings.warn(f"{func.__name__}: the keyword {old} is renamed {new}",
+                                  DeprecationWarning, stacklevel=2)
+                    kwargs[new] = kwargs.pop(old)
+            return func(*args, **kwargs)
+        return wrapper
+    return decorate
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,25 +261,27 @@ class TSpline:
                 "weights": self.weights}
 
     @classmethod
-    def from_bspline(cls, knots_u, knots_v, control_points, weights=None) -> "TSpline":
+    @_renamed_keywords(knots_u="knots_s", knots_v="knots_t")
+    def from_bspline(cls, knots_s, knots_t, control_points, weights=None) -> "TSpline":
         """The T-spline of a clamped cubic tensor-product B-spline (or NURBS) surface.
 
         Parameters
         ----------
-        knots_u, knots_v : sequence of knot values
-            Clamped cubic knot vectors of lengths ``n_u + 4`` and ``n_v + 4``.
-        control_points : array_like, shape (n_u, n_v, dim)
-        weights : array_like, shape (n_u, n_v), optional
+        knots_s, knots_t : sequence of knot values
+            Clamped cubic knot vectors of lengths ``n_s + 4`` and ``n_t + 4`` (the old
+            keywords ``knots_u``, ``knots_v`` still work, with a DeprecationWarning).
+        control_points : array_like, shape (n_s, n_t, dim)
+        weights : array_like, shape (n_s, n_t), optional
 
         The result reproduces that surface exactly: anchor ``(i, j)`` carries
         ``control_points[i - 2, j - 2]``.
 
-        Raises :class:`KnotError` (naming ``knots_u`` / ``knots_v``) for a knot vector that
+        Raises :class:`KnotError` (naming ``knots_s`` / ``knots_t``) for a knot vector that
         is not clamped cubic, before the shapes are checked (:class:`GeometryError`).
         """
-        su = to_knot_vector(knots_u, name="knots_u")
-        sv = to_knot_vector(knots_v, name="knots_v")
-        for name, knots in (("knots_u", su), ("knots_v", sv)):
+        su = to_knot_vector(knots_s, name="knots_s")
+        sv = to_knot_vector(knots_t, name="knots_t")
+        for name, knots in (("knots_s", su), ("knots_t", sv)):
             problems = knot_vector_defects(knots, name=name)
             if problems:
                 raise KnotError("; ".join(problems))

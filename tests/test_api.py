@@ -1,5 +1,5 @@
-"""Results are immutable values: == by value, hash consistent with it, arrays read-only
-(issue 13, small surprises)."""
+"""The public API holds no surprises (issue 13): results are immutable values (== by value,
+hash consistent with it, arrays read-only), one meaning per name, s/t everywhere."""
 
 import copy
 import pickle
@@ -105,3 +105,19 @@ def test_one_meaning_per_anchors_name():
     with pytest.warns(DeprecationWarning, match="anchor_indices"):
         old = mesh.anchors
     assert old is idx
+
+
+def test_from_bspline_says_s_and_t():
+    knots = [0, 0, 0, 0, 1, 2, 2, 2, 2]
+    cp = np.random.default_rng(0).random((5, 5, 3))
+    a = tsplines.TSpline.from_bspline(knots_s=knots, knots_t=knots, control_points=cp)
+    with pytest.warns(DeprecationWarning) as got:
+        b = tsplines.TSpline.from_bspline(knots_u=knots, knots_v=knots, control_points=cp)
+    assert sorted(str(w.message) for w in got) == [
+        "from_bspline: the keyword knots_u is renamed knots_s",
+        "from_bspline: the keyword knots_v is renamed knots_t"]
+    assert a == b
+    with pytest.raises(tsplines.ParameterError, match="knots_s or knots_u"):
+        tsplines.TSpline.from_bspline(knots, knots_t=knots, knots_u=knots, control_points=cp)
+    with pytest.raises(tsplines.KnotError, match="knots_t is not clamped"):
+        tsplines.TSpline.from_bspline(knots, [0, 1, 1, 1, 1, 2, 2, 2, 2], cp)
