@@ -121,3 +121,13 @@ def test_from_bspline_says_s_and_t():
         tsplines.TSpline.from_bspline(knots, knots_t=knots, knots_u=knots, control_points=cp)
     with pytest.raises(tsplines.KnotError, match="knots_t is not clamped"):
         tsplines.TSpline.from_bspline(knots, [0, 1, 1, 1, 1, 2, 2, 2, 2], cp)
+
+
+def test_the_simplification_module_is_not_shadowed():
+    """``tsplines.simplify`` is the function; its module is ``tsplines.simplification``."""
+    import importlib
+    module = importlib.import_module("tsplines.simplification")
+    assert tsplines.simplify is module.simplify and callable(tsplines.simplify)
+    assert tsplines.Simplification is module.Simplification
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("tsplines.simplify")

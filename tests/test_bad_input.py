@@ -525,7 +525,7 @@ class TestTolerance:
         import inspect
         import sys
         from tsplines import removal
-        simplify_module = sys.modules["tsplines.simplify"]  # the module, not the function
+        simplify_module = sys.modules["tsplines.simplification"]
         assert simplify_module._check_tol is removal._check_tol
         assert "_check_tol(tol)" in inspect.getsource(simplify_module.simplify)
 

@@ -25,7 +25,7 @@ import tsplines
 from reference import reference_surface
 from tsplines.refinement import insert, insert_knot_line
 from tsplines.removal import remove, remove_many
-from tsplines.simplify import simplify
+from tsplines.simplification import simplify
 from tsplines.testing import (random_bspline, random_insertion_case, random_tspline,
                               sample_params)
 

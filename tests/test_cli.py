@@ -873,7 +873,7 @@ def test_internal_error_is_one_line(capsys, monkeypatch, tmp_path, refined):
 
 def test_interrupt_writes_nothing(capsys, monkeypatch, tmp_path, line5):
     import sys
-    simplify_module = sys.modules["tsplines.simplify"]  # the module, not tsplines.simplify()
+    simplify_module = sys.modules["tsplines.simplification"]
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

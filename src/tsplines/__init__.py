@@ -15,7 +15,7 @@ from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, re
                       remove_many)
 from .deviation import DeviationBound, deviation_bound
 from .knot_lines import remove_knot_line
-from .simplify import Progress, Round, Simplification, simplify  # noqa: E402  (rebinds the name)
+from .simplification import Progress, Round, Simplification, simplify
 from .errors import FitError
 from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
 

@@ -118,7 +118,7 @@ def _removal_job(*, insertions: int = 12, seed: int = 3) -> bool:
 
     from .refinement import insert
     from .removal import remove
-    from .simplify import simplify
+    from .simplification import simplify
     from .io import example
 
     original = example("tensor_grid")

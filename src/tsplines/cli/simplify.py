@@ -14,7 +14,7 @@ from ._common import (JSON_OUT, PICTURES, Staging, anchor_json, check_output,
 
 
 class ProgressBar:
-    """A rich progress bar on stderr fed by :class:`tsplines.simplify.Progress` reports.
+    """A rich progress bar on stderr fed by :class:`tsplines.Progress` reports.
 
     The total is not known in advance: it is estimated as checks done plus checks queued.
     """
@@ -103,7 +103,7 @@ Examples:
 @json_option
 def command(file, tol, strategy, output, keep_as, plot_path, plot_space, quiet,
             show_progress, in_place, force, as_json):
-    from ..simplify import simplify
+    from ..simplification import simplify
     output = resolve_output(output, in_place, file)
     check_output(output, extensions=JSON_OUT, inputs=[file], force=force, in_place=in_place)
     if plot_path is not None:
