@@ -19,7 +19,7 @@ import tsplines
 from removal_cases import single_blas_thread
 import removal_cases as rc
 from reference import reference_surface
-from tsplines.blending import reverse_1d
+from tsplines.blending import NoIdentity, reverse_1d
 from tsplines.refinement import insert, insert_knot_line, refinement_matrix
 from tsplines.removal import TOPOLOGIES, candidate_meshes, remove, removal_candidates
 from tsplines.testing import (max_relative_deviation, random_bspline, random_tspline,
@@ -276,12 +276,29 @@ def test_a_reverse_transformation_without_identity_refuses_the_removal(monkeypat
     before = surf.control_points.copy()
 
     def no_identity(*args):
-        raise ValueError("reverse_1d: ... leaves no identity: four equal knots")
+        raise NoIdentity("reverse_1d: ... leaves no identity: four equal knots")
     monkeypatch.setattr(removal_module, "reverse_1d", no_identity)
     res = remove(surf, rc.FIG4_PR, topology="drop-stem")
     assert not res.removable and res.surface is None
     assert "cannot lose a knot" in res.reason and "four equal knots" in res.reason
     np.testing.assert_array_equal(surf.control_points, before)
+
+
+def test_an_error_inside_a_reverse_transformation_is_a_failure_not_a_verdict(monkeypatch):
+    """Only the missing identity is a verdict ("not removable"); any other error of
+    reverse_1d (a broken contract: a bug) propagates as InternalError."""
+    import tsplines.removal as removal_module
+    with_pr, without_pr = rc.fig4_meshes()
+    n = len(without_pr.anchor_indices)
+    base = tsplines.TSpline(without_pr, np.random.default_rng(4).normal(size=(n, 3)))
+    surf = insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
+    assert remove(surf, rc.FIG4_PR, topology="drop-stem").removable  # it needs reverse_1d
+
+    def broken(*args):
+        raise ValueError("reverse_1d: the new knot must lie left of the support")
+    monkeypatch.setattr(removal_module, "reverse_1d", broken)
+    with pytest.raises(tsplines.InternalError, match="reverse transformation.*left of the support"):
+        remove(surf, rc.FIG4_PR, topology="drop-stem")
 
 
 def test_fig4_not_redundant():

@@ -47,6 +47,12 @@ def refine_1d(knots: Sequence[Fraction], q: Quint, k: int) -> list[tuple[Fractio
     return out
 
 
+class NoIdentity(ValueError):
+    """:func:`reverse_1d` has no identity for these knots (four equal knots with the new
+    one): a genuine outcome a caller may turn into a verdict, unlike a misuse of the
+    arguments (a plain ``ValueError``)."""
+
+
 def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[tuple[Fraction, Quint]]:
     """Reverse transformation (paper eqs. 5-8, docs/theory.md section 5).
 
@@ -55,10 +61,11 @@ def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[t
     Returns ``[(c, first), (d, second)]``: the first quintuple lacks the dropped knot,
     the second is centred one knot closer to it; zero coefficients dropped.
 
-    Raises ``ValueError`` when the identity does not exist: the dropped knot is one of
+    Raises :class:`NoIdentity` when the identity does not exist: the dropped knot is one of
     four equal knots of the support (with the new one), where ``N[q]`` jumps and no
     functions without that knot can sum to it. A valid T-mesh never asks for this (an
-    interior knot has multiplicity at most 3, the clamped ends are frame lines).
+    interior knot has multiplicity at most 3, the clamped ends are frame lines). Raises
+    ``ValueError`` for arguments outside the contract (a wrong side or position).
     """
     s0, s1, s2, s3, s4 = (knots[x] for x in q)
     av = knots[a]
@@ -85,7 +92,7 @@ def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[t
         raise ValueError("reverse_1d: only a non-centre knot (position 0, 1, 3, 4) can be dropped")
     dens = {0: (s3 - av,), 1: (s4 - s1, s3 - av), 3: (s3 - s0, s1 - av), 4: (s1 - av,)}[drop]
     if any(d == 0 for d in dens):
-        raise ValueError(f"reverse_1d: dropping knot {drop} of {(s0, s1, s2, s3, s4)} "
+        raise NoIdentity(f"reverse_1d: dropping knot {drop} of {(s0, s1, s2, s3, s4)} "
                          f"(new knot {av}) leaves no identity: four equal knots")
     return [(c, k) for c, k in pairs if c != 0]
 

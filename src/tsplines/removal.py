@@ -47,7 +47,7 @@ from typing import Callable
 
 import numpy as np
 
-from .blending import Key, reverse_1d
+from .blending import Key, NoIdentity, reverse_1d
 from .errors import InternalError, RemovalError
 from .exactness import judge, judge_many
 from .extraction import build_extraction
@@ -472,8 +472,11 @@ class _Remover(_Refiner):
                     knots = self.S if axis == 0 else self.T
                     try:
                         pairs = reverse_1d(knots, q, pos, beyond[0])
-                    except ValueError as exc:  # a clamped end's four equal knots
+                    except NoIdentity as exc:  # a clamped end's four equal knots
                         raise _NoIdentity(str(exc)) from None
+                    except ValueError as exc:  # a bug here, not a verdict on the point
+                        raise InternalError(f"reverse transformation of {key} (axis {axis}, "
+                                            f"knot {pos}): {exc}") from exc
                     coef = self.terms.pop(key)
                     for factor, nq in pairs:
                         self.terms.add((nq, ti) if axis == 0 else (si, nq), coef, factor)
