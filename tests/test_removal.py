@@ -414,26 +414,22 @@ def _insert_then_remove(surface, source, limit=None, rng=None):
         pts = [pts[k] for k in sorted(rng.choice(len(pts), limit, replace=False))]
     out = []
     for s, t in pts:
-        try:
-            ins = insert(surface, s, t)
-        except tsplines.InternalError:
-            outcome = "insertion-internal-error"
+        ins = insert(surface, s, t)  # on an edge, not a vertex: it must succeed
+        if ins.added:
+            continue  # not a single-anchor insertion
+        (a,) = ins.inserted
+        res = safe_remove(ins.surface, a)
+        if isinstance(res, Exception):
+            outcome = "removal-internal-error"
+        elif not res.removable:
+            outcome = "not-removable"
+        elif res.surface.tmesh != surface.tmesh:
+            outcome = "other-mesh"
+        elif not same_surface(res.surface, surface):
+            outcome = "other-points"
         else:
-            if ins.added:
-                continue  # not a single-anchor insertion
-            (a,) = ins.inserted
-            res = safe_remove(ins.surface, a)
-            if isinstance(res, Exception):
-                outcome = "removal-internal-error"
-            elif not res.removable:
-                outcome = "not-removable"
-            elif res.surface.tmesh != surface.tmesh:
-                outcome = "other-mesh"
-            elif not same_surface(res.surface, surface):
-                outcome = "other-points"
-            else:
-                check_exact(ins.surface, res)
-                outcome = "ok"
+            check_exact(ins.surface, res)
+            outcome = "ok"
         INSERT_REMOVE_STATS.append((source, s, t, outcome))
         out.append(outcome)
     return out
@@ -449,7 +445,7 @@ def _pre_insert(surface, rng, count):
         t = F(int(rng.integers(1, 128)), 128)
         try:
             surface = insert(surface, *((s, t) if rng.random() < 0.5 else (t, s))).surface
-        except (tsplines.RefinementError, tsplines.InternalError):
+        except tsplines.RefinementError:
             pass
     return surface
 
@@ -463,8 +459,8 @@ def test_insert_then_remove_gives_back_the_original(seed, kind, rational, pre):
     rng = np.random.default_rng(seed)
     surface = _pre_insert(_random_surface(seed, kind, rational), rng, pre)
     outcomes = _insert_then_remove(surface, (seed, kind, rational, pre), limit=12, rng=rng)
-    # measured: every removal succeeds (the only failures seen are in insertion itself)
-    assert all(o in ("ok", "insertion-internal-error") for o in outcomes), outcomes
+    # measured: every insertion and every removal succeeds
+    assert all(o == "ok" for o in outcomes), outcomes
 
 
 # the frozen sweep; MEASURED_SWEEP is what it gave (docs/removal.md)
@@ -481,7 +477,7 @@ def test_insert_then_remove_statistics():
     got = Counter(o for *_, o in INSERT_REMOVE_STATS[before:])
     assert got == MEASURED_SWEEP, got
     # the hypothesis run (when it ran first) shows the same: no removal failure
-    assert not [r for r in INSERT_REMOVE_STATS if r[-1] not in ("ok", "insertion-internal-error")]
+    assert not [r for r in INSERT_REMOVE_STATS if r[-1] != "ok"]
 
 
 MEASURED_SWEEP = Counter({"ok": 183})  # 183 single-anchor cases, no failure
@@ -723,7 +719,7 @@ def _oracle_cases():
                 s, t = pts[int(rng.integers(len(pts)))]
             try:
                 ins = insert(cur, s, t)
-            except (tsplines.RefinementError, tsplines.InternalError):
+            except tsplines.RefinementError:
                 continue
             cur, new = ins.surface, [a.knots for a in ins.inserted + ins.added] + new
         if cur is not surf:
