@@ -13,7 +13,7 @@ Two kinds of anchors, timed separately:
   Reported for the public ``remove`` -- the decision; the result's new surface is built
   on first access of ``Removal.surface`` -- then for ``remove`` followed by that access
   (the decision plus the new surface: copies of every control point and mesh table, O(n)
-  block copies), and for ``_remove_one(..., compact=False)`` plus the access, what
+  block copies), and for ``remove_one(..., compact=False)`` plus the access, what
   ``simplify`` does per accepted removal.
 * ``kept``: a random original interior anchor of the mesh without insertions (the
   control points are random, so the residue is not zero and the decision is "not
@@ -45,7 +45,7 @@ from _util import add_common_options, begin, emit, fmt_s, print_json  # noqa: E4
 from bench_insert import Case, fit_exponent, print_profile, profile_table, timed  # noqa: E402
 
 from tsplines import TMesh, TSpline, insert, remove  # noqa: E402
-from tsplines.removal import _remove_one  # noqa: E402
+from tsplines.removal import remove_one  # noqa: E402
 
 SIDES = (11, 34, 107, 338)
 QUICK_SIDES = (11, 34)
@@ -97,8 +97,8 @@ def run_kind(case: Case, kind: str, surf: TSpline, anchors, calls: int, fresh: i
     variants = {"remove": lambda p: remove(surf, p)}
     if kind == "removable":
         variants["remove + .surface"] = lambda p: built(remove(surf, p))
-        variants["_remove_one(compact=False) + .surface"] = \
-            lambda p: built(_remove_one(surf, p, None, compact=False))
+        variants["remove_one(compact=False) + .surface"] = \
+            lambda p: built(remove_one(surf, p, None, compact=False))
     times = {v: [] for v in variants}
     verdict = {v: [] for v in variants}
     added = []
@@ -169,7 +169,7 @@ def report(rows) -> dict:
     print("|---|---|---:|---:|---:|---|---|")
     for kind, call, key in (("removable", "remove", "median_s"),
                             ("removable", "remove + .surface", "median_s"),
-                            ("removable", "_remove_one(compact=False) + .surface", "median_s"),
+                            ("removable", "remove_one(compact=False) + .surface", "median_s"),
                             ("kept", "remove", "median_s"),
                             ("kept", "remove", "fixed_point_median_s")):
         rs = sorted((r for r in rows if r["kind"] == kind and r["call"] == call

@@ -131,3 +131,45 @@ def test_the_simplification_module_is_not_shadowed():
     assert tsplines.Simplification is module.Simplification
     with pytest.raises(ModuleNotFoundError):
         importlib.import_module("tsplines.simplify")
+
+
+def _private_imports():
+    """``(module file, line, name)`` of every ``from X import _name`` in the package where
+    ``_name`` is not a submodule of X (a package may import its own private modules)."""
+    import ast
+    import pathlib
+    root = pathlib.Path(tsplines.__file__).parent
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root.parent)
+        package = list(rel.parent.parts)
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if not isinstance(node, ast.ImportFrom) or node.module == "__future__":
+                continue
+            base = package[:len(package) - node.level + 1] if node.level else []
+            target = root.parent.joinpath(*base, *(node.module or "").split("."))
+            for alias in node.names:
+                if not alias.name.startswith("_") or alias.name.endswith("__"):
+                    continue
+                if (target / f"{alias.name}.py").exists() or (target / alias.name).is_dir():
+                    continue  # a private submodule of the importing package
+                found.append((str(rel), node.lineno, alias.name))
+    return found
+
+
+def test_no_module_imports_another_modules_private_names():
+    """Modules talk through named (internal) interfaces, e.g. simplification through the
+    removal steps listed in removal's docstring, never through ``_private`` names."""
+    assert _private_imports() == []
+
+
+def test_the_private_import_check_can_fail(tmp_path, monkeypatch):
+    """The check above sees a private import (an AST walk, not a text search)."""
+    import pathlib
+    pkg = tmp_path / "tsplines"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from .b import (public,\n    _hidden)\nfrom . import _sub\n")
+    (pkg / "_sub.py").write_text("")
+    monkeypatch.setattr(tsplines, "__file__", str(pkg / "__init__.py"))
+    assert _private_imports() == [(str(pathlib.Path("tsplines", "a.py")), 1, "_hidden")]

@@ -521,13 +521,13 @@ class TestTolerance:
         assert res.removable or tol == 0  # (tol = 0 refuses a round-off bound > 0)
 
     def test_one_validator(self):
-        """simplify and remove share removal._check_tol (one place for the rule)."""
+        """simplify and remove share removal.check_tolerance (one place for the rule)."""
         import inspect
         import sys
         from tsplines import removal
         simplify_module = sys.modules["tsplines.simplification"]
-        assert simplify_module._check_tol is removal._check_tol
-        assert "_check_tol(tol)" in inspect.getsource(simplify_module.simplify)
+        assert simplify_module.check_tolerance is removal.check_tolerance
+        assert "check_tolerance(tol)" in inspect.getsource(simplify_module.simplify)
 
 
 class TestRead:

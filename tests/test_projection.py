@@ -42,7 +42,7 @@ def _refined_bspline() -> TSpline:
 
 
 def _skeleton_edit(surface: TSpline):
-    """The workspace of ``_remove_partial_lines``'s edit and the anchors it takes away."""
+    """The workspace of ``remove_partial_lines``'s edit and the anchors it takes away."""
     base_ws, ws = removal._skeleton_edit(surface.tmesh)
     return ws, removal._lost_anchors(ws, base_ws)
 

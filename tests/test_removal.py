@@ -225,8 +225,8 @@ def test_fig4_reverse_transform_matches_new_mesh_and_residue():
 
 
 def ws_flags(mesh, p):
-    from tsplines.tmesh import _POPCOUNT
-    return int(_POPCOUNT[Workspace(mesh).flags(*p)])
+    from tsplines.tmesh import POPCOUNT
+    return int(POPCOUNT[Workspace(mesh).flags(*p)])
 
 
 @pytest.mark.parametrize("rational", [False, True])

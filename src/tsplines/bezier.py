@@ -51,7 +51,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .bspline import refine
 from .errors import DomainError, GeometryError, InternalError, TMeshError
-from .tmesh import TMesh, _units
+from .tmesh import TMesh, unit_edges
 
 __all__ = [
     "BezierElement", "BezierExtraction", "bernstein", "bezier_extraction", "extended_tmesh",
@@ -336,7 +336,7 @@ def _faces(mesh: TMesh) -> np.ndarray:
     m, n = mesh.M, mesh.N
     vpres = np.zeros((m + 1, n), dtype=bool)  # vertical unit edge (i, j)..(i, j+1)
     hpres = np.zeros((n + 1, m), dtype=bool)  # horizontal unit edge (i, j)..(i+1, j)
-    vu, hu = _units(mesh.vertical), _units(mesh.horizontal)
+    vu, hu = unit_edges(mesh.vertical), unit_edges(mesh.horizontal)
     vpres[vu[:, 0], vu[:, 1]] = True
     hpres[hu[:, 0], hu[:, 1]] = True
     cell = np.arange(m * n).reshape(m, n)  # cell (a, b) = [a, a+1] x [b, b+1]

@@ -18,6 +18,9 @@ control point is the old one, shared with the input surface rather than copied (
 mesh and surface are derived in time independent of the mesh size,
 :mod:`tsplines.tables`). All coefficients are exact fractions, applied to the float
 homogeneous control points at the end.
+
+Internal interface: :class:`Refiner`, the refinement loop's state, which removal's fixed
+point extends (:mod:`tsplines.removal`); not public API.
 """
 
 from __future__ import annotations
@@ -81,7 +84,7 @@ class Insertion:
 
 
 # ---------------------------------------------------------------------- the loop
-class _Refiner:
+class Refiner:
     """Local refinement state on a workspace (shared with removal)."""
 
     def __init__(self, ws: Workspace):
@@ -518,7 +521,7 @@ def insert_knot_line(surface: TSpline, *, s=None, t=None) -> Insertion:
 
 
 def _finish(surface: TSpline, base: TMesh, ws: Workspace, requested) -> Insertion:
-    ref = _Refiner(ws)
+    ref = Refiner(ws)
     ref.activate(ws.modified_points)
     topological = set(ws.modified_points)
     ref.settle()
@@ -573,7 +576,7 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     for k in range(len(si)):
         key = (tuple(smap[x] for x in si[k].tolist()), tuple(tmap[x] for x in ti[k].tolist()))
         terms.add(key, {k: Fraction(1)})
-    ref = _Refiner.__new__(_Refiner)
+    ref = Refiner.__new__(Refiner)
     ref.ws, ref.base, ref.S, ref.T = ws, nm, nm.s_knots, nm.t_knots
     ref.terms, ref.active, ref.steps = terms, set(range(len(si))), 0
     ref.tables = ws._tables

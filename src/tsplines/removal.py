@@ -35,6 +35,15 @@ control points, as the weights are positive), ``max B_k <= 1``, and ``min w_old`
 bounded below by the smallest Bernstein coefficient of the old denominator over the
 residues' support. Taking the terms about their own centres keeps the bound the same
 wherever the model sits (docs/theory.md section 11).
+
+Internal interface (names without an underscore but not public API, not in
+``tsplines.__all__``): the steps :mod:`tsplines.simplification` composes --
+:func:`remove_one`, :func:`remove_edit`, :func:`remove_units`, :func:`remove_lines`,
+:func:`remove_partial_lines`, :func:`repaired_unit_edits`, :func:`segment_removals`,
+:func:`partial_line_levels`, :func:`edit_key`, :func:`bound_parts`, :func:`check_as_input`,
+:func:`check_tolerance` and :data:`PROJECT_MAX` -- and, for :mod:`tsplines.knot_lines`,
+:func:`remove_index_line`, :func:`residues_are_roundoff`. No other module uses this
+module's underscore names.
 """
 
 from __future__ import annotations
@@ -52,10 +61,10 @@ from .errors import InternalError, RemovalError
 from .exactness import judge, judge_many
 from .extraction import build_extraction
 from .projection import project_edit
-from .refinement import _Refiner
+from .refinement import Refiner
 from .surface import Anchor, TSpline
 from . import validation
-from .tmesh import DOWN, LEFT, RIGHT, TMesh, UP, _L_CORNERS, _POPCOUNT
+from .tmesh import DOWN, LEFT, RIGHT, TMesh, UP, L_CORNERS, POPCOUNT
 from .values import frozen_array, value_semantics
 from .workspace import Workspace
 
@@ -331,18 +340,18 @@ def _topology_defect(ws: Workspace, base_ws: Workspace, gone) -> str | None:
     corners = {(0, 0), (m, 0), (0, n), (m, n)}
     for p in sorted(ws.modified_points):
         f = ws.flags(*p)
-        if _POPCOUNT[f] == 1:
+        if POPCOUNT[f] == 1:
             return f"the edit leaves a dangling edge at {p}"
         if p in gone:
             continue
-        if f in _L_CORNERS and p not in corners:
+        if f in L_CORNERS and p not in corners:
             return f"the edit leaves an L-shaped corner at {p}"
         was, now = base_ws.is_anchor(*p), ws.is_anchor(*p)
         if was and not now:
             return f"the edit would also remove the anchor {p}"
         if now and not was:
             return f"the edit would create a new anchor at {p}"
-        if _POPCOUNT[f] == 3:
+        if POPCOUNT[f] == 3:
             missing = 15 & ~f
             if (missing, p[0]) in ((LEFT, 3), (RIGHT, m - 3), (RIGHT, 2), (LEFT, m - 2)) or \
                     (missing, p[1]) in ((DOWN, 3), (UP, n - 3), (UP, 2), (DOWN, n - 2)):
@@ -351,9 +360,9 @@ def _topology_defect(ws: Workspace, base_ws: Workspace, gone) -> str | None:
 
 
 def _kind_candidates(flags: int) -> tuple[str, ...]:
-    if _POPCOUNT[flags] == 4:
+    if POPCOUNT[flags] == 4:
         return ("drop-horizontal", "drop-vertical")
-    if _POPCOUNT[flags] == 3:
+    if POPCOUNT[flags] == 3:
         return ("drop-stem", "drop-through")
     return ()
 
@@ -416,7 +425,7 @@ def _check_removable_anchor(mesh: TMesh, r) -> None:
                            "cannot be removed")
 
 
-def _check_tol(tol, *, name: str = "tol") -> float | None:
+def check_tolerance(tol, *, name: str = "tol") -> float | None:
     """A removal tolerance (``remove``, ``remove_many``, ``simplify``): ``None`` or a real,
     finite number >= 0, as a float (:func:`tsplines.validation.check_tolerance`)."""
     return validation.check_tolerance(tol, error=RemovalError, name=name)
@@ -427,7 +436,7 @@ class _NoIdentity(Exception):
     """A reverse transformation has no identity (the term cannot lose the knot)."""
 
 
-class _Remover(_Refiner):
+class _Remover(Refiner):
     """Refinement state plus residue handling and reverse transformations."""
 
     def __init__(self, ws: Workspace, base_ws: Workspace):
@@ -568,7 +577,7 @@ def _remove_with(surface: TSpline, r, name: str, tol: float | None, cands, *,
         base_ws, ws, gone, stubs = _topology_edit(surface.tmesh, r, name, drop_stubs=drop)
         # a cascaded group gets the exact local projection as the fallback, as the
         # groups of simplify do (the fixed point misses some exact group removals)
-        fallback = completion or (_PROJECT_MAX if tol is None and
+        fallback = completion or (PROJECT_MAX if tol is None and
                                   len(gone) > len(_gone(surface.tmesh, r)) else 0)
         res = _finish_removal(surface, ws, base_ws, gone, name, tol, cands, compact, fallback)
         if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
@@ -589,7 +598,7 @@ def _not_as(res: Removal) -> Removal:
                    res.removed)
 
 
-def _check_as_input(surface: TSpline, keep_as) -> bool:
+def check_as_input(surface: TSpline, keep_as) -> bool:
     if not isinstance(keep_as, (bool, np.bool_)):
         raise RemovalError(f"keep_analysis_suitable must be True or False, got {keep_as!r}")
     if keep_as and not surface.tmesh.is_analysis_suitable():
@@ -711,7 +720,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                    parts)
 
 
-_PROJECT_MAX = 48  # unknown control points in one local projection (groups of simplify)
+PROJECT_MAX = 48  # unknown control points in one local projection (groups of simplify)
 
 
 def _project(surface: TSpline, ws: Workspace, gone, name, removed, compact,
@@ -823,12 +832,12 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
         bool, or ``keep_analysis_suitable=True`` on a non-AS input.
     """
     r = _resolve(surface, anchor)
-    tol_v = _check_tol(tol)
-    keep_as = _check_as_input(surface, keep_analysis_suitable)
-    return _remove_one(surface, r, tol_v, topology, keep_as=keep_as)
+    tol_v = check_tolerance(tol)
+    keep_as = check_as_input(surface, keep_analysis_suitable)
+    return remove_one(surface, r, tol_v, topology, keep_as=keep_as)
 
 
-def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = True,
+def remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = True,
                 completion: int = 0, keep_as: bool = False, cascade: bool = True) -> Removal:
     flags = Workspace(surface.tmesh).flags(*r)
     kinds = _candidates_for(surface.tmesh, r, flags)
@@ -876,7 +885,7 @@ def line_piece_groups(mesh: TMesh, r) -> list[tuple[str, int, int, int, tuple]]:
     ws = Workspace(mesh)
     f = ws.flags(*r)
     axes = (0, 1)
-    if _POPCOUNT[f] == 3:  # the stem's line: the axis whose pair of edges is incomplete
+    if POPCOUNT[f] == 3:  # the stem's line: the axis whose pair of edges is incomplete
         axes = (0,) if f & (LEFT | RIGHT) != (LEFT | RIGHT) else (1,)
     out = []
     for axis in axes:
@@ -921,7 +930,7 @@ def _remove_line_piece(surface: TSpline, r, tol_v, cands=(), *, compact: bool = 
                 continue  # no valid edit takes exactly these: the short crossing pieces too
             res = _finish_removal(surface, edit[1], edit[0], gone,
                                   name + (" with crossing pieces" if extra else ""),
-                                  tol_v, cands, compact, completion or _PROJECT_MAX)
+                                  tol_v, cands, compact, completion or PROJECT_MAX)
             if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
                 res = _not_as(res)
             if res.removable:
@@ -988,7 +997,7 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
 
     Returns a :class:`Removal` whose ``removed`` lists every removed anchor.
     """
-    tol_v = _check_tol(tol)
+    tol_v = check_tolerance(tol)
     rs = []
     for a in anchors:
         r = _resolve(surface, a)
@@ -996,7 +1005,7 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
             rs.append(r)
     if not rs:
         raise RemovalError("remove_many needs at least one anchor")
-    keep_as = _check_as_input(surface, keep_analysis_suitable)
+    keep_as = check_as_input(surface, keep_analysis_suitable)
     from .knot_lines import line_of_anchors, remove_line_at  # (it imports this module)
     line = line_of_anchors(surface.tmesh, rs)
     if line is not None:  # all anchors of a complete line: the knot-line removal
@@ -1007,7 +1016,7 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
     mesh = surface.tmesh
     gone = tuple(sorted({g for r in rs for g in _gone(mesh, r)}))
     first = None
-    completion = _PROJECT_MAX if tol_v is None and len(gone) > 1 else 0
+    completion = PROJECT_MAX if tol_v is None and len(gone) > 1 else 0
     for base_ws, ws in _link_edits(mesh, gone):
         res = _finish_removal(surface, ws, base_ws, gone, "edges", tol_v, (), True, completion)
         if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
@@ -1110,7 +1119,7 @@ def _link_edits(mesh: TMesh, gone):
         variants = (stubbed, plain) if _drop_bare_stubs(stubbed, base_ws) else (plain,)
         for ws in variants:  # the given anchors decide whether a bare stub goes
             _drop_frame_stubs(ws)
-            k = _edit_key(ws)
+            k = edit_key(ws)
             if k in seen:
                 continue
             seen.add(k)
@@ -1215,7 +1224,7 @@ def segment_removals(surface: TSpline, anchor, *, reach: int = 4):
     return [c[1:] for c in out]
 
 
-def _remove_units(surface: TSpline, axis: int, line: int, a: int, b: int, tol_v, *,
+def remove_units(surface: TSpline, axis: int, line: int, a: int, b: int, tol_v, *,
                   compact: bool = True, completion: int = 0) -> Removal:
     """Remove the edge units of a row (axis 0) or column (axis 1) between ``a`` and ``b``;
     every anchor this takes off the mesh is removed (simultaneous removal)."""
@@ -1254,7 +1263,7 @@ def _skeleton_edit(mesh: TMesh) -> tuple[Workspace, Workspace]:
     return base_ws, ws
 
 
-def _remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
+def remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
                           completion: int = 0) -> Removal:
     """Simultaneous removal of every anchor that is not on two complete index lines.
 
@@ -1282,9 +1291,9 @@ def _edit_defects(ws: Workspace):
     corners = {(0, 0), (m, 0), (0, n), (m, n)}
     for p in sorted(ws.modified_points):
         f = ws.flags(*p)
-        if _POPCOUNT[f] == 1:
+        if POPCOUNT[f] == 1:
             return p, (f,)
-        if f in _L_CORNERS and p not in corners:
+        if f in L_CORNERS and p not in corners:
             return p, tuple(d for d in (LEFT, RIGHT, DOWN, UP) if f & d)
     return None
 
@@ -1321,7 +1330,7 @@ def _repairs(ws: Workspace, *, max_edits: int = 6, max_nodes: int = 24):
         stack.extend(reversed(branches))
 
 
-def _edit_key(ws: Workspace) -> tuple:
+def edit_key(ws: Workspace) -> tuple:
     """The edited lines of ``ws`` as a hashable key (the same key: the same edit)."""
     return (tuple((j, tuple(map(tuple, ws.row(j)))) for j in sorted(ws.mod_rows)),
             tuple((i, tuple(map(tuple, ws.col(i)))) for i in sorted(ws.mod_cols)))
@@ -1343,7 +1352,7 @@ def _lost_anchors(ws: Workspace, base_ws: Workspace) -> tuple[tuple[int, int], .
                         if base_ws.is_anchor(*p) and not ws.is_anchor(*p)))
 
 
-def _repaired_unit_edits(surface: TSpline, axis: int, line: int, a: int, b: int, **kw):
+def repaired_unit_edits(surface: TSpline, axis: int, line: int, a: int, b: int, **kw):
     """The valid edits that remove the edge units of row/column ``line`` between ``a``
     and ``b`` and retract what this leaves dangling (:func:`_repairs`); yields
     ``(ws, gone, name)`` with ``gone`` the anchors the edit takes off the mesh."""
@@ -1362,7 +1371,7 @@ def _repaired_unit_edits(surface: TSpline, axis: int, line: int, a: int, b: int,
         yield done, base_ws, gone, name
 
 
-def _remove_edit(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name, tol_v, *,
+def remove_edit(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name, tol_v, *,
                  compact: bool = True, completion: int = 0) -> Removal:
     """Remove ``gone`` by the edited topology ``ws`` (validated, then the paper's fixed
     point; with ``completion`` the local projection as the fallback)."""
@@ -1413,7 +1422,7 @@ def _take_lines_away(ws: Workspace, lines) -> None:
     _drop_frame_stubs(ws)
 
 
-def _remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
+def remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
                   completion: int = 0, max_nodes: int = 64) -> Removal:
     """Take away every edge of the given index lines (``(axis, line)``, axis 0: a row),
     retract the edges this leaves dangling (:func:`_repairs`, the first valid result),
@@ -1468,11 +1477,6 @@ def residues_are_roundoff(terms, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     judged = [_judge_term(t, h) for t in terms]
     return (np.array([j.zero for j in judged], dtype=bool),
             np.array([j.undecidable for j in judged], dtype=bool))
-
-
-def check_tolerance(tol) -> float | None:
-    """``tol`` of the removal functions as a float (or None); RemovalError when invalid."""
-    return _check_tol(tol)
 
 
 def remove_index_line(surface: TSpline, axis: int, line: int, tol_v: float | None, *,

@@ -70,12 +70,13 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from .errors import RemovalError
-from .removal import (_PROJECT_MAX, Removal, _check_as_input, _check_tol, bound_parts, _edit_key, _remove_edit, _remove_one,
-                      _remove_lines, _remove_partial_lines, _remove_units, _repaired_unit_edits,
-                      partial_line_levels, segment_removals)
+# the removal steps simplification composes: removal's internal interface (its docstring)
+from .removal import (PROJECT_MAX, Removal, bound_parts, check_as_input, check_tolerance,
+                      edit_key, partial_line_levels, remove_edit, remove_lines, remove_one,
+                      remove_partial_lines, remove_units, repaired_unit_edits, segment_removals)
 from .surface import Anchor, TSpline
 from .testing import sample_params
-from .tmesh import _POPCOUNT
+from .tmesh import POPCOUNT
 from .workspace import Workspace
 
 STRATEGIES = ("worklist", "sweep")
@@ -198,10 +199,10 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     -------
     Simplification
     """
-    tol_v = _check_tol(tol)
+    tol_v = check_tolerance(tol)
     if strategy not in STRATEGIES:
         raise RemovalError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
-    keep_as = _check_as_input(surface, keep_analysis_suitable)
+    keep_as = check_as_input(surface, keep_analysis_suitable)
     if tol_v:  # tolerance mode: exact first, then approximately (_simplify_within)
         return _simplify_within(surface, tol_v, strategy, progress, keep_as)
     state = _State(surface, tol_v, progress, keep_as)
@@ -272,7 +273,7 @@ class _State:
         # single removals without the cascade of remove(): simplify's own groups take
         # the pieces away (the cascade there would also remove original points that
         # are redundant only together, a change of simplify's results left to decide)
-        res = _remove_one(self.surface, r, self._tol_left(), compact=False,
+        res = remove_one(self.surface, r, self._tol_left(), compact=False,
                           keep_as=self.keep_as, cascade=False)
         return res if self._accept(res) else None
 
@@ -309,7 +310,7 @@ class _State:
                 if len(on) == 1 and on[0, 1] == 0 and on[0, 2] == other:
                     self._checked += 1
                     # the column (axis 0) is a vertical line: remove_units works on columns
-                    res = _remove_units(self.surface, 1 - axis, k, 0, other, self._tol_left(),
+                    res = remove_units(self.surface, 1 - axis, k, 0, other, self._tol_left(),
                                         compact=False)
                     self._report(0)
                     if self._accept(res):
@@ -319,15 +320,15 @@ class _State:
     def _group(self, r, tried: set) -> bool:
         """Try the segment groups through ``r`` (shortest first), each with the edges it
         leaves dangling retracted; take the first acceptable one."""
-        completion = _PROJECT_MAX if self.tol is None else 0
+        completion = PROJECT_MAX if self.tol is None else 0
         for axis, line, a, b in segment_removals(self.surface, r, reach=2):
-            for ws, base_ws, gone, name in _repaired_unit_edits(self.surface, axis, line, a, b):
-                key = _edit_key(ws)
+            for ws, base_ws, gone, name in repaired_unit_edits(self.surface, axis, line, a, b):
+                key = edit_key(ws)
                 if key in tried:
                     continue
                 tried.add(key)
                 self._checked += 1
-                res = _remove_edit(self.surface, ws, base_ws, gone, name, self._tol_left(),
+                res = remove_edit(self.surface, ws, base_ws, gone, name, self._tol_left(),
                                    compact=False, completion=completion)
                 if self._accept(res):
                     self._before = self.surface
@@ -347,7 +348,7 @@ class _State:
             return False  # a tensor grid already
         self._checked += 1
         # beyond _SKELETON_FIT unknowns only the paper's fixed point decides
-        res = _remove_partial_lines(self.surface, self._tol_left(), compact=False,
+        res = remove_partial_lines(self.surface, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT if self.tol is None else 0)
         if self._accept(res):
             self._take(res)
@@ -367,7 +368,7 @@ class _State:
         while True:
             for lines in partial_line_levels(self.surface.tmesh)[1:]:
                 self._checked += 1
-                res = _remove_lines(self.surface, lines, self._tol_left(), compact=False,
+                res = remove_lines(self.surface, lines, self._tol_left(), compact=False,
                                     completion=_SKELETON_FIT)
                 self._report(0)
                 if self._accept(res):
@@ -456,7 +457,7 @@ class _TeeFirst:
             self.append(p)
 
     def append(self, p) -> None:
-        tee = _POPCOUNT[self._mesh_of().edge_flags(*p)] == 3
+        tee = POPCOUNT[self._mesh_of().edge_flags(*p)] == 3
         (self._tees if tee else self._rest).append(p)
 
     def popleft(self):

@@ -25,8 +25,8 @@ import numpy as np
 
 from .errors import TMeshError
 from .rope import Rope
-from .tmesh import (DOWN, LEFT, RIGHT, UP, AnchorSplice, _is_vertex_bits, _locate_sorted,
-                    _patch_window, _supports_containing)
+from .tmesh import (DOWN, LEFT, RIGHT, UP, AnchorSplice, is_vertex_bits, locate_sorted,
+                    patch_window, supports_containing)
 
 SHIFT = 31
 MASK = (1 << SHIFT) - 1
@@ -51,9 +51,9 @@ def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
     put back: one window from the first to the last key is copied."""
     if not len(keys):
         return rope
-    pos, hit = _locate_sorted(rope, keys)
+    pos, hit = locate_sorted(rope, keys)
     lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
-    _, _, (win,) = _patch_window(rope.window(lo, hi), keys, pos - lo, hit, keep)
+    _, _, (win,) = patch_window(rope.window(lo, hi), keys, pos - lo, hit, keep)
     return rope.spliced(lo, hi, win)
 
 
@@ -165,7 +165,7 @@ class LocalTables:
         if len(pts) == 1 or not len(sel):
             return a + sel
         si, ti = self.cl.searchsorted(si[sel]), self.rl.searchsorted(ti[sel])
-        return a + sel[_supports_containing(si, ti, pts)]
+        return a + sel[supports_containing(si, ti, pts)]
 
     def overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets ``(i0, i1, j0, j1)``."""
@@ -287,10 +287,10 @@ class LocalTables:
         akeys, si, ti = self.akeys, self.si, self.ti
         splice = AnchorSplice.identity(len(akeys))
         if len(amod):
-            apos, ahit = _locate_sorted(akeys, amod)
+            apos, ahit = locate_sorted(akeys, amod)
             lo, hi = int(apos[0]), int(apos[-1] + ahit[-1])
-            _, _, (wkeys, worigin) = _patch_window(
-                akeys.window(lo, hi), amod, apos - lo, ahit, _is_vertex_bits(nbits[region]),
+            _, _, (wkeys, worigin) = patch_window(
+                akeys.window(lo, hi), amod, apos - lo, ahit, is_vertex_bits(nbits[region]),
                 (np.arange(lo, hi), np.where(ahit, apos, -1)))
             splice = AnchorSplice(lo, hi, worigin, len(akeys))
             akeys = akeys.spliced(lo, hi, wkeys)
@@ -333,7 +333,7 @@ class LocalTables:
         a = table.search(right << SHIFT)
         b = table.search((right + 1) << SHIFT)
         across = table.window(a, b) & MASK
-        _, starting = _locate_sorted(segs, (across << SHIFT) | right)
+        _, starting = locate_sorted(segs, (across << SHIFT) | right)
         added = (np.int64(lab) << SHIFT) | across[~starting]
         table = table.spliced(a, a, added)
         if axis == 0:  # a support box may now span one more column

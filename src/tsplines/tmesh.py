@@ -31,6 +31,13 @@ edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts from persisten
 label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in time independent
 of the mesh size; its arrays, the segments included, are built from them (or patched
 from the parent's arrays) when first used.
+
+Internal interface for the other topology modules (:mod:`tsplines.tables`,
+:mod:`tsplines.workspace`, :mod:`tsplines.removal`, :mod:`tsplines.bezier`), not public
+API: the edge-flag bits ``LEFT``, ``RIGHT``, ``DOWN``, ``UP`` with ``POPCOUNT`` (edges
+at a point) and ``L_CORNERS``; :func:`unit_edges`, :func:`is_vertex_bits`,
+:func:`locate_sorted`, :func:`supports_containing`, :func:`patch_window` and
+:class:`AnchorSplice`.
 """
 
 from __future__ import annotations
@@ -49,8 +56,8 @@ from .knots import knot_vector_defect_list, to_knot_vector
 
 # direction bits of the edges meeting at a grid point
 LEFT, RIGHT, DOWN, UP = 1, 2, 4, 8
-_L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)
-_POPCOUNT = np.array([bin(k).count("1") for k in range(16)], dtype=np.int8)
+L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)
+POPCOUNT = np.array([bin(k).count("1") for k in range(16)], dtype=np.int8)
 
 
 @dataclass(frozen=True)
@@ -119,7 +126,7 @@ def _as_segments(segments, *, name: str) -> np.ndarray:
 _KEY = np.int64(1) << 30  # packs (line, pos) into one sortable int64 key
 
 
-def _units(segs: np.ndarray) -> np.ndarray:
+def unit_edges(segs: np.ndarray) -> np.ndarray:
     """Unit segments ``(line, pos)`` (from ``pos`` to ``pos + 1``) of segments, sorted, unique."""
     if len(segs) == 0:
         return np.empty((0, 2), dtype=np.int64)
@@ -143,11 +150,11 @@ def _maximal(units: np.ndarray) -> np.ndarray:
 
 
 
-def _is_vertex_bits(bits: np.ndarray) -> np.ndarray:
-    return (_POPCOUNT[bits] >= 3) | np.isin(bits, _L_CORNERS)
+def is_vertex_bits(bits: np.ndarray) -> np.ndarray:
+    return (POPCOUNT[bits] >= 3) | np.isin(bits, L_CORNERS)
 
 
-def _locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Insertion positions of the sorted ``query`` in the sorted ``keys`` (an ndarray or
     a :class:`~tsplines.rope.Rope`) and whether each is present there."""
     pos = keys.searchsorted(query)
@@ -156,7 +163,7 @@ def _locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, (pos < len(keys)) & (keys.take(np.minimum(pos, len(keys) - 1)) == query)
 
 
-def _supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
+def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
     the index points ``pts``: a boolean mask."""
     if len(pts) * len(si) <= 1 << 16:
@@ -188,7 +195,7 @@ def _shift_sorted(keys: np.ndarray, width: int, idx: int, on_major: bool) -> np.
     return keys + major + (minor >= idx)
 
 
-def _patch_window(keys, upd, pos, hit, keep, *columns):
+def patch_window(keys, upd, pos, hit, keep, *columns):
     """Edit of the sorted ``keys``: the entries ``upd`` (sorted, located by ``pos`` and
     ``hit``) are deleted, then ``upd[keep]`` are put back; each ``(old, new)`` column pair
     gets the same edit, ``new`` holding the values of the ``upd`` entries (``old=None``
@@ -215,8 +222,8 @@ def _spliced(old: np.ndarray, lo: int, hi: int, window: np.ndarray) -> np.ndarra
 
 
 def _patch_sorted(keys, upd, pos, hit, keep, *columns):
-    """:func:`_patch_window` applied: the whole new keys and columns."""
-    lo, hi, wins = _patch_window(keys, upd, pos, hit, keep, *columns)
+    """:func:`patch_window` applied: the whole new keys and columns."""
+    lo, hi, wins = patch_window(keys, upd, pos, hit, keep, *columns)
     out = [_spliced(keys, lo, hi, wins[0])]
     out += [_spliced(old, lo, hi, w) for (old, _), w in zip(columns, wins[1:])]
     return tuple(out)
@@ -342,8 +349,8 @@ class TMesh:
         # segments outside the index range are kept aside for validate() to report; they
         # are never expanded into unit edges (a huge index must not exhaust memory)
         h, v, self._out_of_range = self._split_range(h, v, ((), ()))
-        self._h = _maximal(_units(h))
-        self._v = _maximal(_units(v))
+        self._h = _maximal(unit_edges(h))
+        self._v = _maximal(unit_edges(v))
         self._h.flags.writeable = False
         self._v.flags.writeable = False
 
@@ -494,7 +501,7 @@ class TMesh:
             if not self._line_complete(self._h, line, m):
                 defects.append(Defect("frame", f"frame row {line} must be a complete "
                                       f"horizontal line from column 0 to {m}", ("row", line)))
-        val = _POPCOUNT[fl]
+        val = POPCOUNT[fl]
         for k in np.flatnonzero(val == 1):
             p = (int(ii[k]), int(jj[k]))
             defects.append(Defect("dangling", f"dangling edge: the edge ends at index point "
@@ -511,7 +518,7 @@ class TMesh:
                                       "zero-width boundary strip: the line must continue "
                                       "across the strip", p))
         corner_pts = {(0, 0), (m, 0), (0, n), (m, n)}
-        for k in np.flatnonzero(np.isin(fl, _L_CORNERS)):
+        for k in np.flatnonzero(np.isin(fl, L_CORNERS)):
             p = (int(ii[k]), int(jj[k]))
             if p not in corner_pts:
                 defects.append(Defect("corner", f"L-shaped corner at index point {p}: faces "
@@ -541,7 +548,7 @@ class TMesh:
     def _flags_grid_sparse(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted point keys ``i*(N+1)+j`` of every point touched by an edge, and their bits."""
         n1 = self.N + 1
-        h, v = _units(self._h), _units(self._v)
+        h, v = unit_edges(self._h), unit_edges(self._v)
         # horizontal unit (j, i): RIGHT at (i, j), LEFT at (i+1, j)
         # vertical unit (i, j): UP at (i, j), DOWN at (i, j+1)
         keys = np.concatenate([h[:, 1] * n1 + h[:, 0], (h[:, 1] + 1) * n1 + h[:, 0],
@@ -568,8 +575,8 @@ class TMesh:
     @_Table
     def _vertex_keys(self) -> tuple[np.ndarray, np.ndarray]:
         keys, fl = self._flags_grid_sparse
-        val = _POPCOUNT[fl]
-        is_vertex = (val >= 3) | np.isin(fl, _L_CORNERS)
+        val = POPCOUNT[fl]
+        is_vertex = (val >= 3) | np.isin(fl, L_CORNERS)
         return keys[is_vertex], fl[is_vertex]
 
     @cached_property
@@ -630,7 +637,7 @@ class TMesh:
         idx = idx[box]
         if len(pts) == 1 or not len(idx):
             return idx
-        return idx[_supports_containing(si[idx], ti[idx], pts)]
+        return idx[supports_containing(si[idx], ti[idx], pts)]
 
     def anchors_overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box
@@ -711,24 +718,24 @@ class TMesh:
         mod = pts[:, 0] * n1 + pts[:, 1]  # sorted: points are (i, j)-lexicographic
         nbits = np.asarray(bits, dtype=np.int8).reshape(-1)
         keys, fl = self._flags_grid_sparse
-        pos, hit = _locate_sorted(keys, mod)
+        pos, hit = locate_sorted(keys, mod)
         obits = np.where(hit, fl[np.minimum(pos, len(fl) - 1)] if len(fl) else 0, 0).astype(np.int8)
         d = new.__dict__
         d["_flags_grid_sparse"] = _patch_sorted(keys, mod, pos, hit, nbits != 0, (fl, nbits))
 
-        old_vx, new_vx = _is_vertex_bits(obits), _is_vertex_bits(nbits)
+        old_vx, new_vx = is_vertex_bits(obits), is_vertex_bits(nbits)
         vkeys, vfl = self._vertex_keys
-        vpos, vhit = _locate_sorted(vkeys, mod)
+        vpos, vhit = locate_sorted(vkeys, mod)
         d["_vertex_keys"] = _patch_sorted(vkeys, mod, vpos, vhit, new_vx, (vfl, nbits))
 
         region = ((pts[:, 0] >= 2) & (pts[:, 0] <= self.M - 2)
                   & (pts[:, 1] >= 2) & (pts[:, 1] <= self.N - 2))
         akeys = self._anchor_keys
         amod = mod[region]
-        apos, ahit = _locate_sorted(akeys, amod)
+        apos, ahit = locate_sorted(akeys, amod)
         fresh = region & new_vx & ~old_vx
         origin_mod = np.where(ahit, apos, -1)
-        lo, hi, (wkeys, worigin) = _patch_window(akeys, amod, apos, ahit, new_vx[region],
+        lo, hi, (wkeys, worigin) = patch_window(akeys, amod, apos, ahit, new_vx[region],
                                                  (None, origin_mod))
         new_akeys = _spliced(akeys, lo, hi, wkeys)
         splice = AnchorSplice(lo, hi, worigin, len(akeys))
@@ -743,8 +750,8 @@ class TMesh:
             order = np.argsort(rkeys)
             onv = (nbits & (UP | DOWN)) != 0
             onh = (nbits & (LEFT | RIGHT)) != 0
-            p_v, h_v = _locate_sorted(vrow, rkeys[order])
-            p_h, h_h = _locate_sorted(hcol, mod)
+            p_v, h_v = locate_sorted(vrow, rkeys[order])
+            p_h, h_h = locate_sorted(hcol, mod)
             d["_crossings"] = (_patch_sorted(vrow, rkeys[order], p_v, h_v, onv[order])[0],
                                _patch_sorted(hcol, mod, p_h, h_h, onh)[0])
 
@@ -753,8 +760,8 @@ class TMesh:
             z = np.zeros((len(amod), 5), dtype=np.int64)
             _, si, ti = _patch_sorted(akeys, amod, apos, ahit, new_vx[region], (si_b, z), (ti_b, z))
             touched = akeys[self.anchors_supporting(pts)]
-            t_pos, t_hit = _locate_sorted(new_akeys, touched)
-            f_pos, _ = _locate_sorted(new_akeys, mod[fresh])
+            t_pos, t_hit = locate_sorted(new_akeys, touched)
+            f_pos, _ = locate_sorted(new_akeys, mod[fresh])
             redo = np.union1d(t_pos[t_hit], f_pos)
             if len(redo):
                 si[redo], ti[redo] = new.knot_indices(anchors[redo])
@@ -871,7 +878,7 @@ class TMesh:
         n1, m, n = self.N + 1, self.M, self.N
         out = []
         for key, bits in zip(keys.tolist(), fl.tolist()):
-            if _POPCOUNT[bits] != 3:
+            if POPCOUNT[bits] != 3:
                 continue
             i, j = divmod(key, n1)
             missing = 15 & ~bits
@@ -932,16 +939,16 @@ class TMesh:
         h, v, aside = self._split_range(_as_segments(horizontal, name="horizontal").reshape(-1, 3),
                                         _as_segments(vertical, name="vertical").reshape(-1, 3),
                                         self._out_of_range)
-        mesh = TMesh._trusted(self._s, self._t, _maximal(_units(np.concatenate([self._h, h]))),
-                              _maximal(_units(np.concatenate([self._v, v]))))
+        mesh = TMesh._trusted(self._s, self._t, _maximal(unit_edges(np.concatenate([self._h, h]))),
+                              _maximal(unit_edges(np.concatenate([self._v, v]))))
         mesh._out_of_range = aside
         return mesh
 
     def without_segments(self, horizontal=(), vertical=()) -> "TMesh":
         """A new mesh with the unit edges covered by the given segments removed."""
         def cut(own, rem, name):
-            units = _units(own)
-            gone = _units(_as_segments(rem, name=name).reshape(-1, 3))
+            units = unit_edges(own)
+            gone = unit_edges(_as_segments(rem, name=name).reshape(-1, 3))
             if len(gone):
                 keep = ~(np.isin(units[:, 0] * (1 << 32) + units[:, 1],
                                  gone[:, 0] * (1 << 32) + gone[:, 1]))
@@ -978,7 +985,7 @@ class TMesh:
         # an endpoint on a dropped line cannot happen on a valid mesh (it would dangle)
         s = tuple(x for x, u in zip(self._s, used_cols) if u)
         t = tuple(x for x, u in zip(self._t, used_rows) if u)
-        return TMesh._trusted(s, t, _maximal(_units(h[keep_h])), _maximal(_units(v[keep_v])))
+        return TMesh._trusted(s, t, _maximal(unit_edges(h[keep_h])), _maximal(unit_edges(v[keep_v])))
 
     def with_s_line(self, value) -> tuple["TMesh", int]:
         """Insert an empty vertical index line for knot ``value`` (after equal values).

@@ -15,7 +15,7 @@ from bisect import bisect_left, bisect_right, insort
 
 from .errors import InternalError
 from .tables import MASK, SHIFT
-from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, _POPCOUNT, _L_CORNERS
+from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, POPCOUNT, L_CORNERS
 
 
 # a line's edges: sorted disjoint intervals (a, b), never changed in place (an edit
@@ -143,7 +143,7 @@ class Workspace:
 
     def is_vertex(self, i: int, j: int) -> bool:
         f = self.flags(i, j)
-        return bool(_POPCOUNT[f] >= 3 or f in _L_CORNERS)
+        return bool(POPCOUNT[f] >= 3 or f in L_CORNERS)
 
     def in_anchor_region(self, i: int, j: int) -> bool:
         return 2 <= i <= self.M - 2 and 2 <= j <= self.N - 2

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import WriteError
-from ..io import _new_file_mode
+from ..io import new_file_mode
 from .tessellation import TriangleMesh, tessellate
 
 __all__ = ["MESH_FORMATS", "atomic_path", "write_mesh", "write_obj", "write_ply", "write_stl",
@@ -58,7 +58,7 @@ def atomic_path(path):
         raise WriteError(f"cannot write {target}: {exc.strerror or exc}") from None
     try:
         yield tmp
-        mode = _new_file_mode(os.fspath(target))
+        mode = new_file_mode(os.fspath(target))
         with open(tmp, "rb") as stream:
             os.fsync(stream.fileno())  # the content is on disk before the rename
         os.chmod(tmp, mode)  # mkstemp creates 0o600; keep the usual permissions

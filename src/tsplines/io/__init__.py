@@ -81,7 +81,9 @@ def formats() -> dict[str, Format]:
     return dict(_FORMATS)
 
 
-def _fspath(path, error) -> str:
+def checked_fspath(path, error) -> str:
+    """``os.fspath(path)``; ``error`` (a :class:`~tsplines.TSplineError` class) when ``path``
+    is no path. Internal (the format modules use it), like :func:`new_file_mode`."""
     try:
         return os.fspath(path)
     except TypeError:
@@ -128,7 +130,7 @@ def read(path, *, file_format: str | None = None) -> TSpline:
         If the file cannot be opened, the extension is unknown, or the content is not a
         valid T-spline; the message names the file and the location of the problem.
     """
-    path = _fspath(path, ReadError)
+    path = checked_fspath(path, ReadError)
     # a directory, or a missing file without an extension, is said before "no file
     # extension" (an unknown extension is an error whether or not the file exists)
     if os.path.isdir(path) or (file_format is None and not os.path.splitext(path)[1]):
@@ -180,7 +182,7 @@ def write(surface: TSpline, path, *, file_format: str | None = None, **options) 
         If the extension is unknown, the directory is missing or not writable, or writing
         fails; no partial file is left behind.
     """
-    path = _fspath(path, WriteError)
+    path = checked_fspath(path, WriteError)
     fmt = _format_for(path, file_format, WriteError, "writer")
     if not isinstance(surface, TSpline):
         raise WriteError(f"{path}: expected a TSpline to write, got {type(surface).__name__}")
@@ -191,7 +193,7 @@ def write(surface: TSpline, path, *, file_format: str | None = None, **options) 
     _atomic_write(path, lambda stream: fmt.writer(surface, stream, **options), binary=fmt.binary)
 
 
-def _new_file_mode(path: str) -> int:
+def new_file_mode(path: str) -> int:
     """Mode for the written file: the existing file's, else 0o666 minus the umask."""
     try:
         return os.stat(path).st_mode & 0o7777
@@ -219,7 +221,7 @@ def _atomic_write(path: str, write_to: Callable, *, binary: bool) -> None:
     except OSError as exc:
         raise WriteError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
-        mode = _new_file_mode(path)
+        mode = new_file_mode(path)
         if binary:
             stream = os.fdopen(fd, "wb")
         else:

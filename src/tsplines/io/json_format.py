@@ -342,8 +342,8 @@ def read(data: bytes, source: str) -> TSpline:
 
 def read_document(path) -> JsonDocument:
     """Read a JSON file with its ``name`` and ``description``."""
-    from . import _fspath, read_file_bytes
-    path = _fspath(path, ReadError)
+    from . import checked_fspath, read_file_bytes
+    path = checked_fspath(path, ReadError)
     return document_from_dict(_parse(read_file_bytes(path), path), source=path)
 
 
