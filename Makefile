@@ -1,5 +1,6 @@
 # Quick start: `make demo` runs the main job on a bundled example, `make test` runs the tests.
-# Both create a local virtual environment (.venv) on first use.
+# Both create a local virtual environment (.venv) on first use; `make test` also runs mypy
+# on the public API ([tool.mypy] in pyproject.toml).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -16,6 +17,7 @@ demo: $(VENV)/.installed
 	$(PY) -m tsplines.demo
 
 test: $(VENV)/.installed
+	$(PY) -m mypy
 	$(PY) -m pytest -q
 
 bench: $(VENV)/.installed
@@ -23,4 +25,4 @@ bench: $(VENV)/.installed
 	$(PY) bench/run_all.py
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info .pytest_cache .hypothesis
+	rm -rf $(VENV) build src/*.egg-info .pytest_cache .hypothesis .mypy_cache

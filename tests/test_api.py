@@ -173,3 +173,42 @@ def test_the_private_import_check_can_fail(tmp_path, monkeypatch):
     (pkg / "_sub.py").write_text("")
     monkeypatch.setattr(tsplines, "__file__", str(pkg / "__init__.py"))
     assert _private_imports() == [(str(pathlib.Path("tsplines", "a.py")), 1, "_hidden")]
+
+
+def _public_callables():
+    """``(name, function)`` of every function in ``tsplines.__all__`` and every public
+    method, property and cached property of its classes (errors aside)."""
+    import functools
+    import inspect
+    out = []
+    for name in tsplines.__all__:
+        obj = getattr(tsplines, name)
+        if inspect.isfunction(obj):
+            out.append((name, obj))
+        elif inspect.isclass(obj) and not issubclass(obj, BaseException):
+            for key, member in vars(obj).items():
+                if key.startswith("_") and key != "__init__":
+                    continue
+                func = getattr(member, "__func__", None) or getattr(member, "fget", None) \
+                    or getattr(member, "func", None) or getattr(member, "build", None) or member
+                if isinstance(member, functools.cached_property):
+                    func = member.func
+                if inspect.isfunction(func):
+                    out.append((f"{name}.{key}", func))
+    return out
+
+
+def test_the_public_api_is_annotated():
+    """Type hints on every parameter and return of the public API (mypy checks them:
+    ``[tool.mypy]`` in pyproject.toml, run by ``make test``)."""
+    import inspect
+    missing = []
+    for name, func in _public_callables():
+        sig = inspect.signature(inspect.unwrap(func))
+        for p in list(sig.parameters.values())[1 if "." in name else 0:]:
+            if p.annotation is inspect.Parameter.empty:
+                missing.append(f"{name}({p.name})")
+        if sig.return_annotation is inspect.Signature.empty and not name.endswith("__init__"):
+            missing.append(f"{name} -> ?")
+    assert len(_public_callables()) > 60
+    assert missing == []

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -534,7 +535,8 @@ def _initial_cells(a: TSpline, b: TSpline, box, whole: bool) -> _Cells:
 
 
 # ---------------------------------------------------------------- the bound
-def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=None,
+def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000,
+                    region: Sequence[float] | None = None,
                     ratio: float = 1.25, tol: float | None = None) -> DeviationBound:
     """Guaranteed upper bound of ``max |a(s, t) - b(s, t)|`` over the domain.
 

@@ -37,6 +37,7 @@ import scipy.sparse.linalg as spla
 from .errors import FitError, GeometryError, InternalError, KnotError, ParameterError
 from .deviation import deviation_bound
 from .extraction import build_extraction
+from .hints import ArrayLike
 from .surface import TSpline
 from .tmesh import TMesh
 from .validation import check_tolerance
@@ -79,7 +80,7 @@ def _grid(x, y, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return x, y, z
 
 
-def interpolate_grid(x, y, z) -> TSpline:
+def interpolate_grid(x: ArrayLike, y: ArrayLike, z: ArrayLike) -> TSpline:
     """The interpolating bicubic B-spline of a height grid, as a T-spline.
 
     Parameters
@@ -362,7 +363,8 @@ def _check_tol(tol) -> float:
     return check_tolerance(tol, error=FitError, optional=False, positive=True)
 
 
-def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: int = 200,
+def fit(data: ArrayLike | TSpline, y: ArrayLike | None = None, z: ArrayLike | None = None,
+        *, tol: float, iterations: int = 10, max_rounds: int = 200,
         progress: Callable[[FitRound], None] | None = None, measure: bool = True,
         fraction: float = 0.2, final_fraction: float = 0.07) -> Fit:
     """Adaptive T-spline fit within ``tol`` (module docstring; ``docs/theory.md``).

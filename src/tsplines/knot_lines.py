@@ -45,6 +45,7 @@ from fractions import Fraction
 import numpy as np
 
 from .errors import KnotError, RemovalError
+from .hints import KnotValue
 from .knots import to_knot
 from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
                       residues_are_roundoff)
@@ -57,7 +58,8 @@ TOPOLOGY = "knot-line"
 _COMPLETION = 512  # unknowns of the local projection (the general path's exact fallback)
 
 
-def remove_knot_line(surface: TSpline, *, s=None, t=None, tol=None,
+def remove_knot_line(surface: TSpline, *, s: KnotValue | None = None,
+                     t: KnotValue | None = None, tol: float | None = None,
                      keep_analysis_suitable: bool = False) -> Removal:
     """Remove one complete knot line ``s = value`` or ``t = value`` with all its anchors.
 

@@ -17,10 +17,17 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import TSplineError
+
+if TYPE_CHECKING:  # matplotlib is imported only when a picture is made
+    from matplotlib.figure import Figure
+
+    from .surface import TSpline
+    from .tmesh import TMesh
 
 __all__ = ["PlotError", "plot", "plot_before_after", "plot_preimage", "plot_surface"]
 
@@ -554,7 +561,8 @@ def _save(fig, path, dpi):
         fig.savefig(tmp, format=fmt, dpi=dpi)
 
 
-def plot(obj, path=None, kind: str = "preimage", size=(800, 720), dpi: int = 100, **kwargs):
+def plot(obj: TSpline | TMesh, path: str | os.PathLike[str] | None = None, kind: str = "preimage",
+         size: tuple[int, int] = (800, 720), dpi: int = 100, **kwargs: Any) -> Figure:
     """Make a picture of a T-spline or T-mesh, optionally writing it to a file.
 
     Parameters

@@ -36,6 +36,7 @@ import scipy.sparse as sp
 
 from .blending import Key, Terms
 from .errors import InternalError, RefinementError
+from .hints import KnotValue
 from .knots import knot_vector_defects, to_knot
 from .surface import Anchor, TSpline
 from .tmesh import AnchorSplice, TMesh
@@ -417,7 +418,7 @@ def _locate(surface: TSpline, s, t) -> tuple[TMesh, tuple[int, int], Callable]:
                           f"index points {free}; insert on a line without repeated knots")
 
 
-def insert(surface: TSpline, s, t, *, direction: str | None = None,
+def insert(surface: TSpline, s: KnotValue, t: KnotValue, *, direction: str | None = None,
            keep_analysis_suitable: bool = False) -> Insertion:
     """Insert a control point at knot values ``(s, t)`` without changing the surface.
 
@@ -488,7 +489,8 @@ def insert(surface: TSpline, s, t, *, direction: str | None = None,
     return result
 
 
-def insert_knot_line(surface: TSpline, *, s=None, t=None) -> Insertion:
+def insert_knot_line(surface: TSpline, *, s: KnotValue | None = None,
+                     t: KnotValue | None = None) -> Insertion:
     """Insert a complete knot line ``s = value`` or ``t = value`` (tensor-product knot insertion).
 
     A new index line is always created (after equal values, so an existing value gains

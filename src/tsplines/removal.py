@@ -52,7 +52,7 @@ import functools
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -60,6 +60,7 @@ from .blending import Key, NoIdentity, reverse_1d
 from .errors import InternalError, RemovalError
 from .exactness import judge, judge_many
 from .extraction import build_extraction
+from .hints import AnchorRef
 from .projection import project_edit
 from .refinement import Refiner
 from .surface import Anchor, TSpline
@@ -379,7 +380,7 @@ def _candidates_for(mesh: TMesh, r, flags: int) -> tuple[str, ...]:
     return _kind_candidates(flags)
 
 
-def removal_candidates(surface: TSpline, anchor) -> tuple[str, ...]:
+def removal_candidates(surface: TSpline, anchor: AnchorRef) -> tuple[str, ...]:
     """Names of the candidate topologies that give a valid T-mesh without ``anchor``
     (with the cascade of :func:`remove`)."""
     pos = surface.position(anchor)
@@ -765,7 +766,8 @@ def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
     return r
 
 
-def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str = "auto",
+def remove(surface: TSpline, anchor: AnchorRef, *, tol: float | None = None,
+           topology: str = "auto",
            keep_analysis_suitable: bool = False) -> Removal:
     """Remove one control point without changing the surface, if it can be done.
 
@@ -963,12 +965,12 @@ def _bound_key(res: Removal) -> float:
     return 0.0 if res._bound_parts is not None else res.deviation_bound
 
 
-def is_removable(surface: TSpline, anchor, *, tol: float | None = None) -> bool:
+def is_removable(surface: TSpline, anchor: AnchorRef, *, tol: float | None = None) -> bool:
     """``remove(surface, anchor, tol=tol).removable``."""
     return remove(surface, anchor, tol=tol).removable
 
 
-def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
+def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | None = None,
                 keep_analysis_suitable: bool = False) -> Removal:
     """Remove several control points simultaneously (the paper's section 4).
 

@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from .errors import (AnchorError, DomainError, GeometryError, KnotError, ParameterError,
                      TMeshError)
 from .extraction import CellExtraction, build_extraction
+from .hints import AnchorRef, ArrayLike, KnotValue, KnotVector, Params
 from .knots import knot_vector_defects, to_knot, to_knot_vector
 from .rope import Rope
 from .tmesh import TMesh
@@ -262,7 +263,8 @@ class TSpline:
 
     @classmethod
     @_renamed_keywords(knots_u="knots_s", knots_v="knots_t")
-    def from_bspline(cls, knots_s, knots_t, control_points, weights=None) -> "TSpline":
+    def from_bspline(cls, knots_s: KnotVector, knots_t: KnotVector, control_points: ArrayLike,
+                     weights: ArrayLike | None = None) -> "TSpline":
         """The T-spline of a clamped cubic tensor-product B-spline (or NURBS) surface.
 
         Parameters
@@ -345,7 +347,7 @@ class TSpline:
         i, j = self.tmesh.anchor_indices[position].tolist()
         return Anchor((i, j), (self.tmesh.s_knots[i], self.tmesh.t_knots[j]))
 
-    def anchor_at(self, s, t) -> Anchor:
+    def anchor_at(self, s: KnotValue, t: KnotValue) -> Anchor:
         """The anchor with knot values ``(s, t)`` (compared exactly).
 
         Raises
@@ -363,7 +365,7 @@ class TSpline:
                               f"index points {[a.index for a in hits]}; select one by index")
         return hits[0]
 
-    def position(self, anchor) -> int:
+    def position(self, anchor: AnchorRef) -> int:
         """Position (control point row) of an :class:`Anchor` or an index pair ``(i, j)``.
 
         The index entries must be integers (Python or numpy; not bool, not float).
@@ -437,7 +439,7 @@ class TSpline:
         # kernel and its layout: CellExtraction.contract (sparse u-contraction, einsum in v)
         return self._extraction.contract(self._cell_bezier, p, order)
 
-    def evaluate(self, params) -> np.ndarray:
+    def evaluate(self, params: Params) -> np.ndarray:
         """Surface points at parameters ``params`` (shape (..., 2)); returns (..., dim).
 
         Raises :class:`DomainError` for a parameter outside the closed domain or not
@@ -447,7 +449,7 @@ class TSpline:
         (h,) = self._homogeneous(p, 0)
         return (h[:, :-1] / h[:, -1:]).reshape(lead + (self.dim,))
 
-    def derivatives(self, params) -> tuple[np.ndarray, np.ndarray]:
+    def derivatives(self, params: Params) -> tuple[np.ndarray, np.ndarray]:
         """First partial derivatives ``(dP/ds, dP/dt)``, each of shape (..., dim).
 
         Rational surfaces use the quotient rule on the homogeneous form. At a C0 knot line
@@ -462,7 +464,7 @@ class TSpline:
         shape = lead + (self.dim,)
         return ds.reshape(shape), dt.reshape(shape)
 
-    def normals(self, params) -> np.ndarray:
+    def normals(self, params: Params) -> np.ndarray:
         """Unit normals ``dP/ds x dP/dt / |...|``, shape (..., 3); only for ``dim == 3``.
 
         Where the tangent plane is degenerate (zero cross product) the row is NaN.
@@ -475,7 +477,7 @@ class TSpline:
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(length > 0, n / length, np.nan)
 
-    def basis_matrix(self, params, *, rational: bool = True) -> sp.csr_array:
+    def basis_matrix(self, params: Params, *, rational: bool = True) -> sp.csr_array:
         """Sparse matrix ``R`` (n_params, n_control_points) with ``evaluate = R @ control_points``.
 
         Entries are the rational basis functions ``w_k B_k / sum_l w_l B_l``; for a
@@ -505,7 +507,8 @@ class TSpline:
         return sp.csr_array((vals[keep], cols[keep], indptr), shape=(len(p), len(self)))
 
     # ------------------------------------------------------------------ new objects
-    def with_control_points(self, control_points, weights=None) -> "TSpline":
+    def with_control_points(self, control_points: ArrayLike,
+                            weights: ArrayLike | None = None) -> "TSpline":
         """A new surface on the same mesh with other control points (and weights)."""
         return dataclasses.replace(self, control_points=control_points,
                                    weights=self.weights if weights is None else weights)

@@ -47,11 +47,12 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from .errors import TMeshError
+from .hints import ArrayLike, KnotValue, KnotVector, Segments
 from .knots import knot_vector_defect_list, to_knot_vector
 
 # direction bits of the edges meeting at a grid point
@@ -341,7 +342,8 @@ class TMesh:
     topological defects. Use :meth:`from_grid` for a full tensor grid.
     """
 
-    def __init__(self, s_knots, t_knots, horizontal, vertical):
+    def __init__(self, s_knots: KnotVector, t_knots: KnotVector, horizontal: Segments,
+                 vertical: Segments) -> None:
         self._s = to_knot_vector(s_knots, name="S")
         self._t = to_knot_vector(t_knots, name="T")
         h = _as_segments(horizontal, name="horizontal")
@@ -407,7 +409,7 @@ class TMesh:
                 "_out_of_range": self._out_of_range}
 
     @classmethod
-    def from_grid(cls, s_knots, t_knots) -> "TMesh":
+    def from_grid(cls, s_knots: KnotVector, t_knots: KnotVector) -> "TMesh":
         """The full tensor grid on knot vectors ``S`` and ``T`` (a B-spline's T-mesh)."""
         s = to_knot_vector(s_knots, name="S")
         t = to_knot_vector(t_knots, name="T")
@@ -617,7 +619,7 @@ class TMesh:
         anc = self.anchor_indices
         return anc[:, 0] * (self.N + 1) + anc[:, 1]
 
-    def anchors_supporting(self, points) -> np.ndarray:
+    def anchors_supporting(self, points: ArrayLike) -> np.ndarray:
         """Positions of the anchors whose closed support box (in index space) contains
         any of ``points``; O(log n) plus the anchors in the column window of the points."""
         if "_hot" in self.__dict__:
@@ -639,7 +641,7 @@ class TMesh:
             return idx
         return idx[supports_containing(si[idx], ti[idx], pts)]
 
-    def anchors_overlapping(self, box) -> np.ndarray:
+    def anchors_overlapping(self, box: Sequence[int]) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box
         ``(i0, i1, j0, j1)``."""
         if "_hot" in self.__dict__:
@@ -799,7 +801,7 @@ class TMesh:
         return (np.concatenate([[-big, -big], vrow, [big, big]]),
                 np.concatenate([[-big, -big], hcol, [big, big]]))
 
-    def knot_indices(self, points=None) -> tuple[np.ndarray, np.ndarray]:
+    def knot_indices(self, points: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Index quintuples by ray casting (docs/theory.md section 2).
 
         Parameters
@@ -930,7 +932,7 @@ class TMesh:
         return not self.crossing_extensions()
 
     # ------------------------------------------------------------------ edits (new objects)
-    def with_segments(self, horizontal=(), vertical=()) -> "TMesh":
+    def with_segments(self, horizontal: Segments = (), vertical: Segments = ()) -> "TMesh":
         """A new mesh with the given segments added (merged with the existing ones).
 
         Added segments outside the index range are kept aside (like the constructor does)
@@ -944,7 +946,7 @@ class TMesh:
         mesh._out_of_range = aside
         return mesh
 
-    def without_segments(self, horizontal=(), vertical=()) -> "TMesh":
+    def without_segments(self, horizontal: Segments = (), vertical: Segments = ()) -> "TMesh":
         """A new mesh with the unit edges covered by the given segments removed."""
         def cut(own, rem, name):
             units = unit_edges(own)
@@ -987,14 +989,14 @@ class TMesh:
         t = tuple(x for x, u in zip(self._t, used_rows) if u)
         return TMesh._trusted(s, t, _maximal(unit_edges(h[keep_h])), _maximal(unit_edges(v[keep_v])))
 
-    def with_s_line(self, value) -> tuple["TMesh", int]:
+    def with_s_line(self, value: KnotValue) -> tuple["TMesh", int]:
         """Insert an empty vertical index line for knot ``value`` (after equal values).
 
         Returns the new mesh and the new line's index; segments right of it shift by one.
         """
         return self._with_line(value, axis=0)
 
-    def with_t_line(self, value) -> tuple["TMesh", int]:
+    def with_t_line(self, value: KnotValue) -> tuple["TMesh", int]:
         """Insert an empty horizontal index line for knot ``value`` (after equal values)."""
         return self._with_line(value, axis=1)
 

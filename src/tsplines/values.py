@@ -61,13 +61,13 @@ def value_semantics(*, also: tuple[str, ...] = ()) -> Callable[[C], C]:
 
 
 def _install(cls: type, hashed: tuple[str, ...], compared: tuple[str, ...]) -> None:
-    def __eq__(self, other):
+    def __eq__(self: Any, other: Any) -> Any:
         if other.__class__ is not self.__class__:
             return NotImplemented
         return self is other or all(same_value(getattr(self, n), getattr(other, n))
                                     for n in compared)
 
-    def __hash__(self):
+    def __hash__(self: Any) -> int:
         return hash((cls.__name__,) + tuple(value_key(getattr(self, n)) for n in hashed))
 
     cls.__eq__ = __eq__  # type: ignore[method-assign,assignment]

@@ -31,7 +31,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from ..errors import ReadError, WriteError
 from ..surface import TSpline
@@ -110,7 +110,7 @@ def _format_for(path: str, file_format, error, role: str) -> Format:
     return fmt
 
 
-def read(path, *, file_format: str | None = None) -> TSpline:
+def read(path: str | os.PathLike[str], *, file_format: str | None = None) -> TSpline:
     """Read a T-spline surface from a file.
 
     Parameters
@@ -162,7 +162,8 @@ def read_file_bytes(path: str) -> bytes:
         raise ReadError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
 
 
-def write(surface: TSpline, path, *, file_format: str | None = None, **options) -> None:
+def write(surface: TSpline, path: str | os.PathLike[str], *, file_format: str | None = None,
+          **options: Any) -> None:
     """Write a T-spline surface to a file, atomically.
 
     Parameters
