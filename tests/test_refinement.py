@@ -121,7 +121,8 @@ def test_insert_that_needs_an_extra_point():
     """[S04] violation 2 (the situation of Wang & Zheng's Fig. 6): refining one function
     puts a term where the mesh has no anchor, so the loop adds a control point."""
     mesh = tsplines.testing.random_tmesh(7, 7, seed=5, removals=4)
-    surf = tsplines.TSpline(mesh, np.random.default_rng(5).normal(size=(len(mesh.anchor_indices), 3)))
+    n = len(mesh.anchor_indices)
+    surf = tsplines.TSpline(mesh, np.random.default_rng(5).normal(size=(n, 3)))
     res = insert(surf, F(43, 128), F(5, 8))
     assert [a.index for a in res.inserted] == [(5, 6)]
     assert {a.index for a in res.added_by_refinement} == {(4, 4), (5, 5)}

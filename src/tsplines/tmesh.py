@@ -823,7 +823,8 @@ class TMesh:
             If a point lies outside the index range ``[0, M] x [0, N]``, or a ray meets
             fewer than two lines (only on an invalid mesh).
         """
-        pts = self.anchor_indices if points is None else np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        pts = (self.anchor_indices if points is None
+               else np.asarray(points, dtype=np.int64).reshape(-1, 2))
         i, j = pts[:, 0], pts[:, 1]
         out = np.flatnonzero((i < 0) | (i > self.M) | (j < 0) | (j > self.N))
         if len(out):
@@ -987,7 +988,8 @@ class TMesh:
         # an endpoint on a dropped line cannot happen on a valid mesh (it would dangle)
         s = tuple(x for x, u in zip(self._s, used_cols) if u)
         t = tuple(x for x, u in zip(self._t, used_rows) if u)
-        return TMesh._trusted(s, t, _maximal(unit_edges(h[keep_h])), _maximal(unit_edges(v[keep_v])))
+        return TMesh._trusted(s, t, _maximal(unit_edges(h[keep_h])),
+                              _maximal(unit_edges(v[keep_v])))
 
     def with_s_line(self, value: KnotValue) -> tuple["TMesh", int]:
         """Insert an empty vertical index line for knot ``value`` (after equal values).

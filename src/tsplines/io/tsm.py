@@ -591,8 +591,8 @@ def read(data: bytes, source: str) -> TSpline:
             cp[n], w[n] = (x, y, z), weight
     if np.isnan(w).any():
         n = int(np.flatnonzero(np.isnan(w))[0])
-        raise UnsupportedModelError(f"{source}: anchor {tuple(mesh.anchor_indices[n].tolist())} has "
-                                    "no grip")
+        anchor = tuple(mesh.anchor_indices[n].tolist())
+        raise UnsupportedModelError(f"{source}: anchor {anchor} has no grip")
     problem = control_point_defect(cp, w)
     if problem:  # e.g. coordinates so large that evaluation would overflow
         what, n, message = problem
