@@ -212,3 +212,21 @@ def test_the_public_api_is_annotated():
             missing.append(f"{name} -> ?")
     assert len(_public_callables()) > 60
     assert missing == []
+
+
+def test_every_result_is_a_hashable_value():
+    """Simplification, Fit, Refit and DeviationBound too: equal to a copy (arrays by
+    value), with the copy's hash."""
+    knots = [0, 0, 0, 0, 1, 2, 3, 3, 3, 3]
+    cp = np.random.default_rng(1).normal(size=(6, 6, 3))
+    surf = tsplines.TSpline.from_bspline(knots, knots, cp)
+    ins = tsplines.insert(surf, 1, F(1, 2))
+    x = np.linspace(0, 1, 6)
+    fitted = tsplines.fit(x, x, np.add.outer(x, x) ** 2, tol=1e-2)
+    results = [tsplines.simplify(ins.surface), fitted,
+               tsplines.refit(fitted.full_surface, fitted.reference),
+               tsplines.deviation_bound(surf, ins.surface), ins,
+               tsplines.remove(ins.surface, ins.inserted[0])]
+    for res in results:
+        twin = copy.deepcopy(res)
+        assert twin == res and hash(twin) == hash(res), type(res).__name__
