@@ -59,7 +59,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _util import add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
 
 from tsplines import RefinementError, TSpline, insert  # noqa: E402
-from tsplines.simplify import simplify  # noqa: E402
+from tsplines.simplification import simplify  # noqa: E402
 from tsplines.testing import delete_random_edges, random_knot_vector, same_tspline  # noqa: E402
 
 KS = (5, 10, 20, 50, 100, 200)
@@ -74,7 +74,7 @@ def make_tspline(rng, uniform: bool, rational: bool) -> TSpline:
     from tsplines import TMesh
     b = make_bspline(rng, uniform, rational, sizes=(7, 9))
     mesh = delete_random_edges(b.tmesh, 8, seed=rng, tries=400)
-    k = len(mesh.anchors)
+    k = len(mesh.anchor_indices)
     w = rng.uniform(0.5, 2.0, size=k) if rational else None
     return TSpline(TMesh(mesh.s_knots, mesh.t_knots, mesh.horizontal, mesh.vertical),
                    rng.normal(size=(k, 3)), w)

@@ -19,7 +19,7 @@ import tsplines
 from removal_cases import single_blas_thread
 import removal_cases as rc
 from reference import reference_surface
-from tsplines.blending import reverse_1d
+from tsplines.blending import NoIdentity, reverse_1d
 from tsplines.refinement import insert, insert_knot_line, refinement_matrix
 from tsplines.removal import TOPOLOGIES, candidate_meshes, remove, removal_candidates
 from tsplines.testing import (max_relative_deviation, random_bspline, random_tspline,
@@ -225,15 +225,15 @@ def test_fig4_reverse_transform_matches_new_mesh_and_residue():
 
 
 def ws_flags(mesh, p):
-    from tsplines.tmesh import _POPCOUNT
-    return int(_POPCOUNT[Workspace(mesh).flags(*p)])
+    from tsplines.tmesh import POPCOUNT
+    return int(POPCOUNT[Workspace(mesh).flags(*p)])
 
 
 @pytest.mark.parametrize("rational", [False, True])
 def test_fig4_remove_redundant_pr(rational):
     with_pr, without_pr = rc.fig4_meshes()
     rng = np.random.default_rng(4)
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     base = tsplines.TSpline(without_pr, rng.normal(size=(n, 3)),
                             rng.uniform(0.5, 2, n) if rational else None)
     ins = insert(base, rc.FIG4_S[7], rc.FIG4_T[7])
@@ -270,13 +270,13 @@ def test_a_reverse_transformation_without_identity_refuses_the_removal(monkeypat
     with the function silently dropped."""
     import tsplines.removal as removal_module
     with_pr, without_pr = rc.fig4_meshes()
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     base = tsplines.TSpline(without_pr, np.random.default_rng(4).normal(size=(n, 3)))
     surf = insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
     before = surf.control_points.copy()
 
     def no_identity(*args):
-        raise ValueError("reverse_1d: ... leaves no identity: four equal knots")
+        raise NoIdentity("reverse_1d: ... leaves no identity: four equal knots")
     monkeypatch.setattr(removal_module, "reverse_1d", no_identity)
     res = remove(surf, rc.FIG4_PR, topology="drop-stem")
     assert not res.removable and res.surface is None
@@ -284,10 +284,27 @@ def test_a_reverse_transformation_without_identity_refuses_the_removal(monkeypat
     np.testing.assert_array_equal(surf.control_points, before)
 
 
+def test_an_error_inside_a_reverse_transformation_is_a_failure_not_a_verdict(monkeypatch):
+    """Only the missing identity is a verdict ("not removable"); any other error of
+    reverse_1d (a broken contract: a bug) propagates as InternalError."""
+    import tsplines.removal as removal_module
+    with_pr, without_pr = rc.fig4_meshes()
+    n = len(without_pr.anchor_indices)
+    base = tsplines.TSpline(without_pr, np.random.default_rng(4).normal(size=(n, 3)))
+    surf = insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
+    assert remove(surf, rc.FIG4_PR, topology="drop-stem").removable  # it needs reverse_1d
+
+    def broken(*args):
+        raise ValueError("reverse_1d: the new knot must lie left of the support")
+    monkeypatch.setattr(removal_module, "reverse_1d", broken)
+    with pytest.raises(tsplines.InternalError, match="reverse transformation.*left of the support"):
+        remove(surf, rc.FIG4_PR, topology="drop-stem")
+
+
 def test_fig4_not_redundant():
     """Pr carrying a free control point: not removable, residue = sum rho_i P_i."""
     with_pr, _ = rc.fig4_meshes()
-    n = len(with_pr.anchors)
+    n = len(with_pr.anchor_indices)
     surf = tsplines.TSpline(with_pr, np.random.default_rng(5).normal(size=(n, 3)))
     res = remove(surf, rc.FIG4_PR, topology="drop-stem")
     assert not res.removable and res.surface is None and "residue is not zero" in res.reason
@@ -309,7 +326,7 @@ def test_fig5_removal_adds_a_control_point(rational):
     assert [a.index for a in res.added] == rc.FIG5_ADDED
     assert [a.index for a in res.removed] == [rc.FIG5_REMOVE]
     assert len(res.surface) == len(refined)  # one removed, one added: the count does not drop
-    new_anchors = {tuple(a) for a in res.surface.tmesh.anchors.tolist()}
+    new_anchors = {tuple(a) for a in res.surface.tmesh.anchor_indices.tolist()}
     assert rc.FIG5_REMOVE not in new_anchors and set(rc.FIG5_ADDED) <= new_anchors
     check_exact(refined, res)
     _against_reference(refined, res.surface)
@@ -397,26 +414,22 @@ def _insert_then_remove(surface, source, limit=None, rng=None):
         pts = [pts[k] for k in sorted(rng.choice(len(pts), limit, replace=False))]
     out = []
     for s, t in pts:
-        try:
-            ins = insert(surface, s, t)
-        except tsplines.InternalError:
-            outcome = "insertion-internal-error"
+        ins = insert(surface, s, t)  # on an edge, not a vertex: it must succeed
+        if ins.added:
+            continue  # not a single-anchor insertion
+        (a,) = ins.inserted
+        res = safe_remove(ins.surface, a)
+        if isinstance(res, Exception):
+            outcome = "removal-internal-error"
+        elif not res.removable:
+            outcome = "not-removable"
+        elif res.surface.tmesh != surface.tmesh:
+            outcome = "other-mesh"
+        elif not same_surface(res.surface, surface):
+            outcome = "other-points"
         else:
-            if ins.added:
-                continue  # not a single-anchor insertion
-            (a,) = ins.inserted
-            res = safe_remove(ins.surface, a)
-            if isinstance(res, Exception):
-                outcome = "removal-internal-error"
-            elif not res.removable:
-                outcome = "not-removable"
-            elif res.surface.tmesh != surface.tmesh:
-                outcome = "other-mesh"
-            elif not same_surface(res.surface, surface):
-                outcome = "other-points"
-            else:
-                check_exact(ins.surface, res)
-                outcome = "ok"
+            check_exact(ins.surface, res)
+            outcome = "ok"
         INSERT_REMOVE_STATS.append((source, s, t, outcome))
         out.append(outcome)
     return out
@@ -432,7 +445,7 @@ def _pre_insert(surface, rng, count):
         t = F(int(rng.integers(1, 128)), 128)
         try:
             surface = insert(surface, *((s, t) if rng.random() < 0.5 else (t, s))).surface
-        except (tsplines.RefinementError, tsplines.InternalError):
+        except tsplines.RefinementError:
             pass
     return surface
 
@@ -446,8 +459,8 @@ def test_insert_then_remove_gives_back_the_original(seed, kind, rational, pre):
     rng = np.random.default_rng(seed)
     surface = _pre_insert(_random_surface(seed, kind, rational), rng, pre)
     outcomes = _insert_then_remove(surface, (seed, kind, rational, pre), limit=12, rng=rng)
-    # measured: every removal succeeds (the only failures seen are in insertion itself)
-    assert all(o in ("ok", "insertion-internal-error") for o in outcomes), outcomes
+    # measured: every insertion and every removal succeeds
+    assert all(o == "ok" for o in outcomes), outcomes
 
 
 # the frozen sweep; MEASURED_SWEEP is what it gave (docs/removal.md)
@@ -464,7 +477,7 @@ def test_insert_then_remove_statistics():
     got = Counter(o for *_, o in INSERT_REMOVE_STATS[before:])
     assert got == MEASURED_SWEEP, got
     # the hypothesis run (when it ran first) shows the same: no removal failure
-    assert not [r for r in INSERT_REMOVE_STATS if r[-1] not in ("ok", "insertion-internal-error")]
+    assert not [r for r in INSERT_REMOVE_STATS if r[-1] != "ok"]
 
 
 MEASURED_SWEEP = Counter({"ok": 183})  # 183 single-anchor cases, no failure
@@ -572,7 +585,7 @@ def test_needed_knot_line_is_refused_by_both(seed):
 def _fig4_redundant(rational):
     with_pr, without_pr = rc.fig4_meshes()
     rng = np.random.default_rng(8)
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     base = tsplines.TSpline(without_pr, rng.normal(size=(n, 3)),
                             rng.uniform(0.5, 2, n) if rational else None)
     return base, insert(base, rc.FIG4_S[7], rc.FIG4_T[7]).surface
@@ -639,7 +652,7 @@ def test_non_positive_weight_is_rejected():
     the mesh without Pr with a negative weight in homogeneous form, refine it onto the
     mesh with Pr (all weights positive there), then remove Pr."""
     with_pr, without_pr = rc.fig4_meshes()
-    n = len(without_pr.anchors)
+    n = len(without_pr.anchor_indices)
     w = np.ones(n)
     w[without_pr.anchor_position(*rc.FIG4_P1)] = -0.05
     x = np.random.default_rng(2).normal(size=(n, 3))
@@ -669,7 +682,7 @@ def _candidate_fits(surface, r, name, params):
 def _fit_residual(surface, mesh, params):
     """Relative residual of the best fit of the homogeneous surface by ``mesh``'s raw
     blending functions (dense least squares)."""
-    basis = tsplines.TSpline(mesh, np.zeros((len(mesh.anchors), 1))).basis_matrix(params, rational=False)
+    basis = tsplines.TSpline(mesh, np.zeros((len(mesh.anchor_indices), 1))).basis_matrix(params, rational=False)
     target = surface.basis_matrix(params, rational=False) @ surface.homogeneous_control_points
     a = basis.toarray()
     coef, *_ = np.linalg.lstsq(a, target, rcond=None)
@@ -706,7 +719,7 @@ def _oracle_cases():
                 s, t = pts[int(rng.integers(len(pts)))]
             try:
                 ins = insert(cur, s, t)
-            except (tsplines.RefinementError, tsplines.InternalError):
+            except tsplines.RefinementError:
                 continue
             cur, new = ins.surface, [a.knots for a in ins.inserted + ins.added] + new
         if cur is not surf:

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -301,7 +302,7 @@ class _Part:
             j0 = max(int(np.searchsorted(data.t_f, q0, side="right")) - 1, 0)
             j1 = min(int(np.searchsorted(data.t_f, q1, side="left")), mesh.N)
             idx = mesh.anchors_overlapping((i0, i1, j0, j1))
-            si, ti = mesh.knot_indices(mesh.anchors[idx])
+            si, ti = mesh.knot_indices(mesh.anchor_indices[idx])
             cells = _cell_range(data.u, r0, r1) + _cell_range(data.v, q0, q1)
             self.asm = _Assembly(data, si, ti, cells)
             self.cp, self.w = surface.control_points[idx], surface.weights[idx]
@@ -534,7 +535,8 @@ def _initial_cells(a: TSpline, b: TSpline, box, whole: bool) -> _Cells:
 
 
 # ---------------------------------------------------------------- the bound
-def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000, region=None,
+def deviation_bound(a: TSpline, b: TSpline, *, max_splits: int = 20000,
+                    region: Sequence[float] | None = None,
                     ratio: float = 1.25, tol: float | None = None) -> DeviationBound:
     """Guaranteed upper bound of ``max |a(s, t) - b(s, t)|`` over the domain.
 

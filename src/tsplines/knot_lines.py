@@ -45,6 +45,7 @@ from fractions import Fraction
 import numpy as np
 
 from .errors import KnotError, RemovalError
+from .hints import KnotValue
 from .knots import to_knot
 from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
                       residues_are_roundoff)
@@ -57,7 +58,8 @@ TOPOLOGY = "knot-line"
 _COMPLETION = 512  # unknowns of the local projection (the general path's exact fallback)
 
 
-def remove_knot_line(surface: TSpline, *, s=None, t=None, tol=None,
+def remove_knot_line(surface: TSpline, *, s: KnotValue | None = None,
+                     t: KnotValue | None = None, tol: float | None = None,
                      keep_analysis_suitable: bool = False) -> Removal:
     """Remove one complete knot line ``s = value`` or ``t = value`` with all its anchors.
 
@@ -177,7 +179,7 @@ def line_of_anchors(mesh: TMesh, points) -> tuple[int, int] | None:
     pts = {tuple(p) for p in points}
     if not pts:
         return None
-    anchors = mesh.anchors
+    anchors = mesh.anchor_indices
     for axis, length, last in ((0, mesh.N, mesh.M), (1, mesh.M, mesh.N)):
         line = next(iter(pts))[axis]
         if not 4 <= line <= last - 4 or any(p[axis] != line for p in pts):

@@ -17,10 +17,17 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import TSplineError
+
+if TYPE_CHECKING:  # matplotlib is imported only when a picture is made
+    from matplotlib.figure import Figure
+
+    from .surface import TSpline
+    from .tmesh import TMesh
 
 __all__ = ["PlotError", "plot", "plot_before_after", "plot_preimage", "plot_surface"]
 
@@ -231,7 +238,7 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
         _draw_extensions(ax, mesh, xs, ys, k)
     marker_size = (34 if max(mesh.M, mesh.N) <= 30 else 14) * k * k  # an area
     if show_anchors:
-        anc = mesh.anchors
+        anc = mesh.anchor_indices
         ax.scatter(xs[anc[:, 0]], ys[anc[:, 1]], s=marker_size, color=_ANCHOR, zorder=4,
                    edgecolors="white", linewidths=0.6 * k,
                    label=f"anchors ({len(anc)} control points)")
@@ -254,7 +261,7 @@ def plot_preimage(surface_or_tmesh, ax=None, space: str = "index", highlight_rem
         spine.set_visible(False)
     if title is None:
         kind = "AS" if mesh.is_analysis_suitable() else "not AS"
-        title = (f"pre-image ({space} space): {len(mesh.anchors)} control points, "
+        title = (f"pre-image ({space} space): {len(mesh.anchor_indices)} control points, "
                  f"{len(tj)} T-junctions, {kind}")
     ax.set_title(title, fontsize=_font(ax, 10), pad=6 * k)
     if legend and not compact:
@@ -419,8 +426,8 @@ def plot_before_after(before, after, removed=(), added=(), path=None, *, space: 
     mb, _ = _split(before)
     ma, _ = _split(after)
     if titles is None:
-        titles = (f"before: {len(mb.anchors)} control points",
-                  f"after: {len(ma.anchors)} control points")
+        titles = (f"before: {len(mb.anchor_indices)} control points",
+                  f"after: {len(ma.anchor_indices)} control points")
     plot_preimage(before, ax0, space, highlight_removed=removed, title=titles[0], legend=False)
     plot_preimage(after, ax1, space, highlight_added=added, title=titles[1], legend=False)
     _same_box(ax0, ax1)
@@ -456,7 +463,7 @@ def _same_box(*axes) -> None:
 
 def _control_net(mesh):
     """Pairs of control point rows joined by T-mesh edges (consecutive anchors on a segment)."""
-    anc = mesh.anchors
+    anc = mesh.anchor_indices
     pos = {(i, j): k for k, (i, j) in enumerate(anc.tolist())}
     by_row: dict[int, list[int]] = {}
     by_col: dict[int, list[int]] = {}
@@ -595,7 +602,8 @@ def _save(fig, path, dpi):
         fig.savefig(tmp, format=fmt, dpi=dpi)
 
 
-def plot(obj, path=None, kind: str = "preimage", size=(800, 720), dpi: int = 100, **kwargs):
+def plot(obj: TSpline | TMesh, path: str | os.PathLike[str] | None = None, kind: str = "preimage",
+         size: tuple[int, int] = (800, 720), dpi: int = 100, **kwargs: Any) -> Figure:
     """Make a picture of a T-spline or T-mesh, optionally writing it to a file.
 
     Parameters

@@ -18,6 +18,9 @@ control point is the old one, shared with the input surface rather than copied (
 mesh and surface are derived in time independent of the mesh size,
 :mod:`tsplines.tables`). All coefficients are exact fractions, applied to the float
 homogeneous control points at the end.
+
+Internal interface: :class:`Refiner`, the refinement loop's state, which removal's fixed
+point extends (:mod:`tsplines.removal`); not public API.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import scipy.sparse as sp
 
 from .blending import Key, Terms
 from .errors import InternalError, RefinementError
+from .hints import KnotValue
 from .knots import knot_vector_defects, to_knot
 from .surface import Anchor, TSpline
 from .tmesh import AnchorSplice, TMesh
@@ -81,7 +85,7 @@ class Insertion:
 
 
 # ---------------------------------------------------------------------- the loop
-class _Refiner:
+class Refiner:
     """Local refinement state on a workspace (shared with removal)."""
 
     def __init__(self, ws: Workspace):
@@ -414,7 +418,7 @@ def _locate(surface: TSpline, s, t) -> tuple[TMesh, tuple[int, int], Callable]:
                           f"index points {free}; insert on a line without repeated knots")
 
 
-def insert(surface: TSpline, s, t, *, direction: str | None = None,
+def insert(surface: TSpline, s: KnotValue, t: KnotValue, *, direction: str | None = None,
            keep_analysis_suitable: bool = False) -> Insertion:
     """Insert a control point at knot values ``(s, t)`` without changing the surface.
 
@@ -485,7 +489,8 @@ def insert(surface: TSpline, s, t, *, direction: str | None = None,
     return result
 
 
-def insert_knot_line(surface: TSpline, *, s=None, t=None) -> Insertion:
+def insert_knot_line(surface: TSpline, *, s: KnotValue | None = None,
+                     t: KnotValue | None = None) -> Insertion:
     """Insert a complete knot line ``s = value`` or ``t = value`` (tensor-product knot insertion).
 
     A new index line is always created (after equal values, so an existing value gains
@@ -518,7 +523,7 @@ def insert_knot_line(surface: TSpline, *, s=None, t=None) -> Insertion:
 
 
 def _finish(surface: TSpline, base: TMesh, ws: Workspace, requested) -> Insertion:
-    ref = _Refiner(ws)
+    ref = Refiner(ws)
     ref.activate(ws.modified_points)
     topological = set(ws.modified_points)
     ref.settle()
@@ -573,21 +578,21 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     for k in range(len(si)):
         key = (tuple(smap[x] for x in si[k].tolist()), tuple(tmap[x] for x in ti[k].tolist()))
         terms.add(key, {k: Fraction(1)})
-    ref = _Refiner.__new__(_Refiner)
+    ref = Refiner.__new__(Refiner)
     ref.ws, ref.base, ref.S, ref.T = ws, nm, nm.s_knots, nm.t_knots
     ref.terms, ref.active, ref.steps = terms, set(range(len(si))), 0
     ref.tables = ws._tables
     ref.violation1_pass()
     rows, col, val = [], [], []
-    for a, (i, j) in enumerate(nm.anchors.tolist()):
+    for a, (i, j) in enumerate(nm.anchor_indices.tolist()):
         coef = terms.get(ws.infer(i, j))
         for k, x in (coef or {}).items():
             rows.append(a)
             col.append(k)
             val.append(float(x))
-    matched = {ws.infer(i, j) for i, j in nm.anchors.tolist()}
+    matched = {ws.infer(i, j) for i, j in nm.anchor_indices.tolist()}
     stray = [key for key in terms if key not in matched]
     if stray:
         raise RefinementError(f"new is not a refinement of old: the function {stray[0]} of the "
                               "refined old surface is not a blending function of new")
-    return sp.csr_array((val, (rows, col)), shape=(len(nm.anchors), len(si)))
+    return sp.csr_array((val, (rows, col)), shape=(len(nm.anchor_indices), len(si)))

@@ -7,20 +7,28 @@ In homogeneous form ``P_k = (w_k x_k, w_k y_k, w_k z_k, w_k)`` and
 from __future__ import annotations
 
 import dataclasses
+import functools
+import inspect
 import numbers
+import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from typing import NamedTuple
+from typing import Callable, NamedTuple, ParamSpec, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import AnchorError, DomainError, GeometryError, KnotError, TMeshError
+from .errors import (AnchorError, DomainError, GeometryError, KnotError, ParameterError,
+                     TMeshError)
 from .extraction import CellExtraction, build_extraction
+from .hints import AnchorRef, ArrayLike, KnotValue, KnotVector, Params
 from .knots import knot_vector_defects, to_knot, to_knot_vector
 from .rope import Rope
 from .tmesh import TMesh
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 
 class Anchor(NamedTuple):
@@ -114,6 +122,26 @@ def control_point_defect(points: np.ndarray, weights: np.ndarray):
     return None
 
 
+def _renamed_keywords(**renames: str) -> Callable[[Callable[P, R]], Callable[P, R]]:
+    """Accept the old keyword names ``renames`` (old -> new) with a DeprecationWarning."""
+    def decorate(func: Callable[P, R]) -> Callable[P, R]:
+        names = list(inspect.signature(func).parameters)
+
+        @functools.wraps(func)
+        def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+            for old, new in renames.items():
+                if old in kwargs:
+                    if new in kwargs or len(args) > names.index(new):
+                        raise ParameterError(f"{func.__name__}: give {new} or {old} (its old "
+                                             "name), not both")
+                    warnings.warn(f"{func.__name__}: the keyword {old} is renamed {new}",
+                                  DeprecationWarning, stacklevel=2)
+                    kwargs[new] = kwargs.pop(old)
+            return func(*args, **kwargs)
+        return wrapper
+    return decorate
+
+
 @dataclass(frozen=True, eq=False)
 class TSpline:
     """A cubic T-spline surface.
@@ -123,7 +151,7 @@ class TSpline:
     tmesh : TMesh
         A valid T-mesh (checked with :meth:`TMesh.check`).
     control_points : array_like, shape (n, dim)
-        One point per anchor, in the order of ``tmesh.anchors``; ``dim >= 1``; real
+        One point per anchor, in the order of ``tmesh.anchor_indices``; ``dim >= 1``; real
         numbers (complex, string or boolean entries are refused).
     weights : array_like, shape (n,), optional
         Positive finite weights; default all ones.
@@ -135,7 +163,8 @@ class TSpline:
 
     The object is immutable: arrays are copied and made read-only. Derive new surfaces
     with ``dataclasses.replace(surface, control_points=...)`` or the library functions.
-    Derived evaluation data (the Bézier extraction) is computed once on first use.
+    Derived evaluation data (the Bézier extraction) is computed once on first use. ``==``
+    compares the T-mesh, control points and weights by value.
 
     Examples
     --------
@@ -155,7 +184,7 @@ class TSpline:
         if not isinstance(self.tmesh, TMesh):
             raise TMeshError(f"tmesh must be a TMesh, not {type(self.tmesh).__name__}")
         self.tmesh.check()
-        n = len(self.tmesh.anchors)
+        n = len(self.tmesh.anchor_indices)
         cp = _float_array(self.control_points, name="control_points")
         if cp.ndim != 2 or cp.shape[1] < 1:
             raise GeometryError(f"control_points must have shape (n, dim), got {cp.shape}")
@@ -171,7 +200,7 @@ class TSpline:
         problem = control_point_defect(cp, w)
         if problem:
             what, k, message = problem
-            anchor = tuple(self.tmesh.anchors[k].tolist())
+            anchor = tuple(self.tmesh.anchor_indices[k].tolist())
             name = "control point" if what == "point" else "weight"
             raise GeometryError(f"{name} {k} (anchor {anchor}) {message}")
         cp.flags.writeable = False
@@ -215,31 +244,46 @@ class TSpline:
             return ropes[name]
         return Rope.of(getattr(self, name), share=True)
 
+    def __eq__(self, other) -> bool:
+        """Equal T-meshes, control points and weights (by value, exactly)."""
+        if not isinstance(other, TSpline):
+            return NotImplemented
+        return self is other or (self.tmesh == other.tmesh
+                                 and np.array_equal(self.control_points, other.control_points)
+                                 and np.array_equal(self.weights, other.weights))
+
+    def __hash__(self) -> int:
+        # the mesh and the shape only: cheap, and equal surfaces have equal ones
+        return hash((self.tmesh, self.dim))
+
     def __getstate__(self) -> dict:
         # a pickle holds the arrays, not the ropes (or cached evaluation data)
         return {"tmesh": self.tmesh, "control_points": self.control_points,
                 "weights": self.weights}
 
     @classmethod
-    def from_bspline(cls, knots_u, knots_v, control_points, weights=None) -> "TSpline":
+    @_renamed_keywords(knots_u="knots_s", knots_v="knots_t")
+    def from_bspline(cls, knots_s: KnotVector, knots_t: KnotVector, control_points: ArrayLike,
+                     weights: ArrayLike | None = None) -> "TSpline":
         """The T-spline of a clamped cubic tensor-product B-spline (or NURBS) surface.
 
         Parameters
         ----------
-        knots_u, knots_v : sequence of knot values
-            Clamped cubic knot vectors of lengths ``n_u + 4`` and ``n_v + 4``.
-        control_points : array_like, shape (n_u, n_v, dim)
-        weights : array_like, shape (n_u, n_v), optional
+        knots_s, knots_t : sequence of knot values
+            Clamped cubic knot vectors of lengths ``n_s + 4`` and ``n_t + 4`` (the old
+            keywords ``knots_u``, ``knots_v`` still work, with a DeprecationWarning).
+        control_points : array_like, shape (n_s, n_t, dim)
+        weights : array_like, shape (n_s, n_t), optional
 
         The result reproduces that surface exactly: anchor ``(i, j)`` carries
         ``control_points[i - 2, j - 2]``.
 
-        Raises :class:`KnotError` (naming ``knots_u`` / ``knots_v``) for a knot vector that
+        Raises :class:`KnotError` (naming ``knots_s`` / ``knots_t``) for a knot vector that
         is not clamped cubic, before the shapes are checked (:class:`GeometryError`).
         """
-        su = to_knot_vector(knots_u, name="knots_u")
-        sv = to_knot_vector(knots_v, name="knots_v")
-        for name, knots in (("knots_u", su), ("knots_v", sv)):
+        su = to_knot_vector(knots_s, name="knots_s")
+        sv = to_knot_vector(knots_t, name="knots_t")
+        for name, knots in (("knots_s", su), ("knots_t", sv)):
             problems = knot_vector_defects(knots, name=name)
             if problems:
                 raise KnotError("; ".join(problems))
@@ -296,14 +340,14 @@ class TSpline:
     def anchors(self) -> tuple[Anchor, ...]:
         """The anchors, in control point order."""
         s, t = self.tmesh.s_knots, self.tmesh.t_knots
-        return tuple(Anchor((i, j), (s[i], t[j])) for i, j in self.tmesh.anchors.tolist())
+        return tuple(Anchor((i, j), (s[i], t[j])) for i, j in self.tmesh.anchor_indices.tolist())
 
     def anchor(self, position: int) -> Anchor:
         """The :class:`Anchor` of control point ``position`` (without building all of them)."""
-        i, j = self.tmesh.anchors[position].tolist()
+        i, j = self.tmesh.anchor_indices[position].tolist()
         return Anchor((i, j), (self.tmesh.s_knots[i], self.tmesh.t_knots[j]))
 
-    def anchor_at(self, s, t) -> Anchor:
+    def anchor_at(self, s: KnotValue, t: KnotValue) -> Anchor:
         """The anchor with knot values ``(s, t)`` (compared exactly).
 
         Raises
@@ -321,7 +365,7 @@ class TSpline:
                               f"index points {[a.index for a in hits]}; select one by index")
         return hits[0]
 
-    def position(self, anchor) -> int:
+    def position(self, anchor: AnchorRef) -> int:
         """Position (control point row) of an :class:`Anchor` or an index pair ``(i, j)``.
 
         The index entries must be integers (Python or numpy; not bool, not float).
@@ -395,7 +439,7 @@ class TSpline:
         # kernel and its layout: CellExtraction.contract (sparse u-contraction, einsum in v)
         return self._extraction.contract(self._cell_bezier, p, order)
 
-    def evaluate(self, params) -> np.ndarray:
+    def evaluate(self, params: Params) -> np.ndarray:
         """Surface points at parameters ``params`` (shape (..., 2)); returns (..., dim).
 
         Raises :class:`DomainError` for a parameter outside the closed domain or not
@@ -405,7 +449,7 @@ class TSpline:
         (h,) = self._homogeneous(p, 0)
         return (h[:, :-1] / h[:, -1:]).reshape(lead + (self.dim,))
 
-    def derivatives(self, params) -> tuple[np.ndarray, np.ndarray]:
+    def derivatives(self, params: Params) -> tuple[np.ndarray, np.ndarray]:
         """First partial derivatives ``(dP/ds, dP/dt)``, each of shape (..., dim).
 
         Rational surfaces use the quotient rule on the homogeneous form. At a C0 knot line
@@ -420,7 +464,7 @@ class TSpline:
         shape = lead + (self.dim,)
         return ds.reshape(shape), dt.reshape(shape)
 
-    def normals(self, params) -> np.ndarray:
+    def normals(self, params: Params) -> np.ndarray:
         """Unit normals ``dP/ds x dP/dt / |...|``, shape (..., 3); only for ``dim == 3``.
 
         Where the tangent plane is degenerate (zero cross product) the row is NaN.
@@ -433,7 +477,7 @@ class TSpline:
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(length > 0, n / length, np.nan)
 
-    def basis_matrix(self, params, *, rational: bool = True) -> sp.csr_array:
+    def basis_matrix(self, params: Params, *, rational: bool = True) -> sp.csr_array:
         """Sparse matrix ``R`` (n_params, n_control_points) with ``evaluate = R @ control_points``.
 
         Entries are the rational basis functions ``w_k B_k / sum_l w_l B_l``; for a
@@ -463,7 +507,8 @@ class TSpline:
         return sp.csr_array((vals[keep], cols[keep], indptr), shape=(len(p), len(self)))
 
     # ------------------------------------------------------------------ new objects
-    def with_control_points(self, control_points, weights=None) -> "TSpline":
+    def with_control_points(self, control_points: ArrayLike,
+                            weights: ArrayLike | None = None) -> "TSpline":
         """A new surface on the same mesh with other control points (and weights)."""
         return dataclasses.replace(self, control_points=control_points,
                                    weights=self.weights if weights is None else weights)

@@ -31,25 +31,34 @@ edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts from persisten
 label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in time independent
 of the mesh size; its arrays, the segments included, are built from them (or patched
 from the parent's arrays) when first used.
+
+Internal interface for the other topology modules (:mod:`tsplines.tables`,
+:mod:`tsplines.workspace`, :mod:`tsplines.removal`, :mod:`tsplines.bezier`), not public
+API: the edge-flag bits ``LEFT``, ``RIGHT``, ``DOWN``, ``UP`` with ``POPCOUNT`` (edges
+at a point) and ``L_CORNERS``; :func:`unit_edges`, :func:`is_vertex_bits`,
+:func:`locate_sorted`, :func:`supports_containing`, :func:`patch_window` and
+:class:`AnchorSplice`.
 """
 
 from __future__ import annotations
 
+import warnings
 from bisect import bisect_right
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from .errors import TMeshError
+from .hints import ArrayLike, KnotValue, KnotVector, Segments
 from .knots import knot_vector_defect_list, to_knot_vector
 
 # direction bits of the edges meeting at a grid point
 LEFT, RIGHT, DOWN, UP = 1, 2, 4, 8
-_L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)
-_POPCOUNT = np.array([bin(k).count("1") for k in range(16)], dtype=np.int8)
+L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)
+POPCOUNT = np.array([bin(k).count("1") for k in range(16)], dtype=np.int8)
 
 
 @dataclass(frozen=True)
@@ -118,7 +127,7 @@ def _as_segments(segments, *, name: str) -> np.ndarray:
 _KEY = np.int64(1) << 30  # packs (line, pos) into one sortable int64 key
 
 
-def _units(segs: np.ndarray) -> np.ndarray:
+def unit_edges(segs: np.ndarray) -> np.ndarray:
     """Unit segments ``(line, pos)`` (from ``pos`` to ``pos + 1``) of segments, sorted, unique."""
     if len(segs) == 0:
         return np.empty((0, 2), dtype=np.int64)
@@ -142,11 +151,11 @@ def _maximal(units: np.ndarray) -> np.ndarray:
 
 
 
-def _is_vertex_bits(bits: np.ndarray) -> np.ndarray:
-    return (_POPCOUNT[bits] >= 3) | np.isin(bits, _L_CORNERS)
+def is_vertex_bits(bits: np.ndarray) -> np.ndarray:
+    return (POPCOUNT[bits] >= 3) | np.isin(bits, L_CORNERS)
 
 
-def _locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Insertion positions of the sorted ``query`` in the sorted ``keys`` (an ndarray or
     a :class:`~tsplines.rope.Rope`) and whether each is present there."""
     pos = keys.searchsorted(query)
@@ -155,7 +164,7 @@ def _locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, (pos < len(keys)) & (keys.take(np.minimum(pos, len(keys) - 1)) == query)
 
 
-def _supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
+def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
     the index points ``pts``: a boolean mask."""
     if len(pts) * len(si) <= 1 << 16:
@@ -187,7 +196,7 @@ def _shift_sorted(keys: np.ndarray, width: int, idx: int, on_major: bool) -> np.
     return keys + major + (minor >= idx)
 
 
-def _patch_window(keys, upd, pos, hit, keep, *columns):
+def patch_window(keys, upd, pos, hit, keep, *columns):
     """Edit of the sorted ``keys``: the entries ``upd`` (sorted, located by ``pos`` and
     ``hit``) are deleted, then ``upd[keep]`` are put back; each ``(old, new)`` column pair
     gets the same edit, ``new`` holding the values of the ``upd`` entries (``old=None``
@@ -214,8 +223,8 @@ def _spliced(old: np.ndarray, lo: int, hi: int, window: np.ndarray) -> np.ndarra
 
 
 def _patch_sorted(keys, upd, pos, hit, keep, *columns):
-    """:func:`_patch_window` applied: the whole new keys and columns."""
-    lo, hi, wins = _patch_window(keys, upd, pos, hit, keep, *columns)
+    """:func:`patch_window` applied: the whole new keys and columns."""
+    lo, hi, wins = patch_window(keys, upd, pos, hit, keep, *columns)
     out = [_spliced(keys, lo, hi, wins[0])]
     out += [_spliced(old, lo, hi, w) for (old, _), w in zip(columns, wins[1:])]
     return tuple(out)
@@ -333,7 +342,8 @@ class TMesh:
     topological defects. Use :meth:`from_grid` for a full tensor grid.
     """
 
-    def __init__(self, s_knots, t_knots, horizontal, vertical):
+    def __init__(self, s_knots: KnotVector, t_knots: KnotVector, horizontal: Segments,
+                 vertical: Segments) -> None:
         self._s = to_knot_vector(s_knots, name="S")
         self._t = to_knot_vector(t_knots, name="T")
         h = _as_segments(horizontal, name="horizontal")
@@ -341,8 +351,8 @@ class TMesh:
         # segments outside the index range are kept aside for validate() to report; they
         # are never expanded into unit edges (a huge index must not exhaust memory)
         h, v, self._out_of_range = self._split_range(h, v, ((), ()))
-        self._h = _maximal(_units(h))
-        self._v = _maximal(_units(v))
+        self._h = _maximal(unit_edges(h))
+        self._v = _maximal(unit_edges(v))
         self._h.flags.writeable = False
         self._v.flags.writeable = False
 
@@ -399,7 +409,7 @@ class TMesh:
                 "_out_of_range": self._out_of_range}
 
     @classmethod
-    def from_grid(cls, s_knots, t_knots) -> "TMesh":
+    def from_grid(cls, s_knots: KnotVector, t_knots: KnotVector) -> "TMesh":
         """The full tensor grid on knot vectors ``S`` and ``T`` (a B-spline's T-mesh)."""
         s = to_knot_vector(s_knots, name="S")
         t = to_knot_vector(t_knots, name="T")
@@ -464,7 +474,7 @@ class TMesh:
 
     def __repr__(self) -> str:
         return (f"TMesh(M={self.M}, N={self.N}, {len(self._h)} horizontal and "
-                f"{len(self._v)} vertical segments, {len(self.anchors)} anchors)")
+                f"{len(self._v)} vertical segments, {len(self.anchor_indices)} anchors)")
 
     # ------------------------------------------------------------------ validity
     def validate(self) -> list[Defect]:
@@ -493,7 +503,7 @@ class TMesh:
             if not self._line_complete(self._h, line, m):
                 defects.append(Defect("frame", f"frame row {line} must be a complete "
                                       f"horizontal line from column 0 to {m}", ("row", line)))
-        val = _POPCOUNT[fl]
+        val = POPCOUNT[fl]
         for k in np.flatnonzero(val == 1):
             p = (int(ii[k]), int(jj[k]))
             defects.append(Defect("dangling", f"dangling edge: the edge ends at index point "
@@ -510,7 +520,7 @@ class TMesh:
                                       "zero-width boundary strip: the line must continue "
                                       "across the strip", p))
         corner_pts = {(0, 0), (m, 0), (0, n), (m, n)}
-        for k in np.flatnonzero(np.isin(fl, _L_CORNERS)):
+        for k in np.flatnonzero(np.isin(fl, L_CORNERS)):
             p = (int(ii[k]), int(jj[k]))
             if p not in corner_pts:
                 defects.append(Defect("corner", f"L-shaped corner at index point {p}: faces "
@@ -540,7 +550,7 @@ class TMesh:
     def _flags_grid_sparse(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted point keys ``i*(N+1)+j`` of every point touched by an edge, and their bits."""
         n1 = self.N + 1
-        h, v = _units(self._h), _units(self._v)
+        h, v = unit_edges(self._h), unit_edges(self._v)
         # horizontal unit (j, i): RIGHT at (i, j), LEFT at (i+1, j)
         # vertical unit (i, j): UP at (i, j), DOWN at (i, j+1)
         keys = np.concatenate([h[:, 1] * n1 + h[:, 0], (h[:, 1] + 1) * n1 + h[:, 0],
@@ -567,8 +577,8 @@ class TMesh:
     @_Table
     def _vertex_keys(self) -> tuple[np.ndarray, np.ndarray]:
         keys, fl = self._flags_grid_sparse
-        val = _POPCOUNT[fl]
-        is_vertex = (val >= 3) | np.isin(fl, _L_CORNERS)
+        val = POPCOUNT[fl]
+        is_vertex = (val >= 3) | np.isin(fl, L_CORNERS)
         return keys[is_vertex], fl[is_vertex]
 
     @cached_property
@@ -580,8 +590,9 @@ class TMesh:
         return out
 
     @_Table
-    def anchors(self) -> np.ndarray:
-        """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only."""
+    def anchor_indices(self) -> np.ndarray:
+        """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only
+        (:attr:`tsplines.TSpline.anchors` is the tuple of :class:`~tsplines.Anchor`)."""
         if "_hot" in self.__dict__:
             hot = self._hot
             out = hot.anchor_points(np.arange(len(hot)))
@@ -594,24 +605,32 @@ class TMesh:
         out.flags.writeable = False
         return out
 
+    @property
+    def anchors(self) -> np.ndarray:
+        """Deprecated name of :attr:`anchor_indices` (``TSpline.anchors`` is the tuple of
+        :class:`~tsplines.Anchor`: one meaning per name)."""
+        warnings.warn("TMesh.anchors is renamed TMesh.anchor_indices (TSpline.anchors is the "
+                      "tuple of Anchor)", DeprecationWarning, stacklevel=2)
+        return self.anchor_indices
+
     @_Table
     def _anchor_keys(self) -> np.ndarray:
         """Sorted keys ``i * (N + 1) + j`` of the anchors."""
-        anc = self.anchors
+        anc = self.anchor_indices
         return anc[:, 0] * (self.N + 1) + anc[:, 1]
 
-    def anchors_supporting(self, points) -> np.ndarray:
+    def anchors_supporting(self, points: ArrayLike) -> np.ndarray:
         """Positions of the anchors whose closed support box (in index space) contains
         any of ``points``; O(log n) plus the anchors in the column window of the points."""
         if "_hot" in self.__dict__:
             return self._hot.supporting(points)
         pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
-        if not len(pts) or not len(self.anchors):
+        if not len(pts) or not len(self.anchor_indices):
             return np.empty(0, dtype=np.int64)
         si, ti = self.anchor_knot_indices
         reach_left, reach_right = self._support_reach
         lo, hi = pts.min(axis=0), pts.max(axis=0)
-        col = self.anchors[:, 0]
+        col = self.anchor_indices[:, 0]
         a = np.searchsorted(col, lo[0] - reach_right, side="left")
         b = np.searchsorted(col, hi[0] + reach_left, side="right")
         idx = np.arange(a, b)
@@ -620,19 +639,19 @@ class TMesh:
         idx = idx[box]
         if len(pts) == 1 or not len(idx):
             return idx
-        return idx[_supports_containing(si[idx], ti[idx], pts)]
+        return idx[supports_containing(si[idx], ti[idx], pts)]
 
-    def anchors_overlapping(self, box) -> np.ndarray:
+    def anchors_overlapping(self, box: Sequence[int]) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box
         ``(i0, i1, j0, j1)``."""
         if "_hot" in self.__dict__:
             return self._hot.overlapping(box)
         i0, i1, j0, j1 = box
-        if not len(self.anchors):
+        if not len(self.anchor_indices):
             return np.empty(0, dtype=np.int64)
         si, ti = self.anchor_knot_indices
         reach_left, reach_right = self._support_reach
-        col = self.anchors[:, 0]
+        col = self.anchor_indices[:, 0]
         a = np.searchsorted(col, i0 - reach_right, side="left")
         b = np.searchsorted(col, i1 + reach_left, side="right")
         idx = np.arange(a, b)
@@ -651,7 +670,7 @@ class TMesh:
         return int((si[:, 2] - si[:, 0]).max()), int((si[:, 4] - si[:, 2]).max())
 
     def anchor_position(self, i: int, j: int) -> int | None:
-        """Position of anchor ``(i, j)`` in :attr:`anchors`, or ``None`` if it is no anchor
+        """Position of anchor ``(i, j)`` in :attr:`anchor_indices`, or ``None`` if it is no anchor
         (also for a point outside the index range)."""
         if not (0 <= i <= self.M and 0 <= j <= self.N):
             return None
@@ -701,30 +720,30 @@ class TMesh:
         mod = pts[:, 0] * n1 + pts[:, 1]  # sorted: points are (i, j)-lexicographic
         nbits = np.asarray(bits, dtype=np.int8).reshape(-1)
         keys, fl = self._flags_grid_sparse
-        pos, hit = _locate_sorted(keys, mod)
+        pos, hit = locate_sorted(keys, mod)
         obits = np.where(hit, fl[np.minimum(pos, len(fl) - 1)] if len(fl) else 0, 0).astype(np.int8)
         d = new.__dict__
         d["_flags_grid_sparse"] = _patch_sorted(keys, mod, pos, hit, nbits != 0, (fl, nbits))
 
-        old_vx, new_vx = _is_vertex_bits(obits), _is_vertex_bits(nbits)
+        old_vx, new_vx = is_vertex_bits(obits), is_vertex_bits(nbits)
         vkeys, vfl = self._vertex_keys
-        vpos, vhit = _locate_sorted(vkeys, mod)
+        vpos, vhit = locate_sorted(vkeys, mod)
         d["_vertex_keys"] = _patch_sorted(vkeys, mod, vpos, vhit, new_vx, (vfl, nbits))
 
         region = ((pts[:, 0] >= 2) & (pts[:, 0] <= self.M - 2)
                   & (pts[:, 1] >= 2) & (pts[:, 1] <= self.N - 2))
         akeys = self._anchor_keys
         amod = mod[region]
-        apos, ahit = _locate_sorted(akeys, amod)
+        apos, ahit = locate_sorted(akeys, amod)
         fresh = region & new_vx & ~old_vx
         origin_mod = np.where(ahit, apos, -1)
-        lo, hi, (wkeys, worigin) = _patch_window(akeys, amod, apos, ahit, new_vx[region],
+        lo, hi, (wkeys, worigin) = patch_window(akeys, amod, apos, ahit, new_vx[region],
                                                  (None, origin_mod))
         new_akeys = _spliced(akeys, lo, hi, wkeys)
         splice = AnchorSplice(lo, hi, worigin, len(akeys))
-        anchors = _spliced(self.anchors, lo, hi, np.stack([wkeys // n1, wkeys % n1], axis=1))
+        anchors = _spliced(self.anchor_indices, lo, hi, np.stack([wkeys // n1, wkeys % n1], axis=1))
         anchors.flags.writeable = False
-        d["_anchor_keys"], d["anchors"] = new_akeys, anchors
+        d["_anchor_keys"], d["anchor_indices"] = new_akeys, anchors
 
         if "_crossings" in self.__dict__:
             vrow, hcol = self._crossings
@@ -733,8 +752,8 @@ class TMesh:
             order = np.argsort(rkeys)
             onv = (nbits & (UP | DOWN)) != 0
             onh = (nbits & (LEFT | RIGHT)) != 0
-            p_v, h_v = _locate_sorted(vrow, rkeys[order])
-            p_h, h_h = _locate_sorted(hcol, mod)
+            p_v, h_v = locate_sorted(vrow, rkeys[order])
+            p_h, h_h = locate_sorted(hcol, mod)
             d["_crossings"] = (_patch_sorted(vrow, rkeys[order], p_v, h_v, onv[order])[0],
                                _patch_sorted(hcol, mod, p_h, h_h, onh)[0])
 
@@ -743,8 +762,8 @@ class TMesh:
             z = np.zeros((len(amod), 5), dtype=np.int64)
             _, si, ti = _patch_sorted(akeys, amod, apos, ahit, new_vx[region], (si_b, z), (ti_b, z))
             touched = akeys[self.anchors_supporting(pts)]
-            t_pos, t_hit = _locate_sorted(new_akeys, touched)
-            f_pos, _ = _locate_sorted(new_akeys, mod[fresh])
+            t_pos, t_hit = locate_sorted(new_akeys, touched)
+            f_pos, _ = locate_sorted(new_akeys, mod[fresh])
             redo = np.union1d(t_pos[t_hit], f_pos)
             if len(redo):
                 si[redo], ti[redo] = new.knot_indices(anchors[redo])
@@ -782,13 +801,13 @@ class TMesh:
         return (np.concatenate([[-big, -big], vrow, [big, big]]),
                 np.concatenate([[-big, -big], hcol, [big, big]]))
 
-    def knot_indices(self, points=None) -> tuple[np.ndarray, np.ndarray]:
+    def knot_indices(self, points: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Index quintuples by ray casting (docs/theory.md section 2).
 
         Parameters
         ----------
         points : array_like of int, shape (n, 2), optional
-            Index points; default :attr:`anchors`. A point need not be a vertex.
+            Index points; default :attr:`anchor_indices`. A point need not be a vertex.
 
         Returns
         -------
@@ -804,7 +823,8 @@ class TMesh:
             If a point lies outside the index range ``[0, M] x [0, N]``, or a ray meets
             fewer than two lines (only on an invalid mesh).
         """
-        pts = self.anchors if points is None else np.asarray(points, dtype=np.int64).reshape(-1, 2)
+        pts = (self.anchor_indices if points is None
+               else np.asarray(points, dtype=np.int64).reshape(-1, 2))
         i, j = pts[:, 0], pts[:, 1]
         out = np.flatnonzero((i < 0) | (i > self.M) | (j < 0) | (j > self.N))
         if len(out):
@@ -861,7 +881,7 @@ class TMesh:
         n1, m, n = self.N + 1, self.M, self.N
         out = []
         for key, bits in zip(keys.tolist(), fl.tolist()):
-            if _POPCOUNT[bits] != 3:
+            if POPCOUNT[bits] != 3:
                 continue
             i, j = divmod(key, n1)
             missing = 15 & ~bits
@@ -913,7 +933,7 @@ class TMesh:
         return not self.crossing_extensions()
 
     # ------------------------------------------------------------------ edits (new objects)
-    def with_segments(self, horizontal=(), vertical=()) -> "TMesh":
+    def with_segments(self, horizontal: Segments = (), vertical: Segments = ()) -> "TMesh":
         """A new mesh with the given segments added (merged with the existing ones).
 
         Added segments outside the index range are kept aside (like the constructor does)
@@ -922,16 +942,16 @@ class TMesh:
         h, v, aside = self._split_range(_as_segments(horizontal, name="horizontal").reshape(-1, 3),
                                         _as_segments(vertical, name="vertical").reshape(-1, 3),
                                         self._out_of_range)
-        mesh = TMesh._trusted(self._s, self._t, _maximal(_units(np.concatenate([self._h, h]))),
-                              _maximal(_units(np.concatenate([self._v, v]))))
+        mesh = TMesh._trusted(self._s, self._t, _maximal(unit_edges(np.concatenate([self._h, h]))),
+                              _maximal(unit_edges(np.concatenate([self._v, v]))))
         mesh._out_of_range = aside
         return mesh
 
-    def without_segments(self, horizontal=(), vertical=()) -> "TMesh":
+    def without_segments(self, horizontal: Segments = (), vertical: Segments = ()) -> "TMesh":
         """A new mesh with the unit edges covered by the given segments removed."""
         def cut(own, rem, name):
-            units = _units(own)
-            gone = _units(_as_segments(rem, name=name).reshape(-1, 3))
+            units = unit_edges(own)
+            gone = unit_edges(_as_segments(rem, name=name).reshape(-1, 3))
             if len(gone):
                 keep = ~(np.isin(units[:, 0] * (1 << 32) + units[:, 1],
                                  gone[:, 0] * (1 << 32) + gone[:, 1]))
@@ -968,16 +988,17 @@ class TMesh:
         # an endpoint on a dropped line cannot happen on a valid mesh (it would dangle)
         s = tuple(x for x, u in zip(self._s, used_cols) if u)
         t = tuple(x for x, u in zip(self._t, used_rows) if u)
-        return TMesh._trusted(s, t, _maximal(_units(h[keep_h])), _maximal(_units(v[keep_v])))
+        return TMesh._trusted(s, t, _maximal(unit_edges(h[keep_h])),
+                              _maximal(unit_edges(v[keep_v])))
 
-    def with_s_line(self, value) -> tuple["TMesh", int]:
+    def with_s_line(self, value: KnotValue) -> tuple["TMesh", int]:
         """Insert an empty vertical index line for knot ``value`` (after equal values).
 
         Returns the new mesh and the new line's index; segments right of it shift by one.
         """
         return self._with_line(value, axis=0)
 
-    def with_t_line(self, value) -> tuple["TMesh", int]:
+    def with_t_line(self, value: KnotValue) -> tuple["TMesh", int]:
         """Insert an empty horizontal index line for knot ``value`` (after equal values)."""
         return self._with_line(value, axis=1)
 
@@ -1051,10 +1072,10 @@ class TMesh:
         vkeys, vfl = self._vertex_keys
         d["_vertex_keys"] = (_shift_sorted(vkeys, n1, idx, col_major), vfl)
         akeys = _shift_sorted(self._anchor_keys, n1, idx, col_major)
-        anchors = self.anchors.copy()
+        anchors = self.anchor_indices.copy()
         anchors[:, axis] += anchors[:, axis] >= idx
         anchors.flags.writeable = False
-        d["_anchor_keys"], d["anchors"] = akeys, anchors
+        d["_anchor_keys"], d["anchor_indices"] = akeys, anchors
         vrow, hcol = self._crossings
         v_in = _shift_sorted(vrow[2:-2], m1, idx, not col_major)  # row-major: j is major
         h_in = _shift_sorted(hcol[2:-2], n1, idx, col_major)

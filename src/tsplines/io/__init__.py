@@ -31,7 +31,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from ..errors import ReadError, WriteError
 from ..surface import TSpline
@@ -81,7 +81,9 @@ def formats() -> dict[str, Format]:
     return dict(_FORMATS)
 
 
-def _fspath(path, error) -> str:
+def checked_fspath(path, error) -> str:
+    """``os.fspath(path)``; ``error`` (a :class:`~tsplines.TSplineError` class) when ``path``
+    is no path. Internal (the format modules use it), like :func:`new_file_mode`."""
     try:
         return os.fspath(path)
     except TypeError:
@@ -110,7 +112,7 @@ def _format_for(path: str, file_format, error, role: str) -> Format:
     return fmt
 
 
-def read(path, *, file_format: str | None = None) -> TSpline:
+def read(path: str | os.PathLike[str], *, file_format: str | None = None) -> TSpline:
     """Read a T-spline surface from a file.
 
     Parameters
@@ -130,7 +132,7 @@ def read(path, *, file_format: str | None = None) -> TSpline:
         If the file cannot be opened, the extension is unknown, or the content is not a
         valid T-spline; the message names the file and the location of the problem.
     """
-    path = _fspath(path, ReadError)
+    path = checked_fspath(path, ReadError)
     # a directory, or a missing file without an extension, is said before "no file
     # extension" (an unknown extension is an error whether or not the file exists)
     if os.path.isdir(path) or (file_format is None and not os.path.splitext(path)[1]):
@@ -162,7 +164,8 @@ def read_file_bytes(path: str) -> bytes:
         raise ReadError(f"{path}: cannot read the file: {exc.strerror or exc}") from None
 
 
-def write(surface: TSpline, path, *, file_format: str | None = None, **options) -> None:
+def write(surface: TSpline, path: str | os.PathLike[str], *, file_format: str | None = None,
+          **options: Any) -> None:
     """Write a T-spline surface to a file, atomically.
 
     Parameters
@@ -182,7 +185,7 @@ def write(surface: TSpline, path, *, file_format: str | None = None, **options) 
         If the extension is unknown, the directory is missing or not writable, or writing
         fails; no partial file is left behind.
     """
-    path = _fspath(path, WriteError)
+    path = checked_fspath(path, WriteError)
     fmt = _format_for(path, file_format, WriteError, "writer")
     if not isinstance(surface, TSpline):
         raise WriteError(f"{path}: expected a TSpline to write, got {type(surface).__name__}")
@@ -193,7 +196,7 @@ def write(surface: TSpline, path, *, file_format: str | None = None, **options) 
     _atomic_write(path, lambda stream: fmt.writer(surface, stream, **options), binary=fmt.binary)
 
 
-def _new_file_mode(path: str) -> int:
+def new_file_mode(path: str) -> int:
     """Mode for the written file: the existing file's, else 0o666 minus the umask."""
     try:
         return os.stat(path).st_mode & 0o7777
@@ -222,7 +225,7 @@ def _atomic_write(path: str, write_to: Callable, *, binary: bool) -> None:
     except OSError as exc:
         raise WriteError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
-        mode = _new_file_mode(path)
+        mode = new_file_mode(path)
         if binary:
             stream = os.fdopen(fd, "wb")
         else:

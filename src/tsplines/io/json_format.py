@@ -300,7 +300,7 @@ def _read_segments(r: _Reader, edges, kind: str, line_max: int, pos_max: int,
 
 def _read_control_points(r: _Reader, items, mesh: TMesh):
     """Points (one per anchor, in anchor order) and weights of ``control_points``."""
-    anchors = mesh.anchors
+    anchors = mesh.anchor_indices
     position = {(int(i), int(j)): p for p, (i, j) in enumerate(anchors.tolist())}
     cps = r.array(items, "control_points")
     n_anchors = len(anchors)
@@ -368,8 +368,8 @@ def read(data: bytes, source: str) -> TSpline:
 
 def read_document(path) -> JsonDocument:
     """Read a JSON file with its ``name`` and ``description``."""
-    from . import _fspath, read_file_bytes
-    path = _fspath(path, ReadError)
+    from . import checked_fspath, read_file_bytes
+    path = checked_fspath(path, ReadError)
     return document_from_dict(_parse(read_file_bytes(path), path), source=path)
 
 
@@ -395,7 +395,7 @@ def to_dict(surface: TSpline, *, name: str | None = None, description: str | Non
     doc["edges"] = {"horizontal": mesh.horizontal.tolist(), "vertical": mesh.vertical.tolist()}
     rational = surface.is_rational
     cps = []
-    for (i, j), point, w in zip(mesh.anchors.tolist(), surface.control_points.tolist(),
+    for (i, j), point, w in zip(mesh.anchor_indices.tolist(), surface.control_points.tolist(),
                                 surface.weights.tolist()):
         entry = {"anchor": [i, j], "point": point}
         if rational:
