@@ -57,8 +57,11 @@ def outcome(res, surf) -> str:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("-n", type=int, default=100, help="number of successful insertions")
+    ap.add_argument("--seeds", action="store_true",
+                    help="list the seeds of every outcome other than '=='")
     args = ap.parse_args(argv)
     plain, many, alone = Counter(), Counter(), Counter()
+    odd: dict[tuple, list[int]] = {}
     t0, seed, done = time.perf_counter(), 0, 0
     while done < args.n:
         case = random_case(seed)
@@ -70,7 +73,12 @@ def main(argv=None) -> None:
         o = outcome(remove(ins.surface, ins.surface.anchor_at(*pt)), surf)
         plain[o] += 1
         alone[(not ins.added_by_refinement, o)] += 1
-        many[outcome(remove_many(ins.surface, ins.inserted + ins.added), surf)] += 1
+        m = outcome(remove_many(ins.surface, ins.inserted + ins.added), surf)
+        many[m] += 1
+        if o != "==":
+            odd.setdefault(("remove", not ins.added_by_refinement, o), []).append(seed - 1)
+        if m != "==":
+            odd.setdefault(("remove_many", m), []).append(seed - 1)
     print(f"{args.n} random insertions (seeds 0..{seed - 1}), {time.perf_counter() - t0:.1f} s")
     print("remove(refined, refined.anchor_at(s, t)):")
     for k, v in plain.most_common():
@@ -81,6 +89,9 @@ def main(argv=None) -> None:
     print("remove_many(refined, inserted + added):")
     for k, v in many.most_common():
         print(f"  {v:4d}  {k}")
+    if args.seeds:
+        for k, v in sorted(odd.items(), key=str):
+            print(k, v)
 
 
 if __name__ == "__main__":

@@ -141,6 +141,63 @@ def round_trip(surf, pt, ins, label=""):
     return outcome
 
 
+def _old_to_new(old_knots, new_knots) -> list[int]:
+    """Old index -> new index when ``new`` is ``old`` with one more knot (the r-th copy
+    of a value goes to the r-th copy)."""
+    out, k = [], 0
+    for x in old_knots:
+        while new_knots[k] != x:
+            k += 1
+        out.append(k)
+        k += 1
+    return out
+
+
+def check_insertion_report(surf, ins):
+    """``Insertion.added`` is every new anchor but the inserted ones (anchors after minus
+    anchors before, the old ones mapped into the new index space), and
+    ``added_by_refinement`` those of them that are not the new edge's own end (and its
+    partner across a boundary strip)."""
+    smap = _old_to_new(surf.tmesh.s_knots, ins.surface.tmesh.s_knots)
+    tmap = _old_to_new(surf.tmesh.t_knots, ins.surface.tmesh.t_knots)
+    before = {(smap[i], tmap[j]) for i, j in surf.tmesh.anchors.tolist()}
+    after = {tuple(p) for p in ins.surface.tmesh.anchors.tolist()}
+    assert before <= after
+    inserted = {a.index for a in ins.inserted}
+    added = [a.index for a in ins.added]
+    assert len(added) == len(set(added)) and set(added) == after - before - inserted
+    by_loop = {a.index for a in ins.added_by_refinement}
+    assert by_loop <= set(added)
+    # the rest is the far end of the stem: on the inserted point's line, next to each
+    # other (the end and its partner across a zero-width boundary strip)
+    (p,) = inserted
+    ends = set(added) - by_loop
+    assert len(ends) <= 2
+    assert all(q[0] == p[0] for q in ends) or all(q[1] == p[1] for q in ends)
+    for a in ins.added:
+        assert a.knots == (ins.surface.tmesh.s_knots[a.index[0]],
+                           ins.surface.tmesh.t_knots[a.index[1]])
+
+
+def test_insertion_report_seed_99():
+    """Seed 99: the stem runs to the boundary strip line (its end (4, 8) and partner
+    (4, 9)); the refinement crossed it at (4, 7). Before, ``added_by_refinement`` was
+    empty (the loop's point lies on the new edge)."""
+    surf, pt, ins = random_case(99)
+    assert [a.index for a in ins.inserted] == [(4, 6)]
+    assert [a.index for a in ins.added] == [(4, 7), (4, 8), (4, 9)]
+    assert [a.index for a in ins.added_by_refinement] == [(4, 7)]
+    check_insertion_report(surf, ins)
+
+
+@given(seed=st.integers(0, 10**6))
+@settings(max_examples=25, deadline=None, derandomize=True)
+def test_insertion_report_random(seed):
+    case = random_case(seed)
+    if case is not None:
+        check_insertion_report(case[0], case[2])
+
+
 # ---------------------------------------------------------------------- hand-built
 def test_the_issue_case_stem_ending_on_a_new_t_junction():
     """The issue's example: the stem of the inserted point ends on a new T-junction

@@ -57,7 +57,9 @@ class Insertion:
         not a vertex yet (and its partner across a zero-width boundary strip), and the
         points the refinement loop had to add.
     added_by_refinement : tuple of Anchor
-        The part of ``added`` that the refinement loop created (violation 2).
+        The part of ``added`` that the refinement loop created (violation 2): every
+        point that was no anchor right after the new edge was put in, points on the new
+        edge itself included (the loop can cross a long stem with further edges).
     matrix : scipy.sparse.csr_array, shape (len(surface), len(original))
         Exact refinement matrix (as floats) with ``new_homogeneous = matrix @ old_homogeneous``.
     """
@@ -520,7 +522,9 @@ def insert_knot_line(surface: TSpline, *, s=None, t=None) -> Insertion:
 def _finish(surface: TSpline, base: TMesh, ws: Workspace, requested) -> Insertion:
     ref = _Refiner(ws)
     ref.activate(ws.modified_points)
-    topological = set(ws.modified_points)
+    # the anchors of the edit itself (the point, its stem's end); the loop may make
+    # further points on the stem vertices, and those it added
+    topological = {p for p in ws.modified_points if ws.is_anchor(*p)}
     ref.settle()
     new_mesh, splice = ws.edited()
     asm = ref.assemble(surface, new_mesh, splice)
