@@ -9,6 +9,10 @@ Run against another tree for a before/after, e.g.
     PYTHONPATH=src .venv/bin/python bench/bench_round_trip.py -n 100
     PYTHONPATH=/path/to/old/src .venv/bin/python bench/bench_round_trip.py -n 100
 
+The third count is the undo with the insertion's own record of its edges
+(``Insertion.added_edges``), which the surface alone does not determine.
+``--seeds`` lists the seeds of every outcome other than ``==``.
+
 Outcomes: ``==`` (original T-mesh and control points, 1e-12 of the model's size),
 ``extra edges`` (the same blending functions and points, the mesh keeps edges that the
 insertion's refinement added without a point), ``other`` (removable, another surface
@@ -60,7 +64,7 @@ def main(argv=None) -> None:
     ap.add_argument("--seeds", action="store_true",
                     help="list the seeds of every outcome other than '=='")
     args = ap.parse_args(argv)
-    plain, many, alone = Counter(), Counter(), Counter()
+    plain, many, alone, undo = Counter(), Counter(), Counter(), Counter()
     odd: dict[tuple, list[int]] = {}
     t0, seed, done = time.perf_counter(), 0, 0
     while done < args.n:
@@ -79,6 +83,11 @@ def main(argv=None) -> None:
             odd.setdefault(("remove", not ins.added_by_refinement, o), []).append(seed - 1)
         if m != "==":
             odd.setdefault(("remove_many", m), []).append(seed - 1)
+        u = outcome(remove_many(ins.surface, ins.inserted + ins.added, edges=ins.added_edges),
+                    surf)
+        undo[u] += 1
+        if u != "==":
+            odd.setdefault(("remove_many edges=", u), []).append(seed - 1)
     print(f"{args.n} random insertions (seeds 0..{seed - 1}), {time.perf_counter() - t0:.1f} s")
     print("remove(refined, refined.anchor_at(s, t)):")
     for k, v in plain.most_common():
@@ -88,6 +97,9 @@ def main(argv=None) -> None:
         print(f"  {v:4d}  {k}")
     print("remove_many(refined, inserted + added):")
     for k, v in many.most_common():
+        print(f"  {v:4d}  {k}")
+    print("remove_many(refined, inserted + added, edges=added_edges):")
+    for k, v in undo.most_common():
         print(f"  {v:4d}  {k}")
     if args.seeds:
         for k, v in sorted(odd.items(), key=str):

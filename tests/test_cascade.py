@@ -136,6 +136,13 @@ def round_trip(surf, pt, ins, label=""):
     assert same_functions(many.surface, surf, size), (label, pt)
     many_mesh = mesh_outcome(many.surface.tmesh, surf.tmesh)
     assert many_mesh in ("==", "extra edges"), (label, pt, many_mesh)
+    check_surface(refined, many.surface, size)
+    # the undo with the insertion's own record of its edges: the original T-mesh always
+    undo = remove_many(refined, ins.inserted + ins.added, edges=ins.added_edges)
+    assert undo.removable, (label, pt, undo.reason)
+    assert undo.surface.tmesh == surf.tmesh, (label, pt)
+    assert same_functions(undo.surface, surf, size), (label, pt)
+    check_surface(refined, undo.surface, size)
     STATS[("remove", "alone" if alone else "refined", outcome)] += 1
     STATS[("remove_many", many_mesh)] += 1
     return outcome
@@ -196,6 +203,83 @@ def test_insertion_report_random(seed):
     case = random_case(seed)
     if case is not None:
         check_insertion_report(case[0], case[2])
+
+
+# ---------------------------------------------------------------------- the issue's seeds
+def test_seed_7_the_mesh_is_not_determined_by_the_surface():
+    """Seed 7: row 5 had the pieces 0..3 and 4..5 (and more); the refinement filled the
+    gap 3..4 (in the new index space 3..5, across the new column 4) so that the stem's
+    end (4, 6) meets row 5. The plain removal gives back the original T-spline with
+    that unit edge kept. No rule on the refined surface alone can do better: the
+    original *with* that unit inserts to the very same refined surface. The insertion's
+    record of its edges gives the original back."""
+    surf, pt, ins = random_case(7)
+    size = _size(surf)
+    assert ((3, 5), (5, 5)) in ins.added_edges
+    res = remove(ins.surface, ins.surface.anchor_at(*pt))
+    assert res.removable and same_functions(res.surface, surf, size)
+    assert res.surface.tmesh == surf.tmesh.with_segments(horizontal=[(5, 3, 4)])
+    other = tsplines.TSpline(res.surface.tmesh, surf.control_points)
+    assert insert(other, *pt).surface.tmesh == ins.surface.tmesh
+    for got in (remove_many(ins.surface, ins.inserted + ins.added, edges=ins.added_edges),
+                remove_many(ins.surface, [(4, 7), (4, 6)],
+                            edges=ins.added_edges)):
+        assert got.removable and got.surface.tmesh == surf.tmesh
+        assert same_functions(got.surface, surf, size)
+        check_surface(ins.surface, got.surface, size)
+
+
+def test_seed_177_remove_many_gives_the_original():
+    """Seed 177: the refinement added four points and filled column 6; the first edit of
+    remove_many's search is the original mesh, which the fixed point does not show exact
+    and the projection does with 50 unknowns (before: at most 48, "residue not zero")."""
+    surf, pt, ins = random_case(177)
+    size = _size(surf)
+    many = remove_many(ins.surface, ins.inserted + ins.added)
+    assert many.removable, many.reason
+    assert many.surface.tmesh == surf.tmesh
+    assert same_functions(many.surface, surf, size)
+    check_surface(ins.surface, many.surface, size)
+    round_trip(surf, pt, ins, label=177)
+
+
+@pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6)])
+def test_issue_seeds_translated_and_rescaled(offset, scale):
+    """Seeds 7, 99 and 177 on copies translated by 1e6 and scaled by 1e-6: the same
+    verdicts, removed sets and meshes as at the origin, the surface kept to 1e-12 of the
+    model's size (or the coordinates' resolution)."""
+    for seed in (7, 99, 177):
+        surf, pt, ins = random_case(seed)
+        moved = _moved(surf, offset, scale)
+        ins_moved = insert(moved, *pt)
+        assert ins_moved.added_edges == ins.added_edges
+        assert ins_moved.added == ins.added
+        assert ins_moved.added_by_refinement == ins.added_by_refinement
+        at_origin = remove(ins.surface, ins.surface.anchor_at(*pt))
+        res = remove(ins_moved.surface, ins_moved.surface.anchor_at(*pt))
+        assert res.removable and res.removed == at_origin.removed, (seed, res.reason)
+        assert res.surface.tmesh == at_origin.surface.tmesh
+        round_trip(moved, pt, ins_moved, label=(seed, offset, scale))
+
+
+def test_remove_many_edges_bad_input():
+    surf, pt, ins = random_case(7)
+    refined = ins.surface
+    before = refined.control_points.copy()
+    group = ins.inserted + ins.added
+    for bad, match in [(5, "sequence of segments"), ([((3, 5), (5, 6))], "neither"),
+                       ([((3, 5), (3, 5))], "neither"), ([((3, 5),)], "not a segment"),
+                       ([((3.0, 5), (5, 5))], "not a segment"), ([("ab", "cd")], "not a segment"),
+                       ([((3, 4), (5, 4), (6, 4))], "not a segment"),
+                       ([((0, 99), (1, 99))], "not an edge"), ([((4, 5), (4, 6))], "not an edge")]:
+        with pytest.raises(tsplines.RemovalError, match=match):
+            remove_many(refined, group, edges=bad)
+    # valid segments that take off other anchors than the given ones: not removable, why
+    res = remove_many(refined, group[:1], edges=ins.added_edges)
+    assert not res.removable and "not take off exactly" in res.reason
+    res = remove_many(refined, group, edges=ins.added_edges[:1])
+    assert not res.removable and "not take off exactly" in res.reason
+    assert np.array_equal(refined.control_points, before)
 
 
 # ---------------------------------------------------------------------- hand-built

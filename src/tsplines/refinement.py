@@ -62,6 +62,13 @@ class Insertion:
         edge itself included (the loop can cross a long stem with further edges).
     matrix : scipy.sparse.csr_array, shape (len(surface), len(original))
         Exact refinement matrix (as floats) with ``new_homogeneous = matrix @ old_homogeneous``.
+    added_edges : tuple of ((i0, j0), (i1, j1))
+        Every edge segment the insertion added, in the new index space (maximal pieces,
+        ``i0 <= i1``, ``j0 <= j1``, one of them equal): the new edge, and the edges the
+        refinement loop added (some fill a gap of an existing line and create no
+        anchor). ``remove_many(surface, inserted + added, edges=added_edges)`` takes
+        exactly these away again: the original T-mesh, which the surface alone does not
+        determine (docs/removal.md, "Which T-mesh comes back").
     """
 
     surface: TSpline
@@ -69,6 +76,7 @@ class Insertion:
     added: tuple[Anchor, ...]
     added_by_refinement: tuple[Anchor, ...]
     _matrix_of: Callable[[], sp.csr_array] = field(repr=False, compare=False)
+    added_edges: tuple[tuple[tuple[int, int], tuple[int, int]], ...] = ()
 
     @cached_property
     def matrix(self) -> sp.csr_array:
@@ -538,7 +546,25 @@ def _finish(surface: TSpline, base: TMesh, ws: Workspace, requested) -> Insertio
     inserted = tuple(Anchor(p, (S[p[0]], T[p[1]])) for p in fresh if p in req)
     added = tuple(Anchor(p, (S[p[0]], T[p[1]])) for p in fresh if p not in req)
     by_loop = tuple(a for a in added if a.index not in topological)
-    return Insertion(new, inserted, added, by_loop, asm.matrix)
+    return Insertion(new, inserted, added, by_loop, asm.matrix,
+                     added_edges=_added_edges(base_ws, ws))
+
+
+def _added_edges(base_ws: Workspace, ws: Workspace) -> tuple:
+    """The edge segments of ``ws`` that ``base_ws`` lacks, as maximal runs of unit
+    edges ``((i0, j0), (i1, j1))``, rows first."""
+    def runs(new, old):
+        have = {x for a, b in old for x in range(a, b)}
+        out: list[list[int]] = []
+        for x in sorted(x for a, b in new for x in range(a, b) if x not in have):
+            if out and out[-1][1] == x:
+                out[-1][1] = x + 1
+            else:
+                out.append([x, x + 1])
+        return out
+    rows = [((a, j), (b, j)) for j in sorted(ws.mod_rows) for a, b in runs(ws.row(j), base_ws.row(j))]
+    cols = [((i, a), (i, b)) for i in sorted(ws.mod_cols) for a, b in runs(ws.col(i), base_ws.col(i))]
+    return tuple(rows + cols)
 
 
 # ---------------------------------------------------------------------- refinement matrix

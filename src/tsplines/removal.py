@@ -941,7 +941,7 @@ def is_removable(surface: TSpline, anchor, *, tol: float | None = None) -> bool:
 
 
 def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
-                keep_analysis_suitable: bool = False) -> Removal:
+                keep_analysis_suitable: bool = False, edges=None) -> Removal:
     """Remove several control points simultaneously (the paper's section 4).
 
     The topology update makes every given anchor (and, on the boundary, its partner
@@ -967,7 +967,19 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
     line is removed as :func:`tsplines.remove_knot_line` does (its boundary anchors
     included).
 
+    ``edges``: the edit given instead of searched, as edge segments ``((i0, j0), (i1,
+    j1))`` of the mesh to take away (e.g. :attr:`tsplines.Insertion.added_edges`, the
+    undo of an insertion); exactly the given anchors (and their boundary partners) must
+    leave the mesh by it. The fixed point, with the exact projection as the fallback,
+    decides as for a searched edit. An insertion's own edges give back its original
+    T-mesh, which the surface alone does not determine: the refinement can fill a gap of
+    a line, and the same mesh comes from the original with that unit edge
+    (docs/removal.md, "Which T-mesh comes back").
+
     Returns a :class:`Removal` whose ``removed`` lists every removed anchor.
+
+    Raises :class:`~tsplines.errors.RemovalError` for an ``edges`` item that is not a
+    segment of the mesh.
     """
     tol_v = _check_tol(tol)
     rs = []
@@ -978,6 +990,11 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
     if not rs:
         raise RemovalError("remove_many needs at least one anchor")
     keep_as = _check_as_input(surface, keep_analysis_suitable)
+    if edges is not None:
+        res = _remove_given_edges(surface, rs, _check_edges(surface.tmesh, edges), tol_v)
+        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+            res = _not_as(res)
+        return res
     from .knot_lines import line_of_anchors, remove_line_at  # (it imports this module)
     line = line_of_anchors(surface.tmesh, rs)
     if line is not None:  # all anchors of a complete line: the knot-line removal
@@ -989,8 +1006,11 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
     gone = tuple(sorted({g for r in rs for g in _gone(mesh, r)}))
     first = None
     completion = _PROJECT_MAX if tol_v is None and len(gone) > 1 else 0
-    for base_ws, ws in _link_edits(mesh, gone):
-        res = _finish_removal(surface, ws, base_ws, gone, "edges", tol_v, (), True, completion)
+    for k, (base_ws, ws) in enumerate(_link_edits(mesh, gone)):
+        # the first edit takes the fewest, shortest edges away (what an insertion brought):
+        # its exact projection may be twice as large (seed 177 of the round trips: 50)
+        res = _finish_removal(surface, ws, base_ws, gone, "edges", tol_v, (), True,
+                              2 * completion if k == 0 else completion)
         if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
             res = _not_as(res)
         if res.removable:
@@ -1000,6 +1020,63 @@ def remove_many(surface: TSpline, anchors, *, tol: float | None = None,
     if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
         res = _not_as(res)
     return res if res.removable or first is None else first
+
+
+def _check_edges(mesh: TMesh, edges) -> list[tuple[int, int, int, int]]:
+    """``edges`` of :func:`remove_many` as ``(axis, line, a, b)`` (axis 0: a row), each
+    a segment of ``mesh``; RemovalError naming the first that is not."""
+    ws = Workspace(mesh)
+    out = []
+    try:
+        items = list(edges)
+    except TypeError:
+        raise RemovalError(f"edges must be a sequence of segments ((i0, j0), (i1, j1)), "
+                           f"got {edges!r}") from None
+    for k, e in enumerate(items):
+        try:
+            (i0, j0), (i1, j1) = e
+            pts = [int(x) for x in (i0, j0, i1, j1)]
+            if any(not isinstance(x, (int, np.integer)) or isinstance(x, (bool, np.bool_))
+                   for x in (i0, j0, i1, j1)):
+                raise TypeError
+        except (TypeError, ValueError):
+            raise RemovalError(f"edges[{k}] = {e!r} is not a segment ((i0, j0), (i1, j1)) of "
+                               "integer index points") from None
+        i0, j0, i1, j1 = pts
+        if (i0 == i1) == (j0 == j1):
+            raise RemovalError(f"edges[{k}] = {e!r} is neither horizontal nor vertical "
+                               "(or has length zero)")
+        axis, line, a, b = (0, j0, min(i0, i1), max(i0, i1)) if j0 == j1 else \
+            (1, i0, min(j0, j1), max(j0, j1))
+        last = mesh.M if axis == 0 else mesh.N
+        inside = 0 <= line <= (mesh.N if axis == 0 else mesh.M) and 0 <= a and b <= last
+        covered = inside and any(x <= a and b <= y for x, y in
+                                 (ws.row(line) if axis == 0 else ws.col(line)))
+        if not covered:
+            raise RemovalError(f"edges[{k}] = {e!r} is not an edge of the T-mesh")
+        out.append((axis, line, a, b))
+    return out
+
+
+def _remove_given_edges(surface: TSpline, rs, edges, tol_v) -> Removal:
+    """:func:`remove_many` with its edit given: take ``edges`` away, then the anchors
+    that leave the mesh must be exactly ``rs`` (with their boundary partners)."""
+    mesh = surface.tmesh
+    gone = tuple(sorted({g for r in rs for g in _gone(mesh, r)}))
+    base_ws, ws = Workspace(mesh), Workspace(mesh)
+    for axis, line, a, b in edges:
+        (ws.remove_h if axis == 0 else ws.remove_v)(line, a, b)
+    lost = _lost_anchors(ws, base_ws)
+    if set(lost) != set(gone):
+        more, kept = sorted(set(lost) - set(gone)), sorted(set(gone) - set(lost))
+        why = (f"they would also remove the anchors {more}" if more else
+               f"the anchors {kept} would stay")
+        return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), "given edges",
+                       (), f"the given edges do not take off exactly these anchors: {why}",
+                       tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone))
+    completion = 2 * _PROJECT_MAX if tol_v is None and len(gone) > 1 else 0
+    return _finish_removal(surface, ws, base_ws, gone, "given edges", tol_v, (), True,
+                           completion)
 
 
 _LINK_EDITS = 64  # valid edits tried by remove_many
