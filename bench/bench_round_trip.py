@@ -15,7 +15,10 @@ The third count is the undo with the insertion's own record of its edges
 
 Outcomes: ``==`` (original T-mesh and control points, 1e-12 of the model's size),
 ``extra edges`` (the same blending functions and points, the mesh keeps edges that the
-insertion's refinement added without a point), ``other`` (removable, another surface
+insertion's refinement added without a point; for the plain ``remove`` marked "same
+refined mesh" when that mesh, with the original points, inserts to exactly the refined
+mesh again: then the refined surface cannot tell it from the original, docs/removal.md
+"Which T-mesh comes back"), ``other`` (removable, another surface
 representation), ``not removable`` (with the first words of the reason).
 """
 
@@ -27,7 +30,9 @@ from collections import Counter
 
 import numpy as np
 
+from tsplines.refinement import insert
 from tsplines.removal import remove, remove_many
+from tsplines.surface import TSpline
 from tsplines.testing import random_insertion_case
 
 
@@ -40,6 +45,11 @@ def _functions(surface):
     si, ti = surface.tmesh.anchor_knot_indices
     return {(tuple(S[q] for q in s), tuple(T[q] for q in t)): k
             for k, (s, t) in enumerate(zip(si.tolist(), ti.tolist()))}
+
+
+def _inserts_back(got, surf, pt, ins) -> bool:
+    other = TSpline(got.tmesh, surf.control_points, surf.weights if surf.is_rational else None)
+    return insert(other, *pt).surface.tmesh == ins.surface.tmesh
 
 
 def outcome(res, surf) -> str:
@@ -74,7 +84,13 @@ def main(argv=None) -> None:
             continue
         done += 1
         surf, pt, ins = case
-        o = outcome(remove(ins.surface, ins.surface.anchor_at(*pt)), surf)
+        res = remove(ins.surface, ins.surface.anchor_at(*pt))
+        o = outcome(res, surf)
+        if o == "extra edges":
+            # does the mesh remove gives back insert to the same refined mesh? Then no
+            # rule on the refined surface alone can return the original instead
+            o += " (same refined mesh)" if _inserts_back(res.surface, surf, pt, ins) else \
+                " (another refined mesh)"
         plain[o] += 1
         alone[(not ins.added_by_refinement, o)] += 1
         m = outcome(remove_many(ins.surface, ins.inserted + ins.added), surf)
@@ -83,11 +99,12 @@ def main(argv=None) -> None:
             odd.setdefault(("remove", not ins.added_by_refinement, o), []).append(seed - 1)
         if m != "==":
             odd.setdefault(("remove_many", m), []).append(seed - 1)
-        u = outcome(remove_many(ins.surface, ins.inserted + ins.added, edges=ins.added_edges),
-                    surf)
-        undo[u] += 1
-        if u != "==":
-            odd.setdefault(("remove_many edges=", u), []).append(seed - 1)
+        if hasattr(ins, "added_edges"):  # not in older trees
+            u = outcome(remove_many(ins.surface, ins.inserted + ins.added,
+                                    edges=ins.added_edges), surf)
+            undo[u] += 1
+            if u != "==":
+                odd.setdefault(("remove_many edges=", u), []).append(seed - 1)
     print(f"{args.n} random insertions (seeds 0..{seed - 1}), {time.perf_counter() - t0:.1f} s")
     print("remove(refined, refined.anchor_at(s, t)):")
     for k, v in plain.most_common():
