@@ -262,6 +262,36 @@ def test_issue_seeds_translated_and_rescaled(offset, scale):
         round_trip(moved, pt, ins_moved, label=(seed, offset, scale))
 
 
+@given(seed=st.integers(0, 10**6))
+@settings(max_examples=6, deadline=None, derandomize=True)
+def test_undo_a_chain_of_insertions(seed):
+    """Two insertions, undone last first, each with its own ``added_edges``: back to the
+    previous T-mesh (``==``) and control points every time."""
+    rng = np.random.default_rng(seed)
+    surf = (random_bspline(6, 6, 3, seed=seed, multiplicities=(1,), rational=seed % 3 == 0)
+            if seed % 2 else random_tspline(7, 7, 3, seed=seed, removals=8))
+    chain = [surf]
+    steps = []
+    for _ in range(2):
+        cur = chain[-1]
+        S, T = sorted(set(cur.tmesh.s_knots)), sorted(set(cur.tmesh.t_knots))
+        pt = ((S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
+              if rng.random() < 0.5 else
+              (F(int(rng.integers(1, 128)), 128), T[int(rng.integers(1, len(T) - 1))]))
+        try:
+            ins = insert(cur, *pt)
+        except tsplines.RefinementError:
+            continue
+        chain.append(ins.surface)
+        steps.append(ins)
+    for ins, before in zip(reversed(steps), reversed(chain[:-1])):
+        undo = remove_many(ins.surface, ins.inserted + ins.added, edges=ins.added_edges)
+        assert undo.removable, undo.reason
+        assert undo.surface.tmesh == before.tmesh
+        assert same_functions(undo.surface, before, _size(before))
+        check_surface(ins.surface, undo.surface, _size(before), n=60)
+
+
 def test_remove_many_edges_bad_input():
     surf, pt, ins = random_case(7)
     refined = ins.surface
