@@ -229,6 +229,35 @@ def test_seed_7_the_mesh_is_not_determined_by_the_surface():
         check_surface(ins.surface, got.surface, size)
 
 
+INVERSE_CASES = (65, 243, 323, 449)  # bench_round_trip -n 400: the stem runs to the boundary
+
+
+@pytest.mark.parametrize("seed", INVERSE_CASES)
+@pytest.mark.parametrize("offset, scale", [(0.0, 1.0), (1e6, 1.0), (0.0, 1e-6)])
+def test_remove_prefers_the_mesh_that_inserts_back(seed, offset, scale):
+    """The refinement filled a gap next to the stem's line; the edit's result keeps that
+    unit edge, and inserting the point into it would turn the stem the other way (up
+    to the filled unit instead of down to the boundary). ``remove`` takes the mesh
+    without the idle unit, which inserts back to the refined mesh: the original
+    (before, "extra edges")."""
+    surf, pt, ins = random_case(seed)
+    surf = _moved(surf, offset, scale)
+    ins = insert(surf, *pt)
+    size = _size(surf)
+    assert not ins.added_by_refinement and len(ins.added) == 2
+    res = remove(ins.surface, ins.surface.anchor_at(*pt))
+    assert res.removable and len(res.removed) == 3
+    assert res.surface.tmesh == surf.tmesh
+    assert same_functions(res.surface, surf, size)
+    check_surface(ins.surface, res.surface, size)
+    # the edit's own result (what remove_many's search gives) keeps the filled unit and
+    # does not insert back
+    many = remove_many(ins.surface, ins.inserted + ins.added)
+    assert many.removable and many.surface.tmesh != surf.tmesh
+    assert same_functions(many.surface, surf, size)
+    assert insert(many.surface, *pt).surface.tmesh != ins.surface.tmesh
+
+
 def test_seed_177_remove_many_gives_the_original():
     """Seed 177: the refinement added four points and filled column 6; the first edit of
     remove_many's search is the original mesh, which the fixed point does not show exact

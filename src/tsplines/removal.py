@@ -41,7 +41,8 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from bisect import bisect_left, bisect_right
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Callable
 
@@ -730,6 +731,113 @@ def _local_rows(rem: "_Remover", ws: Workspace, base_ws: Workspace, h_old):
     return out
 
 
+
+# ---------------------------------------------------------------------- remove as insert's inverse
+def _link_change(ws: Workspace, axis: int, line: int, a: int, b: int) -> str | None:
+    """What taking the edge units of row (axis 0) or column (axis 1) ``line`` from ``a``
+    to ``b`` out of ``ws`` would change (``None``: nothing): a point's vertex status, the
+    mesh's validity there (a dangling edge, an L-shaped corner, a T-junction pointing
+    into a boundary strip), or the knot quintuple of an anchor whose ray meets the line
+    there as its first or second crossing (ours)."""
+    m, n = ws.M, ws.N
+    after = ws.copy()
+    (after.remove_h if axis == 0 else after.remove_v)(line, a, b)
+    pts = [(x, line) if axis == 0 else (line, x) for x in range(a, b + 1)]
+    corners = {(0, 0), (m, 0), (0, n), (m, n)}
+    for p in pts:
+        f = after.flags(*p)
+        if ws.is_vertex(*p) != after.is_vertex(*p):
+            return f"the vertex status of {p}"
+        if _POPCOUNT[f] == 1 or (f in _L_CORNERS and p not in corners):
+            return f"the validity at {p}"
+        if _POPCOUNT[f] == 3:
+            missing = 15 & ~f
+            if (missing, p[0]) in ((LEFT, 3), (RIGHT, m - 3), (RIGHT, 2), (LEFT, m - 2)) or \
+                    (missing, p[1]) in ((DOWN, 3), (UP, n - 3), (UP, 2), (DOWN, n - 2)):
+                return f"a T-junction into a boundary strip at {p}"
+    # the rays across the line at a point it no longer covers: the anchors up to the
+    # second crossing on either side see it among their first two crossings
+    for p in pts:
+        covered = after.on_horizontal(*p) if axis == 0 else after.on_vertical(*p)
+        if covered:
+            continue
+        for step in (-1, 1):
+            if axis == 0:
+                far = ws.ray_t(p[0], p[1], step, 2)[-1]
+                near = [(p[0], y) for y in range(p[1] + step, far + step, step)]
+            else:
+                far = ws.ray_s(p[0], p[1], step, 2)[-1]
+                near = [(x, p[1]) for x in range(p[0] + step, far + step, step)]
+            for q in near:
+                if ws.is_anchor(*q) and ws.infer(*q) != after.infer(*q):
+                    return f"the knots of the anchor {q}"
+    return None
+
+
+def _links_in(ws: Workspace, box):
+    """The links (edge runs between consecutive points with a perpendicular edge) of the
+    interior lines that meet the index box ``(i0, i1, j0, j1)``, outside the frame:
+    ``(axis, line, a, b)``."""
+    i0, i1, j0, j1 = box
+    m, n = ws.M, ws.N
+    out = []
+    for axis, lo, hi, first, last in ((0, j0, j1, i0, i1), (1, i0, i1, j0, j1)):
+        end = n if axis == 0 else m
+        width = m if axis == 0 else n
+        for line in range(max(lo, 4), min(hi, end - 4) + 1):
+            for x, y in (ws.row(line) if axis == 0 else ws.col(line)):
+                if y < first or x > last:
+                    continue
+                cut = [z for z in range(x, y + 1)
+                       if (ws.flags(z, line) & (UP | DOWN) if axis == 0
+                           else ws.flags(line, z) & (LEFT | RIGHT))]
+                for a, b in zip(cut, cut[1:]):
+                    if a >= 3 and b <= width - 3 and b >= first and a <= last:
+                        out.append((axis, line, a, b))
+    return out
+
+
+def _inverse_of_insert(surface: TSpline, r, got: TSpline) -> TSpline:
+    """The result ``got`` of removing anchor ``r`` from ``surface``, or the same T-spline
+    on ``got``'s mesh without one idle link -- a link near ``r`` that crosses ``r``'s
+    knot value and on which no vertex, validity or knot vector depends
+    (:func:`_link_change`) -- when only that mesh inserts back to ``surface``'s:
+    ``insert(result, s_r, t_r).surface.tmesh == surface.tmesh`` (ours). The refinement
+    of an insertion can fill a gap of a line that the stem meets; the removal keeps
+    that unit edge (the surface alone does not show whether the original had it), and
+    where the unit would turn the reinsertion's stem the other way, the mesh without it
+    is the one the insertion came from (docs/removal.md, "Which T-mesh comes back")."""
+    from .errors import TSplineError
+    from .refinement import insert
+    S, T = surface.tmesh.s_knots, surface.tmesh.t_knots
+    s, t = S[r[0]], T[r[1]]
+
+    def inserts_back(cand: TSpline) -> bool:
+        try:
+            return insert(cand, s, t).surface.tmesh == surface.tmesh
+        except TSplineError:
+            return False
+    if inserts_back(got):
+        return got
+    si, ti = Workspace(surface.tmesh).infer(*r)
+    mesh = got.tmesh
+    S2, T2 = mesh.s_knots, mesh.t_knots
+    box = (bisect_left(S2, S[si[0]]), bisect_right(S2, S[si[4]]) - 1,
+           bisect_left(T2, T[ti[0]]), bisect_right(T2, T[ti[4]]) - 1)
+    ws = Workspace(mesh)
+    for axis, line, a, b in _links_in(ws, box):
+        crosses = S2[a] < s < S2[b] if axis == 0 else T2[a] < t < T2[b]
+        if not crosses or _link_change(ws, axis, line, a, b) is not None:
+            continue
+        trial = ws.copy()
+        (trial.remove_h if axis == 0 else trial.remove_v)(line, a, b)
+        cand = TSpline(trial.to_tmesh().without_empty_lines(), got.control_points,
+                       got.weights if got.is_rational else None)
+        if inserts_back(cand):
+            return cand
+    return got
+
+
 def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
     pos = surface.position(anchor)
     r = tuple(surface.tmesh.anchors[pos].tolist())
@@ -752,6 +860,16 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
     residue term per removed point, all must vanish) and listed in ``removed``; if the
     edit with the stubs dropped is not removable, the same edit keeping them is tried.
     Points added by the fixed point (paper Fig. 5) are listed in ``added``.
+
+    Which T-mesh (ours; ``docs/removal.md``, "Which T-mesh comes back"): the surface does
+    not determine the mesh an insertion came from -- its refinement can fill a gap of a
+    line, and the original with that unit edge refines to the same mesh -- so the edit's
+    result keeps such edges. When the point went with others (a cascade) and that
+    result does not insert back to the input (``insert(result, s, t)``), but the same
+    T-spline without one idle link crossing the point's knot value does, that mesh is
+    returned (chosen when ``surface`` is first built; every anchor, knot vector and
+    control point stays). The exact undo of an insertion is :func:`remove_many` with
+    ``edges=insertion.added_edges``.
 
     Last resort (``topology="auto"`` only, when no candidate is removable): the point
     together with the other anchors of its line piece (:func:`line_piece_groups`: the
@@ -806,7 +924,13 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
     r = _resolve(surface, anchor)
     tol_v = _check_tol(tol)
     keep_as = _check_as_input(surface, keep_analysis_suitable)
-    return _remove_one(surface, r, tol_v, topology, keep_as=keep_as)
+    res = _remove_one(surface, r, tol_v, topology, keep_as=keep_as)
+    if not res.removable or len(res.removed) < 2:
+        return res
+    # a cascade (the point with its stem's end, ...): the mesh that inserts back to the
+    # input, chosen when the surface is built (a single point's stem ends on a vertex,
+    # and then an idle edge does not turn the reinsertion's stem)
+    return replace(res, _surface=lambda: _inverse_of_insert(surface, r, res.surface))
 
 
 def _remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = True,
