@@ -562,8 +562,10 @@ def _added_edges(base_ws: Workspace, ws: Workspace) -> tuple:
             else:
                 out.append([x, x + 1])
         return out
-    rows = [((a, j), (b, j)) for j in sorted(ws.mod_rows) for a, b in runs(ws.row(j), base_ws.row(j))]
-    cols = [((i, a), (i, b)) for i in sorted(ws.mod_cols) for a, b in runs(ws.col(i), base_ws.col(i))]
+    rows = [((a, j), (b, j)) for j in sorted(ws.mod_rows)
+            for a, b in runs(ws.row(j), base_ws.row(j))]
+    cols = [((i, a), (i, b)) for i in sorted(ws.mod_cols)
+            for a, b in runs(ws.col(i), base_ws.col(i))]
     return tuple(rows + cols)
 
 
