@@ -868,7 +868,7 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
     result does not insert back to the input (``insert(result, s, t)``), but the same
     T-spline without one idle link crossing the point's knot value does, that mesh is
     returned (chosen when ``surface`` is first built; every anchor, knot vector and
-    control point stays). The exact undo of an insertion is :func:`remove_many` with
+    control point stays; not with ``keep_analysis_suitable``). The exact undo of an insertion is :func:`remove_many` with
     ``edges=insertion.added_edges``.
 
     Last resort (``topology="auto"`` only, when no candidate is removable): the point
@@ -925,8 +925,8 @@ def remove(surface: TSpline, anchor, *, tol: float | None = None, topology: str 
     tol_v = _check_tol(tol)
     keep_as = _check_as_input(surface, keep_analysis_suitable)
     res = _remove_one(surface, r, tol_v, topology, keep_as=keep_as)
-    if not res.removable or len(res.removed) < 2:
-        return res
+    if not res.removable or len(res.removed) < 2 or keep_as:
+        return res  # (keep_as: the result was checked analysis-suitable as it is)
     # a cascade (the point with its stem's end, ...): the mesh that inserts back to the
     # input, chosen when the surface is built (a single point's stem ends on a vertex,
     # and then an idle edge does not turn the reinsertion's stem)
