@@ -136,9 +136,209 @@ def round_trip(surf, pt, ins, label=""):
     assert same_functions(many.surface, surf, size), (label, pt)
     many_mesh = mesh_outcome(many.surface.tmesh, surf.tmesh)
     assert many_mesh in ("==", "extra edges"), (label, pt, many_mesh)
+    check_surface(refined, many.surface, size)
+    # the undo with the insertion's own record of its edges: the original T-mesh always
+    undo = remove_many(refined, ins.inserted + ins.added, edges=ins.added_edges)
+    assert undo.removable, (label, pt, undo.reason)
+    assert undo.surface.tmesh == surf.tmesh, (label, pt)
+    assert same_functions(undo.surface, surf, size), (label, pt)
+    check_surface(refined, undo.surface, size)
     STATS[("remove", "alone" if alone else "refined", outcome)] += 1
     STATS[("remove_many", many_mesh)] += 1
     return outcome
+
+
+def _old_to_new(old_knots, new_knots) -> list[int]:
+    """Old index -> new index when ``new`` is ``old`` with one more knot (the r-th copy
+    of a value goes to the r-th copy)."""
+    out, k = [], 0
+    for x in old_knots:
+        while new_knots[k] != x:
+            k += 1
+        out.append(k)
+        k += 1
+    return out
+
+
+def check_insertion_report(surf, ins):
+    """``Insertion.added`` is every new anchor but the inserted ones (anchors after minus
+    anchors before, the old ones mapped into the new index space), and
+    ``added_by_refinement`` those of them that are not the new edge's own end (and its
+    partner across a boundary strip)."""
+    smap = _old_to_new(surf.tmesh.s_knots, ins.surface.tmesh.s_knots)
+    tmap = _old_to_new(surf.tmesh.t_knots, ins.surface.tmesh.t_knots)
+    before = {(smap[i], tmap[j]) for i, j in surf.tmesh.anchors.tolist()}
+    after = {tuple(p) for p in ins.surface.tmesh.anchors.tolist()}
+    assert before <= after
+    inserted = {a.index for a in ins.inserted}
+    added = [a.index for a in ins.added]
+    assert len(added) == len(set(added)) and set(added) == after - before - inserted
+    by_loop = {a.index for a in ins.added_by_refinement}
+    assert by_loop <= set(added)
+    # the rest is the far end of the stem: on the inserted point's line, next to each
+    # other (the end and its partner across a zero-width boundary strip)
+    (p,) = inserted
+    ends = set(added) - by_loop
+    assert len(ends) <= 2
+    assert all(q[0] == p[0] for q in ends) or all(q[1] == p[1] for q in ends)
+    for a in ins.added:
+        assert a.knots == (ins.surface.tmesh.s_knots[a.index[0]],
+                           ins.surface.tmesh.t_knots[a.index[1]])
+
+
+def test_insertion_report_seed_99():
+    """Seed 99: the stem runs to the boundary strip line (its end (4, 8) and partner
+    (4, 9)); the refinement crossed it at (4, 7). Before, ``added_by_refinement`` was
+    empty (the loop's point lies on the new edge)."""
+    surf, pt, ins = random_case(99)
+    assert [a.index for a in ins.inserted] == [(4, 6)]
+    assert [a.index for a in ins.added] == [(4, 7), (4, 8), (4, 9)]
+    assert [a.index for a in ins.added_by_refinement] == [(4, 7)]
+    check_insertion_report(surf, ins)
+
+
+@given(seed=st.integers(0, 10**6))
+@settings(max_examples=25, deadline=None, derandomize=True)
+def test_insertion_report_random(seed):
+    case = random_case(seed)
+    if case is not None:
+        check_insertion_report(case[0], case[2])
+
+
+# ---------------------------------------------------------------------- the issue's seeds
+def test_seed_7_the_mesh_is_not_determined_by_the_surface():
+    """Seed 7: row 5 had the pieces 0..3 and 4..5 (and more); the refinement filled the
+    gap 3..4 (in the new index space 3..5, across the new column 4) so that the stem's
+    end (4, 6) meets row 5. The plain removal gives back the original T-spline with
+    that unit edge kept. No rule on the refined surface alone can do better: the
+    original *with* that unit inserts to the very same refined surface. The insertion's
+    record of its edges gives the original back."""
+    surf, pt, ins = random_case(7)
+    size = _size(surf)
+    assert ((3, 5), (5, 5)) in ins.added_edges
+    res = remove(ins.surface, ins.surface.anchor_at(*pt))
+    assert res.removable and same_functions(res.surface, surf, size)
+    assert res.surface.tmesh == surf.tmesh.with_segments(horizontal=[(5, 3, 4)])
+    other = tsplines.TSpline(res.surface.tmesh, surf.control_points)
+    assert insert(other, *pt).surface.tmesh == ins.surface.tmesh
+    for got in (remove_many(ins.surface, ins.inserted + ins.added, edges=ins.added_edges),
+                remove_many(ins.surface, [(4, 7), (4, 6)],
+                            edges=ins.added_edges)):
+        assert got.removable and got.surface.tmesh == surf.tmesh
+        assert same_functions(got.surface, surf, size)
+        check_surface(ins.surface, got.surface, size)
+
+
+INVERSE_CASES = (65, 243, 323, 449)  # bench_round_trip -n 400: the stem runs to the boundary
+
+
+@pytest.mark.parametrize("seed", INVERSE_CASES)
+@pytest.mark.parametrize("offset, scale", [(0.0, 1.0), (1e6, 1.0), (0.0, 1e-6)])
+def test_remove_prefers_the_mesh_that_inserts_back(seed, offset, scale):
+    """The refinement filled a gap next to the stem's line; the edit's result keeps that
+    unit edge, and inserting the point into it would turn the stem the other way (up
+    to the filled unit instead of down to the boundary). ``remove`` takes the mesh
+    without the idle unit, which inserts back to the refined mesh: the original
+    (before, "extra edges")."""
+    surf, pt, ins = random_case(seed)
+    surf = _moved(surf, offset, scale)
+    ins = insert(surf, *pt)
+    size = _size(surf)
+    assert not ins.added_by_refinement and len(ins.added) == 2
+    res = remove(ins.surface, ins.surface.anchor_at(*pt))
+    assert res.removable and len(res.removed) == 3
+    assert res.surface.tmesh == surf.tmesh
+    assert same_functions(res.surface, surf, size)
+    check_surface(ins.surface, res.surface, size)
+    # the edit's own result (what remove_many's search gives) keeps the filled unit and
+    # does not insert back
+    many = remove_many(ins.surface, ins.inserted + ins.added)
+    assert many.removable and many.surface.tmesh != surf.tmesh
+    assert same_functions(many.surface, surf, size)
+    assert insert(many.surface, *pt).surface.tmesh != ins.surface.tmesh
+
+
+def test_seed_177_remove_many_gives_the_original():
+    """Seed 177: the refinement added four points and filled column 6; the first edit of
+    remove_many's search is the original mesh, which the fixed point does not show exact
+    and the projection does with 50 unknowns (before: at most 48, "residue not zero")."""
+    surf, pt, ins = random_case(177)
+    size = _size(surf)
+    many = remove_many(ins.surface, ins.inserted + ins.added)
+    assert many.removable, many.reason
+    assert many.surface.tmesh == surf.tmesh
+    assert same_functions(many.surface, surf, size)
+    check_surface(ins.surface, many.surface, size)
+    round_trip(surf, pt, ins, label=177)
+
+
+@pytest.mark.parametrize("offset, scale", [(1e6, 1.0), (0.0, 1e-6)])
+def test_issue_seeds_translated_and_rescaled(offset, scale):
+    """Seeds 7, 99 and 177 on copies translated by 1e6 and scaled by 1e-6: the same
+    verdicts, removed sets and meshes as at the origin, the surface kept to 1e-12 of the
+    model's size (or the coordinates' resolution)."""
+    for seed in (7, 99, 177):
+        surf, pt, ins = random_case(seed)
+        moved = _moved(surf, offset, scale)
+        ins_moved = insert(moved, *pt)
+        assert ins_moved.added_edges == ins.added_edges
+        assert ins_moved.added == ins.added
+        assert ins_moved.added_by_refinement == ins.added_by_refinement
+        at_origin = remove(ins.surface, ins.surface.anchor_at(*pt))
+        res = remove(ins_moved.surface, ins_moved.surface.anchor_at(*pt))
+        assert res.removable and res.removed == at_origin.removed, (seed, res.reason)
+        assert res.surface.tmesh == at_origin.surface.tmesh
+        round_trip(moved, pt, ins_moved, label=(seed, offset, scale))
+
+
+@given(seed=st.integers(0, 10**6))
+@settings(max_examples=6, deadline=None, derandomize=True)
+def test_undo_a_chain_of_insertions(seed):
+    """Two insertions, undone last first, each with its own ``added_edges``: back to the
+    previous T-mesh (``==``) and control points every time."""
+    rng = np.random.default_rng(seed)
+    surf = (random_bspline(6, 6, 3, seed=seed, multiplicities=(1,), rational=seed % 3 == 0)
+            if seed % 2 else random_tspline(7, 7, 3, seed=seed, removals=8))
+    chain = [surf]
+    steps = []
+    for _ in range(2):
+        cur = chain[-1]
+        S, T = sorted(set(cur.tmesh.s_knots)), sorted(set(cur.tmesh.t_knots))
+        pt = ((S[int(rng.integers(1, len(S) - 1))], F(int(rng.integers(1, 128)), 128))
+              if rng.random() < 0.5 else
+              (F(int(rng.integers(1, 128)), 128), T[int(rng.integers(1, len(T) - 1))]))
+        try:
+            ins = insert(cur, *pt)
+        except tsplines.RefinementError:
+            continue
+        chain.append(ins.surface)
+        steps.append(ins)
+    for ins, before in zip(reversed(steps), reversed(chain[:-1])):
+        undo = remove_many(ins.surface, ins.inserted + ins.added, edges=ins.added_edges)
+        assert undo.removable, undo.reason
+        assert undo.surface.tmesh == before.tmesh
+        assert same_functions(undo.surface, before, _size(before))
+        check_surface(ins.surface, undo.surface, _size(before), n=60)
+
+
+def test_remove_many_edges_bad_input():
+    surf, pt, ins = random_case(7)
+    refined = ins.surface
+    before = refined.control_points.copy()
+    group = ins.inserted + ins.added
+    for bad, match in [(5, "sequence of segments"), ([((3, 5), (5, 6))], "neither"),
+                       ([((3, 5), (3, 5))], "neither"), ([((3, 5),)], "not a segment"),
+                       ([((3.0, 5), (5, 5))], "not a segment"), ([("ab", "cd")], "not a segment"),
+                       ([((3, 4), (5, 4), (6, 4))], "not a segment"),
+                       ([((0, 99), (1, 99))], "not an edge"), ([((4, 5), (4, 6))], "not an edge")]:
+        with pytest.raises(tsplines.RemovalError, match=match):
+            remove_many(refined, group, edges=bad)
+    # valid segments that take off other anchors than the given ones: not removable, why
+    res = remove_many(refined, group[:1], edges=ins.added_edges)
+    assert not res.removable and "not take off exactly" in res.reason
+    res = remove_many(refined, group, edges=ins.added_edges[:1])
+    assert not res.removable and "not take off exactly" in res.reason
+    assert np.array_equal(refined.control_points, before)
 
 
 # ---------------------------------------------------------------------- hand-built

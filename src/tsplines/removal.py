@@ -50,7 +50,8 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from bisect import bisect_left, bisect_right
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Callable, Iterable
 
@@ -759,6 +760,113 @@ def _local_rows(rem: "_Remover", ws: Workspace, base_ws: Workspace, h_old):
     return out
 
 
+
+# ---------------------------------------------------------------------- remove as insert's inverse
+def _link_change(ws: Workspace, axis: int, line: int, a: int, b: int) -> str | None:
+    """What taking the edge units of row (axis 0) or column (axis 1) ``line`` from ``a``
+    to ``b`` out of ``ws`` would change (``None``: nothing): a point's vertex status, the
+    mesh's validity there (a dangling edge, an L-shaped corner, a T-junction pointing
+    into a boundary strip), or the knot quintuple of an anchor whose ray meets the line
+    there as its first or second crossing (ours)."""
+    m, n = ws.M, ws.N
+    after = ws.copy()
+    (after.remove_h if axis == 0 else after.remove_v)(line, a, b)
+    pts = [(x, line) if axis == 0 else (line, x) for x in range(a, b + 1)]
+    corners = {(0, 0), (m, 0), (0, n), (m, n)}
+    for p in pts:
+        f = after.flags(*p)
+        if ws.is_vertex(*p) != after.is_vertex(*p):
+            return f"the vertex status of {p}"
+        if POPCOUNT[f] == 1 or (f in L_CORNERS and p not in corners):
+            return f"the validity at {p}"
+        if POPCOUNT[f] == 3:
+            missing = 15 & ~f
+            if (missing, p[0]) in ((LEFT, 3), (RIGHT, m - 3), (RIGHT, 2), (LEFT, m - 2)) or \
+                    (missing, p[1]) in ((DOWN, 3), (UP, n - 3), (UP, 2), (DOWN, n - 2)):
+                return f"a T-junction into a boundary strip at {p}"
+    # the rays across the line at a point it no longer covers: the anchors up to the
+    # second crossing on either side see it among their first two crossings
+    for p in pts:
+        covered = after.on_horizontal(*p) if axis == 0 else after.on_vertical(*p)
+        if covered:
+            continue
+        for step in (-1, 1):
+            if axis == 0:
+                far = ws.ray_t(p[0], p[1], step, 2)[-1]
+                near = [(p[0], y) for y in range(p[1] + step, far + step, step)]
+            else:
+                far = ws.ray_s(p[0], p[1], step, 2)[-1]
+                near = [(x, p[1]) for x in range(p[0] + step, far + step, step)]
+            for q in near:
+                if ws.is_anchor(*q) and ws.infer(*q) != after.infer(*q):
+                    return f"the knots of the anchor {q}"
+    return None
+
+
+def _links_in(ws: Workspace, box):
+    """The links (edge runs between consecutive points with a perpendicular edge) of the
+    interior lines that meet the index box ``(i0, i1, j0, j1)``, outside the frame:
+    ``(axis, line, a, b)``."""
+    i0, i1, j0, j1 = box
+    m, n = ws.M, ws.N
+    out = []
+    for axis, lo, hi, first, last in ((0, j0, j1, i0, i1), (1, i0, i1, j0, j1)):
+        end = n if axis == 0 else m
+        width = m if axis == 0 else n
+        for line in range(max(lo, 4), min(hi, end - 4) + 1):
+            for x, y in (ws.row(line) if axis == 0 else ws.col(line)):
+                if y < first or x > last:
+                    continue
+                cut = [z for z in range(x, y + 1)
+                       if (ws.flags(z, line) & (UP | DOWN) if axis == 0
+                           else ws.flags(line, z) & (LEFT | RIGHT))]
+                for a, b in zip(cut, cut[1:]):
+                    if a >= 3 and b <= width - 3 and b >= first and a <= last:
+                        out.append((axis, line, a, b))
+    return out
+
+
+def _inverse_of_insert(surface: TSpline, r, got: TSpline) -> TSpline:
+    """The result ``got`` of removing anchor ``r`` from ``surface``, or the same T-spline
+    on ``got``'s mesh without one idle link -- a link near ``r`` that crosses ``r``'s
+    knot value and on which no vertex, validity or knot vector depends
+    (:func:`_link_change`) -- when only that mesh inserts back to ``surface``'s:
+    ``insert(result, s_r, t_r).surface.tmesh == surface.tmesh`` (ours). The refinement
+    of an insertion can fill a gap of a line that the stem meets; the removal keeps
+    that unit edge (the surface alone does not show whether the original had it), and
+    where the unit would turn the reinsertion's stem the other way, the mesh without it
+    is the one the insertion came from (docs/removal.md, "Which T-mesh comes back")."""
+    from .errors import TSplineError
+    from .refinement import insert
+    S, T = surface.tmesh.s_knots, surface.tmesh.t_knots
+    s, t = S[r[0]], T[r[1]]
+
+    def inserts_back(cand: TSpline) -> bool:
+        try:
+            return insert(cand, s, t).surface.tmesh == surface.tmesh
+        except TSplineError:
+            return False
+    if inserts_back(got):
+        return got
+    si, ti = Workspace(surface.tmesh).infer(*r)
+    mesh = got.tmesh
+    S2, T2 = mesh.s_knots, mesh.t_knots
+    box = (bisect_left(S2, S[si[0]]), bisect_right(S2, S[si[4]]) - 1,
+           bisect_left(T2, T[ti[0]]), bisect_right(T2, T[ti[4]]) - 1)
+    ws = Workspace(mesh)
+    for axis, line, a, b in _links_in(ws, box):
+        crosses = S2[a] < s < S2[b] if axis == 0 else T2[a] < t < T2[b]
+        if not crosses or _link_change(ws, axis, line, a, b) is not None:
+            continue
+        trial = ws.copy()
+        (trial.remove_h if axis == 0 else trial.remove_v)(line, a, b)
+        cand = TSpline(trial.to_tmesh().without_empty_lines(), got.control_points,
+                       got.weights if got.is_rational else None)
+        if inserts_back(cand):
+            return cand
+    return got
+
+
 def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
     pos = surface.position(anchor)
     r = tuple(surface.tmesh.anchor_indices[pos].tolist())
@@ -782,6 +890,16 @@ def remove(surface: TSpline, anchor: AnchorRef, *, tol: float | None = None,
     residue term per removed point, all must vanish) and listed in ``removed``; if the
     edit with the stubs dropped is not removable, the same edit keeping them is tried.
     Points added by the fixed point (paper Fig. 5) are listed in ``added``.
+
+    Which T-mesh (ours; ``docs/removal.md``, "Which T-mesh comes back"): the surface does
+    not determine the mesh an insertion came from -- its refinement can fill a gap of a
+    line, and the original with that unit edge refines to the same mesh -- so the edit's
+    result keeps such edges. When the point went with others (a cascade) and that
+    result does not insert back to the input (``insert(result, s, t)``), but the same
+    T-spline without one idle link crossing the point's knot value does, that mesh is
+    returned (chosen when ``surface`` is first built; every anchor, knot vector and
+    control point stays; not with ``keep_analysis_suitable``). The exact undo of an insertion is :func:`remove_many` with
+    ``edges=insertion.added_edges``.
 
     Last resort (``topology="auto"`` only, when no candidate is removable): the point
     together with the other anchors of its line piece (:func:`line_piece_groups`: the
@@ -836,7 +954,13 @@ def remove(surface: TSpline, anchor: AnchorRef, *, tol: float | None = None,
     r = _resolve(surface, anchor)
     tol_v = check_tolerance(tol)
     keep_as = check_as_input(surface, keep_analysis_suitable)
-    return remove_one(surface, r, tol_v, topology, keep_as=keep_as)
+    res = remove_one(surface, r, tol_v, topology, keep_as=keep_as)
+    if not res.removable or len(res.removed) < 2 or keep_as:
+        return res  # (keep_as: the result was checked analysis-suitable as it is)
+    # a cascade (the point with its stem's end, ...): the mesh that inserts back to the
+    # input, chosen when the surface is built (a single point's stem ends on a vertex,
+    # and then an idle edge does not turn the reinsertion's stem)
+    return replace(res, _surface=lambda: _inverse_of_insert(surface, r, res.surface))
 
 
 def remove_one(surface: TSpline, r, tol_v, topology="auto", *, compact: bool = True,
@@ -971,7 +1095,7 @@ def is_removable(surface: TSpline, anchor: AnchorRef, *, tol: float | None = Non
 
 
 def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | None = None,
-                keep_analysis_suitable: bool = False) -> Removal:
+                keep_analysis_suitable: bool = False, edges=None) -> Removal:
     """Remove several control points simultaneously (the paper's section 4).
 
     The topology update makes every given anchor (and, on the boundary, its partner
@@ -997,7 +1121,19 @@ def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | 
     line is removed as :func:`tsplines.remove_knot_line` does (its boundary anchors
     included).
 
+    ``edges``: the edit given instead of searched, as edge segments ``((i0, j0), (i1,
+    j1))`` of the mesh to take away (e.g. :attr:`tsplines.Insertion.added_edges`, the
+    undo of an insertion); exactly the given anchors (and their boundary partners) must
+    leave the mesh by it. The fixed point, with the exact projection as the fallback,
+    decides as for a searched edit. An insertion's own edges give back its original
+    T-mesh, which the surface alone does not determine: the refinement can fill a gap of
+    a line, and the same mesh comes from the original with that unit edge
+    (docs/removal.md, "Which T-mesh comes back").
+
     Returns a :class:`Removal` whose ``removed`` lists every removed anchor.
+
+    Raises :class:`~tsplines.errors.RemovalError` for an ``edges`` item that is not a
+    segment of the mesh.
     """
     tol_v = check_tolerance(tol)
     rs = []
@@ -1008,6 +1144,11 @@ def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | 
     if not rs:
         raise RemovalError("remove_many needs at least one anchor")
     keep_as = check_as_input(surface, keep_analysis_suitable)
+    if edges is not None:
+        res = _remove_given_edges(surface, rs, _check_edges(surface.tmesh, edges), tol_v)
+        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+            res = _not_as(res)
+        return res
     from .knot_lines import line_of_anchors, remove_line_at  # (it imports this module)
     line = line_of_anchors(surface.tmesh, rs)
     if line is not None:  # all anchors of a complete line: the knot-line removal
@@ -1019,8 +1160,11 @@ def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | 
     gone = tuple(sorted({g for r in rs for g in _gone(mesh, r)}))
     first = None
     completion = PROJECT_MAX if tol_v is None and len(gone) > 1 else 0
-    for base_ws, ws in _link_edits(mesh, gone):
-        res = _finish_removal(surface, ws, base_ws, gone, "edges", tol_v, (), True, completion)
+    for k, (base_ws, ws) in enumerate(_link_edits(mesh, gone)):
+        # the first edit takes the fewest, shortest edges away (what an insertion brought):
+        # its exact projection may be twice as large (seed 177 of the round trips: 50)
+        res = _finish_removal(surface, ws, base_ws, gone, "edges", tol_v, (), True,
+                              2 * completion if k == 0 else completion)
         if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
             res = _not_as(res)
         if res.removable:
@@ -1030,6 +1174,63 @@ def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | 
     if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
         res = _not_as(res)
     return res if res.removable or first is None else first
+
+
+def _check_edges(mesh: TMesh, edges) -> list[tuple[int, int, int, int]]:
+    """``edges`` of :func:`remove_many` as ``(axis, line, a, b)`` (axis 0: a row), each
+    a segment of ``mesh``; RemovalError naming the first that is not."""
+    ws = Workspace(mesh)
+    out = []
+    try:
+        items = list(edges)
+    except TypeError:
+        raise RemovalError(f"edges must be a sequence of segments ((i0, j0), (i1, j1)), "
+                           f"got {edges!r}") from None
+    for k, e in enumerate(items):
+        try:
+            (i0, j0), (i1, j1) = e
+            pts = [int(x) for x in (i0, j0, i1, j1)]
+            if any(not isinstance(x, (int, np.integer)) or isinstance(x, (bool, np.bool_))
+                   for x in (i0, j0, i1, j1)):
+                raise TypeError
+        except (TypeError, ValueError):
+            raise RemovalError(f"edges[{k}] = {e!r} is not a segment ((i0, j0), (i1, j1)) of "
+                               "integer index points") from None
+        i0, j0, i1, j1 = pts
+        if (i0 == i1) == (j0 == j1):
+            raise RemovalError(f"edges[{k}] = {e!r} is neither horizontal nor vertical "
+                               "(or has length zero)")
+        axis, line, a, b = (0, j0, min(i0, i1), max(i0, i1)) if j0 == j1 else \
+            (1, i0, min(j0, j1), max(j0, j1))
+        last = mesh.M if axis == 0 else mesh.N
+        inside = 0 <= line <= (mesh.N if axis == 0 else mesh.M) and 0 <= a and b <= last
+        covered = inside and any(x <= a and b <= y for x, y in
+                                 (ws.row(line) if axis == 0 else ws.col(line)))
+        if not covered:
+            raise RemovalError(f"edges[{k}] = {e!r} is not an edge of the T-mesh")
+        out.append((axis, line, a, b))
+    return out
+
+
+def _remove_given_edges(surface: TSpline, rs, edges, tol_v) -> Removal:
+    """:func:`remove_many` with its edit given: take ``edges`` away, then the anchors
+    that leave the mesh must be exactly ``rs`` (with their boundary partners)."""
+    mesh = surface.tmesh
+    gone = tuple(sorted({g for r in rs for g in _gone(mesh, r)}))
+    base_ws, ws = Workspace(mesh), Workspace(mesh)
+    for axis, line, a, b in edges:
+        (ws.remove_h if axis == 0 else ws.remove_v)(line, a, b)
+    lost = _lost_anchors(ws, base_ws)
+    if set(lost) != set(gone):
+        more, kept = sorted(set(lost) - set(gone)), sorted(set(gone) - set(lost))
+        why = (f"they would also remove the anchors {more}" if more else
+               f"the anchors {kept} would stay")
+        return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), "given edges",
+                       (), f"the given edges do not take off exactly these anchors: {why}",
+                       tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone))
+    completion = 2 * PROJECT_MAX if tol_v is None and len(gone) > 1 else 0
+    return _finish_removal(surface, ws, base_ws, gone, "given edges", tol_v, (), True,
+                           completion)
 
 
 _LINK_EDITS = 64  # valid edits tried by remove_many
