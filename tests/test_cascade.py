@@ -167,8 +167,8 @@ def check_insertion_report(surf, ins):
     partner across a boundary strip)."""
     smap = _old_to_new(surf.tmesh.s_knots, ins.surface.tmesh.s_knots)
     tmap = _old_to_new(surf.tmesh.t_knots, ins.surface.tmesh.t_knots)
-    before = {(smap[i], tmap[j]) for i, j in surf.tmesh.anchors.tolist()}
-    after = {tuple(p) for p in ins.surface.tmesh.anchors.tolist()}
+    before = {(smap[i], tmap[j]) for i, j in surf.tmesh.anchor_indices.tolist()}
+    after = {tuple(p) for p in ins.surface.tmesh.anchor_indices.tolist()}
     assert before <= after
     inserted = {a.index for a in ins.inserted}
     added = [a.index for a in ins.added]

@@ -1095,7 +1095,8 @@ def is_removable(surface: TSpline, anchor: AnchorRef, *, tol: float | None = Non
 
 
 def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | None = None,
-                keep_analysis_suitable: bool = False, edges=None) -> Removal:
+                keep_analysis_suitable: bool = False,
+                edges: Iterable[tuple[tuple[int, int], tuple[int, int]]] | None = None) -> Removal:
     """Remove several control points simultaneously (the paper's section 4).
 
     The topology update makes every given anchor (and, on the boundary, its partner
