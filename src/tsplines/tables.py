@@ -23,14 +23,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import TMeshError
+from .inference import quintuples, with_sentinels
 from .rope import Rope
 from .tmesh import (DOWN, LEFT, RIGHT, UP, AnchorSplice, _is_vertex_bits, _locate_sorted,
                     _patch_window, _supports_containing)
 
 SHIFT = 31
 MASK = (1 << SHIFT) - 1
-_SENTINEL = np.int64(1) << 62
 
 
 def _labels(count: int) -> np.ndarray:
@@ -42,8 +41,9 @@ def _labels(count: int) -> np.ndarray:
 
 
 def _with_sentinels(keys: np.ndarray) -> Rope:
-    big = np.array([_SENTINEL, _SENTINEL], dtype=np.int64)
-    return Rope.of(np.concatenate([-big, keys, big]))
+    table = with_sentinels(keys)
+    table.flags.writeable = False
+    return Rope.of(table, share=True)
 
 
 def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
@@ -184,23 +184,10 @@ class LocalTables:
         pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
         i, j = pts[:, 0], pts[:, 1]
         li, lj = self.cl[i], self.rl[j]
-        si = self._rays(self.vrow, (lj << SHIFT) | li, lj, self.cl, pts, "s")
-        ti = self._rays(self.hcol, (li << SHIFT) | lj, li, self.rl, pts, "t")
-        si[:, 2], ti[:, 2] = i, j
+        width = 1 << SHIFT
+        si = self.cl.searchsorted(quintuples(self.vrow, (lj << SHIFT) | li, lj, width, pts, "s"))
+        ti = self.rl.searchsorted(quintuples(self.hcol, (li << SHIFT) | lj, li, width, pts, "t"))
         return si, ti
-
-    @staticmethod
-    def _rays(table: Rope, keys, line, labels, pts, axis):
-        lo = table.searchsorted(keys, side="left")
-        r = lo + (table.take(lo) == keys)  # keys are unique in the table
-        near = table.take(np.concatenate([lo - 2, lo - 1, r, r + 1])).reshape(4, -1)
-        cand = np.stack([near[0], near[1], keys, near[2], near[3]], axis=1)
-        ok = (cand >> SHIFT) == line[:, None]
-        if not ok.all():
-            bad = int(np.flatnonzero(~ok.all(axis=1))[0])
-            raise TMeshError(f"knot inference at index point {tuple(pts[bad].tolist())}: a ray "
-                             f"along {axis} meets fewer than two perpendicular lines")
-        return labels.searchsorted(cand & MASK)
 
     # ------------------------------------------------------------------ segments
     @property

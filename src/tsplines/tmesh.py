@@ -44,6 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import TMeshError
+from .inference import quintuples, with_sentinels
 from .knots import knot_vector_defect_list, to_knot_vector
 
 # direction bits of the edges meeting at a grid point
@@ -316,6 +317,11 @@ class AnchorSplice:
         return cls(0, 0, np.empty(0, dtype=np.int64), n)
 
 
+# the derived tables a mesh may hold (see TMesh.built_tables)
+_DERIVED = ("_hot", "_pending", "_h", "_v", "_flags_grid_sparse", "_vertex_keys", "vertices",
+            "anchors", "_anchor_keys", "_crossings", "anchor_knot_indices", "_support_reach")
+
+
 class TMesh:
     """An index-space T-mesh with exact, global clamped knot vectors.
 
@@ -465,6 +471,29 @@ class TMesh:
     def __repr__(self) -> str:
         return (f"TMesh(M={self.M}, N={self.N}, {len(self._h)} horizontal and "
                 f"{len(self._v)} vertical segments, {len(self.anchors)} anchors)")
+
+    # ------------------------------------------------------------------ internal tables
+    def crossing_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """Internal: the index-keyed crossing tables of knot inference
+        (:mod:`tsplines.inference`): row-major keys ``j * (M + 1) + i`` of the points on
+        vertical edges and column-major keys ``i * (N + 1) + j`` of the points on
+        horizontal edges, with sentinels (read-only, built on first use)."""
+        return self._crossings
+
+    def local_tables(self):
+        """Internal: the persistent :class:`~tsplines.tables.LocalTables` of this mesh
+        (built from its arrays on first use)."""
+        return self._hot
+
+    def has_local_tables(self) -> bool:
+        """Internal: whether :meth:`local_tables` is built (or was derived by an edit)."""
+        return "_hot" in self.__dict__
+
+    def built_tables(self) -> frozenset[str]:
+        """Internal: the names of the derived tables this mesh holds now, e.g.
+        ``"anchors"``, ``"_crossings"``, ``"_hot"`` (the local tables); for tests of what
+        an edit derives eagerly and what it leaves for first use."""
+        return frozenset(name for name in _DERIVED if name in self.__dict__)
 
     # ------------------------------------------------------------------ validity
     def validate(self) -> list[Defect]:
@@ -764,23 +793,20 @@ class TMesh:
         """Sorted keys of the points on vertical edges (row-major ``j*(M+1)+i``) and on
         horizontal edges (column-major ``i*(N+1)+j``), padded with sentinels."""
         n1, m1 = self.N + 1, self.M + 1
-        big = np.int64(2) ** 62
         if "_hot" in self.__dict__:
             from .tables import MASK, SHIFT
             hot = self._hot
             v, h = hot.vrow.array()[2:-2], hot.hcol.array()[2:-2]
             vrow = hot.rl.searchsorted(v >> SHIFT) * m1 + hot.cl.searchsorted(v & MASK)
             hcol = hot.cl.searchsorted(h >> SHIFT) * n1 + hot.rl.searchsorted(h & MASK)
-            return (np.concatenate([[-big, -big], vrow, [big, big]]),
-                    np.concatenate([[-big, -big], hcol, [big, big]]))
+            return with_sentinels(vrow), with_sentinels(hcol)
         keys, fl = self._flags_grid_sparse
         ii, jj = keys // n1, keys % n1
         onv = (fl & (UP | DOWN)) != 0
         onh = (fl & (LEFT | RIGHT)) != 0
         vrow = np.sort(jj[onv] * m1 + ii[onv])
         hcol = keys[onh]  # already sorted column-major
-        return (np.concatenate([[-big, -big], vrow, [big, big]]),
-                np.concatenate([[-big, -big], hcol, [big, big]]))
+        return with_sentinels(vrow), with_sentinels(hcol)
 
     def knot_indices(self, points=None) -> tuple[np.ndarray, np.ndarray]:
         """Index quintuples by ray casting (docs/theory.md section 2).
@@ -814,22 +840,9 @@ class TMesh:
             return self._hot.knot_indices(pts)
         vrow, hcol = self._crossings
         m1, n1 = self.M + 1, self.N + 1
-        si = self._rays(vrow, j * m1 + i, j, m1, pts, "s")
-        ti = self._rays(hcol, i * n1 + j, i, n1, pts, "t")
-        si[:, 2], ti[:, 2] = i, j
+        si = quintuples(vrow, j * m1 + i, j, m1, pts, "s")
+        ti = quintuples(hcol, i * n1 + j, i, n1, pts, "t")
         return si, ti
-
-    @staticmethod
-    def _rays(table, keys, line, width, pts, axis):
-        r = np.searchsorted(table, keys, side="right")
-        lo = np.searchsorted(table, keys, side="left")
-        cand = np.stack([table[lo - 2], table[lo - 1], keys, table[r], table[r + 1]], axis=1)
-        ok = (cand // width) == line[:, None]
-        if not ok.all():
-            bad = int(np.flatnonzero(~ok.all(axis=1))[0])
-            raise TMeshError(f"knot inference at index point {tuple(pts[bad].tolist())}: a ray "
-                             f"along {axis} meets fewer than two perpendicular lines")
-        return cand - line[:, None] * width
 
     @_Table
     def anchor_knot_indices(self) -> tuple[np.ndarray, np.ndarray]:

@@ -14,7 +14,8 @@ from bisect import bisect_left, bisect_right, insort
 
 
 from .errors import InternalError
-from .tables import MASK, SHIFT
+from .inference import walk
+from .tables import SHIFT
 from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, _POPCOUNT, _L_CORNERS
 
 
@@ -205,46 +206,10 @@ class Workspace:
               covers, count=2):
         """First ``count`` positions beyond ``pos`` (direction ``step``) on ``line``: the
         base mesh's crossings (keys ``line_label << SHIFT | label``; ``index_of`` maps a
-        label to its index) on unmodified lines, merged with the modified lines (sorted in
-        ``ordered``) that cross the line now (``covers(c, line)``)."""
-        key = (line_label << SHIFT) | pos_label
-        side = "right" if step > 0 else "left"
-        found: list[int] = []
-        pieces = table.pieces
-        # walk the table from the key; it ends in sentinels, so a walk stops on the line.
-        # One piece (every table of a constructed mesh) skips the piece-boundary checks
-        # of the general walk below: about 10% of a ray, the hot path of refinement
-        if len(pieces) == 1:
-            arr = pieces[0]
-            p = int(arr.searchsorted(key, side=side)) - (step < 0)
-            while len(found) < count:
-                v = int(arr[p])
-                if v >> SHIFT != line_label:
-                    break
-                p += step
-                c = index_of[v & MASK]
-                if c not in modified:
-                    found.append(c)
-        else:
-            k, off = table.cursor(key, side=side)
-            arr = pieces[k]
-            off -= step < 0
-            while len(found) < count:
-                if off < 0:
-                    k -= 1
-                    arr = pieces[k]
-                    off = len(arr) - 1
-                elif off >= len(arr):
-                    k += 1
-                    arr = pieces[k]
-                    off = 0
-                v = int(arr[off])
-                if v >> SHIFT != line_label:
-                    break
-                off += step
-                c = index_of[v & MASK]
-                if c not in modified:
-                    found.append(c)
+        label to its index) on unmodified lines (:func:`tsplines.inference.walk`, the one
+        ray rule), merged with the modified lines (sorted in ``ordered``) that cross the
+        line now (``covers(c, line)``)."""
+        found = walk(table, line_label, pos_label, 1 << SHIFT, step, count, index_of, modified)
         # modified lines beyond the last base crossing needed cannot be among the first
         limit = found[-1] if len(found) == count else None
         q = bisect_right(ordered, pos) if step > 0 else bisect_left(ordered, pos) - 1
