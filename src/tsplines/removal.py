@@ -55,7 +55,9 @@ from .projection import project_edit
 from .refinement import _Refiner
 from .surface import Anchor, TSpline
 from . import validation
-from .tmesh import DOWN, LEFT, RIGHT, TMesh, UP, _L_CORNERS, _POPCOUNT
+from . import validity
+from .tmesh import TMesh
+from .validity import DOWN, LEFT, RIGHT, UP, valence
 from .workspace import Workspace
 
 _STEP = {LEFT: (-1, 0), RIGHT: (1, 0), DOWN: (0, -1), UP: (0, 1)}
@@ -310,34 +312,30 @@ def _topology_defect(ws: Workspace, base_ws: Workspace, gone) -> str | None:
     for r in gone:
         if ws.is_vertex(*r):
             return f"{r} is still a vertex"
-        if r[0] in (2, 3, m - 3, m - 2) and r[1] in (2, 3, n - 3, n - 2):
+        if validity.is_fixed_corner(*r, m, n):
             return f"the edit would also remove the corner anchor {r} (fixed)"
-    corners = {(0, 0), (m, 0), (0, n), (m, n)}
     for p in sorted(ws.modified_points):
-        f = ws.flags(*p)
-        if _POPCOUNT[f] == 1:
+        kind = validity.point_defect(*p, ws.flags(*p), m, n)
+        if kind == validity.DANGLING:
             return f"the edit leaves a dangling edge at {p}"
         if p in gone:
             continue
-        if f in _L_CORNERS and p not in corners:
+        if kind == validity.CORNER:
             return f"the edit leaves an L-shaped corner at {p}"
         was, now = base_ws.is_anchor(*p), ws.is_anchor(*p)
         if was and not now:
             return f"the edit would also remove the anchor {p}"
         if now and not was:
             return f"the edit would create a new anchor at {p}"
-        if _POPCOUNT[f] == 3:
-            missing = 15 & ~f
-            if (missing, p[0]) in ((LEFT, 3), (RIGHT, m - 3), (RIGHT, 2), (LEFT, m - 2)) or \
-                    (missing, p[1]) in ((DOWN, 3), (UP, n - 3), (UP, 2), (DOWN, n - 2)):
-                return f"the edit leaves a T-junction at {p} pointing into a boundary strip"
+        if kind == validity.STRIP:
+            return f"the edit leaves a T-junction at {p} pointing into a boundary strip"
     return None
 
 
 def _kind_candidates(flags: int) -> tuple[str, ...]:
-    if _POPCOUNT[flags] == 4:
+    if valence(flags) == 4:
         return ("drop-horizontal", "drop-vertical")
-    if _POPCOUNT[flags] == 3:
+    if valence(flags) == 3:
         return ("drop-stem", "drop-through")
     return ()
 
@@ -857,7 +855,7 @@ def line_piece_groups(mesh: TMesh, r) -> list[tuple[str, int, int, int, tuple]]:
     ws = Workspace(mesh)
     f = ws.flags(*r)
     axes = (0, 1)
-    if _POPCOUNT[f] == 3:  # the stem's line: the axis whose pair of edges is incomplete
+    if valence(f) == 3:  # the stem's line: the axis whose pair of edges is incomplete
         axes = (0,) if f & (LEFT | RIGHT) != (LEFT | RIGHT) else (1,)
     out = []
     for axis in axes:
@@ -1260,12 +1258,11 @@ def _edit_defects(ws: Workspace):
     has neither.
     """
     m, n = ws.M, ws.N
-    corners = {(0, 0), (m, 0), (0, n), (m, n)}
     for p in sorted(ws.modified_points):
         f = ws.flags(*p)
-        if _POPCOUNT[f] == 1:
+        if validity.is_dangling(f):
             return p, (f,)
-        if f in _L_CORNERS and p not in corners:
+        if validity.is_bad_corner(*p, f, m, n):
             return p, tuple(d for d in (LEFT, RIGHT, DOWN, UP) if f & d)
     return None
 

@@ -25,8 +25,8 @@ import numpy as np
 
 from .inference import quintuples, with_sentinels
 from .rope import Rope
-from .tmesh import (DOWN, LEFT, RIGHT, UP, AnchorSplice, _is_vertex_bits, _locate_sorted,
-                    _patch_window, _supports_containing)
+from .tmesh import AnchorSplice, _locate_sorted, _patch_window, _supports_containing
+from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_mask, vertex_mask
 
 SHIFT = 31
 MASK = (1 << SHIFT) - 1
@@ -269,7 +269,7 @@ class LocalTables:
         vseg, vend = self._segments_edited(False, cols)
 
         m, n = self.M, self.N
-        region = ((pts[:, 0] >= 2) & (pts[:, 0] <= m - 2) & (pts[:, 1] >= 2) & (pts[:, 1] <= n - 2))
+        region = anchor_region_mask(pts, m, n)
         amod = ckeys[region]
         akeys, si, ti = self.akeys, self.si, self.ti
         splice = AnchorSplice.identity(len(akeys))
@@ -277,7 +277,7 @@ class LocalTables:
             apos, ahit = _locate_sorted(akeys, amod)
             lo, hi = int(apos[0]), int(apos[-1] + ahit[-1])
             _, _, (wkeys, worigin) = _patch_window(
-                akeys.window(lo, hi), amod, apos - lo, ahit, _is_vertex_bits(nbits[region]),
+                akeys.window(lo, hi), amod, apos - lo, ahit, vertex_mask(nbits[region]),
                 (np.arange(lo, hi), np.where(ahit, apos, -1)))
             splice = AnchorSplice(lo, hi, worigin, len(akeys))
             akeys = akeys.spliced(lo, hi, wkeys)

@@ -46,11 +46,14 @@ import numpy as np
 from .errors import TMeshError
 from .inference import quintuples, with_sentinels
 from .knots import knot_vector_defect_list, to_knot_vector
+from .validity import (CORNER, DANGLING, DOWN, L_CORNERS, LEFT, POPCOUNT, RIGHT, STRIP, UP,
+                       anchor_region_mask, frame_lines, is_complete_line, may_have_defect,
+                       point_defect, valence, vertex_mask)
 
-# direction bits of the edges meeting at a grid point
-LEFT, RIGHT, DOWN, UP = 1, 2, 4, 8
-_L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)
-_POPCOUNT = np.array([bin(k).count("1") for k in range(16)], dtype=np.int8)
+# the direction bits (LEFT, RIGHT, DOWN, UP) and the validity rules live in validity.py;
+# the old private names stay for modules that still import them from here
+_L_CORNERS = L_CORNERS
+_POPCOUNT = POPCOUNT
 
 
 @dataclass(frozen=True)
@@ -143,10 +146,6 @@ def _maximal(units: np.ndarray) -> np.ndarray:
 
 
 
-def _is_vertex_bits(bits: np.ndarray) -> np.ndarray:
-    return (_POPCOUNT[bits] >= 3) | np.isin(bits, _L_CORNERS)
-
-
 def _locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Insertion positions of the sorted ``query`` in the sorted ``keys`` (an ndarray or
     a :class:`~tsplines.rope.Rope`) and whether each is present there."""
@@ -198,7 +197,7 @@ def _patch_window(keys, upd, pos, hit, keep, *columns):
     the columns) by ``windows[0]`` (and ``windows[1:]``). Only the window is computed.
     """
     if not len(upd):
-        return 0, 0, [keys[:0]] + [old[:0] for old, _ in columns]
+        return 0, 0, [keys[:0]] + [keys[:0] if old is None else old[:0] for old, _ in columns]
     lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
     stay = np.ones(hi - lo, dtype=bool)
     stay[pos[hit] - lo] = False
@@ -511,45 +510,29 @@ class TMesh:
                     f"the index range (rows 0..{n}, columns 0..{m})", (name, line, a, b)))
         if any(d.kind == "range" for d in defects) or m < 7 or n < 7:
             return defects
-        flags = self._flags_grid_sparse
-        keys, fl = flags
-        ii, jj = keys // (n + 1), keys % (n + 1)
-        for line in sorted({0, 1, 2, 3, m - 3, m - 2, m - 1, m}):
-            if not self._line_complete(self._v, line, n):
+        keys, fl = self._flags_grid_sparse
+        for line in frame_lines(m):
+            if not is_complete_line(self._v, line, n):
                 defects.append(Defect("frame", f"frame column {line} must be a complete "
                                       f"vertical line from row 0 to {n}", ("column", line)))
-        for line in sorted({0, 1, 2, 3, n - 3, n - 2, n - 1, n}):
-            if not self._line_complete(self._h, line, m):
+        for line in frame_lines(n):
+            if not is_complete_line(self._h, line, m):
                 defects.append(Defect("frame", f"frame row {line} must be a complete "
                                       f"horizontal line from column 0 to {m}", ("row", line)))
-        val = _POPCOUNT[fl]
-        for k in np.flatnonzero(val == 1):
-            p = (int(ii[k]), int(jj[k]))
-            defects.append(Defect("dangling", f"dangling edge: the edge ends at index point "
-                                  f"{p} without meeting another edge", p))
-        # missing edge inside a strip: from the boundary line (3, M-3) or from its frame
-        # side (2, M-2)
-        strip = {(LEFT, 0, 3), (RIGHT, 0, m - 3), (DOWN, 1, 3), (UP, 1, n - 3),
-                 (RIGHT, 0, 2), (LEFT, 0, m - 2), (UP, 1, 2), (DOWN, 1, n - 2)}
-        for k in np.flatnonzero(val == 3):
-            p = (int(ii[k]), int(jj[k]))
-            missing = 15 & ~int(fl[k])
-            if any(missing == bit and p[axis] == line for bit, axis, line in strip):
-                defects.append(Defect("strip", f"T-junction at index point {p} points into the "
-                                      "zero-width boundary strip: the line must continue "
-                                      "across the strip", p))
-        corner_pts = {(0, 0), (m, 0), (0, n), (m, n)}
-        for k in np.flatnonzero(np.isin(fl, _L_CORNERS)):
-            p = (int(ii[k]), int(jj[k]))
-            if p not in corner_pts:
-                defects.append(Defect("corner", f"L-shaped corner at index point {p}: faces "
-                                      "of a T-mesh must be rectangles", p))
+        found: dict[str, list[tuple[int, int]]] = {DANGLING: [], STRIP: [], CORNER: []}
+        for key, bits in zip(*(a[may_have_defect(fl)].tolist() for a in (keys, fl))):
+            p = divmod(key, n + 1)
+            kind = point_defect(p[0], p[1], bits, m, n)
+            if kind is not None:
+                found[kind].append(p)
+        defects += [Defect(DANGLING, f"dangling edge: the edge ends at index point {p} without "
+                           "meeting another edge", p) for p in found[DANGLING]]
+        defects += [Defect(STRIP, f"T-junction at index point {p} points into the zero-width "
+                           "boundary strip: the line must continue across the strip", p)
+                    for p in found[STRIP]]
+        defects += [Defect(CORNER, f"L-shaped corner at index point {p}: faces of a T-mesh "
+                           "must be rectangles", p) for p in found[CORNER]]
         return defects
-
-    @staticmethod
-    def _line_complete(segs: np.ndarray, line: int, length: int) -> bool:
-        on = segs[segs[:, 0] == line]
-        return bool(len(on) == 1 and on[0, 1] == 0 and on[0, 2] == length)
 
     def is_valid(self) -> bool:
         """``True`` when :meth:`validate` finds no defect."""
@@ -596,8 +579,7 @@ class TMesh:
     @_Table
     def _vertex_keys(self) -> tuple[np.ndarray, np.ndarray]:
         keys, fl = self._flags_grid_sparse
-        val = _POPCOUNT[fl]
-        is_vertex = (val >= 3) | np.isin(fl, _L_CORNERS)
+        is_vertex = vertex_mask(fl)
         return keys[is_vertex], fl[is_vertex]
 
     @cached_property
@@ -617,9 +599,7 @@ class TMesh:
             out.flags.writeable = False
             return out
         vx = self.vertices
-        keep = ((vx[:, 0] >= 2) & (vx[:, 0] <= self.M - 2)
-                & (vx[:, 1] >= 2) & (vx[:, 1] <= self.N - 2))
-        out = np.ascontiguousarray(vx[keep])
+        out = np.ascontiguousarray(vx[anchor_region_mask(vx, self.M, self.N)])
         out.flags.writeable = False
         return out
 
@@ -735,13 +715,12 @@ class TMesh:
         d = new.__dict__
         d["_flags_grid_sparse"] = _patch_sorted(keys, mod, pos, hit, nbits != 0, (fl, nbits))
 
-        old_vx, new_vx = _is_vertex_bits(obits), _is_vertex_bits(nbits)
+        old_vx, new_vx = vertex_mask(obits), vertex_mask(nbits)
         vkeys, vfl = self._vertex_keys
         vpos, vhit = _locate_sorted(vkeys, mod)
         d["_vertex_keys"] = _patch_sorted(vkeys, mod, vpos, vhit, new_vx, (vfl, nbits))
 
-        region = ((pts[:, 0] >= 2) & (pts[:, 0] <= self.M - 2)
-                  & (pts[:, 1] >= 2) & (pts[:, 1] <= self.N - 2))
+        region = anchor_region_mask(pts, self.M, self.N)
         akeys = self._anchor_keys
         amod = mod[region]
         apos, ahit = _locate_sorted(akeys, amod)
@@ -874,7 +853,7 @@ class TMesh:
         n1, m, n = self.N + 1, self.M, self.N
         out = []
         for key, bits in zip(keys.tolist(), fl.tolist()):
-            if _POPCOUNT[bits] != 3:
+            if valence(bits) != 3:
                 continue
             i, j = divmod(key, n1)
             missing = 15 & ~bits

@@ -16,7 +16,8 @@ from bisect import bisect_left, bisect_right, insort
 from .errors import InternalError
 from .inference import walk
 from .tables import SHIFT
-from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, _POPCOUNT, _L_CORNERS
+from .tmesh import AnchorSplice, TMesh
+from .validity import DOWN, LEFT, RIGHT, UP, across_strip, in_anchor_region, is_vertex
 
 
 # a line's edges: sorted disjoint intervals (a, b), never changed in place (an edit
@@ -143,11 +144,10 @@ class Workspace:
         return f
 
     def is_vertex(self, i: int, j: int) -> bool:
-        f = self.flags(i, j)
-        return bool(_POPCOUNT[f] >= 3 or f in _L_CORNERS)
+        return is_vertex(self.flags(i, j))
 
     def in_anchor_region(self, i: int, j: int) -> bool:
-        return 2 <= i <= self.M - 2 and 2 <= j <= self.N - 2
+        return in_anchor_region(i, j, self.M, self.N)
 
     def is_anchor(self, i: int, j: int) -> bool:
         return self.in_anchor_region(i, j) and self.is_vertex(i, j)
@@ -169,11 +169,6 @@ class Workspace:
         for x in range(a, b + 1):
             self.modified_points.add((x, line) if horizontal else (line, x))
 
-    def _across_strip(self, a: int, b: int, last: int) -> tuple[int, int]:
-        # an edge that reaches the domain boundary line continues across the zero-width
-        # strip, so that no T-junction points into it (TMesh validity)
-        return (2 if a == 3 else a), (last - 2 if b == last - 3 else b)
-
     def _set_row(self, j: int, ivs: Intervals):
         self._rows[j], self._row_starts[j] = ivs, [a for a, _ in ivs]
 
@@ -181,12 +176,12 @@ class Workspace:
         self._cols[i], self._col_starts[i] = ivs, [a for a, _ in ivs]
 
     def add_h(self, j: int, a: int, b: int):
-        a, b = self._across_strip(a, b, self.M)
+        a, b = across_strip(a, b, self.M)  # no T-junction into a strip
         self._set_row(j, _merge(self.row(j) + ((a, b),)))
         self._touch(True, j, a, b)
 
     def add_v(self, i: int, a: int, b: int):
-        a, b = self._across_strip(a, b, self.N)
+        a, b = across_strip(a, b, self.N)
         self._set_col(i, _merge(self.col(i) + ((a, b),)))
         self._touch(False, i, a, b)
 

@@ -1,0 +1,119 @@
+"""The validity rules of a T-mesh (docs/theory.md section 1, the frame convention), each once.
+
+A point's edges are the bit set of the unit edges meeting there (``LEFT | RIGHT | DOWN |
+UP``). The rules below decide from those bits and the index range ``[0, M] x [0, N]``:
+
+* a *vertex* is a point where edges meet other than straight through (valence 3 or 4,
+  or an L-shaped corner); an *anchor* is a vertex of the anchor region ``[2, M-2] x
+  [2, N-2]``;
+* a valid mesh has no *dangling* edge end (valence 1), no L-shaped corner other than the
+  four corners of the index domain, no T-junction that points into a zero-width boundary
+  strip, and complete frame lines ``0, 1, 2, 3, M-3, M-2, M-1, M`` (likewise in ``j``).
+
+:meth:`tsplines.TMesh.validate` applies them to every point of a mesh; the edit checks
+of removal (:mod:`tsplines.removal`) and the edit session
+(:class:`~tsplines.workspace.Workspace`) to the points an edit changed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# direction bits of the edges meeting at a grid point
+LEFT, RIGHT, DOWN, UP = 1, 2, 4, 8
+L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)
+POPCOUNT = np.array([bin(k).count("1") for k in range(16)], dtype=np.int8)
+_VALENCE = tuple(int(k) for k in POPCOUNT)  # plain ints: the scalar rules run in edit loops
+
+# the kinds of point defect (TMesh.validate's Defect.kind)
+DANGLING, CORNER, STRIP = "dangling", "corner", "strip"
+
+
+def valence(bits: int) -> int:
+    """Number of unit edges meeting at a point."""
+    return _VALENCE[bits]
+
+
+def is_vertex(bits: int) -> bool:
+    """Edges meet at the point other than straight through."""
+    return _VALENCE[bits] >= 3 or bits in L_CORNERS
+
+
+def vertex_mask(bits: np.ndarray) -> np.ndarray:
+    """:func:`is_vertex` of an array of bit sets."""
+    return (POPCOUNT[bits] >= 3) | np.isin(bits, L_CORNERS)
+
+
+def in_anchor_region(i: int, j: int, m: int, n: int) -> bool:
+    """``(i, j)`` lies in ``[2, M-2] x [2, N-2]``, where vertices carry control points."""
+    return 2 <= i <= m - 2 and 2 <= j <= n - 2
+
+
+def anchor_region_mask(pts: np.ndarray, m: int, n: int) -> np.ndarray:
+    """:func:`in_anchor_region` of index points, shape (k, 2)."""
+    return (pts[:, 0] >= 2) & (pts[:, 0] <= m - 2) & (pts[:, 1] >= 2) & (pts[:, 1] <= n - 2)
+
+
+def is_fixed_corner(i: int, j: int, m: int, n: int) -> bool:
+    """``(i, j)`` is one of the 16 corner anchors of the boundary strips (never removed:
+    the four corner values of the surface depend on them alone)."""
+    return i in (2, 3, m - 3, m - 2) and j in (2, 3, n - 3, n - 2)
+
+
+def is_dangling(bits: int) -> bool:
+    """One edge ends at the point without meeting another."""
+    return _VALENCE[bits] == 1
+
+
+def is_bad_corner(i: int, j: int, bits: int, m: int, n: int) -> bool:
+    """An L-shaped corner other than a corner of the index domain (a face that is not a
+    rectangle)."""
+    return bits in L_CORNERS and (i, j) not in ((0, 0), (m, 0), (0, n), (m, n))
+
+
+def points_into_strip(i: int, j: int, bits: int, m: int, n: int) -> bool:
+    """A T-junction whose missing edge lies in a zero-width boundary strip: from the
+    boundary line (3, M-3) or from its frame side (2, M-2). A line that reaches the
+    boundary line must continue across the strip (docs/theory.md section 9, pitfall 3)."""
+    if _VALENCE[bits] != 3:
+        return False
+    missing = 15 & ~bits
+    return ((missing, i) in ((LEFT, 3), (RIGHT, m - 3), (RIGHT, 2), (LEFT, m - 2))
+            or (missing, j) in ((DOWN, 3), (UP, n - 3), (UP, 2), (DOWN, n - 2)))
+
+
+def point_defect(i: int, j: int, bits: int, m: int, n: int) -> str | None:
+    """The defect at a point, if any: :data:`DANGLING`, :data:`CORNER` or :data:`STRIP`
+    (at most one applies: they need valence 1, 2 and 3)."""
+    if is_dangling(bits):
+        return DANGLING
+    if is_bad_corner(i, j, bits, m, n):
+        return CORNER
+    if points_into_strip(i, j, bits, m, n):
+        return STRIP
+    return None
+
+
+def may_have_defect(bits: np.ndarray) -> np.ndarray:
+    """Points that :func:`point_defect` needs to look at (valence 1 or 3, or an L shape):
+    a vectorised prefilter for whole-mesh checks."""
+    val = POPCOUNT[bits]
+    return (val == 1) | (val == 3) | np.isin(bits, L_CORNERS)
+
+
+def frame_lines(last: int) -> list[int]:
+    """The frame lines ``0, 1, 2, 3, last-3, last-2, last-1, last`` (sorted, distinct),
+    which must be complete lines."""
+    return sorted({0, 1, 2, 3, last - 3, last - 2, last - 1, last})
+
+
+def is_complete_line(segs: np.ndarray, line: int, length: int) -> bool:
+    """Maximal segments ``segs`` (rows ``(line, a, b)``) cover ``line`` from 0 to ``length``."""
+    on = segs[segs[:, 0] == line]
+    return bool(len(on) == 1 and on[0, 1] == 0 and on[0, 2] == length)
+
+
+def across_strip(a: int, b: int, last: int) -> tuple[int, int]:
+    """An edge ``a..b`` that reaches a boundary line (3 or ``last - 3``) extended across
+    the zero-width strip beyond it, so that it leaves no T-junction pointing into it."""
+    return (2 if a == 3 else a), (last - 2 if b == last - 3 else b)
