@@ -28,8 +28,7 @@ def _fresh(mesh: TMesh) -> TMesh:
 def _from_local_tables(mesh: TMesh) -> TMesh:
     """A mesh whose arrays are built from ``mesh``'s local tables only (``mesh`` itself
     is not touched when it has them: no pending derivation runs)."""
-    tables = mesh.__dict__.get("_hot") or mesh._hot  # else built from its arrays
-    return TMesh._derived(mesh.s_knots, mesh.t_knots, tables)
+    return TMesh._derived(mesh.s_knots, mesh.t_knots, mesh.local_tables())  # else from its arrays
 
 
 def assert_local_tables_match(mesh: TMesh):
@@ -55,15 +54,15 @@ def assert_tables_match(mesh: TMesh):
     mesh.anchors  # noqa: B018 -- runs the pending derivation, if any
     fresh = _fresh(mesh)
     assert fresh == local_fresh
-    seeded = [name for name in EXACT if name in mesh.__dict__]
+    seeded = [name for name in EXACT if name in mesh.built_tables()]
     for name in seeded:
-        got, want = mesh.__dict__[name], getattr(fresh, name)
+        got, want = getattr(mesh, name), getattr(fresh, name)
         got = got if isinstance(got, tuple) else (got,)
         want = want if isinstance(want, tuple) else (want,)
         for g, w in zip(got, want):
             np.testing.assert_array_equal(g, w, err_msg=name)
-    if "_support_reach" in mesh.__dict__:
-        reach, true = mesh.__dict__["_support_reach"], fresh._support_reach
+    if "_support_reach" in mesh.built_tables():
+        reach, true = mesh._support_reach, fresh._support_reach
         assert reach[0] >= true[0] and reach[1] >= true[1]
     return seeded
 
@@ -130,9 +129,9 @@ def test_a_new_knot_line_shifts_every_table():
     mesh.anchor_knot_indices
     for value, axis in ((F(1, 3), 0), (F(2, 7), 1)):
         new, _ = mesh.with_s_line(value) if axis == 0 else mesh.with_t_line(value)
-        assert not set(EXACT) & set(new.__dict__)  # nothing the size of the mesh yet
+        assert not set(EXACT) & new.built_tables()  # nothing the size of the mesh yet
         assert_tables_match(new)
-        assert set(EXACT) <= set(new.__dict__)
+        assert set(EXACT) <= new.built_tables()
 
 
 def test_edits_patch_the_tables_and_report_where_anchors_went():
@@ -140,7 +139,7 @@ def test_edits_patch_the_tables_and_report_where_anchors_went():
     surf.tmesh.anchor_knot_indices
     res = tsplines.insert(surf, *_first_insertable(surf))
     new = res.surface.tmesh
-    assert not set(EXACT) & set(new.__dict__)  # nothing the size of the mesh yet
+    assert not set(EXACT) & new.built_tables()  # nothing the size of the mesh yet
     assert_tables_match(new)
     # matrix (built on demand from the splice) maps the old anchors to the new ones
     mat = res.matrix
@@ -174,6 +173,32 @@ def test_anchors_supporting_matches_brute_force(k):
                                & (ti[:, 0, None] <= pts[None, :, 1])
                                & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1))
         np.testing.assert_array_equal(np.sort(mesh.anchors_supporting(pts)), want)
+
+
+@pytest.mark.parametrize("pieces", [False, True])
+def test_anchors_overlapping_matches_brute_force(pieces):
+    """The one support query (LocalTables) on constructed meshes and on meshes made by
+    insertions (tables derived, ropes in pieces)."""
+    rng = np.random.default_rng(7)
+    with mock.patch.object(rope_module, "SMALL", 0 if pieces else rope_module.SMALL):
+        for seed in range(4):
+            surf = random_tspline(10, 10, 3, seed=seed, removals=8)
+            meshes = [surf.tmesh]
+            for _ in range(3):
+                try:
+                    surf = tsplines.insert(surf, *_edge_point(surf, rng, True)).surface
+                except tsplines.RefinementError:
+                    continue
+                meshes.append(surf.tmesh)
+            for mesh in meshes:
+                si, ti = _fresh(mesh).anchor_knot_indices
+                for _ in range(10):
+                    i0, i1 = np.sort(rng.integers(0, mesh.M + 1, 2))
+                    j0, j1 = np.sort(rng.integers(0, mesh.N + 1, 2))
+                    want = np.flatnonzero((si[:, 0] <= i1) & (si[:, 4] >= i0)
+                                          & (ti[:, 0] <= j1) & (ti[:, 4] >= j0))
+                    got = mesh.anchors_overlapping((int(i0), int(i1), int(j0), int(j1)))
+                    np.testing.assert_array_equal(np.sort(got), want)
 
 
 def test_workspace_flags_agree_with_edge_queries_and_the_mesh():

@@ -140,7 +140,7 @@ def test_label_gaps_run_out_and_the_tables_are_rebuilt():
     for depth in range(1, 40):
         value = a + (b - a) / 2 ** depth
         new, idx = mesh.with_s_line(value)
-        gaps.append("_hot" in new.__dict__)
+        gaps.append(new.has_local_tables())
         assert new.s_knots[idx] == value
         assert_local_tables_match(new)
         mesh = new
@@ -192,7 +192,7 @@ def _chain(seed):
             continue
         cur, done = res.surface, done + 1
         bulk = {"_flags_grid_sparse", "anchors", "anchor_knot_indices", "_crossings", "_h"}
-        assert not bulk & set(cur.tmesh.__dict__)
+        assert not bulk & cur.tmesh.built_tables()
         assert "control_points" not in cur.__dict__
     if done:
         assert_local_tables_match(cur.tmesh)
@@ -251,5 +251,5 @@ def test_a_mesh_from_local_tables_pickles_and_compares():
     mesh = _inserted()[1].surface.tmesh
     back = pickle.loads(pickle.dumps(mesh))
     assert back == mesh and hash(back) == hash(mesh)
-    assert "_pending" not in back.__dict__ and "_hot" not in back.__dict__
+    assert not {"_pending", "_hot"} & back.built_tables()
     np.testing.assert_array_equal(back.anchors, mesh.anchors)

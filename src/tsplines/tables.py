@@ -25,7 +25,7 @@ import numpy as np
 
 from .inference import quintuples, with_sentinels
 from .rope import Rope
-from .tmesh import AnchorSplice, _locate_sorted, _patch_window, _supports_containing
+from .tmesh import AnchorSplice, _locate_sorted, _patch_window
 from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_mask, vertex_mask
 
 SHIFT = 31
@@ -55,6 +55,26 @@ def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
     lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
     _, _, (win,) = _patch_window(rope.window(lo, hi), keys, pos - lo, hit, keep)
     return rope.spliced(lo, hi, win)
+
+
+def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
+    the index points ``pts``: a boolean mask."""
+    if len(pts) * len(si) <= 1 << 16:
+        return ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
+                & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1)
+    # many points: count them in each support box with a 2D prefix sum over the
+    # points' bounding box (linear instead of anchors x points)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
+    grid = np.zeros((w + 1, h + 1), dtype=np.int64)
+    np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
+    grid = grid.cumsum(axis=0).cumsum(axis=1)
+    i0 = np.clip(si[:, 0] - lo[0], 0, w)
+    i1 = np.clip(si[:, 4] - lo[0] + 1, 0, w)
+    j0 = np.clip(ti[:, 0] - lo[1], 0, h)
+    j1 = np.clip(ti[:, 4] - lo[1] + 1, 0, h)
+    return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,7 +185,7 @@ class LocalTables:
         if len(pts) == 1 or not len(sel):
             return a + sel
         si, ti = self.cl.searchsorted(si[sel]), self.rl.searchsorted(ti[sel])
-        return a + sel[_supports_containing(si, ti, pts)]
+        return a + sel[supports_containing(si, ti, pts)]
 
     def overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets ``(i0, i1, j0, j1)``."""

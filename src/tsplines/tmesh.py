@@ -155,26 +155,6 @@ def _locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, (pos < len(keys)) & (keys.take(np.minimum(pos, len(keys) - 1)) == query)
 
 
-def _supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
-    the index points ``pts``: a boolean mask."""
-    if len(pts) * len(si) <= 1 << 16:
-        return ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
-                & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1)
-    # many points: count them in each support box with a 2D prefix sum over the
-    # points' bounding box (linear instead of anchors x points)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
-    grid = np.zeros((w + 1, h + 1), dtype=np.int64)
-    np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
-    grid = grid.cumsum(axis=0).cumsum(axis=1)
-    i0 = np.clip(si[:, 0] - lo[0], 0, w)
-    i1 = np.clip(si[:, 4] - lo[0] + 1, 0, w)
-    j0 = np.clip(ti[:, 0] - lo[1], 0, h)
-    j1 = np.clip(ti[:, 4] - lo[1] + 1, 0, h)
-    return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
-
-
 def _shift_sorted(keys: np.ndarray, width: int, idx: int, on_major: bool) -> np.ndarray:
     """Sorted point keys ``major * width + minor`` after inserting index line ``idx`` in
     the major coordinate (the width stays; a block copy and a suffix add) or in the minor
@@ -338,6 +318,13 @@ class TMesh:
     topological defects. Use :meth:`from_grid` for a full tensor grid.
     """
 
+    # Which representation the mesh's derived data come from, fixed when it is made: a
+    # mesh made from segments derives everything from its arrays (its LocalTables, when
+    # an edit asks for them, are built from those); a mesh made by a local edit
+    # (_derived with tables) from its LocalTables, its arrays being built or patched on
+    # first use. Never changes, so no answer depends on which caches exist.
+    _tables_first = False
+
     def __init__(self, s_knots, t_knots, horizontal, vertical):
         self._s = to_knot_vector(s_knots, name="S")
         self._t = to_knot_vector(t_knots, name="T")
@@ -381,6 +368,7 @@ class TMesh:
         self._out_of_range = ((), ())
         if tables is not None:
             self.__dict__["_hot"] = tables
+            self._tables_first = True
         if pending is not None:
             self.__dict__["_pending"] = pending
         return self
@@ -593,7 +581,7 @@ class TMesh:
     @_Table
     def anchors(self) -> np.ndarray:
         """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only."""
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             hot = self._hot
             out = hot.anchor_points(np.arange(len(hot)))
             out.flags.writeable = False
@@ -611,48 +599,20 @@ class TMesh:
 
     def anchors_supporting(self, points) -> np.ndarray:
         """Positions of the anchors whose closed support box (in index space) contains
-        any of ``points``; O(log n) plus the anchors in the column window of the points."""
-        if "_hot" in self.__dict__:
-            return self._hot.supporting(points)
-        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
-        if not len(pts) or not len(self.anchors):
-            return np.empty(0, dtype=np.int64)
-        si, ti = self.anchor_knot_indices
-        reach_left, reach_right = self._support_reach
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        col = self.anchors[:, 0]
-        a = np.searchsorted(col, lo[0] - reach_right, side="left")
-        b = np.searchsorted(col, hi[0] + reach_left, side="right")
-        idx = np.arange(a, b)
-        box = ((si[idx, 0] <= hi[0]) & (si[idx, 4] >= lo[0])
-               & (ti[idx, 0] <= hi[1]) & (ti[idx, 4] >= lo[1]))
-        idx = idx[box]
-        if len(pts) == 1 or not len(idx):
-            return idx
-        return idx[_supports_containing(si[idx], ti[idx], pts)]
+        any of ``points``; O(log n) plus the anchors in the column window of the points
+        (the one support query, :meth:`tsplines.tables.LocalTables.supporting`)."""
+        return self._hot.supporting(points)
 
     def anchors_overlapping(self, box) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box
-        ``(i0, i1, j0, j1)``."""
-        if "_hot" in self.__dict__:
-            return self._hot.overlapping(box)
-        i0, i1, j0, j1 = box
-        if not len(self.anchors):
-            return np.empty(0, dtype=np.int64)
-        si, ti = self.anchor_knot_indices
-        reach_left, reach_right = self._support_reach
-        col = self.anchors[:, 0]
-        a = np.searchsorted(col, i0 - reach_right, side="left")
-        b = np.searchsorted(col, i1 + reach_left, side="right")
-        idx = np.arange(a, b)
-        hit = (si[idx, 0] <= i1) & (si[idx, 4] >= i0) & (ti[idx, 0] <= j1) & (ti[idx, 4] >= j0)
-        return idx[hit]
+        ``(i0, i1, j0, j1)`` (:meth:`tsplines.tables.LocalTables.overlapping`)."""
+        return self._hot.overlapping(box)
 
     @_Table
     def _support_reach(self) -> tuple[int, int]:
         """Largest index distance from an anchor to the left/right end of its support
         (an upper bound after local edits)."""
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             return self._hot.reach
         si, _ = self.anchor_knot_indices
         if not len(si):
@@ -664,7 +624,7 @@ class TMesh:
         (also for a point outside the index range)."""
         if not (0 <= i <= self.M and 0 <= j <= self.N):
             return None
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             return self._hot.position(i, j)
         key = np.int64(i) * (self.N + 1) + j
         akeys = self._anchor_keys
@@ -772,7 +732,7 @@ class TMesh:
         """Sorted keys of the points on vertical edges (row-major ``j*(M+1)+i``) and on
         horizontal edges (column-major ``i*(N+1)+j``), padded with sentinels."""
         n1, m1 = self.N + 1, self.M + 1
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             from .tables import MASK, SHIFT
             hot = self._hot
             v, h = hot.vrow.array()[2:-2], hot.hcol.array()[2:-2]
@@ -815,7 +775,7 @@ class TMesh:
         if len(out):
             raise TMeshError(f"knot inference at index point {tuple(pts[out[0]].tolist())}: "
                              f"outside the index range [0, {self.M}] x [0, {self.N}]")
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             return self._hot.knot_indices(pts)
         vrow, hcol = self._crossings
         m1, n1 = self.M + 1, self.N + 1
@@ -826,7 +786,7 @@ class TMesh:
     @_Table
     def anchor_knot_indices(self) -> tuple[np.ndarray, np.ndarray]:
         """``knot_indices()`` of every anchor, computed once (read-only arrays)."""
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             hot = self._hot
             si, ti = hot.cl.searchsorted(hot.si.array()), hot.rl.searchsorted(hot.ti.array())
         else:
@@ -940,7 +900,7 @@ class TMesh:
         Such a line meets no ray and no anchor, so the blending functions are unchanged;
         anchor order is preserved (indices above a dropped line shift down).
         """
-        if "_hot" in self.__dict__:  # a search per line, no array of the mesh's size
+        if self._tables_first:  # a search per line, no array of the mesh's size
             used_cols, used_rows = self._hot.used_lines()
         else:
             used_cols = np.zeros(self.M + 1, dtype=bool)
