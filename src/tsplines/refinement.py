@@ -205,7 +205,7 @@ class _Refiner:
         are copied, the active ones are looked up in the terms. An anchor without a term
         (violation 3) is an internal error, or a zero row with ``missing_ok``.
         """
-        tables = new_mesh._hot
+        tables = new_mesh.local_tables()
         self.absorb_landed_terms()
         act = np.array(sorted(self.active), dtype=np.int64)
         act_new = splice.new_positions(act)

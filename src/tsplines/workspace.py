@@ -1,11 +1,14 @@
-"""A mutable overlay over an immutable :class:`~tsplines.tmesh.TMesh` for local edits.
+"""An edit session over the persistent tables of an immutable :class:`~tsplines.tmesh.TMesh`.
 
-Refinement and removal change a few edges near one point. The workspace loads the edge
-intervals of a line from the base mesh only when that line is touched, answers ray
-queries from the base mesh's sorted crossing tables (its
-:class:`~tsplines.tables.LocalTables`) corrected by the touched lines, and records every
-index point whose edges changed. Cost per query: O(log n) plus the size of the touched
-lines; the edited mesh (:meth:`edited`) is derived from the base's tables locally too.
+Refinement and removal (and simplification through removal) change a few edges near one
+point. A workspace is the one place where they edit: it keeps no copy of the mesh, only
+the lines it touched. It loads the edge intervals of a line from the base mesh's
+:class:`~tsplines.tables.LocalTables` when that line is first touched, answers rays with
+the one ray rule (:func:`tsplines.inference.walk` over the base's crossing tables,
+passing over the touched lines, plus the touched lines' own crossings), decides vertices
+and anchors by the rules of :mod:`tsplines.validity`, and records every index point whose
+edges changed. Cost per query: O(log n) plus the size of the touched lines; the edited
+mesh (:meth:`edited`) is derived from the base's tables locally too (docs/design.md).
 """
 
 from __future__ import annotations
@@ -64,7 +67,7 @@ class Workspace:
         self._mod_rows_sorted: list[int] = []
         self._mod_cols_sorted: list[int] = []
         self.modified_points: set[tuple[int, int]] = set()
-        self._tables = tables = base._hot
+        self._tables = tables = base.local_tables()
         self._vrow, self._hcol = tables.vrow, tables.hcol
         self._cl, self._rl, self._col_of, self._row_of = tables.lists
         # inferred quintuples, indexed by column and by row for invalidation
