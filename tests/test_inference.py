@@ -65,7 +65,8 @@ def test_rowwise_equals_scalar_equals_brute_force(seed, n_s, n_t, removals, mult
     col_of = {int(x): k for k, x in enumerate(cl.tolist())}
     row_of = {int(x): k for k, x in enumerate(rl.tolist())}
     rng = np.random.default_rng(seed)
-    for vt, ht in ((tab.vrow, tab.hcol), (_in_pieces(tab.vrow, 5, rng), _in_pieces(tab.hcol, 5, rng))):
+    split = (_in_pieces(tab.vrow, 5, rng), _in_pieces(tab.hcol, 5, rng))
+    for vt, ht in ((tab.vrow, tab.hcol), split):
         width = 1 << SHIFT
         li, lj = cl[i], rl[j]
         got_s = cl.searchsorted(quintuples(vt, lj * width + li, lj, width, P, "s"))

@@ -28,20 +28,19 @@ def brute_point_defects(H, V, M, N):
             elif val == 2 and not ((left and right) or (down and up)):
                 if (i, j) not in ((0, 0), (M, 0), (0, N), (M, N)):
                     out[(i, j)] = "corner"
-            elif val == 3:
-                # the missing unit edge, as (x0, x1) along the row or (y0, y1) along the column
-                if not left:
-                    horiz, unit = True, (i - 1, i)
-                elif not right:
-                    horiz, unit = True, (i, i + 1)
-                elif not down:
-                    horiz, unit = False, (j - 1, j)
-                else:
-                    horiz, unit = False, (j, j + 1)
-                strips = ((2, 3), (M - 3, M - 2)) if horiz else ((2, 3), (N - 3, N - 2))
-                if unit in strips:
-                    out[(i, j)] = "strip"
+            elif val == 3 and _missing_unit_in_strip(i, j, left, right, down, M, N):
+                out[(i, j)] = "strip"
     return out
+
+
+def _missing_unit_in_strip(i, j, left, right, down, M, N):
+    """The missing unit edge of a valence-3 point lies between lines 2 and 3 or between
+    M-3 and M-2 (N-3 and N-2 for a vertical one)."""
+    if not left or not right:
+        unit = (i - 1, i) if not left else (i, i + 1)
+        return unit in ((2, 3), (M - 3, M - 2))
+    unit = (j - 1, j) if not down else (j, j + 1)
+    return unit in ((2, 3), (N - 3, N - 2))
 
 
 def _toggled(mesh, rng, count):
@@ -112,7 +111,8 @@ def test_across_strip_and_fixed_corners():
     assert validity.across_strip(5, 9, 12) == (5, 10)
     assert validity.across_strip(4, 8, 12) == (4, 8)
     m = n = 12
-    fixed = {(i, j) for i in range(m + 1) for j in range(n + 1) if validity.is_fixed_corner(i, j, m, n)}
+    fixed = {(i, j) for i in range(m + 1) for j in range(n + 1)
+             if validity.is_fixed_corner(i, j, m, n)}
     assert fixed == {(i, j) for i in (2, 3, 9, 10) for j in (2, 3, 9, 10)}
 
 

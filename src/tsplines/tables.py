@@ -61,8 +61,9 @@ def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.n
     """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
     the index points ``pts``: a boolean mask."""
     if len(pts) * len(si) <= 1 << 16:
-        return ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
-                & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1)
+        inside = ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
+                  & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None]))
+        return inside.any(axis=1)
     # many points: count them in each support box with a 2D prefix sum over the
     # points' bounding box (linear instead of anchors x points)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
