@@ -78,6 +78,36 @@ def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.n
     return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
 
 
+class LabelIndex:
+    """A named cache of :class:`LocalTables`: the column and row labels as Python lists
+    and label -> index dicts (the scalar rays of an edit session read them), built on
+    first use and shared by all tables with the same labels."""
+
+    __slots__ = ("_cl", "_rl", "_built")
+
+    def __init__(self, cl: np.ndarray, rl: np.ndarray, built=None):
+        self._cl, self._rl, self._built = cl, rl, built
+
+    def get(self) -> tuple[list[int], list[int], dict[int, int], dict[int, int]]:
+        if self._built is None:
+            cl, rl = self._cl.tolist(), self._rl.tolist()
+            self._built = (cl, rl, {x: k for k, x in enumerate(cl)},
+                           {x: k for k, x in enumerate(rl)})
+        return self._built
+
+    def with_line(self, axis: int, idx: int, label: int, labels: np.ndarray) -> "LabelIndex":
+        """The index after a new line ``idx`` with ``label`` (``labels``: the new labels of
+        that direction); derived from this one when it is built."""
+        cl, rl = (labels, self._rl) if axis == 0 else (self._cl, labels)
+        if self._built is None:
+            return LabelIndex(cl, rl)
+        lists = list(self._built)
+        changed = lists[axis][:]
+        changed.insert(idx, label)
+        lists[axis], lists[axis + 2] = changed, {x: k for k, x in enumerate(changed)}
+        return LabelIndex(cl, rl, tuple(lists))
+
+
 @dataclass(frozen=True, eq=False)
 class LocalTables:
     """Label-keyed, rope-backed tables of one mesh (module docstring). Internal.
@@ -105,6 +135,12 @@ class LocalTables:
     reach: tuple[int, int]
     # per line, its intervals once read (see line_intervals); dropped by every edit
     _intervals: dict = field(default_factory=dict, repr=False)
+    # the labels as lists and dicts (see lists); kept by edits that keep the labels
+    _label_index: "LabelIndex | None" = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self._label_index is None:
+            object.__setattr__(self, "_label_index", LabelIndex(self.cl, self.rl))
 
     # ------------------------------------------------------------------ building
     @classmethod
@@ -214,12 +250,7 @@ class LocalTables:
     @property
     def lists(self) -> tuple[list[int], list[int], dict[int, int], dict[int, int]]:
         """The column and row labels as Python lists, and label -> index dicts."""
-        got = self.__dict__.get("_lists")
-        if got is None:
-            cl, rl = self.cl.tolist(), self.rl.tolist()
-            got = self.__dict__["_lists"] = (cl, rl, {x: k for k, x in enumerate(cl)},
-                                             {x: k for k, x in enumerate(rl)})
-        return got
+        return self._label_index.get()
 
     def line_intervals(self, horizontal: bool, line: int) -> tuple[tuple, list[int]]:
         """Edge intervals ``(a, b)`` (indices) on row ``line`` (``horizontal``) or column,
@@ -318,9 +349,7 @@ class LocalTables:
             right = max(right, int((qs[:, 4] - qs[:, 2]).max()))
             out = replace(out, si=si.with_rows(redo, cl[qs]), ti=ti.with_rows(redo, rl[qt]),
                           reach=(left, right))  # an upper bound serves as a search window
-        if "_lists" in self.__dict__:  # the labels are the same
-            out.__dict__["_lists"] = self.__dict__["_lists"]
-        return out, splice
+        return out, splice  # the same labels: replace() keeps the label index
 
     def with_line(self, axis: int, idx: int) -> "LocalTables | None":
         """The tables after inserting an empty index line at ``idx`` (0: a column), or
@@ -344,15 +373,10 @@ class LocalTables:
         _, starting = _locate_sorted(segs, (across << SHIFT) | right)
         added = (np.int64(lab) << SHIFT) | across[~starting]
         table = table.spliced(a, a, added)
+        index = self._label_index.with_line(axis, idx, lab, new_labels)
         if axis == 0:  # a support box may now span one more column
-            out = replace(self, cl=new_labels, hcol=table, _intervals={},
+            out = replace(self, cl=new_labels, hcol=table, _intervals={}, _label_index=index,
                           reach=(self.reach[0] + 1, self.reach[1] + 1))
         else:
-            out = replace(self, rl=new_labels, vrow=table, _intervals={})
-        if "_lists" in self.__dict__:  # the other direction's labels are the same
-            lists = list(self.__dict__["_lists"])
-            changed = lists[axis][:]
-            changed.insert(idx, lab)
-            lists[axis], lists[axis + 2] = changed, {x: k for k, x in enumerate(changed)}
-            out.__dict__["_lists"] = tuple(lists)
+            out = replace(self, rl=new_labels, vrow=table, _intervals={}, _label_index=index)
         return out
