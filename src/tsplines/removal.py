@@ -302,11 +302,13 @@ def _topology_edit(mesh: TMesh, r, name: str, *, drop_stubs: bool = True):
     return base_ws, ws, gone, stubs
 
 
-def _topology_defect(ws: Workspace, base_ws: Workspace, gone) -> str | None:
-    """Why the edited mesh is no valid candidate (None if it is one).
+def _topology_defect(ws: Workspace, base_ws: Workspace, gone, skip=frozenset()) -> str | None:
+    """Why the edited mesh is no valid candidate (None if it is one): the rules of
+    :mod:`tsplines.validity` at the edited points, and the anchors kept.
 
     ``gone`` are the anchors that must disappear; every other anchor must stay one and
     no anchor may appear (vertices outside the anchor region carry no control point).
+    Edited points in ``skip`` are not looked at.
     """
     m, n = ws.M, ws.N
     for r in gone:
@@ -314,7 +316,7 @@ def _topology_defect(ws: Workspace, base_ws: Workspace, gone) -> str | None:
             return f"{r} is still a vertex"
         if validity.is_fixed_corner(*r, m, n):
             return f"the edit would also remove the corner anchor {r} (fixed)"
-    for p in sorted(ws.modified_points):
+    for p in sorted(ws.modified_points - skip if skip else ws.modified_points):
         kind = validity.point_defect(*p, ws.flags(*p), m, n)
         if kind == validity.DANGLING:
             return f"the edit leaves a dangling edge at {p}"
@@ -1140,13 +1142,7 @@ def _remove_group(surface: TSpline, rs, tol_v, *, compact: bool = True) -> Remov
 def _topology_defect_partial(ws: Workspace, base_ws: Workspace, gone) -> str | None:
     """Like :func:`_topology_defect`, but anchors of ``gone`` may still be vertices."""
     still = tuple(g for g in gone if not ws.is_vertex(*g))
-    others = set(gone) - set(still)
-    saved = ws.modified_points
-    ws.modified_points = {p for p in saved if p not in others}
-    try:
-        return _topology_defect(ws, base_ws, still)
-    finally:
-        ws.modified_points = saved
+    return _topology_defect(ws, base_ws, still, skip=frozenset(gone) - set(still))
 
 
 def _line_vertices(ws: Workspace, r, axis: int, reach: int) -> list[int]:
