@@ -7,7 +7,8 @@ neighbouring index points and are stored as maximal segments:
 * ``horizontal``: ``(j, i0, i1)``, the segment of row ``j`` from column ``i0`` to ``i1``;
 * ``vertical``: ``(i, j0, j1)``, the segment of column ``i`` from row ``j0`` to ``j1``.
 
-Conventions (checked by :meth:`TMesh.validate`):
+Conventions (checked by :meth:`TMesh.validate`; each rule is a function of
+:mod:`tsplines.validity`, shared with the edit checks of removal):
 
 * ``S`` and ``T`` are clamped cubic knot vectors (:func:`tsplines.knots.knot_vector_defects`);
 * the *frame* lines ``i in {0, 1, 2, 3, M-3, M-2, M-1, M}`` and likewise in ``j`` are
@@ -26,7 +27,7 @@ and ``2 <= j <= N-2``, in ``(i, j)`` lexicographic order; control point ``k`` of
 :class:`~tsplines.surface.TSpline` belongs to anchor ``k``.
 
 The mesh is an immutable value object. Derived topology (vertices, the sorted crossing
-tables used by knot inference) is computed once on first use. A mesh made by a local
+tables used by knot inference, :mod:`tsplines.inference`) is computed once on first use. A mesh made by a local
 edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts from persistent
 label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in time independent
 of the mesh size; its arrays, the segments included, are built from them (or patched
