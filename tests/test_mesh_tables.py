@@ -220,3 +220,25 @@ def test_workspace_flags_agree_with_edge_queries_and_the_mesh():
                 want = ((LEFT if ws.has_h(i - 1, j) else 0) | (RIGHT if ws.has_h(i, j) else 0)
                         | (DOWN if ws.has_v(i, j - 1) else 0) | (UP if ws.has_v(i, j) else 0))
                 assert ws.flags(i, j) == want
+
+
+def test_answers_do_not_depend_on_which_tables_exist():
+    """A mesh answers from the representation it was made with (TMesh._tables_first):
+    building its local tables later changes no answer, and a mesh made by an edit
+    answers like the same mesh built afresh."""
+    surf = random_tspline(9, 9, 3, seed=5, removals=10)
+    mesh = surf.tmesh
+    pts = [(i, j) for i in range(2, mesh.M - 1) for j in range(2, mesh.N - 1)]
+
+    def answers(m):
+        si, ti = m.knot_indices(pts)
+        return (si.tolist(), ti.tolist(), [m.anchor_position(*p) for p in pts],
+                m.anchors.tolist(), m.without_empty_lines() == m)
+
+    before = answers(mesh)
+    assert not mesh.has_local_tables()
+    mesh.local_tables()
+    assert mesh.has_local_tables() and answers(mesh) == before
+    new = tsplines.insert(surf, *_first_insertable(surf)).surface.tmesh
+    assert new.has_local_tables() and not {"anchors", "_crossings"} & new.built_tables()
+    assert answers(new) == answers(_fresh(new))
