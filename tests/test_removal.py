@@ -225,7 +225,7 @@ def test_fig4_reverse_transform_matches_new_mesh_and_residue():
 
 
 def ws_flags(mesh, p):
-    from tsplines.tmesh import POPCOUNT
+    from tsplines.validity import POPCOUNT
     return int(POPCOUNT[Workspace(mesh).flags(*p)])
 
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 import reference as ref
 from tsplines import Defect, Extension, TMesh, TMeshError
 from tsplines.testing import random_tmesh
-from tsplines.tmesh import DOWN, LEFT, RIGHT, UP
+from tsplines.validity import DOWN, LEFT, RIGHT, UP
 
 S, T = ref.HAND_S, ref.HAND_T
 GRID = TMesh.from_grid(S, T)

@@ -20,7 +20,7 @@ from . import __version__
 from .errors import TSplineError
 from .io import example_names, example_path, read
 from .io.json_format import JsonDocument, read_document
-from .tmesh import DOWN, LEFT, RIGHT, UP
+from .validity import DOWN, LEFT, RIGHT, UP
 
 GRID = 41          # evaluation grid per direction
 PARTITION_TOL = 1e-12

@@ -76,7 +76,7 @@ from .removal import (PROJECT_MAX, Removal, bound_parts, check_as_input, check_t
                       remove_partial_lines, remove_units, repaired_unit_edits, segment_removals)
 from .surface import Anchor, TSpline
 from .testing import sample_params
-from .tmesh import POPCOUNT
+from .validity import POPCOUNT
 from .workspace import Workspace
 
 STRATEGIES = ("worklist", "sweep")

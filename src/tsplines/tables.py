@@ -23,14 +23,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import TMeshError
+from .inference import quintuples, with_sentinels
 from .rope import Rope
-from .tmesh import (DOWN, LEFT, RIGHT, UP, AnchorSplice, is_vertex_bits, locate_sorted,
-                    patch_window, supports_containing)
+from .tmesh import AnchorSplice, locate_sorted, patch_window
+from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_mask, vertex_mask
 
 SHIFT = 31
 MASK = (1 << SHIFT) - 1
-_SENTINEL = np.int64(1) << 62
 
 
 def _labels(count: int) -> np.ndarray:
@@ -42,8 +41,9 @@ def _labels(count: int) -> np.ndarray:
 
 
 def _with_sentinels(keys: np.ndarray) -> Rope:
-    big = np.array([_SENTINEL, _SENTINEL], dtype=np.int64)
-    return Rope.of(np.concatenate([-big, keys, big]))
+    table = with_sentinels(keys)
+    table.flags.writeable = False
+    return Rope.of(table, share=True)
 
 
 def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
@@ -55,6 +55,57 @@ def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
     lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
     _, _, (win,) = patch_window(rope.window(lo, hi), keys, pos - lo, hit, keep)
     return rope.spliced(lo, hi, win)
+
+
+def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
+    the index points ``pts``: a boolean mask."""
+    if len(pts) * len(si) <= 1 << 16:
+        inside = ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
+                  & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None]))
+        return inside.any(axis=1)
+    # many points: count them in each support box with a 2D prefix sum over the
+    # points' bounding box (linear instead of anchors x points)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
+    grid = np.zeros((w + 1, h + 1), dtype=np.int64)
+    np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
+    grid = grid.cumsum(axis=0).cumsum(axis=1)
+    i0 = np.clip(si[:, 0] - lo[0], 0, w)
+    i1 = np.clip(si[:, 4] - lo[0] + 1, 0, w)
+    j0 = np.clip(ti[:, 0] - lo[1], 0, h)
+    j1 = np.clip(ti[:, 4] - lo[1] + 1, 0, h)
+    return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
+
+
+class LabelIndex:
+    """A named cache of :class:`LocalTables`: the column and row labels as Python lists
+    and label -> index dicts (the scalar rays of an edit session read them), built on
+    first use and shared by all tables with the same labels."""
+
+    __slots__ = ("_cl", "_rl", "_built")
+
+    def __init__(self, cl: np.ndarray, rl: np.ndarray, built=None):
+        self._cl, self._rl, self._built = cl, rl, built
+
+    def get(self) -> tuple[list[int], list[int], dict[int, int], dict[int, int]]:
+        if self._built is None:
+            cl, rl = self._cl.tolist(), self._rl.tolist()
+            self._built = (cl, rl, {x: k for k, x in enumerate(cl)},
+                           {x: k for k, x in enumerate(rl)})
+        return self._built
+
+    def with_line(self, axis: int, idx: int, label: int, labels: np.ndarray) -> "LabelIndex":
+        """The index after a new line ``idx`` with ``label`` (``labels``: the new labels of
+        that direction); derived from this one when it is built."""
+        cl, rl = (labels, self._rl) if axis == 0 else (self._cl, labels)
+        if self._built is None:
+            return LabelIndex(cl, rl)
+        lists = list(self._built)
+        changed = lists[axis][:]
+        changed.insert(idx, label)
+        lists[axis], lists[axis + 2] = changed, {x: k for k, x in enumerate(changed)}
+        return LabelIndex(cl, rl, tuple(lists))
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,6 +135,12 @@ class LocalTables:
     reach: tuple[int, int]
     # per line, its intervals once read (see line_intervals); dropped by every edit
     _intervals: dict = field(default_factory=dict, repr=False)
+    # the labels as lists and dicts (see lists); kept by edits that keep the labels
+    _label_index: "LabelIndex | None" = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self._label_index is None:
+            object.__setattr__(self, "_label_index", LabelIndex(self.cl, self.rl))
 
     # ------------------------------------------------------------------ building
     @classmethod
@@ -184,34 +241,16 @@ class LocalTables:
         pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
         i, j = pts[:, 0], pts[:, 1]
         li, lj = self.cl[i], self.rl[j]
-        si = self._rays(self.vrow, (lj << SHIFT) | li, lj, self.cl, pts, "s")
-        ti = self._rays(self.hcol, (li << SHIFT) | lj, li, self.rl, pts, "t")
-        si[:, 2], ti[:, 2] = i, j
+        width = 1 << SHIFT
+        si = self.cl.searchsorted(quintuples(self.vrow, (lj << SHIFT) | li, lj, width, pts, "s"))
+        ti = self.rl.searchsorted(quintuples(self.hcol, (li << SHIFT) | lj, li, width, pts, "t"))
         return si, ti
-
-    @staticmethod
-    def _rays(table: Rope, keys, line, labels, pts, axis):
-        lo = table.searchsorted(keys, side="left")
-        r = lo + (table.take(lo) == keys)  # keys are unique in the table
-        near = table.take(np.concatenate([lo - 2, lo - 1, r, r + 1])).reshape(4, -1)
-        cand = np.stack([near[0], near[1], keys, near[2], near[3]], axis=1)
-        ok = (cand >> SHIFT) == line[:, None]
-        if not ok.all():
-            bad = int(np.flatnonzero(~ok.all(axis=1))[0])
-            raise TMeshError(f"knot inference at index point {tuple(pts[bad].tolist())}: a ray "
-                             f"along {axis} meets fewer than two perpendicular lines")
-        return labels.searchsorted(cand & MASK)
 
     # ------------------------------------------------------------------ segments
     @property
     def lists(self) -> tuple[list[int], list[int], dict[int, int], dict[int, int]]:
         """The column and row labels as Python lists, and label -> index dicts."""
-        got = self.__dict__.get("_lists")
-        if got is None:
-            cl, rl = self.cl.tolist(), self.rl.tolist()
-            got = self.__dict__["_lists"] = (cl, rl, {x: k for k, x in enumerate(cl)},
-                                             {x: k for k, x in enumerate(rl)})
-        return got
+        return self._label_index.get()
 
     def line_intervals(self, horizontal: bool, line: int) -> tuple[tuple, list[int]]:
         """Edge intervals ``(a, b)`` (indices) on row ``line`` (``horizontal``) or column,
@@ -282,7 +321,7 @@ class LocalTables:
         vseg, vend = self._segments_edited(False, cols)
 
         m, n = self.M, self.N
-        region = ((pts[:, 0] >= 2) & (pts[:, 0] <= m - 2) & (pts[:, 1] >= 2) & (pts[:, 1] <= n - 2))
+        region = anchor_region_mask(pts, m, n)
         amod = ckeys[region]
         akeys, si, ti = self.akeys, self.si, self.ti
         splice = AnchorSplice.identity(len(akeys))
@@ -290,7 +329,7 @@ class LocalTables:
             apos, ahit = locate_sorted(akeys, amod)
             lo, hi = int(apos[0]), int(apos[-1] + ahit[-1])
             _, _, (wkeys, worigin) = patch_window(
-                akeys.window(lo, hi), amod, apos - lo, ahit, is_vertex_bits(nbits[region]),
+                akeys.window(lo, hi), amod, apos - lo, ahit, vertex_mask(nbits[region]),
                 (np.arange(lo, hi), np.where(ahit, apos, -1)))
             splice = AnchorSplice(lo, hi, worigin, len(akeys))
             akeys = akeys.spliced(lo, hi, wkeys)
@@ -310,9 +349,7 @@ class LocalTables:
             right = max(right, int((qs[:, 4] - qs[:, 2]).max()))
             out = replace(out, si=si.with_rows(redo, cl[qs]), ti=ti.with_rows(redo, rl[qt]),
                           reach=(left, right))  # an upper bound serves as a search window
-        if "_lists" in self.__dict__:  # the labels are the same
-            out.__dict__["_lists"] = self.__dict__["_lists"]
-        return out, splice
+        return out, splice  # the same labels: replace() keeps the label index
 
     def with_line(self, axis: int, idx: int) -> "LocalTables | None":
         """The tables after inserting an empty index line at ``idx`` (0: a column), or
@@ -336,15 +373,10 @@ class LocalTables:
         _, starting = locate_sorted(segs, (across << SHIFT) | right)
         added = (np.int64(lab) << SHIFT) | across[~starting]
         table = table.spliced(a, a, added)
+        index = self._label_index.with_line(axis, idx, lab, new_labels)
         if axis == 0:  # a support box may now span one more column
-            out = replace(self, cl=new_labels, hcol=table, _intervals={},
+            out = replace(self, cl=new_labels, hcol=table, _intervals={}, _label_index=index,
                           reach=(self.reach[0] + 1, self.reach[1] + 1))
         else:
-            out = replace(self, rl=new_labels, vrow=table, _intervals={})
-        if "_lists" in self.__dict__:  # the other direction's labels are the same
-            lists = list(self.__dict__["_lists"])
-            changed = lists[axis][:]
-            changed.insert(idx, lab)
-            lists[axis], lists[axis + 2] = changed, {x: k for k, x in enumerate(changed)}
-            out.__dict__["_lists"] = tuple(lists)
+            out = replace(self, rl=new_labels, vrow=table, _intervals={}, _label_index=index)
         return out

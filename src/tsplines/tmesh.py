@@ -7,7 +7,8 @@ neighbouring index points and are stored as maximal segments:
 * ``horizontal``: ``(j, i0, i1)``, the segment of row ``j`` from column ``i0`` to ``i1``;
 * ``vertical``: ``(i, j0, j1)``, the segment of column ``i`` from row ``j0`` to ``j1``.
 
-Conventions (checked by :meth:`TMesh.validate`):
+Conventions (checked by :meth:`TMesh.validate`; each rule is a function of
+:mod:`tsplines.validity`, shared with the edit checks of removal):
 
 * ``S`` and ``T`` are clamped cubic knot vectors (:func:`tsplines.knots.knot_vector_defects`);
 * the *frame* lines ``i in {0, 1, 2, 3, M-3, M-2, M-1, M}`` and likewise in ``j`` are
@@ -26,7 +27,7 @@ and ``2 <= j <= N-2``, in ``(i, j)`` lexicographic order; control point ``k`` of
 :class:`~tsplines.surface.TSpline` belongs to anchor ``k``.
 
 The mesh is an immutable value object. Derived topology (vertices, the sorted crossing
-tables used by knot inference) is computed once on first use. A mesh made by a local
+tables used by knot inference, :mod:`tsplines.inference`) is computed once on first use. A mesh made by a local
 edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts from persistent
 label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in time independent
 of the mesh size; its arrays, the segments included, are built from them (or patched
@@ -34,10 +35,9 @@ from the parent's arrays) when first used.
 
 Internal interface for the other topology modules (:mod:`tsplines.tables`,
 :mod:`tsplines.workspace`, :mod:`tsplines.removal`, :mod:`tsplines.bezier`), not public
-API: the edge-flag bits ``LEFT``, ``RIGHT``, ``DOWN``, ``UP`` with ``POPCOUNT`` (edges
-at a point) and ``L_CORNERS``; :func:`unit_edges`, :func:`is_vertex_bits`,
-:func:`locate_sorted`, :func:`supports_containing`, :func:`patch_window` and
-:class:`AnchorSplice`.
+API: :func:`unit_edges`, :func:`locate_sorted`, :func:`patch_window` and
+:class:`AnchorSplice` (the edge-flag bits and the validity rules are in
+:mod:`tsplines.validity`).
 """
 
 from __future__ import annotations
@@ -47,18 +47,22 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from typing import NamedTuple, Sequence
+from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 
 from .errors import TMeshError
 from .hints import ArrayLike, KnotValue, KnotVector, Segments
+from .inference import quintuples, with_sentinels
 from .knots import knot_vector_defect_list, to_knot_vector
+from .validity import (CORNER, DANGLING, DOWN, LEFT, RIGHT, STRIP, UP,
+                       anchor_region_mask, frame_lines, is_complete_line, may_have_defect,
+                       point_defect, valence, vertex_mask)
 
-# direction bits of the edges meeting at a grid point
-LEFT, RIGHT, DOWN, UP = 1, 2, 4, 8
-L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)
-POPCOUNT = np.array([bin(k).count("1") for k in range(16)], dtype=np.int8)
+if TYPE_CHECKING:
+    from .tables import LocalTables
+
+# the direction bits (LEFT, RIGHT, DOWN, UP) and the validity rules live in validity.py
 
 
 @dataclass(frozen=True)
@@ -151,10 +155,6 @@ def _maximal(units: np.ndarray) -> np.ndarray:
 
 
 
-def is_vertex_bits(bits: np.ndarray) -> np.ndarray:
-    return (POPCOUNT[bits] >= 3) | np.isin(bits, L_CORNERS)
-
-
 def locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Insertion positions of the sorted ``query`` in the sorted ``keys`` (an ndarray or
     a :class:`~tsplines.rope.Rope`) and whether each is present there."""
@@ -162,26 +162,6 @@ def locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if not len(keys):
         return pos, np.zeros(len(query), dtype=bool)
     return pos, (pos < len(keys)) & (keys.take(np.minimum(pos, len(keys) - 1)) == query)
-
-
-def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Which support boxes (rows of the index quintuples ``si``, ``ti``) contain any of
-    the index points ``pts``: a boolean mask."""
-    if len(pts) * len(si) <= 1 << 16:
-        return ((si[:, 0, None] <= pts[None, :, 0]) & (pts[None, :, 0] <= si[:, 4, None])
-                & (ti[:, 0, None] <= pts[None, :, 1]) & (pts[None, :, 1] <= ti[:, 4, None])).any(axis=1)
-    # many points: count them in each support box with a 2D prefix sum over the
-    # points' bounding box (linear instead of anchors x points)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
-    grid = np.zeros((w + 1, h + 1), dtype=np.int64)
-    np.add.at(grid, (pts[:, 0] - lo[0] + 1, pts[:, 1] - lo[1] + 1), 1)
-    grid = grid.cumsum(axis=0).cumsum(axis=1)
-    i0 = np.clip(si[:, 0] - lo[0], 0, w)
-    i1 = np.clip(si[:, 4] - lo[0] + 1, 0, w)
-    j0 = np.clip(ti[:, 0] - lo[1], 0, h)
-    j1 = np.clip(ti[:, 4] - lo[1] + 1, 0, h)
-    return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
 
 
 def _shift_sorted(keys: np.ndarray, width: int, idx: int, on_major: bool) -> np.ndarray:
@@ -206,7 +186,7 @@ def patch_window(keys, upd, pos, hit, keep, *columns):
     the columns) by ``windows[0]`` (and ``windows[1:]``). Only the window is computed.
     """
     if not len(upd):
-        return 0, 0, [keys[:0]] + [old[:0] for old, _ in columns]
+        return 0, 0, [keys[:0]] + [keys[:0] if old is None else old[:0] for old, _ in columns]
     lo, hi = int(pos[0]), int(pos[-1] + hit[-1])
     stay = np.ones(hi - lo, dtype=bool)
     stay[pos[hit] - lo] = False
@@ -325,6 +305,11 @@ class AnchorSplice:
         return cls(0, 0, np.empty(0, dtype=np.int64), n)
 
 
+# the derived tables a mesh may hold (see TMesh.built_tables)
+_DERIVED = ("_hot", "_pending", "_h", "_v", "_flags_grid_sparse", "_vertex_keys", "vertices",
+            "anchor_indices", "_anchor_keys", "_crossings", "anchor_knot_indices", "_support_reach")
+
+
 class TMesh:
     """An index-space T-mesh with exact, global clamped knot vectors.
 
@@ -341,6 +326,13 @@ class TMesh:
     Construction only normalises; call :meth:`validate` (or :meth:`check`) to find
     topological defects. Use :meth:`from_grid` for a full tensor grid.
     """
+
+    # Which representation the mesh's derived data come from, fixed when it is made: a
+    # mesh made from segments derives everything from its arrays (its LocalTables, when
+    # an edit asks for them, are built from those); a mesh made by a local edit
+    # (_derived with tables) from its LocalTables, its arrays being built or patched on
+    # first use. Never changes, so no answer depends on which caches exist.
+    _tables_first = False
 
     def __init__(self, s_knots: KnotVector, t_knots: KnotVector, horizontal: Segments,
                  vertical: Segments) -> None:
@@ -386,6 +378,7 @@ class TMesh:
         self._out_of_range = ((), ())
         if tables is not None:
             self.__dict__["_hot"] = tables
+            self._tables_first = True
         if pending is not None:
             self.__dict__["_pending"] = pending
         return self
@@ -476,6 +469,29 @@ class TMesh:
         return (f"TMesh(M={self.M}, N={self.N}, {len(self._h)} horizontal and "
                 f"{len(self._v)} vertical segments, {len(self.anchor_indices)} anchors)")
 
+    # ------------------------------------------------------------------ internal tables
+    def crossing_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """Internal: the index-keyed crossing tables of knot inference
+        (:mod:`tsplines.inference`): row-major keys ``j * (M + 1) + i`` of the points on
+        vertical edges and column-major keys ``i * (N + 1) + j`` of the points on
+        horizontal edges, with sentinels (read-only, built on first use)."""
+        return self._crossings
+
+    def local_tables(self) -> "LocalTables":
+        """Internal: the persistent :class:`~tsplines.tables.LocalTables` of this mesh
+        (built from its arrays on first use)."""
+        return self._hot
+
+    def has_local_tables(self) -> bool:
+        """Internal: whether :meth:`local_tables` is built (or was derived by an edit)."""
+        return "_hot" in self.__dict__
+
+    def built_tables(self) -> frozenset[str]:
+        """Internal: the names of the derived tables this mesh holds now, e.g.
+        ``"anchor_indices"``, ``"_crossings"``, ``"_hot"`` (the local tables); for tests of what
+        an edit derives eagerly and what it leaves for first use."""
+        return frozenset(name for name in _DERIVED if name in self.__dict__)
+
     # ------------------------------------------------------------------ validity
     def validate(self) -> list[Defect]:
         """Every defect of the mesh, each with its location; empty when valid."""
@@ -492,45 +508,29 @@ class TMesh:
                     f"the index range (rows 0..{n}, columns 0..{m})", (name, line, a, b)))
         if any(d.kind == "range" for d in defects) or m < 7 or n < 7:
             return defects
-        flags = self._flags_grid_sparse
-        keys, fl = flags
-        ii, jj = keys // (n + 1), keys % (n + 1)
-        for line in sorted({0, 1, 2, 3, m - 3, m - 2, m - 1, m}):
-            if not self._line_complete(self._v, line, n):
+        keys, fl = self._flags_grid_sparse
+        for line in frame_lines(m):
+            if not is_complete_line(self._v, line, n):
                 defects.append(Defect("frame", f"frame column {line} must be a complete "
                                       f"vertical line from row 0 to {n}", ("column", line)))
-        for line in sorted({0, 1, 2, 3, n - 3, n - 2, n - 1, n}):
-            if not self._line_complete(self._h, line, m):
+        for line in frame_lines(n):
+            if not is_complete_line(self._h, line, m):
                 defects.append(Defect("frame", f"frame row {line} must be a complete "
                                       f"horizontal line from column 0 to {m}", ("row", line)))
-        val = POPCOUNT[fl]
-        for k in np.flatnonzero(val == 1):
-            p = (int(ii[k]), int(jj[k]))
-            defects.append(Defect("dangling", f"dangling edge: the edge ends at index point "
-                                  f"{p} without meeting another edge", p))
-        # missing edge inside a strip: from the boundary line (3, M-3) or from its frame
-        # side (2, M-2)
-        strip = {(LEFT, 0, 3), (RIGHT, 0, m - 3), (DOWN, 1, 3), (UP, 1, n - 3),
-                 (RIGHT, 0, 2), (LEFT, 0, m - 2), (UP, 1, 2), (DOWN, 1, n - 2)}
-        for k in np.flatnonzero(val == 3):
-            p = (int(ii[k]), int(jj[k]))
-            missing = 15 & ~int(fl[k])
-            if any(missing == bit and p[axis] == line for bit, axis, line in strip):
-                defects.append(Defect("strip", f"T-junction at index point {p} points into the "
-                                      "zero-width boundary strip: the line must continue "
-                                      "across the strip", p))
-        corner_pts = {(0, 0), (m, 0), (0, n), (m, n)}
-        for k in np.flatnonzero(np.isin(fl, L_CORNERS)):
-            p = (int(ii[k]), int(jj[k]))
-            if p not in corner_pts:
-                defects.append(Defect("corner", f"L-shaped corner at index point {p}: faces "
-                                      "of a T-mesh must be rectangles", p))
+        found: dict[str, list[tuple[int, int]]] = {DANGLING: [], STRIP: [], CORNER: []}
+        for key, bits in zip(*(a[may_have_defect(fl)].tolist() for a in (keys, fl))):
+            p = divmod(key, n + 1)
+            kind = point_defect(p[0], p[1], bits, m, n)
+            if kind is not None:
+                found[kind].append(p)
+        defects += [Defect(DANGLING, f"dangling edge: the edge ends at index point {p} without "
+                           "meeting another edge", p) for p in found[DANGLING]]
+        defects += [Defect(STRIP, f"T-junction at index point {p} points into the zero-width "
+                           "boundary strip: the line must continue across the strip", p)
+                    for p in found[STRIP]]
+        defects += [Defect(CORNER, f"L-shaped corner at index point {p}: faces of a T-mesh "
+                           "must be rectangles", p) for p in found[CORNER]]
         return defects
-
-    @staticmethod
-    def _line_complete(segs: np.ndarray, line: int, length: int) -> bool:
-        on = segs[segs[:, 0] == line]
-        return bool(len(on) == 1 and on[0, 1] == 0 and on[0, 2] == length)
 
     def is_valid(self) -> bool:
         """``True`` when :meth:`validate` finds no defect."""
@@ -577,8 +577,7 @@ class TMesh:
     @_Table
     def _vertex_keys(self) -> tuple[np.ndarray, np.ndarray]:
         keys, fl = self._flags_grid_sparse
-        val = POPCOUNT[fl]
-        is_vertex = (val >= 3) | np.isin(fl, L_CORNERS)
+        is_vertex = vertex_mask(fl)
         return keys[is_vertex], fl[is_vertex]
 
     @cached_property
@@ -593,15 +592,13 @@ class TMesh:
     def anchor_indices(self) -> np.ndarray:
         """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only
         (:attr:`tsplines.TSpline.anchors` is the tuple of :class:`~tsplines.Anchor`)."""
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             hot = self._hot
             out = hot.anchor_points(np.arange(len(hot)))
             out.flags.writeable = False
             return out
         vx = self.vertices
-        keep = ((vx[:, 0] >= 2) & (vx[:, 0] <= self.M - 2)
-                & (vx[:, 1] >= 2) & (vx[:, 1] <= self.N - 2))
-        out = np.ascontiguousarray(vx[keep])
+        out = np.ascontiguousarray(vx[anchor_region_mask(vx, self.M, self.N)])
         out.flags.writeable = False
         return out
 
@@ -621,48 +618,20 @@ class TMesh:
 
     def anchors_supporting(self, points: ArrayLike) -> np.ndarray:
         """Positions of the anchors whose closed support box (in index space) contains
-        any of ``points``; O(log n) plus the anchors in the column window of the points."""
-        if "_hot" in self.__dict__:
-            return self._hot.supporting(points)
-        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
-        if not len(pts) or not len(self.anchor_indices):
-            return np.empty(0, dtype=np.int64)
-        si, ti = self.anchor_knot_indices
-        reach_left, reach_right = self._support_reach
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        col = self.anchor_indices[:, 0]
-        a = np.searchsorted(col, lo[0] - reach_right, side="left")
-        b = np.searchsorted(col, hi[0] + reach_left, side="right")
-        idx = np.arange(a, b)
-        box = ((si[idx, 0] <= hi[0]) & (si[idx, 4] >= lo[0])
-               & (ti[idx, 0] <= hi[1]) & (ti[idx, 4] >= lo[1]))
-        idx = idx[box]
-        if len(pts) == 1 or not len(idx):
-            return idx
-        return idx[supports_containing(si[idx], ti[idx], pts)]
+        any of ``points``; O(log n) plus the anchors in the column window of the points
+        (the one support query, :meth:`tsplines.tables.LocalTables.supporting`)."""
+        return self._hot.supporting(points)
 
     def anchors_overlapping(self, box: Sequence[int]) -> np.ndarray:
         """Positions of the anchors whose closed support box meets the index box
-        ``(i0, i1, j0, j1)``."""
-        if "_hot" in self.__dict__:
-            return self._hot.overlapping(box)
-        i0, i1, j0, j1 = box
-        if not len(self.anchor_indices):
-            return np.empty(0, dtype=np.int64)
-        si, ti = self.anchor_knot_indices
-        reach_left, reach_right = self._support_reach
-        col = self.anchor_indices[:, 0]
-        a = np.searchsorted(col, i0 - reach_right, side="left")
-        b = np.searchsorted(col, i1 + reach_left, side="right")
-        idx = np.arange(a, b)
-        hit = (si[idx, 0] <= i1) & (si[idx, 4] >= i0) & (ti[idx, 0] <= j1) & (ti[idx, 4] >= j0)
-        return idx[hit]
+        ``(i0, i1, j0, j1)`` (:meth:`tsplines.tables.LocalTables.overlapping`)."""
+        return self._hot.overlapping(box)
 
     @_Table
     def _support_reach(self) -> tuple[int, int]:
         """Largest index distance from an anchor to the left/right end of its support
         (an upper bound after local edits)."""
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             return self._hot.reach
         si, _ = self.anchor_knot_indices
         if not len(si):
@@ -674,7 +643,7 @@ class TMesh:
         (also for a point outside the index range)."""
         if not (0 <= i <= self.M and 0 <= j <= self.N):
             return None
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             return self._hot.position(i, j)
         key = np.int64(i) * (self.N + 1) + j
         akeys = self._anchor_keys
@@ -725,13 +694,12 @@ class TMesh:
         d = new.__dict__
         d["_flags_grid_sparse"] = _patch_sorted(keys, mod, pos, hit, nbits != 0, (fl, nbits))
 
-        old_vx, new_vx = is_vertex_bits(obits), is_vertex_bits(nbits)
+        old_vx, new_vx = vertex_mask(obits), vertex_mask(nbits)
         vkeys, vfl = self._vertex_keys
         vpos, vhit = locate_sorted(vkeys, mod)
         d["_vertex_keys"] = _patch_sorted(vkeys, mod, vpos, vhit, new_vx, (vfl, nbits))
 
-        region = ((pts[:, 0] >= 2) & (pts[:, 0] <= self.M - 2)
-                  & (pts[:, 1] >= 2) & (pts[:, 1] <= self.N - 2))
+        region = anchor_region_mask(pts, self.M, self.N)
         akeys = self._anchor_keys
         amod = mod[region]
         apos, ahit = locate_sorted(akeys, amod)
@@ -783,23 +751,20 @@ class TMesh:
         """Sorted keys of the points on vertical edges (row-major ``j*(M+1)+i``) and on
         horizontal edges (column-major ``i*(N+1)+j``), padded with sentinels."""
         n1, m1 = self.N + 1, self.M + 1
-        big = np.int64(2) ** 62
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             from .tables import MASK, SHIFT
             hot = self._hot
             v, h = hot.vrow.array()[2:-2], hot.hcol.array()[2:-2]
             vrow = hot.rl.searchsorted(v >> SHIFT) * m1 + hot.cl.searchsorted(v & MASK)
             hcol = hot.cl.searchsorted(h >> SHIFT) * n1 + hot.rl.searchsorted(h & MASK)
-            return (np.concatenate([[-big, -big], vrow, [big, big]]),
-                    np.concatenate([[-big, -big], hcol, [big, big]]))
+            return with_sentinels(vrow), with_sentinels(hcol)
         keys, fl = self._flags_grid_sparse
         ii, jj = keys // n1, keys % n1
         onv = (fl & (UP | DOWN)) != 0
         onh = (fl & (LEFT | RIGHT)) != 0
         vrow = np.sort(jj[onv] * m1 + ii[onv])
         hcol = keys[onh]  # already sorted column-major
-        return (np.concatenate([[-big, -big], vrow, [big, big]]),
-                np.concatenate([[-big, -big], hcol, [big, big]]))
+        return with_sentinels(vrow), with_sentinels(hcol)
 
     def knot_indices(self, points: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Index quintuples by ray casting (docs/theory.md section 2).
@@ -830,31 +795,18 @@ class TMesh:
         if len(out):
             raise TMeshError(f"knot inference at index point {tuple(pts[out[0]].tolist())}: "
                              f"outside the index range [0, {self.M}] x [0, {self.N}]")
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             return self._hot.knot_indices(pts)
         vrow, hcol = self._crossings
         m1, n1 = self.M + 1, self.N + 1
-        si = self._rays(vrow, j * m1 + i, j, m1, pts, "s")
-        ti = self._rays(hcol, i * n1 + j, i, n1, pts, "t")
-        si[:, 2], ti[:, 2] = i, j
+        si = quintuples(vrow, j * m1 + i, j, m1, pts, "s")
+        ti = quintuples(hcol, i * n1 + j, i, n1, pts, "t")
         return si, ti
-
-    @staticmethod
-    def _rays(table, keys, line, width, pts, axis):
-        r = np.searchsorted(table, keys, side="right")
-        lo = np.searchsorted(table, keys, side="left")
-        cand = np.stack([table[lo - 2], table[lo - 1], keys, table[r], table[r + 1]], axis=1)
-        ok = (cand // width) == line[:, None]
-        if not ok.all():
-            bad = int(np.flatnonzero(~ok.all(axis=1))[0])
-            raise TMeshError(f"knot inference at index point {tuple(pts[bad].tolist())}: a ray "
-                             f"along {axis} meets fewer than two perpendicular lines")
-        return cand - line[:, None] * width
 
     @_Table
     def anchor_knot_indices(self) -> tuple[np.ndarray, np.ndarray]:
         """``knot_indices()`` of every anchor, computed once (read-only arrays)."""
-        if "_hot" in self.__dict__:
+        if self._tables_first:
             hot = self._hot
             si, ti = hot.cl.searchsorted(hot.si.array()), hot.rl.searchsorted(hot.ti.array())
         else:
@@ -881,7 +833,7 @@ class TMesh:
         n1, m, n = self.N + 1, self.M, self.N
         out = []
         for key, bits in zip(keys.tolist(), fl.tolist()):
-            if POPCOUNT[bits] != 3:
+            if valence(bits) != 3:
                 continue
             i, j = divmod(key, n1)
             missing = 15 & ~bits
@@ -968,7 +920,7 @@ class TMesh:
         Such a line meets no ray and no anchor, so the blending functions are unchanged;
         anchor order is preserved (indices above a dropped line shift down).
         """
-        if "_hot" in self.__dict__:  # a search per line, no array of the mesh's size
+        if self._tables_first:  # a search per line, no array of the mesh's size
             used_cols, used_rows = self._hot.used_lines()
         else:
             used_cols = np.zeros(self.M + 1, dtype=bool)

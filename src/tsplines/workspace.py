@@ -1,11 +1,14 @@
-"""A mutable overlay over an immutable :class:`~tsplines.tmesh.TMesh` for local edits.
+"""An edit session over the persistent tables of an immutable :class:`~tsplines.tmesh.TMesh`.
 
-Refinement and removal change a few edges near one point. The workspace loads the edge
-intervals of a line from the base mesh only when that line is touched, answers ray
-queries from the base mesh's sorted crossing tables (its
-:class:`~tsplines.tables.LocalTables`) corrected by the touched lines, and records every
-index point whose edges changed. Cost per query: O(log n) plus the size of the touched
-lines; the edited mesh (:meth:`edited`) is derived from the base's tables locally too.
+Refinement and removal (and simplification through removal) change a few edges near one
+point. A workspace is the one place where they edit: it keeps no copy of the mesh, only
+the lines it touched. It loads the edge intervals of a line from the base mesh's
+:class:`~tsplines.tables.LocalTables` when that line is first touched, answers rays with
+the one ray rule (:func:`tsplines.inference.walk` over the base's crossing tables,
+passing over the touched lines, plus the touched lines' own crossings), decides vertices
+and anchors by the rules of :mod:`tsplines.validity`, and records every index point whose
+edges changed. Cost per query: O(log n) plus the size of the touched lines; the edited
+mesh (:meth:`edited`) is derived from the base's tables locally too (docs/design.md).
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ from bisect import bisect_left, bisect_right, insort
 
 
 from .errors import InternalError
-from .tables import MASK, SHIFT
-from .tmesh import DOWN, LEFT, RIGHT, AnchorSplice, TMesh, UP, POPCOUNT, L_CORNERS
+from .inference import walk
+from .tables import SHIFT
+from .tmesh import AnchorSplice, TMesh
+from .validity import DOWN, LEFT, RIGHT, UP, across_strip, in_anchor_region, is_vertex
 
 
 # a line's edges: sorted disjoint intervals (a, b), never changed in place (an edit
@@ -62,7 +67,7 @@ class Workspace:
         self._mod_rows_sorted: list[int] = []
         self._mod_cols_sorted: list[int] = []
         self.modified_points: set[tuple[int, int]] = set()
-        self._tables = tables = base._hot
+        self._tables = tables = base.local_tables()
         self._vrow, self._hcol = tables.vrow, tables.hcol
         self._cl, self._rl, self._col_of, self._row_of = tables.lists
         # inferred quintuples, indexed by column and by row for invalidation
@@ -142,11 +147,10 @@ class Workspace:
         return f
 
     def is_vertex(self, i: int, j: int) -> bool:
-        f = self.flags(i, j)
-        return bool(POPCOUNT[f] >= 3 or f in L_CORNERS)
+        return is_vertex(self.flags(i, j))
 
     def in_anchor_region(self, i: int, j: int) -> bool:
-        return 2 <= i <= self.M - 2 and 2 <= j <= self.N - 2
+        return in_anchor_region(i, j, self.M, self.N)
 
     def is_anchor(self, i: int, j: int) -> bool:
         return self.in_anchor_region(i, j) and self.is_vertex(i, j)
@@ -168,11 +172,6 @@ class Workspace:
         for x in range(a, b + 1):
             self.modified_points.add((x, line) if horizontal else (line, x))
 
-    def _across_strip(self, a: int, b: int, last: int) -> tuple[int, int]:
-        # an edge that reaches the domain boundary line continues across the zero-width
-        # strip, so that no T-junction points into it (TMesh validity)
-        return (2 if a == 3 else a), (last - 2 if b == last - 3 else b)
-
     def _set_row(self, j: int, ivs: Intervals):
         self._rows[j], self._row_starts[j] = ivs, [a for a, _ in ivs]
 
@@ -180,12 +179,12 @@ class Workspace:
         self._cols[i], self._col_starts[i] = ivs, [a for a, _ in ivs]
 
     def add_h(self, j: int, a: int, b: int):
-        a, b = self._across_strip(a, b, self.M)
+        a, b = across_strip(a, b, self.M)  # no T-junction into a strip
         self._set_row(j, _merge(self.row(j) + ((a, b),)))
         self._touch(True, j, a, b)
 
     def add_v(self, i: int, a: int, b: int):
-        a, b = self._across_strip(a, b, self.N)
+        a, b = across_strip(a, b, self.N)
         self._set_col(i, _merge(self.col(i) + ((a, b),)))
         self._touch(False, i, a, b)
 
@@ -205,46 +204,10 @@ class Workspace:
               covers, count=2):
         """First ``count`` positions beyond ``pos`` (direction ``step``) on ``line``: the
         base mesh's crossings (keys ``line_label << SHIFT | label``; ``index_of`` maps a
-        label to its index) on unmodified lines, merged with the modified lines (sorted in
-        ``ordered``) that cross the line now (``covers(c, line)``)."""
-        key = (line_label << SHIFT) | pos_label
-        side = "right" if step > 0 else "left"
-        found: list[int] = []
-        pieces = table.pieces
-        # walk the table from the key; it ends in sentinels, so a walk stops on the line.
-        # One piece (every table of a constructed mesh) skips the piece-boundary checks
-        # of the general walk below: about 10% of a ray, the hot path of refinement
-        if len(pieces) == 1:
-            arr = pieces[0]
-            p = int(arr.searchsorted(key, side=side)) - (step < 0)
-            while len(found) < count:
-                v = int(arr[p])
-                if v >> SHIFT != line_label:
-                    break
-                p += step
-                c = index_of[v & MASK]
-                if c not in modified:
-                    found.append(c)
-        else:
-            k, off = table.cursor(key, side=side)
-            arr = pieces[k]
-            off -= step < 0
-            while len(found) < count:
-                if off < 0:
-                    k -= 1
-                    arr = pieces[k]
-                    off = len(arr) - 1
-                elif off >= len(arr):
-                    k += 1
-                    arr = pieces[k]
-                    off = 0
-                v = int(arr[off])
-                if v >> SHIFT != line_label:
-                    break
-                off += step
-                c = index_of[v & MASK]
-                if c not in modified:
-                    found.append(c)
+        label to its index) on unmodified lines (:func:`tsplines.inference.walk`, the one
+        ray rule), merged with the modified lines (sorted in ``ordered``) that cross the
+        line now (``covers(c, line)``)."""
+        found = walk(table, line_label, pos_label, 1 << SHIFT, step, count, index_of, modified)
         # modified lines beyond the last base crossing needed cannot be among the first
         limit = found[-1] if len(found) == count else None
         q = bisect_right(ordered, pos) if step > 0 else bisect_left(ordered, pos) - 1

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from ..errors import ReadError
-from ..tmesh import DOWN, LEFT, RIGHT, UP
+from ..validity import DOWN, LEFT, RIGHT, UP
 from ._common import (EXIT_USAGE, CliError, emit_json, invalid_mesh_defects, json_option, load,
                       one_line)
 
