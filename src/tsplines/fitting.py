@@ -35,7 +35,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import FitError, GeometryError, InternalError, KnotError, ParameterError
-from .deviation import deviation_bound
+from .deviation import deviation_bound, restriction_matrices
 from .extraction import build_extraction
 from .surface import TSpline
 from .tmesh import TMesh
@@ -193,12 +193,6 @@ def _allowance(cells: _Cells, coef: np.ndarray) -> float:
     return 64 * _EPS * scale + 4 * _EPS * float(np.abs(cells.offset).max())
 
 
-def _cell_errors(residual: np.ndarray, n_cells: tuple[int, int]) -> np.ndarray:
-    """Largest Bernstein coefficient norm per cell, shape n_cells."""
-    return np.linalg.norm(residual, axis=1).reshape(n_cells[0] * n_cells[1], 16).max(axis=1) \
-        .reshape(n_cells)
-
-
 def convex_hull_bound(a: TSpline, b: TSpline) -> float:
     """Guaranteed ``max |a - b|`` for two polynomial T-splines with the same global knot
     vectors (the same Bézier cells): the largest norm of the Bernstein coefficients of the
@@ -321,40 +315,113 @@ def _maximal(segs: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ least squares
-def _solve(E: sp.csr_array, target: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    Ew = E.multiply(weights[:, None]).tocsr() if weights is not None else E
-    A = (E.T @ Ew).tocsc()
-    rhs = Ew.T @ target
-    try:
-        lu = spla.splu(A)
-        return lu.solve(rhs)
-    except RuntimeError:  # singular: least squares of the (weighted) system
-        sw = np.sqrt(weights)[:, None] if weights is not None else 1.0
-        Es = E.multiply(sw).tocsr() if weights is not None else E
-        return np.column_stack([spla.lsqr(Es, (target * sw)[:, k], atol=1e-15, btol=1e-15)[0]
-                                for k in range(target.shape[1])])
+def _restriction(u_ref: np.ndarray, u_coarse: np.ndarray):
+    """Per reference cell of one direction: its coarse cell and the Bernstein restriction
+    matrix from that coarse cell to it; plus where each coarse cell's run starts."""
+    a = np.clip(np.searchsorted(u_coarse, u_ref[:-1], side="right") - 1, 0,
+                len(u_coarse) - 2)
+    w = u_coarse[a + 1] - u_coarse[a]
+    R = restriction_matrices((u_ref[:-1] - u_coarse[a]) / w, (u_ref[1:] - u_coarse[a]) / w)
+    starts = np.flatnonzero(np.diff(a, prepend=-1))
+    return R, a, starts
 
 
-def _fit_points(E, target, n_cells, iterations: int):
+class _System:
+    """The least-squares problem of one fitted mesh, on coarse cells.
+
+    The fitted functions use only some of the reference's knot lines, so they are
+    polynomials on the coarse cells between the knot values they use; a reference
+    cell's Bernstein coefficients of the fit are those of its coarse cell restricted
+    (blossoming, convex weights) to it. The normal equations are then assembled per
+    coarse cell (16 x 16 blocks summed over its reference cells) from an extraction
+    with far fewer rows than the reference's cells: the same minimiser, a fraction of
+    the work while the mesh is coarse.
+    """
+
+    def __init__(self, cells: "_Cells", mesh: TMesh):
+        si, ti = mesh.anchor_knot_indices
+        us, ut = np.unique(si), np.unique(ti)
+        S, T = mesh.s_knots, mesh.t_knots
+        ext = build_extraction([S[i] for i in us], [T[j] for j in ut],
+                               np.searchsorted(us, si), np.searchsorted(ut, ti))
+        self.E = ext.matrix  # rows 16 * coarse cell + 4p + q
+        self.Ru, self.au, self.su = _restriction(cells.u, ext.u)
+        self.Rv, self.av, self.sv = _restriction(cells.v, ext.v)
+        self.nc = (len(ext.u) - 1, len(ext.v) - 1)
+        self.target = cells.target.reshape(len(self.Ru), len(self.Rv), 4, 4, -1)
+        self.n = len(si)
+
+    def _blocks(self, weights):
+        """The 16 x 16 normal blocks per coarse cell (rows 4p + q), weighted per reference
+        Bernstein coefficient (``weights`` shape (nu, nv, 4, 4)) or not (None)."""
+        Ru, Rv = self.Ru, self.Rv
+        if weights is None:
+            gu = np.add.reduceat(np.einsum("ipr,ips->irs", Ru, Ru), self.su, axis=0)
+            gv = np.add.reduceat(np.einsum("jqr,jqs->jrs", Rv, Rv), self.sv, axis=0)
+            H = np.einsum("arR,bsS->abrsRS", gu, gv)
+        else:
+            av = np.einsum("jqs,jqS->jqsS", Rv, Rv)
+            x = np.add.reduceat(np.einsum("ijpq,jqsS->ijpsS", weights, av), self.sv, axis=1)
+            au = np.einsum("ipr,ipR->iprR", Ru, Ru)
+            H = np.add.reduceat(np.einsum("iprR,ibpsS->ibrsRS", au, x), self.su, axis=0)
+        return H.reshape(-1, 16, 16)
+
+    def _rhs(self, weights):
+        wt = self.target if weights is None else self.target * weights[..., None]
+        z = np.add.reduceat(np.einsum("ijpqk,jqs->ijpsk", wt, self.Rv), self.sv, axis=1)
+        g = np.add.reduceat(np.einsum("ibpsk,ipr->ibrsk", z, self.Ru), self.su, axis=0)
+        return g.reshape(-1, self.target.shape[-1])
+
+    def solve(self, weights=None) -> np.ndarray:
+        H = self._blocks(weights)
+        nb = len(H)
+        blk = sp.bsr_array((H, np.arange(nb), np.arange(nb + 1)), shape=(16 * nb, 16 * nb))
+        A = (self.E.T @ (blk @ self.E)).tocsc()
+        rhs = self.E.T @ self._rhs(weights)
+        try:  # SPD (analysis-suitable: independent functions): symmetric ordering
+            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options=dict(SymmetricMode=True))
+            return lu.solve(rhs)
+        except RuntimeError:  # singular: least squares with a tiny ridge
+            A = A + sp.identity(A.shape[0], format="csc") * (1e-14 * abs(A).max())
+            return spla.spsolve(A, rhs)
+
+    def residual(self, c: np.ndarray) -> np.ndarray:
+        """Fit minus reference, per reference Bernstein coefficient (nu, nv, 4, 4, dim)."""
+        b = (self.E @ c).reshape(self.nc + (4, 4, -1))
+        x = np.einsum("ipr,ibrsk->ibpsk", self.Ru, b[self.au])
+        return np.einsum("jqs,ijpsk->ijpqk", self.Rv, x[:, self.av]) - self.target
+
+
+def _fit_points(system: _System, iterations: int):
     """Control points (centred) minimising the largest Bernstein coefficient of the
     difference: least squares, then Lawson reweighting (weights times residual norms);
-    the best iterate is kept. Returns (coef, residual, per-cell errors)."""
+    the best iterate is kept. Returns (coef, per-coefficient residual norms (nu, nv, 16),
+    per-cell errors (nu, nv))."""
     weights = None
     best = None
     for _ in range(iterations + 1):
-        c = _solve(E, target, weights)
-        res = E @ c - target
-        norms = np.linalg.norm(res, axis=1)
-        worst = float(norms.max()) if len(norms) else 0.0
+        c = system.solve(weights)
+        norms = np.linalg.norm(system.residual(c), axis=-1)
+        worst = float(norms.max()) if norms.size else 0.0
         if best is None or worst < best[0]:
-            best = (worst, c, res)
+            best = (worst, c, norms)
         if worst <= 0:
             break
-        w = (np.ones(len(norms)) if weights is None else weights) * norms
+        w = (np.ones(norms.shape) if weights is None else weights) * norms
         w /= w.max()
         weights = np.maximum(w, 1e-8)
-    _, c, res = best
-    return c, res, _cell_errors(res, n_cells)
+    _, c, norms = best
+    nu, nv = norms.shape[:2]
+    return c, norms, norms.reshape(nu, nv, 16).max(axis=2)
+
+
+def _full_cell_bound(cells: "_Cells", mesh: TMesh, coef: np.ndarray) -> float:
+    """The convex hull bound of a fit on the reference's own cells, from the mesh's full
+    extraction (the certified path, independent of :class:`_System`)."""
+    E = build_extraction(mesh.s_knots, mesh.t_knots, *mesh.anchor_knot_indices).matrix
+    res = E @ coef - cells.target
+    return float(np.linalg.norm(res, axis=1).max()) + _allowance(cells, coef)
 
 
 # ------------------------------------------------------------------ the fit
@@ -434,29 +501,32 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
     for k in range(1, max_rounds + 1):
         t0 = time.perf_counter()
         mesh = edges.make_analysis_suitable()
-        si, ti = mesh.anchor_knot_indices
-        E = build_extraction(mesh.s_knots, mesh.t_knots, si, ti).matrix
-        pou = float(np.abs(E.sum(axis=1) - 1).max())
+        system = _System(cells, mesh)
+        pou = float(np.abs(system.E.sum(axis=1) - 1).max())
         if pou > 1e-9:  # AS meshes keep it; the convex hull bound needs it
             raise InternalError(f"fitted mesh lost the partition of unity (by {pou:.3g})")
         # least squares keeps the error where the mesh is too coarse: it decides where to
         # refine; the minimax iterations only decide whether the mesh suffices
-        coef, res, err = _fit_points(E, cells.target, cells.n_cells, 0)
+        coef, _, err = _fit_points(system, 0)
         slack = _allowance(cells, coef)
         bound = float(err.max()) + slack
+        certified = None
         if bound > tol and iterations and bound <= lawson_reach * tol:
-            c2, r2, e2 = _fit_points(E, cells.target, cells.n_cells, iterations)
+            c2, _, e2 = _fit_points(system, iterations)
             b2 = float(e2.max()) + _allowance(cells, c2)
             if tol < b2 <= _CERTIFY * tol:
                 # the 16 coefficients overestimate; the sharper bound (degree-elevated
                 # product, midpoint splits) may certify the fit
-                b2 = min(b2, deviation_bound(reference, TSpline(mesh, c2 + cells.offset),
-                                             ratio=1.02).bound)
+                d = deviation_bound(reference, TSpline(mesh, c2 + cells.offset),
+                                    ratio=1.02).bound
+                if d < b2:
+                    b2 = certified = d
             if b2 <= tol:
-                coef, res, bound = c2, r2, b2
+                coef, bound = c2, b2
                 err = np.minimum(e2, b2)  # the cells are all within tol now
                 slack = 0.0
             else:
+                certified = None
                 # minimax lowers the largest error by bound / b2: refine only the cells
                 # whose least-squares error that gain cannot bring under tol
                 gain = max(bound / b2, 1.0)
@@ -464,8 +534,8 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
                 if bad.any():
                     err = err / gain
         bad = err + slack > tol
-        rounds.append(FitRound(k, len(si), int(bad.sum()), float(bound),
-                               time.perf_counter() - t0))
+        rounds.append(FitRound(k, system.n, int(bad.sum()),
+                               float(bound), time.perf_counter() - t0))
         if progress is not None:
             progress(rounds[-1])
         # near the goal, small steps: a round's splits are then few and necessary
@@ -473,8 +543,10 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
         if not bad.any() or not _refine(edges, cells, ci, cj, bad, err,
                                         final_fraction if near else fraction):
             break
-    points = coef + cells.offset
-    surface = TSpline(mesh, points)
+    # the reported cell bound from the full extraction (the coarse system only steers)
+    full = _full_cell_bound(cells, mesh, coef)
+    bound = full if certified is None else min(full, certified)
+    surface = TSpline(mesh, coef + cells.offset)
     return surface, bound, rounds
 
 
@@ -531,10 +603,8 @@ def refit(surface: TSpline, reference: TSpline, *, iterations: int = 10) -> Refi
     """
     before = convex_hull_bound(reference, surface)
     cells = _Cells(reference)
-    mesh = surface.tmesh
-    E = build_extraction(mesh.s_knots, mesh.t_knots, *mesh.anchor_knot_indices).matrix
-    coef, _, err = _fit_points(E, cells.target, cells.n_cells, iterations)
-    after = float(err.max()) + _allowance(cells, coef)
+    coef, _, _ = _fit_points(_System(cells, surface.tmesh), iterations)
+    after = _full_cell_bound(cells, surface.tmesh, coef)
     if not after < before:
         return Refit(surface, before, before, False)
     new = surface.with_control_points(coef + cells.offset)
