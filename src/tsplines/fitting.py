@@ -345,6 +345,22 @@ class _System:
         ext = build_extraction([S[i] for i in us], [T[j] for j in ut],
                                np.searchsorted(us, si), np.searchsorted(ut, ti))
         self.E = ext.matrix  # rows 16 * coarse cell + 4p + q
+        # per coarse cell its dense block (16 x width) and where the products of its
+        # anchors go in the normal matrix (a fixed pattern: Lawson's solves only add)
+        anchors, cu, cv = ext.cell_blocks
+        nb, w = anchors.shape
+        count = np.bincount(ext.pairs[0], minlength=nb)
+        valid = np.arange(w)[None, :] < count[:, None]
+        self.blocks = (cu[:, :, None, :] * cv[:, None, :, :]).reshape(nb, 16, w)
+        self.mask = valid[:, :, None] & valid[:, None, :]
+        n = len(si)
+        keys = (anchors[:, :, None] * n + anchors[:, None, :])[self.mask]
+        uniq, self.pos = np.unique(keys, return_inverse=True)
+        self.pos = self.pos.reshape(-1)
+        rows = uniq // n
+        self.indices = (uniq % n).astype(np.int32)
+        self.indptr = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.bincount(rows, minlength=n), out=self.indptr[1:])
         self.Ru, self.au, self.su = _restriction(cells.u, ext.u)
         self.Rv, self.av, self.sv = _restriction(cells.v, ext.v)
         self.nc = (len(ext.u) - 1, len(ext.v) - 1)
@@ -353,30 +369,42 @@ class _System:
 
     def _blocks(self, weights):
         """The 16 x 16 normal blocks per coarse cell (rows 4p + q), weighted per reference
-        Bernstein coefficient (``weights`` shape (nu, nv, 4, 4)) or not (None)."""
+        Bernstein coefficient (``weights`` shape (nu, nv, 4, 4)) or not (None).
+        (Batched matmuls throughout: einsum of these shapes is 10x slower.)"""
         Ru, Rv = self.Ru, self.Rv
+        nu, nv = len(Ru), len(Rv)
+        ncu, ncv = self.nc
         if weights is None:
-            gu = np.add.reduceat(np.einsum("ipr,ips->irs", Ru, Ru), self.su, axis=0)
-            gv = np.add.reduceat(np.einsum("jqr,jqs->jrs", Rv, Rv), self.sv, axis=0)
-            H = np.einsum("arR,bsS->abrsRS", gu, gv)
-        else:
-            av = np.einsum("jqs,jqS->jqsS", Rv, Rv)
-            x = np.add.reduceat(np.einsum("ijpq,jqsS->ijpsS", weights, av), self.sv, axis=1)
-            au = np.einsum("ipr,ipR->iprR", Ru, Ru)
-            H = np.add.reduceat(np.einsum("iprR,ibpsS->ibrsRS", au, x), self.su, axis=0)
-        return H.reshape(-1, 16, 16)
+            gu = np.add.reduceat(Ru.transpose(0, 2, 1) @ Ru, self.su, axis=0)  # (a, r, R)
+            gv = np.add.reduceat(Rv.transpose(0, 2, 1) @ Rv, self.sv, axis=0)  # (b, s, S)
+            H = gu[:, None, :, None, :, None] * gv[None, :, None, :, None, :]
+            return H.reshape(-1, 16, 16)
+        av = (Rv[:, :, :, None] * Rv[:, :, None, :]).reshape(nv, 4, 16)  # (j, q, sS)
+        au = (Ru[:, :, :, None] * Ru[:, :, None, :]).reshape(nu, 4, 16)  # (i, p, rR)
+        w = weights.transpose(1, 0, 2, 3).reshape(nv, 4 * nu, 4)          # (j, ip, q)
+        x = np.add.reduceat(w @ av, self.sv, axis=0)                       # (b, ip, sS)
+        x = x.reshape(ncv, nu, 4, 16).transpose(1, 2, 0, 3).reshape(nu, 4, 16 * ncv)
+        h = np.add.reduceat(au.transpose(0, 2, 1) @ x, self.su, axis=0)   # (a, rR, b sS)
+        h = h.reshape(ncu, 4, 4, ncv, 4, 4).transpose(0, 3, 1, 4, 2, 5)
+        return h.reshape(-1, 16, 16)
 
     def _rhs(self, weights):
         wt = self.target if weights is None else self.target * weights[..., None]
-        z = np.add.reduceat(np.einsum("ijpqk,jqs->ijpsk", wt, self.Rv), self.sv, axis=1)
-        g = np.add.reduceat(np.einsum("ibpsk,ipr->ibrsk", z, self.Ru), self.su, axis=0)
-        return g.reshape(-1, self.target.shape[-1])
+        nu, nv, _, _, k = wt.shape
+        ncu, ncv = self.nc
+        z = wt.transpose(1, 3, 0, 2, 4).reshape(nv, 4, -1)                  # (j, q, ipk)
+        z = np.add.reduceat(self.Rv.transpose(0, 2, 1) @ z, self.sv, axis=0)  # (b, s, ipk)
+        z = z.reshape(ncv, 4, nu, 4, k).transpose(2, 3, 0, 1, 4).reshape(nu, 4, -1)
+        g = np.add.reduceat(self.Ru.transpose(0, 2, 1) @ z, self.su, axis=0)  # (a, r, bsk)
+        return g.reshape(ncu, 4, ncv, 4, k).transpose(0, 2, 1, 3, 4).reshape(-1, k)
 
     def solve(self, weights=None) -> np.ndarray:
-        H = self._blocks(weights)
-        nb = len(H)
-        blk = sp.bsr_array((H, np.arange(nb), np.arange(nb + 1)), shape=(16 * nb, 16 * nb))
-        A = (self.E.T @ (blk @ self.E)).tocsc()
+        B = self.blocks
+        M = B.transpose(0, 2, 1) @ self._blocks(weights) @ B  # (cell, width, width)
+        data = np.bincount(self.pos, weights=M[self.mask], minlength=len(self.indices))
+        n = self.n
+        # rows sorted by (row, column): CSR of A, i.e. CSC of A^T = A
+        A = sp.csc_array((data, self.indices, self.indptr), shape=(n, n))
         rhs = self.E.T @ self._rhs(weights)
         try:  # SPD (analysis-suitable: independent functions): symmetric ordering
             lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
@@ -388,9 +416,15 @@ class _System:
 
     def residual(self, c: np.ndarray) -> np.ndarray:
         """Fit minus reference, per reference Bernstein coefficient (nu, nv, 4, 4, dim)."""
-        b = (self.E @ c).reshape(self.nc + (4, 4, -1))
-        x = np.einsum("ipr,ibrsk->ibpsk", self.Ru, b[self.au])
-        return np.einsum("jqs,ijpsk->ijpqk", self.Rv, x[:, self.av]) - self.target
+        ncu, ncv = self.nc
+        nu, nv = len(self.Ru), len(self.Rv)
+        b = (self.E @ c).reshape(ncu, ncv, 4, 4, -1)
+        k = b.shape[-1]
+        x = b.transpose(0, 2, 1, 3, 4).reshape(ncu, 4, -1)[self.au]        # (i, r, bsk)
+        x = (self.Ru @ x).reshape(nu, 4, ncv, 4, k)[:, :, self.av]          # (i, p, j, s, k)
+        x = x.transpose(2, 3, 0, 1, 4).reshape(nv, 4, -1)                   # (j, s, ipk)
+        f = (self.Rv @ x).reshape(nv, 4, nu, 4, k).transpose(2, 0, 3, 1, 4)
+        return f - self.target
 
 
 def _fit_points(system: _System, iterations: int):
