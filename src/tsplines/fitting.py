@@ -427,27 +427,38 @@ class _System:
         return f - self.target
 
 
-def _fit_points(system: _System, iterations: int):
+_FLOOR = 1e-3  # Lawson's smallest relative weight: with 1e-8 the largest error grew again
+#               after 2-3 steps (the fit drifts where the weights vanish); 1e-3 keeps
+#               decreasing (peaks 60 x 60, 404 points: 1.38 -> 0.98 tol in 10 steps)
+
+
+def _fit_points(system: _System, iterations: int, *, goal: float = 0.0, weights=None,
+                patience: int = 2):
     """Control points (centred) minimising the largest Bernstein coefficient of the
-    difference: least squares, then Lawson reweighting (weights times residual norms);
-    the best iterate is kept. Returns (coef, per-coefficient residual norms (nu, nv, 16),
-    per-cell errors (nu, nv))."""
-    weights = None
+    difference: least squares, then Lawson reweighting (weights times residual norms,
+    floored); the best iterate is kept. Stops early once the largest norm is ``<= goal``
+    or after ``patience`` steps without a new best. ``weights`` (nu, nv, 4, 4): start
+    from these instead of plain least squares.
+
+    Returns (coef, per-coefficient residual norms (nu, nv, 4, 4), per-cell errors
+    (nu, nv), the weights of the best iterate)."""
     best = None
+    since = 0
     for _ in range(iterations + 1):
         c = system.solve(weights)
         norms = np.linalg.norm(system.residual(c), axis=-1)
         worst = float(norms.max()) if norms.size else 0.0
         if best is None or worst < best[0]:
-            best = (worst, c, norms)
-        if worst <= 0:
+            best, since = (worst, c, norms, weights), 0
+        else:
+            since += 1
+        if worst <= goal or since >= patience:
             break
         w = (np.ones(norms.shape) if weights is None else weights) * norms
-        w /= w.max()
-        weights = np.maximum(w, 1e-8)
-    _, c, norms = best
+        weights = np.maximum(w / w.max(), _FLOOR)
+    _, c, norms, w = best
     nu, nv = norms.shape[:2]
-    return c, norms, norms.reshape(nu, nv, 16).max(axis=2)
+    return c, norms, norms.reshape(nu, nv, 16).max(axis=2), w
 
 
 def _full_cell_bound(cells: "_Cells", mesh: TMesh, coef: np.ndarray) -> float:
@@ -532,6 +543,7 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
     edges = _Edges(reference.tmesh.s_knots, reference.tmesh.t_knots)
     rounds: list[FitRound] = []
     ci, cj = cells.ci, cells.cj
+    lawson = None  # Lawson's weights carry over from round to round (warm start)
     for k in range(1, max_rounds + 1):
         t0 = time.perf_counter()
         mesh = edges.make_analysis_suitable()
@@ -541,12 +553,13 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
             raise InternalError(f"fitted mesh lost the partition of unity (by {pou:.3g})")
         # least squares keeps the error where the mesh is too coarse: it decides where to
         # refine; the minimax iterations only decide whether the mesh suffices
-        coef, _, err = _fit_points(system, 0)
+        coef, _, err, _ = _fit_points(system, 0)
         slack = _allowance(cells, coef)
         bound = float(err.max()) + slack
         certified = None
         if bound > tol and iterations and bound <= lawson_reach * tol:
-            c2, _, e2 = _fit_points(system, iterations)
+            c2, _, e2, lawson = _fit_points(system, iterations, weights=lawson,
+                                            goal=tol - slack)
             b2 = float(e2.max()) + _allowance(cells, c2)
             if tol < b2 <= _CERTIFY * tol:
                 # the 16 coefficients overestimate; the sharper bound (degree-elevated
@@ -637,7 +650,7 @@ def refit(surface: TSpline, reference: TSpline, *, iterations: int = 10) -> Refi
     """
     before = convex_hull_bound(reference, surface)
     cells = _Cells(reference)
-    coef, _, _ = _fit_points(_System(cells, surface.tmesh), iterations)
+    coef = _fit_points(_System(cells, surface.tmesh), iterations)[0]
     after = _full_cell_bound(cells, surface.tmesh, coef)
     if not after < before:
         return Refit(surface, before, before, False)
