@@ -43,6 +43,11 @@ from .validation import check_tolerance
 
 _EPS = np.finfo(float).eps
 _CERTIFY = 1.3  # cell bounds up to this factor above tol are checked with deviation_bound
+#: a round splits at least this share of the control points beyond the first
+#: _MIN_STEP_FROM: on a rough surface near the goal 7% of the bad faces is a few dozen
+#: splits of thousands of points (terrain 100 x 100: 30 rounds, 40 s CPU); below, every
+#: split counts (applied from 0, peaks 60 x 60 at 1e-3 took 423 points instead of 385)
+_MIN_STEP, _MIN_STEP_FROM = 0.01, 1000
 
 
 # ------------------------------------------------------------------ the reference
@@ -588,7 +593,8 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
         # near the goal, small steps: a round's splits are then few and necessary
         near = bound <= lawson_reach * tol
         if not bad.any() or not _refine(edges, cells, ci, cj, bad, err,
-                                        final_fraction if near else fraction):
+                                        final_fraction if near else fraction,
+                                        int(_MIN_STEP * max(system.n - _MIN_STEP_FROM, 0))):
             break
     # the reported cell bound from the full extraction (the coarse system only steers)
     full = _full_cell_bound(cells, mesh, coef)
@@ -598,9 +604,9 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
 
 
 def _refine(edges: _Edges, cells: _Cells, ci, cj, bad: np.ndarray, err: np.ndarray,
-            fraction: float) -> bool:
+            fraction: float, at_least: int = 1) -> bool:
     """Bisect the faces holding bad cells (across their longer side), the worst
-    ``fraction`` of them first; where a bad cell's face is a single unit, the faces
+    ``fraction`` of them (at least ``at_least``) first; where a bad cell's face is a single unit, the faces
     around it (growing rings). False if nothing changed."""
     faces = edges.faces(ci, cj)
     region = bad.copy()
@@ -612,7 +618,7 @@ def _refine(edges: _Edges, cells: _Cells, ci, cj, bad: np.ndarray, err: np.ndarr
         ok = (wi > 1) | (wj > 1)
         if ok.any():
             fs, wi, wj, worst = fs[ok], wi[ok], wj[ok], worst[ok]
-            take = np.argsort(-worst)[:max(1, int(math.ceil(fraction * len(fs))))]
+            take = np.argsort(-worst)[:max(1, at_least, int(math.ceil(fraction * len(fs))))]
             for f, a, b in zip(fs[take], wi[take], wj[take]):
                 edges.split(f, 0 if (a >= b and a > 1) or b <= 1 else 1)
             return True
