@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.interpolate import BSpline, RectBivariateSpline
 
 import tsplines
-from tsplines import FitError, GeometryError, KnotError
+from tsplines import FitError, GeometryError, KnotError, TSpline
 from tsplines.fitting import dense_deviation, fit, interpolate_grid, refit
 from tsplines.testing import max_deviation
 
@@ -245,3 +245,63 @@ def test_cli_fit_grid_and_surface(tmp_path, capsys):
     assert code == 2 and "missing z" in err and not (tmp_path / "b.json").exists()
     code = main(["fit", str(tmp_path / "h.npz"), "--tol", "-1", "-o", str(tmp_path / "b.json")])
     assert code == 2 and "tol" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- the coarse system
+def _dense_lsq(E, target, weights=None):
+    """Oracle: dense least squares of the full extraction (numpy lstsq, no normal equations)."""
+    sw = np.ones(E.shape[0]) if weights is None else np.sqrt(weights.reshape(-1))
+    c = np.linalg.lstsq(E.toarray() * sw[:, None], target * sw[:, None], rcond=None)[0]
+    return c, E @ c - target
+
+
+@settings(max_examples=8, derandomize=True, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), rounds=st.integers(1, 6),
+       mult=st.sampled_from([(1,), (1, 1, 2), (1, 2, 3)]))
+def test_coarse_system_matches_dense_least_squares(seed, rounds, mult):
+    """The normal equations on coarse cells (restricted to the reference's cells) have the
+    minimiser of the full extraction's least squares, plain and weighted."""
+    from tsplines.extraction import build_extraction
+    from tsplines.fitting import _Cells, _fit_points, _System
+    from tsplines.testing import random_bspline
+    ref = random_bspline(9, 8, seed=seed, multiplicities=mult)
+    f = fit(ref, tol=1e-9, max_rounds=rounds, iterations=0, measure=False)
+    mesh = f.full_surface.tmesh
+    cells = _Cells(ref)
+    system = _System(cells, mesh)
+    E = build_extraction(mesh.s_knots, mesh.t_knots, *mesh.anchor_knot_indices).matrix
+    scale = float(np.abs(cells.target).max())
+    w = np.random.default_rng(seed).uniform(1e-3, 1.0, (len(system.Ru), len(system.Rv), 4, 4))
+    for weights in (None, w):
+        c = system.solve(weights)
+        c_ref, r_ref = _dense_lsq(E, cells.target, weights)
+        res = system.residual(c).reshape(-1, cells.target.shape[1])
+        # the coarse residual is the full extraction's, and the minimiser is the oracle's
+        # (normal equations: the condition number squared, hence 1e-9 and not 1e-12)
+        np.testing.assert_allclose(res, E @ c - cells.target, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(res, r_ref, rtol=0, atol=1e-9 * scale)
+    # Lawson keeps its best iterate: never worse than plain least squares
+    lsq = _fit_points(system, 0)[2].max()
+    assert _fit_points(system, 10)[2].max() <= lsq
+
+
+@settings(max_examples=6, derandomize=True, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), rounds=st.integers(2, 6),
+       tol=st.sampled_from([1e-1, 3e-2, 1e-2]))
+def test_fit_of_random_tsplines(seed, rounds, tol):
+    """fit(surface) of a random polynomial T-spline that is not a tensor grid (an
+    analysis-suitable mesh of an early fit round, random control points): the bound
+    holds against dense measurement and deviation_bound, within tol."""
+    from tsplines.testing import random_bspline
+    rng = np.random.default_rng(seed)
+    base = random_bspline(10, 9, seed=seed)
+    mesh = fit(base, tol=1e-9, max_rounds=rounds, iterations=0, measure=False) \
+        .full_surface.tmesh
+    ref = TSpline(mesh, rng.normal(size=(len(mesh.anchors), 3)))
+    keep = ref.control_points.copy()
+    f = fit(ref, tol=tol * spread(ref))
+    np.testing.assert_array_equal(ref.control_points, keep)
+    assert f.bound <= tol * spread(ref)
+    measured, _ = max_deviation(ref, f.surface, n=81)
+    assert max(measured, f.max_deviation) <= f.bound
+    assert tsplines.deviation_bound(ref, f.surface).bound >= measured
