@@ -305,3 +305,17 @@ def test_fit_of_random_tsplines(seed, rounds, tol):
     measured, _ = max_deviation(ref, f.surface, n=81)
     assert max(measured, f.max_deviation) <= f.bound
     assert tsplines.deviation_bound(ref, f.surface).bound >= measured
+
+
+def test_coarsening_takes_points_away_within_tol():
+    x, y, z = grid(20)
+    plain = fit(x, y, z, tol=1e-3, coarsen=False)
+    f = fit(x, y, z, tol=1e-3)
+    assert len(f.surface) <= len(plain.surface)
+    for g in (plain, f):
+        assert g.max_deviation <= g.bound <= 1e-3
+        assert g.surface.tmesh.is_analysis_suitable()
+    assert len(f.rounds) == len(plain.rounds) + 1  # the coarsening round
+    assert f.rounds[-1].control_points == len(f.surface)
+    with pytest.raises(tsplines.errors.ParameterError, match="coarsen"):
+        fit(x, y, z, tol=1e-3, coarsen=1)

@@ -48,6 +48,10 @@ _CERTIFY = 1.3  # cell bounds up to this factor above tol are checked with devia
 #: splits of thousands of points (terrain 100 x 100: 30 rounds, 40 s CPU); below, every
 #: split counts (applied from 0, peaks 60 x 60 at 1e-3 took 423 points instead of 385)
 _MIN_STEP, _MIN_STEP_FROM = 0.01, 1000
+#: the coarsening pass (one Lawson fit per split tried) runs on fits up to this many
+#: control points: peaks 100 x 100 at 1e-3 452 -> 423 points, 3.4 -> 7.3 s CPU; terrain
+#: 30 x 30 at 1e-2 889 -> 866, 1.6 -> 16 s; beyond, thousands of splits cost minutes
+_COARSEN_MAX = 2000
 
 
 # ------------------------------------------------------------------ the reference
@@ -243,6 +247,7 @@ class _Edges:
         m, n = self.M, self.N
         self.V = np.zeros((m + 1, n), dtype=bool)
         self.H = np.zeros((m, n + 1), dtype=bool)
+        self.log: list = []  # the splits: (axis, line, start, stop, units it added)
         for c in (0, 1, 2, 3, m - 3, m - 2, m - 1, m):
             self.V[c, :] = True
         for r in (0, 1, 2, 3, n - 3, n - 2, n - 1, n):
@@ -287,9 +292,21 @@ class _Edges:
     def split(self, face, axis: int) -> None:
         i0, i1, j0, j1 = (int(x) for x in face)
         if axis == 0:  # a vertical segment across the face
-            self.V[(i0 + i1) // 2, j0:j1] = True
+            line = (i0 + i1) // 2
+            self.log.append((0, line, j0, j1, ~self.V[line, j0:j1]))
+            self.V[line, j0:j1] = True
         else:
-            self.H[i0:i1, (j0 + j1) // 2] = True
+            line = (j0 + j1) // 2
+            self.log.append((1, line, i0, i1, ~self.H[i0:i1, line]))
+            self.H[i0:i1, line] = True
+
+    def unsplit(self, entry) -> None:
+        """Take away the units a split added."""
+        axis, line, a, b, added = entry
+        if axis == 0:
+            self.V[line, a:b][added] = False
+        else:
+            self.H[a:b, line][added] = False
 
     def make_analysis_suitable(self) -> TMesh:
         """Turn meeting T-junction extensions into edges until none meet (terminates: at
@@ -481,7 +498,7 @@ def _check_tol(tol) -> float:
 
 def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: int = 200,
         progress: Callable[[FitRound], None] | None = None, measure: bool = True,
-        fraction: float = 0.2, final_fraction: float = 0.07) -> Fit:
+        fraction: float = 0.2, final_fraction: float = 0.07, coarsen: bool = True) -> Fit:
     """Adaptive T-spline fit within ``tol`` (module docstring; ``docs/theory.md``).
 
     ``fit(x, y, z, tol=...)`` fits the interpolating bicubic B-spline of a height grid
@@ -504,6 +521,10 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
         Share of the faces with too large an error that a round bisects (the worst
         first), and the share once the least-squares bound is within 3 tol (small steps
         near the goal: fewer points, more rounds).
+    coarsen : bool
+        Once within ``tol``, take splits away again (the latest first) while the
+        minimax fit stays within ``tol``; one more :class:`FitRound`. Only on fits of
+        at most 2000 control points.
 
     Raises :class:`FitError` for a bad ``tol`` or a rational reference,
     :class:`ParameterError` for a bad option.
@@ -515,6 +536,8 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
         floating point (then ``within_tol`` is False).
     """
     tol = _check_tol(tol)
+    if not isinstance(coarsen, bool):
+        raise ParameterError(f"coarsen must be True or False, got {coarsen!r}")
     for name, value, lo in (("iterations", iterations, 0), ("max_rounds", max_rounds, 1)):
         if isinstance(value, bool) or not isinstance(value, int) or value < lo:
             raise ParameterError(f"{name} must be an integer >= {lo}, got {value!r}")
@@ -533,7 +556,7 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
     if reference.dim < 1:  # pragma: no cover (TSpline forbids it)
         raise GeometryError("empty control points")
     surface, bound, rounds = _adaptive(reference, tol, iterations, max_rounds, progress,
-                                       fraction, final_fraction)
+                                       fraction, final_fraction, coarsen)
     final = TSpline(surface.tmesh.without_empty_lines(), surface.control_points)
     # the reported bound: the guaranteed deviation of the result from the reference
     # (deviation_bound, with midpoint splitting), never above the fit's own cell bound
@@ -543,7 +566,8 @@ def fit(data, y=None, z=None, *, tol: float, iterations: int = 10, max_rounds: i
 
 
 def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, progress,
-              fraction: float, final_fraction: float, lawson_reach: float = 3.0):
+              fraction: float, final_fraction: float, coarsen: bool = True,
+              lawson_reach: float = 3.0):
     cells = _Cells(reference)
     edges = _Edges(reference.tmesh.s_knots, reference.tmesh.t_knots)
     rounds: list[FitRound] = []
@@ -596,11 +620,47 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
                                         final_fraction if near else fraction,
                                         int(_MIN_STEP * max(system.n - _MIN_STEP_FROM, 0))):
             break
+    if coarsen and not bad.any() and iterations and system.n <= _COARSEN_MAX:
+        t0 = time.perf_counter()
+        mesh, coef, bound, certified = _coarsen(edges, cells, tol, iterations, lawson, mesh,
+                                                coef, bound, certified)
+        rounds.append(FitRound(len(rounds) + 1, len(mesh.anchors), 0, float(bound),
+                               time.perf_counter() - t0))
+        if progress is not None:
+            progress(rounds[-1])
     # the reported cell bound from the full extraction (the coarse system only steers)
     full = _full_cell_bound(cells, mesh, coef)
     bound = full if certified is None else min(full, certified)
     surface = TSpline(mesh, coef + cells.offset)
     return surface, bound, rounds
+
+
+def _coarsen(edges: _Edges, cells: _Cells, tol: float, iterations: int, lawson, mesh: TMesh,
+             coef: np.ndarray, bound: float, certified):
+    """Take splits away again, the latest first, while the minimax fit of the smaller
+    mesh stays within ``tol`` (its cell bound; a split that is later needed by the
+    analysis-suitable closure, or whose removal leaves a dangling edge, stays)."""
+    n_best = len(mesh.anchors)
+    for entry in reversed(list(edges.log)):
+        V, H = edges.V.copy(), edges.H.copy()
+        edges.unsplit(entry)
+        edges.close_strips()
+        ok = edges.tmesh().is_valid()
+        if ok:
+            trial = edges.make_analysis_suitable()
+            ok = len(trial.anchors) < n_best
+        if ok:
+            system = _System(cells, trial)
+            c2, _, e2, w2 = _fit_points(system, iterations, weights=lawson,
+                                        goal=tol - _allowance(cells, coef))
+            b2 = float(e2.max()) + _allowance(cells, c2)
+            ok = b2 <= tol
+        if ok:
+            mesh, coef, bound, certified, lawson = trial, c2, b2, None, w2
+            n_best = len(trial.anchors)
+        else:
+            edges.V, edges.H = V, H
+    return mesh, coef, bound, certified
 
 
 def _refine(edges: _Edges, cells: _Cells, ci, cj, bad: np.ndarray, err: np.ndarray,
