@@ -311,7 +311,7 @@ def test_coarsening_takes_points_away_within_tol():
     x, y, z = grid(20)
     plain = fit(x, y, z, tol=1e-3, coarsen=False)
     f = fit(x, y, z, tol=1e-3)
-    assert len(f.surface) <= len(plain.surface)
+    assert len(f.surface) < len(plain.surface)  # 291 against 304
     for g in (plain, f):
         assert g.max_deviation <= g.bound <= 1e-3
         assert g.surface.tmesh.is_analysis_suitable()
