@@ -16,7 +16,11 @@ control values).
   until the mesh is analysis-suitable (linearly independent, partition of unity);
 * the control points minimise the Bézier coefficients of the difference (one linear
   least-squares problem per round, sparse normal equations), reweighted by Lawson's rule
-  so that the largest coefficient, not their sum of squares, is what is reduced;
+  so that the largest coefficient, not their sum of squares, is what is reduced; the
+  normal equations are assembled on coarse cells (:class:`_System`), the reported bound
+  comes from the full extraction;
+* once within ``tol``, a coarsening pass takes splits away again while the fit stays
+  within ``tol`` (:func:`_coarsen`);
 * the bound is the convex hull bound: on a cell the difference is a polynomial whose
   values lie in the convex hull of its Bernstein coefficients, so the largest
   coefficient norm bounds the full 3D distance at equal parameters (plus a round-off
