@@ -53,8 +53,9 @@ _CERTIFY = 1.3  # cell bounds up to this factor above tol are checked with devia
 #: split counts (applied from 0, peaks 60 x 60 at 1e-3 took 423 points instead of 385)
 _MIN_STEP, _MIN_STEP_FROM = 0.01, 1000
 #: the coarsening pass (one Lawson fit per split tried) runs on fits up to this many
-#: control points: peaks 100 x 100 at 1e-3 452 -> 423 points, 3.4 -> 7.3 s CPU; terrain
-#: 30 x 30 at 1e-2 889 -> 866, 1.6 -> 16 s; beyond, thousands of splits cost minutes
+#: control points (bench/bench_fit_options.py: peaks 100 x 100 at 1e-3 452 -> 425 points,
+#: 3.3 -> 8.2 s CPU; terrain 30 x 30 at 1e-2 889 -> 866, 2.5 -> 23.5 s); beyond,
+#: thousands of splits would cost minutes
 _COARSEN_MAX = 2000
 
 
