@@ -274,7 +274,7 @@ def test_coarse_system_matches_dense_least_squares(seed, rounds, mult):
     w = np.random.default_rng(seed).uniform(1e-3, 1.0, (len(system.Ru), len(system.Rv), 4, 4))
     for weights in (None, w):
         c = system.solve(weights)
-        c_ref, r_ref = _dense_lsq(E, cells.target, weights)
+        _, r_ref = _dense_lsq(E, cells.target, weights)
         res = system.residual(c).reshape(-1, cells.target.shape[1])
         # the coarse residual is the full extraction's, and the minimiser is the oracle's
         # (normal equations: the condition number squared, hence 1e-9 and not 1e-12)

@@ -671,8 +671,9 @@ def _coarsen(edges: _Edges, cells: _Cells, tol: float, iterations: int, lawson, 
 def _refine(edges: _Edges, cells: _Cells, ci, cj, bad: np.ndarray, err: np.ndarray,
             fraction: float, at_least: int = 1) -> bool:
     """Bisect the faces holding bad cells (across their longer side), the worst
-    ``fraction`` of them (at least ``at_least``) first; where a bad cell's face is a single unit, the faces
-    around it (growing rings). False if nothing changed."""
+    ``fraction`` of them (at least ``at_least``, at least 1) first; where a bad cell's
+    face is a single unit, the faces around it (growing rings). False if nothing
+    changed."""
     faces = edges.faces(ci, cj)
     region = bad.copy()
     for _ in range(max(bad.shape) + 1):
