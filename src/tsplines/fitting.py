@@ -1,4 +1,4 @@
-"""Top-down adaptive T-spline fitting (issue 12; ``docs/theory.md``, section "Fitting").
+"""Top-down adaptive T-spline fitting (``docs/theory.md``, section 14).
 
 :func:`interpolate_grid` builds the reference of a height grid: the interpolating bicubic
 B-spline (not-a-knot knots, as scipy's ``make_interp_spline``), with ``x`` and ``y``
@@ -211,7 +211,7 @@ def _allowance(cells: _Cells, coef: np.ndarray) -> float:
 def convex_hull_bound(a: TSpline, b: TSpline) -> float:
     """Guaranteed ``max |a - b|`` for two polynomial T-splines with the same global knot
     vectors (the same Bézier cells): the largest norm of the Bernstein coefficients of the
-    difference, plus a round-off allowance (``docs/theory.md``, section "Fitting")."""
+    difference, plus a round-off allowance (``docs/theory.md``, section 14.4)."""
     if a.tmesh.s_knots != b.tmesh.s_knots or a.tmesh.t_knots != b.tmesh.t_knots:
         raise FitError("convex_hull_bound needs surfaces with the same global knot vectors")
     cells = _Cells(a)
