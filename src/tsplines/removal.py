@@ -582,8 +582,14 @@ def _check_as_input(surface: TSpline, keep_as) -> bool:
 
 
 def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name, tol,
-                    cands, compact: bool, completion: int = 0) -> Removal:
-    """Validate the edited topology, run the fixed point, test the residue."""
+                    cands, compact: bool, completion: int = 0, *,
+                    project_first: bool = False) -> Removal:
+    """Validate the edited topology, run the fixed point, test the residue.
+
+    ``project_first`` (exact mode with ``completion``): try the local projection before
+    the fixed point, for very large groups (the skeleton), where the fixed point costs
+    about quadratically in the group's size and the projection decides the pure edit in
+    near-linear time; the fixed point then runs only when the projection is not exact."""
     mesh = surface.tmesh
     removed = tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone
                     if mesh.anchor_position(*g) is not None)
@@ -592,6 +598,12 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
     if defect is not None:
         return Removal(False, None, np.zeros(d1), (), math.inf, (), name, cands,
                        f"topology {name!r} is not valid: {defect}", removed)
+    if completion and project_first and tol is None:
+        projected = _project(surface, ws.copy(), gone, name, removed, compact,
+                             max_unknowns=int(completion))
+        if projected is not None:
+            return projected
+        return _finish_removal(surface, ws, base_ws, gone, name, tol, cands, compact, False)
     if completion:
         # keep a copy of the pure topology edit for the projection fallback
         topo_ws = ws.copy()
@@ -1247,8 +1259,9 @@ def _remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
     if not gone:
         return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), None, (),
                        "the mesh is a tensor grid already", ())
+    # exact: the projection first (the fixed point on a group this large is slow)
     return _finish_removal(surface, ws, base_ws, gone, "skeleton", tol_v, (), compact,
-                           completion)
+                           completion, project_first=True)
 
 
 # ---------------------------------------------------------------------- repaired groups

@@ -75,6 +75,7 @@ from .removal import (_PROJECT_MAX, Removal, _check_as_input, _check_tol, bound_
                       partial_line_levels, segment_removals)
 from .surface import Anchor, TSpline
 from .testing import sample_params
+from .threads import single_blas_thread
 from .tmesh import _POPCOUNT
 from .workspace import Workspace
 
@@ -205,10 +206,11 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     if tol_v:  # tolerance mode: exact first, then approximately (_simplify_within)
         return _simplify_within(surface, tol_v, strategy, progress, keep_as)
     state = _State(surface, tol_v, progress, keep_as)
-    if strategy == "sweep":
-        state.sweeps()
-    else:
-        state.worklist()
+    with single_blas_thread():  # many small fits: threads only cost (tsplines.threads)
+        if strategy == "sweep":
+            state.sweeps()
+        else:
+            state.worklist()
     final = state.surface
     final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points, final.weights)
     params = sample_params(surface, 4000, seed=0)

@@ -1,0 +1,168 @@
+"""Slow cases of exact ``simplify`` (issue 13): inputs of 10^2-10^4 anchors on which the
+default strategy once took far longer per anchor than the scale benchmark.
+
+Cases (each built reproducibly from ``--seed``):
+
+* ``t_junctions``: the bundled example (113 anchors; nothing is exactly removable);
+* ``grid19+400``: a bicubic B-spline on a 19 x 19 grid of uniform knot lines (seeded
+  normal random 3D points), then 400 random local insertions (``bench_recovery.refine``),
+  about 4200 anchors;
+* ``peaks NxN``: the interpolating bicubic B-spline of MATLAB's ``peaks`` on an N x N grid
+  (``tsplines.interpolate_grid``; generic heights: nothing is exactly removable), N = 30
+  and 100 (``--peaks``);
+* ``tees``: many T-junctions and non-removable points: a 12 x 12 B-spline with random
+  points and 150 local insertions whose new control points are then randomised (so the
+  inserted points are not removable either).
+
+Each case runs ``simplify(surface)`` (exact, strategy ``"worklist"``) once with a wall-time
+limit (``--limit``, default 120 s) and reports CPU and wall time, checks, removed points,
+time per anchor, and a digest of the result (removed anchors and control points), so that
+two revisions can be compared (``bench_compare.py REV --simplify`` runs these cases and the
+scale benchmark's meshes against a base revision in one process).
+
+Run: ``.venv/bin/python bench/bench_slow_cases.py`` (``--quick``: the small cases only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+from importlib.resources import files
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _util import add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
+
+
+def peaks(x, y):
+    return (3 * (1 - x) ** 2 * np.exp(-x ** 2 - (y + 1) ** 2)
+            - 10 * (x / 5 - x ** 3 - y ** 5) * np.exp(-x ** 2 - y ** 2)
+            - np.exp(-(x + 1) ** 2 - y ** 2) / 3)
+
+
+def _refine(lib, rng, surface, k: int):
+    """``k`` random local insertions (as ``bench_recovery.refine``, for either version)."""
+    from fractions import Fraction
+    done = attempts = 0
+    while done < k:
+        attempts += 1
+        if attempts > 100 * k + 100:
+            raise SystemExit(f"only {done} of {k} insertions succeeded")
+        (s0, s1), (t0, t1) = surface.domain
+        axis = int(rng.integers(2))
+        lo, hi = (s0, s1) if axis == 0 else (t0, t1)
+        knots = surface.tmesh.s_knots if axis == 0 else surface.tmesh.t_knots
+        inner = sorted({x for x in knots if lo < x < hi})
+        m = int(rng.integers(3, 7))
+        other_lo, other_hi = (t0, t1) if axis == 0 else (s0, s1)
+        y = other_lo + (other_hi - other_lo) * Fraction(int(rng.integers(1, 2 ** m)), 2 ** m)
+        x = inner[int(rng.integers(len(inner)))]
+        p = (x, y) if axis == 0 else (y, x)
+        try:
+            surface = lib.insert(surface, *p).surface
+        except lib.RefinementError:
+            continue
+        done += 1
+    return surface
+
+
+def _bspline(lib, n: int, rng):
+    knots = [0, 0, 0] + list(range(n)) + [n - 1] * 3
+    return lib.TSpline.from_bspline(knots, knots, rng.normal(size=(n + 2, n + 2, 3)))
+
+
+def case_t_junctions(lib, seed):
+    return lib.read(str(files(lib.__name__) / "examples" / "t_junctions.json"))
+
+
+def case_grid(lib, seed, lines=19, insertions=400):
+    rng = np.random.default_rng([seed, lines, insertions])
+    return _refine(lib, rng, _bspline(lib, lines, rng), insertions)
+
+
+def case_peaks(lib, seed, n=100):
+    x = np.linspace(0.0, 1.0, n)
+    X, Y = np.meshgrid(6 * x - 3, 6 * x - 3, indexing="ij")
+    z = peaks(X, Y)
+    return lib.interpolate_grid(x, x, (z - z.min()) / (z.max() - z.min()))
+
+
+def case_tees(lib, seed):
+    rng = np.random.default_rng([seed, 150])
+    s = _refine(lib, rng, _bspline(lib, 12, rng), 150)
+    cp = s.control_points + rng.normal(scale=1e-2, size=s.control_points.shape)
+    return lib.TSpline(s.tmesh, cp)
+
+
+def cases(quick: bool, peaks_sizes=(30, 100)):
+    out = [("t_junctions", case_t_junctions), ("tees", case_tees)]
+    out += [(f"peaks {n}x{n}", lambda lib, seed, n=n: case_peaks(lib, seed, n))
+            for n in peaks_sizes if not quick or n <= 30]
+    if not quick:
+        out.append(("grid19+400", case_grid))
+    return out
+
+
+def digest(res) -> str:
+    """A short hash of a result: the removed anchors and the final control points."""
+    h = hashlib.sha1(repr(sorted((a.index, tuple(map(str, a.knots))) for a in res.removed))
+                     .encode())
+    h.update(np.ascontiguousarray(res.surface.control_points).tobytes())
+    h.update(np.ascontiguousarray(res.surface.weights).tobytes())
+    return h.hexdigest()[:10]
+
+
+def run_case(lib, surface, limit: float | None) -> dict:
+    """``simplify(surface)`` with a wall-time limit; a dict of figures."""
+    class Stop(Exception):
+        pass
+    last = {}
+    w0, c0 = time.perf_counter(), time.process_time()
+
+    def progress(p):
+        last.update(p._asdict())
+        if limit is not None and time.perf_counter() - w0 > limit:
+            raise Stop
+    try:
+        res = lib.simplify(surface, progress=progress)
+    except Stop:
+        res = None
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    out = {"anchors": len(surface), "wall_s": wall, "cpu_s": cpu, "finished": res is not None,
+           "checked": last.get("checked"), "per_anchor_s": cpu / len(surface)}
+    if res is not None:
+        out.update(removed=len(res.removed), control_points=len(res.surface),
+                   digest=digest(res))
+    return out
+
+
+def main(argv=None) -> None:
+    import tsplines
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--limit", type=float, default=120.0)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--peaks", type=int, nargs="*", default=[30, 100])
+    add_common_options(ap)
+    args = ap.parse_args(argv)
+    t_start = begin("slow_cases", args)
+    print("| case | anchors | cpu | wall | checks | removed | cpu per anchor | digest |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
+    for name, make in cases(args.quick, tuple(args.peaks)):
+        surface = make(tsplines, args.seed)
+        r = run_case(tsplines, surface, args.limit)
+        emit({"bench": "slow_cases", "record": "case", "case": name, **r})
+        print(f"| {name} | {r['anchors']} | {fmt_s(r['cpu_s'])} | {fmt_s(r['wall_s'])}"
+              + ("" if r["finished"] else " (cut off)")
+              + f" | {r['checked']} | {r.get('removed', '-')} | {fmt_s(r['per_anchor_s'])} "
+              f"| {r.get('digest', '-')} |", flush=True)
+    print_json("slow_cases")
+    print(f"\n(bench_slow_cases finished in {time.perf_counter() - t_start:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()
