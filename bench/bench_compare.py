@@ -14,8 +14,17 @@ alternate call by call (``--calls`` per size and kind, after a warm-up call that
 the input's tables). Reports the medians, the ratio new / base and the largest difference
 between the two versions' new control points.
 
+With ``--simplify`` it compares exact ``simplify`` (strategy ``"worklist"``): on the
+scale benchmark's meshes (``bench_scale.build``, ``--sizes``, default 10^3 and 10^4
+anchors) and on the slow cases of ``bench_slow_cases.py``; one call per version and mesh,
+each cut off after ``--limit`` seconds of wall time (by a timer signal, so a single long
+check is cut off too). Reports CPU and wall time of both versions, their ratio, and
+whether the results agree (the same removed anchors; the largest difference of the final
+control points, relative to the bounding-box diagonal of the input's).
+
 Run: ``.venv/bin/python bench/bench_compare.py REV`` (e.g. ``HEAD`` or a commit id),
-``.venv/bin/python bench/bench_compare.py REV --local``.
+``.venv/bin/python bench/bench_compare.py REV --local``,
+``.venv/bin/python bench/bench_compare.py REV --simplify``.
 """
 
 from __future__ import annotations
@@ -127,6 +136,95 @@ def compare_local(lib: dict, commit: str, calls: int, sides, seed: int) -> None:
               + ("(same decisions)" if name.startswith("remove") else f"{d:.1e}") + " |")
 
 
+class _Cutoff(Exception):
+    """Raised by the timer signal of :func:`_simplify_timed`."""
+
+
+def _simplify_timed(m, surface, limit: float):
+    """``m.simplify(surface)`` with a wall-time limit: (cpu s, wall s, result or None)."""
+    import gc
+    import signal
+
+    def stop(signum, frame):
+        raise _Cutoff
+    gc.collect()
+    old = signal.signal(signal.SIGALRM, stop)
+    w0, c0 = time.perf_counter(), time.process_time()
+    signal.setitimer(signal.ITIMER_REAL, limit)
+    try:
+        res = m.simplify(surface)
+    except _Cutoff:
+        res = None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    return time.process_time() - c0, time.perf_counter() - w0, res
+
+
+def compare_simplify(lib: dict, commit: str, sizes, limit: float, seed: int,
+                     slow: bool) -> None:
+    """``--simplify``: exact simplify on the scale meshes and the slow cases."""
+    import bench_slow_cases
+    from bench_scale import build
+
+    def convert(m, surf):
+        t = surf.tmesh
+        return m.TSpline(m.TMesh(t.s_knots, t.t_knots, t.horizontal, t.vertical),
+                         surf.control_points, surf.weights)
+
+    cases = [(f"scale ~{n}", lambda m, n=n: convert(m, build(n, seed)[1])) for n in sizes]
+    if slow:
+        cases += [(name, lambda m, make=make: make(m, seed))
+                  for name, make in bench_slow_cases.cases(False)]
+    rows = []
+    for name, make in cases:
+        new_surface = make(lib["new"])
+        surfaces = {"new": new_surface, "base": convert(lib["base"], new_surface)}
+        out = {}
+        for k in ("base", "new"):
+            out[k] = _simplify_timed(lib[k], surfaces[k], limit)
+            print(f"# {name} ({len(new_surface)} anchors), {k}: cpu {fmt_s(out[k][0])}, wall "
+                  f"{fmt_s(out[k][1])}" + ("" if out[k][2] is not None else " (cut off)"),
+                  flush=True)
+        rb, rn = out["base"][2], out["new"][2]
+        agree, diff = "-", None
+        if rb is not None and rn is not None:
+            same = [a.index for a in rb.removed] == [a.index for a in rn.removed]
+            same_set = {a.index for a in rb.removed} == {a.index for a in rn.removed}
+            cp = new_surface.control_points
+            diag = float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)))
+            if rb.surface.tmesh == rn.surface.tmesh:
+                diff = float(np.abs(rb.surface.control_points - rn.surface.control_points).max()
+                             / diag)
+            agree = ("same removals" if same else "same removed set" if same_set
+                     else "DIFFERENT removals")
+            if diff is None:
+                agree += ", DIFFERENT mesh"
+        rows.append((name, len(new_surface), out, agree, diff))
+        emit({"bench": "compare", "record": "simplify", "base_rev": commit, "case": name,
+              "anchors": len(new_surface), "limit_s": limit,
+              **{f"{k}_{q}": v for k in out for q, v in
+                 (("cpu_s", out[k][0]), ("wall_s", out[k][1]),
+                  ("finished", out[k][2] is not None),
+                  ("removed", None if out[k][2] is None else len(out[k][2].removed)))},
+              "agreement": agree, "max_cp_difference": diff})
+    print()
+    print(f"Exact simplify (worklist), one call per version, cut off after {fmt_s(limit)} wall:")
+    print()
+    print(f"| case | anchors | base {commit} cpu (wall) | new cpu (wall) | base / new (cpu) "
+          "| removed (base, new) | results | max cp difference / diagonal |")
+    print("|---|---:|---:|---:|---:|---:|---|---:|")
+    for name, n, out, agree, diff in rows:
+        cell = {k: (f"{fmt_s(out[k][0])} ({fmt_s(out[k][1])})"
+                    + ("" if out[k][2] is not None else " cut off")) for k in out}
+        rem = {k: "-" if out[k][2] is None else str(len(out[k][2].removed)) for k in out}
+        ratio = out["base"][0] / out["new"][0]
+        print(f"| {name} | {n} | {cell['base']} | {cell['new']} | "
+              + (">= " if out["base"][2] is None else "") + f"{ratio:.1f} | "
+              f"{rem['base']}, {rem['new']} | {agree} | "
+              + ("-" if diff is None else f"{diff:.1e}") + " |")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("rev", help="git revision to compare the working tree against")
@@ -134,6 +232,14 @@ def main(argv=None) -> None:
                     help="compare insert and remove (bench_insert's meshes) instead")
     ap.add_argument("--calls", type=int, default=60, help="--local: calls per size and kind")
     ap.add_argument("--quick", action="store_true", help="--local: the two small meshes only")
+    ap.add_argument("--simplify", action="store_true",
+                    help="compare exact simplify (scale meshes and bench_slow_cases) instead")
+    ap.add_argument("--sizes", type=int, nargs="*", default=[1000, 10000],
+                    help="--simplify: scale benchmark sizes")
+    ap.add_argument("--limit", type=float, default=300.0,
+                    help="--simplify: wall-time limit per call (s)")
+    ap.add_argument("--no-slow", action="store_true",
+                    help="--simplify: the scale meshes only")
     ap.add_argument("--points", type=int, default=10 ** 6)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=20240611)
@@ -149,6 +255,12 @@ def main(argv=None) -> None:
         base = load_revision(args.rev, Path(tmp))
         print(f"# base: {args.rev} ({commit}); new: the working tree "
               f"({Path(tsplines.__file__).parent})")
+        if args.simplify:
+            compare_simplify({"base": base, "new": tsplines}, commit, args.sizes, args.limit,
+                             args.seed, not args.no_slow)
+            print_json("compare")
+            print(f"\n(bench_compare finished in {time.perf_counter() - t_start:.1f} s)")
+            return
         if args.local:
             compare_local({"base": base, "new": tsplines}, commit, args.calls,
                           (11, 34) if args.quick else (11, 34, 107, 338), args.seed)
