@@ -17,8 +17,8 @@ between the two versions' new control points.
 With ``--simplify`` it compares exact ``simplify`` (strategy ``"worklist"``): on the
 scale benchmark's meshes (``bench_scale.build``, ``--sizes``, default 10^3 and 10^4
 anchors) and on the slow cases of ``bench_slow_cases.py``; one call per version and mesh,
-each cut off after ``--limit`` seconds of wall time (by a timer signal, so a single long
-check is cut off too). Reports CPU and wall time of both versions, their ratio, and
+each cut off after ``--limit`` seconds of CPU time (by a CPU-time timer signal, so a
+single long check is cut off too; CPU time, since other jobs may share the machine). Reports CPU and wall time of both versions, their ratio, and
 whether the results agree (the same removed anchors; the largest difference of the final
 control points, relative to the bounding-box diagonal of the input's).
 
@@ -141,28 +141,28 @@ class _Cutoff(Exception):
 
 
 def _simplify_timed(m, surface, limit: float):
-    """``m.simplify(surface)`` with a wall-time limit: (cpu s, wall s, result or None)."""
+    """``m.simplify(surface)`` with a CPU-time limit: (cpu s, wall s, result or None)."""
     import gc
     import signal
 
     def stop(signum, frame):
         raise _Cutoff
     gc.collect()
-    old = signal.signal(signal.SIGALRM, stop)
+    old = signal.signal(signal.SIGPROF, stop)
     w0, c0 = time.perf_counter(), time.process_time()
-    signal.setitimer(signal.ITIMER_REAL, limit)
+    signal.setitimer(signal.ITIMER_PROF, limit)
     try:
         res = m.simplify(surface)
     except _Cutoff:
         res = None
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
     return time.process_time() - c0, time.perf_counter() - w0, res
 
 
 def compare_simplify(lib: dict, commit: str, sizes, limit: float, seed: int,
-                     slow: bool) -> None:
+                     slow: bool, peaks=(30, 100)) -> None:
     """``--simplify``: exact simplify on the scale meshes and the slow cases."""
     import bench_slow_cases
     from bench_scale import build
@@ -175,7 +175,7 @@ def compare_simplify(lib: dict, commit: str, sizes, limit: float, seed: int,
     cases = [(f"scale ~{n}", lambda m, n=n: convert(m, build(n, seed)[1])) for n in sizes]
     if slow:
         cases += [(name, lambda m, make=make: make(m, seed))
-                  for name, make in bench_slow_cases.cases(False)]
+                  for name, make in bench_slow_cases.cases(False, tuple(peaks))]
     rows = []
     for name, make in cases:
         new_surface = make(lib["new"])
@@ -209,7 +209,7 @@ def compare_simplify(lib: dict, commit: str, sizes, limit: float, seed: int,
                   ("removed", None if out[k][2] is None else len(out[k][2].removed)))},
               "agreement": agree, "max_cp_difference": diff})
     print()
-    print(f"Exact simplify (worklist), one call per version, cut off after {fmt_s(limit)} wall:")
+    print(f"Exact simplify (worklist), one call per version, cut off after {fmt_s(limit)} CPU:")
     print()
     print(f"| case | anchors | base {commit} cpu (wall) | new cpu (wall) | base / new (cpu) "
           "| removed (base, new) | results | max cp difference / diagonal |")
@@ -237,7 +237,9 @@ def main(argv=None) -> None:
     ap.add_argument("--sizes", type=int, nargs="*", default=[1000, 10000],
                     help="--simplify: scale benchmark sizes")
     ap.add_argument("--limit", type=float, default=300.0,
-                    help="--simplify: wall-time limit per call (s)")
+                    help="--simplify: CPU-time limit per call (s)")
+    ap.add_argument("--peaks", type=int, nargs="*", default=[30, 100],
+                    help="--simplify: sizes of the peaks cases")
     ap.add_argument("--no-slow", action="store_true",
                     help="--simplify: the scale meshes only")
     ap.add_argument("--points", type=int, default=10 ** 6)
@@ -257,7 +259,7 @@ def main(argv=None) -> None:
               f"({Path(tsplines.__file__).parent})")
         if args.simplify:
             compare_simplify({"base": base, "new": tsplines}, commit, args.sizes, args.limit,
-                             args.seed, not args.no_slow)
+                             args.seed, not args.no_slow, args.peaks)
             print_json("compare")
             print(f"\n(bench_compare finished in {time.perf_counter() - t_start:.1f} s)")
             return
