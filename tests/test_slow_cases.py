@@ -41,13 +41,14 @@ def test_skeleton_projection_first_same_decision(lines, insertions, seed, shift,
     same anchors and give the same surface (to 1e-12 of the geometry's size), also on
     translated and rescaled copies."""
     s = bench_slow_cases.case_grid(tsplines, seed, lines, insertions)
-    s = tsplines.TSpline(s.tmesh, s.control_points * scale + shift)
+    s = tsplines.TSpline(s.tmesh, s.control_points * scale + shift, s.weights)
     new, old = _skeleton_both(s)
     assert new.removable and old.removable
     assert new.removed == old.removed
     a, b = new.surface, old.surface
     assert a.tmesh == b.tmesh
-    tol = 1e-12 * _diag(s)
+    # 1e-12 of the geometry's size, plus the float resolution of evaluating at its place
+    tol = 1e-12 * _diag(s) + 64 * float(np.spacing(np.abs(s.control_points).max()))
     params = sample_params(s, 500, seed=seed)
     assert np.abs(a.evaluate(params) - b.evaluate(params)).max() <= tol
     assert np.abs(a.evaluate(params) - s.evaluate(params)).max() <= tol
@@ -58,8 +59,8 @@ def test_skeleton_not_exact_falls_back_to_fixed_point():
     as before (the same verdict and reason)."""
     s = bench_slow_cases.case_grid(tsplines, 4, 7, 8)
     rng = np.random.default_rng(4)
-    s = tsplines.TSpline(s.tmesh, s.control_points + rng.normal(scale=0.1,
-                                                               size=s.control_points.shape))
+    s = tsplines.TSpline(s.tmesh, s.control_points + rng.normal(
+        scale=0.1, size=s.control_points.shape), s.weights)
     new, old = _skeleton_both(s)
     assert not new.removable and not old.removable
     assert new.reason == old.reason
