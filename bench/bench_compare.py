@@ -162,7 +162,7 @@ def _simplify_timed(m, surface, limit: float):
 
 
 def compare_simplify(lib: dict, commit: str, sizes, limit: float, seed: int,
-                     slow: bool, peaks=(30, 100)) -> None:
+                     slow: bool, peaks=(30, 100), only=None) -> None:
     """``--simplify``: exact simplify on the scale meshes and the slow cases."""
     import bench_slow_cases
     from bench_scale import build
@@ -175,7 +175,8 @@ def compare_simplify(lib: dict, commit: str, sizes, limit: float, seed: int,
     cases = [(f"scale ~{n}", lambda m, n=n: convert(m, build(n, seed)[1])) for n in sizes]
     if slow:
         cases += [(name, lambda m, make=make: make(m, seed))
-                  for name, make in bench_slow_cases.cases(False, tuple(peaks))]
+                  for name, make in bench_slow_cases.cases(False, tuple(peaks))
+                  if only is None or name in only]
     rows = []
     for name, make in cases:
         new_surface = make(lib["new"])
@@ -193,7 +194,10 @@ def compare_simplify(lib: dict, commit: str, sizes, limit: float, seed: int,
             same_set = {a.index for a in rb.removed} == {a.index for a in rn.removed}
             cp = new_surface.control_points
             diag = float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)))
-            if rb.surface.tmesh == rn.surface.tmesh:
+            mb, mn = rb.surface.tmesh, rn.surface.tmesh  # of two packages: compare arrays
+            if (tuple(mb.s_knots), tuple(mb.t_knots)) == (tuple(mn.s_knots), tuple(mn.t_knots)) \
+                    and np.array_equal(mb.horizontal, mn.horizontal) \
+                    and np.array_equal(mb.vertical, mn.vertical):
                 diff = float(np.abs(rb.surface.control_points - rn.surface.control_points).max()
                              / diag)
             agree = ("same removals" if same else "same removed set" if same_set
@@ -240,6 +244,8 @@ def main(argv=None) -> None:
                     help="--simplify: CPU-time limit per call (s)")
     ap.add_argument("--peaks", type=int, nargs="*", default=[30, 100],
                     help="--simplify: sizes of the peaks cases")
+    ap.add_argument("--cases", nargs="*", default=None,
+                    help="--simplify: only these slow cases (names as printed)")
     ap.add_argument("--no-slow", action="store_true",
                     help="--simplify: the scale meshes only")
     ap.add_argument("--points", type=int, default=10 ** 6)
@@ -259,7 +265,7 @@ def main(argv=None) -> None:
               f"({Path(tsplines.__file__).parent})")
         if args.simplify:
             compare_simplify({"base": base, "new": tsplines}, commit, args.sizes, args.limit,
-                             args.seed, not args.no_slow, args.peaks)
+                             args.seed, not args.no_slow, args.peaks, args.cases)
             print_json("compare")
             print(f"\n(bench_compare finished in {time.perf_counter() - t_start:.1f} s)")
             return
