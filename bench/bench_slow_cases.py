@@ -137,7 +137,9 @@ def run_case(lib, surface, limit: float | None) -> dict:
            "checked": last.get("checked"), "per_anchor_s": cpu / len(surface)}
     if res is not None:
         out.update(removed=len(res.removed), control_points=len(res.surface),
-                   digest=digest(res))
+                   digest=digest(res),
+                   rounds=[(r.name, r.checked, r.removed, round(r.seconds, 3))
+                           for r in res.rounds])
     return out
 
 
@@ -160,6 +162,9 @@ def main(argv=None) -> None:
               + ("" if r["finished"] else " (cut off)")
               + f" | {r['checked']} | {r.get('removed', '-')} | {fmt_s(r['per_anchor_s'])} "
               f"| {r.get('digest', '-')} |", flush=True)
+        if r.get("rounds"):
+            print("#   rounds (name, checks, removed, s): "
+                  + ", ".join(f"{n} {c} {k} {t}" for n, c, k, t in r["rounds"]))
     print_json("slow_cases")
     print(f"\n(bench_slow_cases finished in {time.perf_counter() - t_start:.1f} s)")
 

@@ -588,8 +588,9 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
 
     ``project_first`` (exact mode with ``completion``): try the local projection before
     the fixed point, for very large groups (the skeleton), where the fixed point costs
-    about quadratically in the group's size and the projection decides the pure edit in
-    near-linear time; the fixed point then runs only when the projection is not exact."""
+    about quadratically in the group's size (a full rescan after every violation-2 fix)
+    while one sparse projection decides the pure edit; the fixed point then runs only
+    when the projection is not exact (docs/performance.md, "Slow simplify cases")."""
     mesh = surface.tmesh
     removed = tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone
                     if mesh.anchor_position(*g) is not None)

@@ -12,9 +12,9 @@ added, where the sweep stops short:
    (the tensor-product skeleton) at once -- exact whenever the surface is a B-spline on
    its complete lines (tried first, because single removals can cut an original line
    short and close this shortcut). Exact mode decides it by the local projection first,
-   the paper's fixed point only when that is not exact (on thousands of anchors the
-   fixed point costs about quadratically). When that is not exact, the finer *skeleton levels*
-   (ours; :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away
+   the paper's fixed point only when the projection is not exact (on thousands of
+   anchors the fixed point costs about quadratically). When the skeleton is not
+   exact, the finer *skeleton levels* (ours; :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away
    every partial index line whose edges cover at most the fraction ``theta`` of it,
    for the distinct coverages from the largest down, so each level keeps the longest
    partial lines of the one before; the edges this leaves dangling are retracted up to
