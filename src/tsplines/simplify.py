@@ -14,8 +14,9 @@ added, where the sweep stops short:
    short and close this shortcut). Exact mode decides it by the local projection first,
    the paper's fixed point only when the projection is not exact (on thousands of
    anchors the fixed point costs about quadratically). When the skeleton is not
-   exact, the finer *skeleton levels* (ours; :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away
-   every partial index line whose edges cover at most the fraction ``theta`` of it,
+   exact, the finer *skeleton levels* (ours;
+   :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away every
+   partial index line whose edges cover at most the fraction ``theta`` of it,
    for the distinct coverages from the largest down, so each level keeps the longest
    partial lines of the one before; the edges this leaves dangling are retracted up to
    the next vertex (as in step 4), and the first level whose local projection
