@@ -2,11 +2,10 @@
 
 ``simplify`` solves hundreds of small least-squares problems (tens of unknowns, a few
 hundred rows: :mod:`tsplines.projection`). OpenBLAS runs these on all its threads, which
-only costs: on a loaded 2-core machine such an ``lstsq`` took about ten times as long
-with OpenBLAS's default threads as with one (docs/performance.md, "Slow simplify
-cases"). :func:`single_blas_thread`
-limits BLAS to one thread for the duration, through ``threadpoolctl`` (the optional
-extra ``fast``); without it, it does nothing.
+only costs: on a loaded 2-core machine such an ``lstsq`` took many times as long with
+OpenBLAS's default threads as with one (docs/performance.md, "Slow simplify cases").
+:func:`single_blas_thread` limits BLAS to one thread for the duration, through
+``threadpoolctl`` (the optional extra ``fast``); without it, it does nothing.
 """
 
 from __future__ import annotations
