@@ -11,9 +11,12 @@ added, where the sweep stops short:
 1. *Skeleton.* First, the coarsest group: every anchor off the complete index lines
    (the tensor-product skeleton) at once -- exact whenever the surface is a B-spline on
    its complete lines (tried first, because single removals can cut an original line
-   short and close this shortcut). When that is not exact, the finer *skeleton levels*
-   (ours; :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away
-   every partial index line whose edges cover at most the fraction ``theta`` of it,
+   short and close this shortcut). Exact mode decides it by the local projection first,
+   the paper's fixed point only when the projection is not exact (on thousands of
+   anchors the fixed point costs about quadratically). When the skeleton is not
+   exact, the finer *skeleton levels* (ours;
+   :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away every
+   partial index line whose edges cover at most the fraction ``theta`` of it,
    for the distinct coverages from the largest down, so each level keeps the longest
    partial lines of the one before; the edges this leaves dangling are retracted up to
    the next vertex (as in step 4), and the first level whose local projection
@@ -76,6 +79,7 @@ from .removal import (PROJECT_MAX, Removal, bound_parts, check_as_input, check_t
                       remove_partial_lines, remove_units, repaired_unit_edits, segment_removals)
 from .surface import Anchor, TSpline
 from .testing import sample_params
+from .threads import single_blas_thread
 from .validity import POPCOUNT
 from .workspace import Workspace
 
@@ -206,10 +210,11 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
     if tol_v:  # tolerance mode: exact first, then approximately (_simplify_within)
         return _simplify_within(surface, tol_v, strategy, progress, keep_as)
     state = _State(surface, tol_v, progress, keep_as)
-    if strategy == "sweep":
-        state.sweeps()
-    else:
-        state.worklist()
+    with single_blas_thread():  # many small fits: threads only cost (tsplines.threads)
+        if strategy == "sweep":
+            state.sweeps()
+        else:
+            state.worklist()
     final = state.surface
     final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points, final.weights)
     params = sample_params(surface, 4000, seed=0)
