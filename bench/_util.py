@@ -212,6 +212,23 @@ def print_machine(bench: str) -> dict:
     return info
 
 
+# ---------------------------------------------------------------------- test surfaces
+def random_bspline(n_cp: int, seed: int, dim: int = 3):
+    """A bicubic clamped B-spline with ``n_cp`` x ``n_cp`` control points: seeded random
+    non-uniform interior knots on [0, 1] and normal random points; ``(ku, kv, cp)``, with
+    ``cp`` of shape ``(n_cp, n_cp, dim)``. Needs numpy only (child processes that measure
+    memory import nothing else)."""
+    rng = np.random.default_rng(seed)
+    knots = []
+    for _ in range(2):
+        while True:
+            inner = np.sort(rng.random(n_cp - 4))
+            if np.all(np.diff(inner) > 0) and inner[0] > 0:
+                break
+        knots.append(np.concatenate([np.zeros(4), inner, np.ones(4)]))
+    return knots[0], knots[1], rng.normal(size=(n_cp, n_cp, dim))
+
+
 # ---------------------------------------------------------------------- shared start-up
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _util import (add_json_sink, emit, fmt_s, print_json, print_machine,  # noqa: E402
-                   time_group, timeit, tjunction_mesh_arrays)
+                   random_bspline, time_group, timeit, tjunction_mesh_arrays)
 
 import tsplines  # noqa: E402
 
@@ -44,16 +44,7 @@ DEGREE = 3
 
 
 def make_bspline(seed: int):
-    rng = np.random.default_rng(seed)
-    knots = []
-    for _ in range(2):
-        while True:
-            inner = np.sort(rng.random(N_CP - DEGREE - 1))
-            if np.all(np.diff(inner) > 0) and inner[0] > 0:
-                break
-        knots.append(np.concatenate([np.zeros(4), inner, np.ones(4)]))
-    cp = rng.normal(size=(N_CP, N_CP, 3))
-    return knots[0], knots[1], cp
+    return random_bspline(N_CP, seed)
 
 
 def make_queries(n: int, seed: int) -> np.ndarray:
