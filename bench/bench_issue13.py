@@ -7,7 +7,7 @@ measurement below runs in a child process (``python bench/bench_issue13.py --chi
 whose ``PYTHONPATH`` is that folder's ``src`` (base) or this tree's ``src`` (new), so the
 child imports exactly one version as ``tsplines`` (checked), starts with nothing cached,
 and reports its own peak RSS (``getrusage(RUSAGE_SELF).ru_maxrss``). Children run one at a
-time; a child that passes its time limit is killed and reported as "> limit"; each child
+time; a child that passes its time limit is stopped and reported as "> limit"; each child
 runs under an address-space limit (``--max-gb``, default 80 % of the memory available at
 the start) so that a runaway cannot take the shared machine down (reported as "memory").
 The inputs (files) are written once, by the base version's own writer, and read by both
@@ -352,10 +352,17 @@ def _t(r: dict, key: str) -> str:
     return "-" if v is None else fmt_s(v)
 
 
+def _cut(r: dict, key: str) -> str:
+    """Like :func:`_t`; for a run cut off at its limit the time it had taken by then."""
+    if r.get("status") == "timeout":
+        return f"> {fmt_s(r[key])}" if key in r else f"killed after {fmt_s(r['command_s'])}"
+    return _t(r, key)
+
+
 def _ratio(a: dict, b: dict, key: str) -> str:
     if a.get("status", "ok") != "ok" or b.get("status", "ok") != "ok":
-        if a.get("status") == "timeout" and b.get("status", "ok") == "ok" and key in b:
-            return f"> {a['limit_s'] / b[key]:.1f}"
+        if a.get("status") == "timeout" and b.get("status", "ok") == "ok" and b.get(key):
+            return f"> {a.get(key, a['limit_s']) / b[key]:.1f}"  # at least the time at cut-off
         return "-"
     if not a.get(key) or not b.get(key):
         return "-"
@@ -547,18 +554,24 @@ def _simplify_rows(run: Runner, args, commit, tmp, cases, limit) -> list:
                 print(f"# simplify {name}: writing the input failed: {w}", flush=True)
                 continue
             src = {"path": str(path)}
+            print(f"# simplify {name}: input of {w['anchors']} anchors built in "
+                  f"{fmt_s(w['build_s'])}, written in {fmt_s(w['write_s'])}", flush=True)
         else:
             w, src = {}, params
         res = {}
         for v in VERSIONS:
-            vals = tmp / f"simplify_{len(rows)}_{v}.npy"
+            vals = tmp / f"simplify_{name.replace(' ', '_').replace('~', '')}_{v}.npy"
+            # the hard limit: the file's reading and the first check after the soft limit
             res[v] = run.run("simplify", v, {**src, "limit": limit, "values": str(vals)},
-                             limit + args.limit_write)
+                             2 * limit + 30)
             res[v]["values_file"] = vals if vals.exists() else None
-            if res[v].get("status") == "ok" and not res[v]["finished"]:
+            if res[v]["status"] == "timeout":  # killed: no progress report
+                res[v]["limit_s"], res[v]["killed"] = limit, True
+            elif res[v]["status"] == "ok" and not res[v]["finished"]:
                 res[v]["status"], res[v]["limit_s"] = "timeout", limit
         same = None
-        if all(r.get("values_file") is not None for r in res.values()):
+        if all(r.get("status") == "ok" and r.get("values_file") is not None
+               for r in res.values()):
             a, b = (np.load(res[v]["values_file"]) for v in VERSIONS)
             same_set = res["base"]["removed_digest"] == res["new"]["removed_digest"]
             d = (float(np.abs(a - b).max() / res["new"]["diagonal"]) if a.shape == b.shape
@@ -592,11 +605,12 @@ def _print_simplify(rows, commit, title) -> None:
             sm = (("same removed set" if same["same_removed_set"] else "DIFFERENT removed set")
                   + (f", max cp difference {d:.1e}" if d is not None else ", other shapes"))
         per = (fmt_s(a["cpu_s"] / a["anchors"]) if a.get("status") == "ok" else "-")
-        print(f"| {name} | {n} | {_t(b, 'cpu_s')} ({_t(b, 'wall_s')}) "
-              f"| {_t(a, 'cpu_s')} ({_t(a, 'wall_s')}) | {_ratio(b, a, 'cpu_s')} "
+        print(f"| {name} | {n} | {_cut(b, 'cpu_s')} ({_cut(b, 'wall_s')}) "
+              f"| {_cut(a, 'cpu_s')} ({_cut(a, 'wall_s')}) | {_ratio(b, a, 'cpu_s')} "
               f"| {b.get('checked', '-')}, {a.get('checked', '-')} "
               f"| {b.get('removed', '-')}, {a.get('removed', '-')} | {per} | {sm} |")
-    print("\n(a row cut off at its limit shows '> limit' and the checks done by then)")
+    print("\n(a run cut off at its wall-time limit shows '> ' the CPU and wall time it had taken "
+          "and the checks done by then; 'killed': no check finished within twice the limit)")
 
 
 def part_simplify(run: Runner, args, commit, tmp, targets) -> list:
@@ -628,16 +642,16 @@ def part_slow(run: Runner, args, commit, tmp, targets, scale_rows) -> None:
             if not med[v]:
                 return "-"
             if r.get("status") == "timeout":
-                return f"> {r['limit_s'] / r.get('anchors', 1) / med[v]:.0f}" if "anchors" in r \
-                    else "> limit"
+                return (f"> {r['cpu_s'] / r['anchors'] / med[v]:.1f}" if "cpu_s" in r
+                        else "> (killed)")
             if r.get("status") != "ok":
                 return r.get("status", "-")
             return f"{r['cpu_s'] / r['anchors'] / med[v]:.1f}"
         targets.append((f"simplify {name}: CPU per anchor / median of the scale rows", "",
                         rel("new"), "<= 10", rel("base")))
         if name == "t_junctions":
-            targets.append(("simplify t_junctions (CPU)", "", _t(res["new"], "cpu_s"), "< 1 s",
-                            _t(res["base"], "cpu_s")))
+            targets.append(("simplify t_junctions (CPU)", "", _cut(res["new"], "cpu_s"),
+                            "< 1 s", _cut(res["base"], "cpu_s")))
 
 
 def main(argv=None) -> None:
@@ -652,7 +666,8 @@ def main(argv=None) -> None:
     ap.add_argument("--points", type=int, default=10 ** 6)
     ap.add_argument("--repeats", type=int, default=3, help="eval: repeats of 10^6 points again")
     ap.add_argument("--eval-sizes", type=int, nargs="*", default=None, help="default 300 700 1000")
-    ap.add_argument("--info-sizes", type=int, nargs="*", default=None, help="default 300 1000")
+    ap.add_argument("--info-sizes", type=int, nargs="*", default=None,
+                    help="default 300 1000 (--quick: 30)")
     ap.add_argument("--remove-sides", type=int, nargs="*", default=None,
                     help="default 338 1069 (about 10^5, 10^6 anchors)")
     ap.add_argument("--local-sides", type=int, nargs="*", default=None,
@@ -673,10 +688,10 @@ def main(argv=None) -> None:
     ap.add_argument("--json", help="also append the JSON records to this file")
     args = ap.parse_args(argv)
     q = args.quick
-    defaults = {"eval_sizes": ([300], [300, 700, 1000]), "info_sizes": ([300], [300, 1000]),
+    defaults = {"eval_sizes": ([300], [300, 700, 1000]), "info_sizes": ([30], [300, 1000]),
                 "remove_sides": ([338], [338, 1069]), "local_sides": ([11, 34], [11, 34, 107, 338]),
                 "calls": (20, 60), "simplify_sizes": ([1000], [1000, 10000, 100000]),
-                "limit_info": (20.0, 100.0), "limit_simplify": (30.0, 120.0),
+                "limit_info": (60.0, 100.0), "limit_simplify": (30.0, 120.0),
                 "limit_slow": (20.0, 60.0)}
     for k, (quick, full) in defaults.items():
         if getattr(args, k) is None:
