@@ -338,7 +338,10 @@ class Runner:
 
 
 def _mb(b) -> str:
-    return "-" if b is None else f"{b / 2 ** 20:.0f} MB" if b < 2 ** 30 else f"{b / 2 ** 30:.2f} GB"
+    if b is None:
+        return "-"
+    return (f"{b / 2 ** 10:.0f} kB" if b < 2 ** 20 else f"{b / 2 ** 20:.0f} MB" if b < 2 ** 30
+            else f"{b / 2 ** 30:.2f} GB")
 
 
 def _t(r: dict, key: str) -> str:
@@ -561,9 +564,9 @@ def _simplify_rows(run: Runner, args, commit, tmp, cases, limit) -> list:
         res = {}
         for v in VERSIONS:
             vals = tmp / f"simplify_{name.replace(' ', '_').replace('~', '')}_{v}.npy"
-            # the hard limit: the file's reading and the first check after the soft limit
+            # the hard limit: reading the file, and the check running at the soft limit
             res[v] = run.run("simplify", v, {**src, "limit": limit, "values": str(vals)},
-                             2 * limit + 30)
+                             limit + 30)
             res[v]["values_file"] = vals if vals.exists() else None
             if res[v]["status"] == "timeout":  # killed: no progress report
                 res[v]["limit_s"], res[v]["killed"] = limit, True
@@ -582,7 +585,7 @@ def _simplify_rows(run: Runner, args, commit, tmp, cases, limit) -> list:
             emit({"bench": "issue13", "record": "simplify", "base_rev": commit, "case": name,
                   "version": v, "input": w, **r, "comparison": same})
         print(f"# simplify {name} ({res['new'].get('anchors', w.get('anchors'))} anchors): "
-              f"base {_t(res['base'], 'cpu_s')} CPU, new {_t(res['new'], 'cpu_s')} CPU",
+              f"base {_cut(res['base'], 'cpu_s')} CPU, new {_cut(res['new'], 'cpu_s')} CPU",
               flush=True)
         rows.append((name, w, res, same))
     return rows
@@ -610,7 +613,7 @@ def _print_simplify(rows, commit, title) -> None:
               f"| {b.get('checked', '-')}, {a.get('checked', '-')} "
               f"| {b.get('removed', '-')}, {a.get('removed', '-')} | {per} | {sm} |")
     print("\n(a run cut off at its wall-time limit shows '> ' the CPU and wall time it had taken "
-          "and the checks done by then; 'killed': no check finished within twice the limit)")
+          "and the checks done by then; 'killed': stopped at the limit + 30 s, inside a check)")
 
 
 def part_simplify(run: Runner, args, commit, tmp, targets) -> list:
@@ -678,8 +681,8 @@ def main(argv=None) -> None:
     ap.add_argument("--limit-eval", type=float, default=300.0)
     ap.add_argument("--limit-info", type=float, default=None, help="default 100 s")
     ap.add_argument("--limit-remove", type=float, default=300.0)
-    ap.add_argument("--limit-write", type=float, default=600.0,
-                    help="writing an input file (and reading it back, in simplify's limit)")
+    ap.add_argument("--limit-write", type=float, default=900.0,
+                    help="building and writing an input file")
     ap.add_argument("--limit-simplify", type=float, default=None, help="default 120 s")
     ap.add_argument("--limit-slow", type=float, default=None, help="default 60 s")
     ap.add_argument("--max-gb", type=float, default=None,
