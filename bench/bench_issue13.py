@@ -49,10 +49,11 @@ Sections (``--parts``):
 At the end a table of the issue's targets with the measured values, then the JSON lines.
 
 Run (from the repository root):
-``.venv/bin/python bench/bench_issue13.py aa96ea0`` (about 15 minutes when the new
-version meets the targets; the base alone spends most of it),
-``.venv/bin/python bench/bench_issue13.py aa96ea0 --quick`` (smaller sizes and limits,
-about 3 minutes), ``--parts eval info`` for some sections only.
+``.venv/bin/python bench/bench_issue13.py aa96ea0`` (long: the base version's slow cases take
+most of it, each stopped at its limit),
+``.venv/bin/python bench/bench_issue13.py aa96ea0 --quick`` (one size per section, short
+limits: a few minutes; 2 min 10 s of CPU for both versions at aa96ea0),
+``--parts eval info`` for some sections only, ``--json FILE`` to keep the records.
 """
 
 from __future__ import annotations
@@ -683,8 +684,8 @@ def main(argv=None) -> None:
     ap.add_argument("--limit-remove", type=float, default=300.0)
     ap.add_argument("--limit-write", type=float, default=900.0,
                     help="building and writing an input file")
-    ap.add_argument("--limit-simplify", type=float, default=None, help="default 120 s")
-    ap.add_argument("--limit-slow", type=float, default=None, help="default 60 s")
+    ap.add_argument("--limit-simplify", type=float, default=None, help="default 90 s")
+    ap.add_argument("--limit-slow", type=float, default=None, help="default 45 s")
     ap.add_argument("--max-gb", type=float, default=None,
                     help="address-space limit of a child (default 80%% of available memory)")
     ap.add_argument("--seed", type=int, default=20240611)
@@ -694,8 +695,8 @@ def main(argv=None) -> None:
     defaults = {"eval_sizes": ([300], [300, 700, 1000]), "info_sizes": ([30], [300, 1000]),
                 "remove_sides": ([338], [338, 1069]), "local_sides": ([11, 34], [11, 34, 107, 338]),
                 "calls": (20, 60), "simplify_sizes": ([1000], [1000, 10000, 100000]),
-                "limit_info": (60.0, 100.0), "limit_simplify": (30.0, 120.0),
-                "limit_slow": (20.0, 60.0)}
+                "limit_info": (60.0, 100.0), "limit_simplify": (30.0, 90.0),
+                "limit_slow": (20.0, 45.0)}
     for k, (quick, full) in defaults.items():
         if getattr(args, k) is None:
             setattr(args, k, quick if q else full)
