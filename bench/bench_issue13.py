@@ -512,7 +512,7 @@ def part_remove(run: Runner, args, commit, tmp, targets) -> None:
                             _first(res["new"]), "< 100 ms", _first(res["base"])))
     print()
     print("Removal decisions on a freshly read surface (cold: the first call in a new process; "
-          "warm: the calls after it):")
+          "warm: the calls after it); wall (CPU) time:")
     print()
     print(f"| anchors | call | base {commit} | new | base / new | verdict |")
     print("|---:|---|---:|---:|---:|---|")
@@ -527,8 +527,12 @@ def part_remove(run: Runner, args, commit, tmp, targets) -> None:
                        "removable" if one["removable"] else "not removable")
             if agree is False:
                 verdict += " (the versions DISAGREE)"
-            print(f"| {n} | {one.get('call', k)} | {_t(cb, 's')} | {_t(ca, 's')} "
-                  f"| {_ratio(cb, ca, 's')} | {verdict} |")
+            print(f"| {n} | {one.get('call', k)} | {_t(cb, 's')}{_cpu(cb)} | {_t(ca, 's')}"
+                  f"{_cpu(ca)} | {_ratio(cb, ca, 's')} | {verdict} |")
+
+
+def _cpu(r: dict) -> str:
+    return f" ({fmt_s(r['cpu_s'])} CPU)" if "cpu_s" in r else ""
 
 
 def _call(r: dict, k: int) -> dict:
