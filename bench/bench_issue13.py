@@ -446,7 +446,8 @@ def part_eval(run: Runner, args, commit, tmp, targets) -> None:
                   f"| {_ratio(res['new'], res['splinepy'], key)} "
                   f"| {_ratio(res['base'], res['new'], key)} |")
     print("\n(max difference: max |tsplines - splinepy| over the first 1000 points / bounding-box "
-          "diagonal of the control points)")
+          f"diagonal of the control points; 'memory': the child passed its address-space limit "
+          f"of {_mb(run.max_bytes)}, --max-gb)")
 
 
 def part_info(run: Runner, args, commit, tmp, targets) -> None:
