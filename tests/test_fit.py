@@ -297,7 +297,7 @@ def test_fit_of_random_tsplines(seed, rounds, tol):
     base = random_bspline(10, 9, seed=seed)
     mesh = fit(base, tol=1e-9, max_rounds=rounds, iterations=0, measure=False) \
         .full_surface.tmesh
-    ref = TSpline(mesh, rng.normal(size=(len(mesh.anchors), 3)))
+    ref = TSpline(mesh, rng.normal(size=(len(mesh.anchor_indices), 3)))
     keep = ref.control_points.copy()
     f = fit(ref, tol=tol * spread(ref))
     np.testing.assert_array_equal(ref.control_points, keep)

@@ -631,7 +631,7 @@ def _adaptive(reference: TSpline, tol: float, iterations: int, max_rounds: int, 
         t0 = time.perf_counter()
         mesh, coef, bound, certified = _coarsen(edges, cells, tol, iterations, lawson, mesh,
                                                 coef, bound, certified)
-        rounds.append(FitRound(len(rounds) + 1, len(mesh.anchors), 0, float(bound),
+        rounds.append(FitRound(len(rounds) + 1, len(mesh.anchor_indices), 0, float(bound),
                                time.perf_counter() - t0))
         if progress is not None:
             progress(rounds[-1])
@@ -647,7 +647,7 @@ def _coarsen(edges: _Edges, cells: _Cells, tol: float, iterations: int, lawson, 
     """Take splits away again, the latest first, while the minimax fit of the smaller
     mesh stays within ``tol`` (its cell bound; a split that is later needed by the
     analysis-suitable closure, or whose removal leaves a dangling edge, stays)."""
-    n_best = len(mesh.anchors)
+    n_best = len(mesh.anchor_indices)
     for entry in reversed(list(edges.log)):
         V, H = edges.V.copy(), edges.H.copy()
         edges.unsplit(entry)
@@ -655,7 +655,7 @@ def _coarsen(edges: _Edges, cells: _Cells, tol: float, iterations: int, lawson, 
         ok = edges.tmesh().is_valid()
         if ok:
             trial = edges.make_analysis_suitable()
-            ok = len(trial.anchors) < n_best
+            ok = len(trial.anchor_indices) < n_best
         if ok:
             system = _System(cells, trial)
             c2, _, e2, w2 = _fit_points(system, iterations, weights=lawson,
@@ -664,7 +664,7 @@ def _coarsen(edges: _Edges, cells: _Cells, tol: float, iterations: int, lawson, 
             ok = b2 <= tol
         if ok:
             mesh, coef, bound, certified, lawson = trial, c2, b2, None, w2
-            n_best = len(trial.anchors)
+            n_best = len(trial.anchor_indices)
         else:
             edges.V, edges.H = V, H
     return mesh, coef, bound, certified
