@@ -108,36 +108,50 @@ def knot_vector_defects(knots: tuple[Fraction, ...], *, name: str) -> list[str]:
     return [msg for msg, _ in knot_vector_defect_list(knots, name=name)]
 
 
-def knot_vector_defect_list(knots: tuple[Fraction, ...], *, name: str) -> list[tuple[str, int | None]]:
+def knot_vector_defect_list(knots: tuple[Fraction, ...], *,
+                            name: str) -> list[tuple[str, int | None]]:
     """Like :func:`knot_vector_defects`, with the index each defect concerns.
 
     Returns ``(message, index)`` pairs; ``index`` is the first offending position in the
-    knot vector, or ``None`` for a knot vector that is too short.
+    knot vector, or ``None`` for a knot vector that is too short. The checks run in order
+    and a failing stage stops the later ones (they would only repeat its findings).
     """
-    out: list[tuple[str, int | None]] = []
-    m = len(knots) - 1
     if len(knots) < 2 * (DEGREE + 1):
         return [(f"{name} has {len(knots)} values; a clamped cubic knot vector needs at "
                  "least 8", None)]
-    for k in range(m):
-        if knots[k + 1] < knots[k]:
-            out.append((f"{name} decreases at index {k + 1}: {show_knot(knots[k])} > "
-                        f"{show_knot(knots[k + 1])}", k + 1))
-    if out:
-        return out
+    for stage in (_decreasing, _too_large, _merged_as_floats):
+        out = stage(knots, name)
+        if out:
+            return out
+    return _clamping(knots, name) + _interior_runs(knots, name)
+
+
+_Defects = list[tuple[str, int | None]]
+
+
+def _decreasing(knots, name: str) -> _Defects:
+    return [(f"{name} decreases at index {k + 1}: {show_knot(knots[k])} > "
+             f"{show_knot(knots[k + 1])}", k + 1)
+            for k in range(len(knots) - 1) if knots[k + 1] < knots[k]]
+
+
+def _too_large(knots, name: str) -> _Defects:
+    return [(f"{name}[{k}]: {float_knot_defect(v)}", k) for k, v in enumerate(knots)
+            if not abs(_as_float(v)) <= _KNOT_MAX_FLOAT]
+
+
+def _merged_as_floats(knots, name: str) -> _Defects:
     floats = [_as_float(v) for v in knots]
-    for k, f in enumerate(floats):
-        if not abs(f) <= _KNOT_MAX_FLOAT:
-            out.append((f"{name}[{k}]: {float_knot_defect(knots[k])}", k))
-    if out:
-        return out
-    for k in range(m):
-        if floats[k + 1] == floats[k] and knots[k + 1] != knots[k]:
-            out.append((f"{name}[{k}] = {show_knot(knots[k])} and {name}[{k + 1}] = "
-                        f"{show_knot(knots[k + 1])} are distinct but equal as floats ({floats[k]!r}): evaluation would "
-                        "merge them into one knot", k + 1))
-    if out:
-        return out
+    return [(f"{name}[{k}] = {show_knot(knots[k])} and {name}[{k + 1}] = "
+             f"{show_knot(knots[k + 1])} are distinct but equal as floats ({floats[k]!r}): "
+             "evaluation would merge them into one knot", k + 1)
+            for k in range(len(knots) - 1)
+            if floats[k + 1] == floats[k] and knots[k + 1] != knots[k]]
+
+
+def _clamping(knots, name: str) -> _Defects:
+    out: _Defects = []
+    m = len(knots) - 1
     if not knots[0] == knots[1] == knots[2] == knots[3]:
         first = next(k for k in range(1, 4) if knots[k] != knots[0])
         out.append((f"{name} is not clamped at the start: {name}[0..3] = "
@@ -151,8 +165,13 @@ def knot_vector_defect_list(knots: tuple[Fraction, ...], *, name: str) -> list[t
     elif knots[m - 4] == knots[m - 3]:
         out.append((f"{name} has end multiplicity above 4 ({name}[{m - 4}] = {name}[{m - 3}])",
                     m - 4))
+    return out
+
+
+def _interior_runs(knots, name: str) -> _Defects:
+    out: _Defects = []
     run = 1
-    for k in range(5, m - 3):
+    for k in range(5, len(knots) - 4):
         run = run + 1 if knots[k] == knots[k - 1] else 1
         if run == DEGREE + 1:
             out.append((f"{name} repeats the interior value {knots[k]} more than 3 times "
