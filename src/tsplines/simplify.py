@@ -483,6 +483,103 @@ def _near_t_junction(mesh, r) -> bool:
 
 
 # ------------------------------------------------------------------ tolerance mode
+# a residue of a tensor grid's knot-removal test below this share of its points' spread
+# may be zero by the exactness rule (which accepts at most ~1e-12 of it: tsplines.exactness)
+_TENSOR_SCREEN = 1e-8
+# coarsening (tsplines.coarsening) is tried up to this many control points: it evaluates
+# every candidate by a local fit (about 1e-2 s each), the fit scales better
+COARSEN_MAX = 1600
+
+
+def _knot_removal_functional(knots: np.ndarray, i: int) -> np.ndarray:
+    """The 5 coefficients ``lam`` (max |lam| = 1) with: a spline on ``knots`` (a clamped
+    cubic index-space knot vector, anchor ``k`` on the window ``knots[k-2:k+3]``) lies in
+    the space without knot index ``i`` exactly when ``sum_k lam_k P_(i-2+k) = 0``. The
+    coarse functions are written in the fine ones by collocation; ``lam`` spans the left
+    null space of that 5 x 4 matrix."""
+    from .bspline import cubic_basis
+    fine = np.array([knots[k - 2:k + 3] for k in range(i - 2, i + 3)])
+    coarse_v = np.delete(knots, i)
+    coarse = np.array([coarse_v[c - 2:c + 3] for c in range(i - 2, i + 2)])
+    edges = np.unique(knots[i - 4:i + 5])
+    frac = np.array([0.11, 0.29, 0.5, 0.71, 0.89])
+    x = (edges[:-1, None] + np.diff(edges)[:, None] * frac[None, :]).ravel()
+    F = np.column_stack([cubic_basis(np.repeat(q[None], len(x), axis=0), x) for q in fine])
+    C = np.column_stack([cubic_basis(np.repeat(q[None], len(x), axis=0), x) for q in coarse])
+    A = np.linalg.lstsq(F, C, rcond=None)[0]
+    lam = np.linalg.svd(A)[0][:, -1]
+    return lam / np.abs(lam).max()
+
+
+def tensor_removal_candidates(surface: TSpline) -> np.ndarray | None:
+    """Screen of the exact single removals of a tensor-product surface.
+
+    ``None`` unless every index line of the mesh is complete. Otherwise a boolean array
+    (n_s, n_t) over the anchors (``surface.control_points`` order): ``True`` where a
+    single removal could be exact. On a tensor grid the removal of anchor ``(i, j)`` that
+    takes column ``i``'s edges through it away changes only the functions of row ``j``,
+    which lose knot ``S[i]``: the new space is the old one with row ``j``'s s-spline
+    restricted to the knots without ``S[i]``, so the removal is exact only when the 1D
+    knot-removal residue of row ``j``'s control points at ``i`` is zero (likewise the row's
+    edges and column ``i``'s residue at ``j``; a boundary removal takes the strip's two
+    anchors, one of whose residues must vanish; a whole line needs all its residues to
+    vanish). An anchor whose two residues both exceed ``_TENSOR_SCREEN`` of their points'
+    spread (10^4 times what the exactness rule accepts) is not removable exactly, so when
+    no flagged anchor is removable (:func:`_exact_phase` asks the removal itself about
+    each), exact simplification (either strategy) removes nothing: no single removal, no
+    line (its anchors' residues all vanish), and on a tensor grid no group (groups start
+    at T-junctions and partial lines). ``tests/test_coarsening.py`` checks this against
+    ``simplify``.
+    """
+    mesh = surface.tmesh
+    m, n = mesh.M, mesh.N
+    h, v = mesh.horizontal, mesh.vertical
+    if len(h) != n + 1 or len(v) != m + 1 or (h[:, 1] != 0).any() or (h[:, 2] != m).any() \
+            or (v[:, 1] != 0).any() or (v[:, 2] != n).any():
+        return None
+    ns, nt = m - 3, n - 3
+    hom = surface.homogeneous_control_points.reshape(ns, nt, -1)
+    out = np.zeros((ns, nt), dtype=bool)
+    for axis, knots, count in ((0, mesh.s_knots, m), (1, mesh.t_knots, n)):
+        kf = np.array([float(k) for k in knots])
+        net = hom if axis == 0 else hom.transpose(1, 0, 2)
+        flag = out if axis == 0 else out.T
+        for i in range(4, count - 3):
+            lam = _knot_removal_functional(kf, i)
+            pts = net[i - 4:i + 1]  # anchors i-2..i+2 of this direction, every other line
+            w = pts[..., -1]
+            x = pts[..., :-1] / w[..., None]
+            c = x.mean(axis=0)
+            g = w[..., None] * (x - c)
+            centred = np.einsum("k,kjd->jd", lam, g)
+            weight = np.einsum("k,kj->j", lam, w)
+            spread = np.sqrt((g * g).sum(axis=2)).max(axis=0)
+            res = 1e3 * np.einsum("k,kjd->jd", np.abs(lam), w[..., None] * np.spacing(np.abs(x)))
+            small = np.all(np.abs(centred) <= _TENSOR_SCREEN * spread[:, None] + res, axis=1) \
+                & (np.abs(weight) <= _TENSOR_SCREEN * np.einsum("k,kj->j", np.abs(lam), w))
+            flag[i - 2] |= small
+    return out
+
+
+def _exact_phase(surface: TSpline, strategy: str, progress, keep_as: bool) -> Simplification:
+    """Exact simplification, or its proven shortcut on a tensor grid where
+    :func:`tensor_removal_candidates` flags no anchor (nothing is exactly removable)."""
+    from .removal import is_removable
+    t0 = time.perf_counter()
+    mask = tensor_removal_candidates(surface)
+    if mask is not None:
+        mesh = surface.tmesh
+        flagged = [(int(i) + 2, int(j) + 2) for i, j in np.argwhere(mask)]
+        flagged = [r for r in flagged if not _is_corner(mesh, r)]
+        # the flagged ones are decided by the removal itself (a handful on smooth data)
+        if not any(is_removable(surface, r) for r in flagged):
+            rounds = (Round("exact: tensor screen", int(mask.size) + len(flagged), 0, 0,
+                            time.perf_counter() - t0),)
+            return Simplification(surface, (), (), rounds, 0.0, 0.0, strategy, "exact")
+    return simplify(surface, strategy=strategy, progress=progress,
+                    keep_analysis_suitable=keep_as)
+
+
 def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
                      keep_as: bool = False) -> Simplification:
     """``simplify(surface, tol=tol)`` for ``tol > 0`` (docs/simplification.md, "With a
@@ -508,12 +605,12 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
     from .fitting import fit
     from .testing import max_deviation
 
-    exact = simplify(surface, strategy=strategy, progress=progress,
-                     keep_analysis_suitable=keep_as)
+    exact = _exact_phase(surface, strategy, progress, keep_as)
     best, best_path = exact.surface, "exact"
-    best_bound = deviation_bound(surface, exact.surface).bound
+    best_bound = exact_bound = deviation_bound(surface, exact.surface).bound
     extra: tuple = ()
-    if best_bound < tol and np.abs(exact.surface.weights - 1).max() <= 1e-12:
+    polynomial = bool(np.abs(exact.surface.weights - 1).max() <= 1e-12)
+    if best_bound < tol and polynomial:
         def report(r):
             if progress is not None:
                 progress(Progress(f"fit {r.round}", r.round, len(surface) - r.control_points,
@@ -530,6 +627,25 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
                     (not keep_as or f.surface.tmesh.is_analysis_suitable()):
                 best, best_path, best_bound = f.surface, "fit", bound
                 extra = (len(f.rounds), time.perf_counter() - t1)
+    if exact_bound < tol and polynomial and len(exact.surface) <= COARSEN_MAX:
+        # bottom-up: priority-queue removal with local re-fitting, from the exact result
+        # (it only takes edges away, so nothing exact mode removed comes back)
+        from .coarsening import coarsen
+
+        def report_c(r):
+            if progress is not None:
+                progress(Progress("coarsen", r.evaluations, len(surface) - r.control_points,
+                                  0, r.control_points))
+        t1 = time.perf_counter()
+        try:
+            c = coarsen(exact.surface, tol - exact_bound, progress=report_c)
+        except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
+            c = None
+        if c is not None and len(c.surface) < len(best):
+            bound = min(exact_bound + c.bound, deviation_bound(surface, c.surface).bound)
+            if bound <= tol and (not keep_as or c.surface.tmesh.is_analysis_suitable()):
+                best, best_path, best_bound = c.surface, "coarsen", bound
+                extra = (c.evaluations, time.perf_counter() - t1)
     if best_path == "exact" and best_bound < tol:
         t1 = time.perf_counter()
         state = _State(exact.surface, tol - best_bound, progress, keep_as)
