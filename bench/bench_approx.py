@@ -22,7 +22,8 @@ interpolates the grid, and ``TSpline.from_bspline`` of it agrees with scipy.
 Methods (control points = coefficients / basis functions / anchors):
 
 * ``tsplines simplify``: ``simplify(reference_tspline, tol=tol)``; reported bound =
-  ``Simplification.deviation_bound``;
+  ``Simplification.deviation_bound``; the note names the path it took (``fit``,
+  ``fit+coarsen``, ``coarsen``, ``removal``);
 * ``tsplines fit``: ``tsplines.fit(x, y, z, tol=tol)`` when the library has ``fit``
   (else n/a); reported bound = its ``deviation_bound`` (or ``bound``) attribute;
 * ``FITPACK smoothing``: scipy ``RectBivariateSpline(x, y, z, kx=3, ky=3, s=s)`` on the
@@ -245,7 +246,7 @@ def run_simplify(ref: Reference, tol: float):
     pts = tspline_points(res.surface, ref)
     return {"control_points": len(res.surface), "measured": ref.measure(pts),
             "bound": float(res.deviation_bound),
-            "note": f"own measured max {res.max_deviation:.3g}"}
+            "note": f"path {res.path}; own measured max {res.max_deviation:.3g}"}
 
 
 def run_fit(ref: Reference, tol: float):

@@ -517,8 +517,10 @@ def refit_box(state: _State, box, iterations: int = _LAWSON) -> bool:
 
 @dataclass(frozen=True)
 class LocalRefit:
-    """Result of :func:`refit_region`: the surface and the guaranteed bounds (convex hull
-    bound against the reference, with the round-off allowance) before and after."""
+    """Result of :func:`refit_region`: the surface and the guaranteed bounds of the whole
+    surface (convex hull bound against the reference, with the round-off allowance)
+    before and after; ``improved``: the bound on the re-fitted cells went down and the
+    new points were taken (the whole surface's bound may stay, set elsewhere)."""
 
     surface: TSpline
     bound_before: float

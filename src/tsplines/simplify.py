@@ -486,9 +486,10 @@ def _near_t_junction(mesh, r) -> bool:
 # a residue of a tensor grid's knot-removal test below this share of its points' spread
 # may be zero by the exactness rule (which accepts at most ~1e-12 of it: tsplines.exactness)
 _TENSOR_SCREEN = 1e-8
-# coarsening (tsplines.coarsening) is tried up to this many control points: it evaluates
-# every candidate by a local fit (about 1e-2 s each), the fit scales better
-COARSEN_MAX = 1600
+# coarsening from the exact result (tsplines.coarsening) is tried up to this many control
+# points: it evaluates every candidate by a local fit (3-10 ms each); peaks 16 x 16 at tol
+# 1e-2: 139 points against the fit's 172, but 30 x 30: 430 against 196 in 230 s
+COARSEN_MAX = 400
 
 
 def _knot_removal_functional(knots: np.ndarray, i: int) -> np.ndarray:
@@ -627,25 +628,34 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
                     (not keep_as or f.surface.tmesh.is_analysis_suitable()):
                 best, best_path, best_bound = f.surface, "fit", bound
                 extra = (len(f.rounds), time.perf_counter() - t1)
-    if exact_bound < tol and polynomial and len(exact.surface) <= COARSEN_MAX:
-        # bottom-up: priority-queue removal with local re-fitting, from the exact result
-        # (it only takes edges away, so nothing exact mode removed comes back)
+    if exact_bound < tol and polynomial:
+        # bottom-up: priority-queue removal with local re-fitting (tsplines.coarsening),
+        # from the fit's result (it drops what the fit's bisection and closure put in
+        # needlessly) and, on small surfaces, from the exact result; it only takes edges
+        # away, so nothing exact mode removed comes back
         from .coarsening import coarsen
 
         def report_c(r):
             if progress is not None:
                 progress(Progress("coarsen", r.evaluations, len(surface) - r.control_points,
                                   0, r.control_points))
-        t1 = time.perf_counter()
-        try:
-            c = coarsen(exact.surface, tol - exact_bound, progress=report_c)
-        except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
-            c = None
-        if c is not None and len(c.surface) < len(best):
-            bound = min(exact_bound + c.bound, deviation_bound(surface, c.surface).bound)
-            if bound <= tol and (not keep_as or c.surface.tmesh.is_analysis_suitable()):
-                best, best_path, best_bound = c.surface, "coarsen", bound
-                extra = (c.evaluations, time.perf_counter() - t1)
+        starts = []
+        if best_path == "fit":
+            starts.append(("fit+coarsen", f.full_surface))
+        if len(exact.surface) <= COARSEN_MAX:
+            starts.append(("coarsen", None))
+        for name, start in starts:
+            t1 = time.perf_counter()
+            try:
+                c = coarsen(exact.surface, tol - exact_bound, start=start, progress=report_c)
+            except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
+                continue
+            if len(c.surface) < len(best):
+                bound = min(exact_bound + c.bound, deviation_bound(surface, c.surface).bound)
+                if bound <= tol and (not keep_as or c.surface.tmesh.is_analysis_suitable()):
+                    best, best_path, best_bound = c.surface, name, bound
+                    extra = (c.evaluations + (extra[0] if name == "fit+coarsen" else 0),
+                             time.perf_counter() - t1 + (extra[1] if name == "fit+coarsen" else 0))
     if best_path == "exact" and best_bound < tol:
         t1 = time.perf_counter()
         state = _State(exact.surface, tol - best_bound, progress, keep_as)
