@@ -186,7 +186,7 @@ def test_simplify_tol_takes_the_screen_on_a_grid_interpolant():
     res = tsplines.simplify(ref, tol=1e-3)
     assert unchanged(ref, before)
     assert res.rounds[0].name == "exact: tensor screen"
-    assert res.path in ("fit", "coarsen", "removal")
+    assert res.path in ("fit", "fit+coarsen", "coarsen", "removal")
     assert res.max_deviation <= res.deviation_bound <= 1e-3
     measured, _ = max_deviation(ref, res.surface, n=151)
     assert measured <= res.deviation_bound * (1 + 1e-12)

@@ -89,7 +89,9 @@ def check_result(surface, res, strategy, *, tol=None):
     if getattr(res, "path", "exact") != "exact":  # tolerance mode: exact rounds, then one
         assert names[-1] == res.path
         names, rounds = names[:-1], rounds[:-1]
-    if strategy == "sweep":
+    if names == ["exact: tensor screen"]:  # tolerance mode on a tensor grid: nothing exact
+        assert not rounds[0].removed
+    elif strategy == "sweep":
         assert names == [f"sweep {k}" for k in range(1, len(names) + 1)]
         assert rounds[-1].removed == 0 and all(r.removed > 0 for r in rounds[:-1])
     else:  # the skeleton and whole-line rounds, then worklist and group phases in turn
@@ -541,7 +543,8 @@ def test_tolerance_superset_of_exact_on_examples(name):
     res = run(surface, "worklist", tol=tol)
     _check_superset(surface, exact, res, tol)
     if name == "tensor_grid":  # polynomial: the fit of the exact result is taken
-        assert res.path == "fit" and len(res.surface) < len(exact.surface)
+        assert res.path in ("fit", "fit+coarsen", "coarsen")
+        assert len(res.surface) < len(exact.surface)
 
 
 @settings(max_examples=4)
@@ -566,7 +569,7 @@ def test_tolerance_mode_fits_a_height_grid():
     ref = tsplines.interpolate_grid(x, x, (z - z.min()) / (z.max() - z.min()))
     seen = []
     res = run(ref, "worklist", tol=1e-2)
-    assert res.path == "fit" and len(res.surface) < len(ref) // 2
+    assert res.path in ("fit", "fit+coarsen", "coarsen") and len(res.surface) < len(ref) // 2
     assert res.max_deviation <= res.deviation_bound <= 1e-2
     assert res.deviation_bound <= 2 * res.max_deviation  # tight
     tsplines.simplify(ref, tol=1e-2, progress=seen.append)

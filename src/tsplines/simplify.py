@@ -489,7 +489,11 @@ _TENSOR_SCREEN = 1e-8
 # coarsening from the exact result (tsplines.coarsening) is tried up to this many control
 # points: it evaluates every candidate by a local fit (3-10 ms each); peaks 16 x 16 at tol
 # 1e-2: 139 points against the fit's 172, but 30 x 30: 430 against 196 in 230 s
-COARSEN_MAX = 400
+# (/tmp runs of coarsen alone, see docs/simplification.md)
+COARSEN_MAX = 256
+# the removal worklist with per-removal budgets runs beside the other paths up to this many
+# points (it decides one anchor at a time, milliseconds each even when nothing can go)
+REMOVAL_MAX = 100
 
 
 def _knot_removal_functional(knots: np.ndarray, i: int) -> np.ndarray:
@@ -656,16 +660,18 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
                     best, best_path, best_bound = c.surface, name, bound
                     extra = (c.evaluations + (extra[0] if name == "fit+coarsen" else 0),
                              time.perf_counter() - t1 + (extra[1] if name == "fit+coarsen" else 0))
-    if best_path == "exact" and best_bound < tol:
+    if exact_bound < tol and (best_path == "exact" or len(exact.surface) <= REMOVAL_MAX):
+        # the removal worklist with per-removal budgets (rational surfaces; on small ones
+        # it can still beat the other paths)
         t1 = time.perf_counter()
-        state = _State(exact.surface, tol - best_bound, progress, keep_as)
+        state = _State(exact.surface, tol - exact_bound, progress, keep_as)
         state._round = "removal"
         state.worklist()
         final = state.surface
         final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
                                  final.weights)
         if len(final) < len(best):
-            bound = min(best_bound + state.bound, deviation_bound(surface, final).bound)
+            bound = min(exact_bound + state.bound, deviation_bound(surface, final).bound)
             if bound <= tol:
                 best, best_path, best_bound = final, "removal", bound
                 extra = (state._checked, time.perf_counter() - t1)
