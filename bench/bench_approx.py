@@ -26,6 +26,9 @@ Methods (control points = coefficients / basis functions / anchors):
   ``fit+coarsen``, ``coarsen``, ``removal``);
 * ``tsplines fit``: ``tsplines.fit(x, y, z, tol=tol)`` when the library has ``fit``
   (else n/a); reported bound = its ``deviation_bound`` (or ``bound``) attribute;
+* ``tsplines coarsen``: ``tsplines.coarsening.coarsen(reference_tspline, tol)``, the
+  bottom-up priority-queue removal with local re-fitting alone; reported bound = its
+  ``bound``;
 * ``FITPACK smoothing``: scipy ``RectBivariateSpline(x, y, z, kx=3, ky=3, s=s)`` on the
   grid samples, s = 0 and then s bisected on log s (40 steps between 1e-10 and 1e3 x the
   sum of squares; FITPACK's "s too small" error counts as a step to larger s); the fewest
@@ -261,6 +264,16 @@ def run_fit(ref: Reference, tol: float):
     pts = tspline_points(surf, ref)
     return {"control_points": len(surf), "measured": ref.measure(pts), "bound": bound,
             "note": ""}
+
+
+def run_coarsen(ref: Reference, tol: float):
+    """Bottom-up alone: ``tsplines.coarsening.coarsen`` of the reference (what simplify's
+    ``coarsen`` path does on small surfaces; ``fit+coarsen`` starts it from the fit)."""
+    from tsplines.coarsening import coarsen
+    res = coarsen(ref.tspline(), tol)
+    pts = tspline_points(res.surface, ref)
+    return {"control_points": len(res.surface), "measured": ref.measure(pts),
+            "bound": float(res.bound), "note": f"{res.steps} steps, {res.evaluations} evaluations"}
 
 
 def run_fitpack(ref: Reference, tol: float, steps: int = 40):
@@ -510,6 +523,7 @@ def run_lr(ref: Reference, tol: float, iterations: int = 12, e0: int = 4):
 METHODS = (
     ("tsplines simplify", run_simplify, True),
     ("tsplines fit", run_fit, True),
+    ("tsplines coarsen", run_coarsen, True),
     ("FITPACK smoothing", run_fitpack, False),
     ("uniform LSQ", run_lsq, False),
     ("THB (G+Smo)", run_thb, False),

@@ -54,9 +54,12 @@ added, where the sweep stops short:
    round-off (which for bicubic pieces means exact everywhere).
 5. Removals that would add as many points as they remove are never taken.
 
-With ``tol > 0`` a removal is taken only while the accumulated guaranteed deviation
-bound stays within ``tol``; the measured maximum deviation (dense sampling against the
-input) is reported beside it.
+With ``tol > 0`` exact simplification runs first (on a tensor grid possibly decided by a
+proven screen, :func:`tensor_removal_candidates`), then the approximate paths -- the
+top-down fit, bottom-up coarsening with local re-fitting (:mod:`tsplines.coarsening`), the
+removal worklist with per-removal budgets -- and the result with the fewest points is
+taken (:func:`_simplify_within`); its guaranteed deviation bound and the measured maximum
+deviation (dense sampling against the input) are reported.
 """
 
 from __future__ import annotations
@@ -128,8 +131,10 @@ class Simplification:
     strategy : str
     path : str
         How the result was made: ``"exact"`` (exact removals only), ``"fit"`` (the
-        top-down fit of the input, :func:`tsplines.fit`) or ``"removal"`` (exact, then
-        approximate removals); see :func:`_simplify_within`.
+        top-down fit of the input, :func:`tsplines.fit`), ``"fit+coarsen"`` (the fit,
+        then bottom-up coarsening, :func:`tsplines.coarsening.coarsen`), ``"coarsen"``
+        (coarsening of the exact result) or ``"removal"`` (exact, then approximate
+        removals); see :func:`_simplify_within`.
     """
 
     surface: TSpline
@@ -182,12 +187,14 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
         ``None``: exact (every removal exact up to round-off). A number ``> 0``: the
         guaranteed deviation of the result from the input stays within ``tol`` (model
         units); exact simplification runs first, then the fewest points of the
-        approximate paths are taken (:func:`_simplify_within`, docs/simplification.md).
+        approximate paths (fit, coarsening, removals) are taken (:func:`_simplify_within`,
+        docs/simplification.md, "With a tolerance").
     strategy : {"worklist", "sweep"}, keyword-only
         See the module docstring.
     progress : callable, keyword-only
         Called with a :class:`Progress` after every removal check (and after every
-        round of the fit, with ``round`` ``"fit k"``).
+        round of the fit, with ``round`` ``"fit k"``, and every coarsening step, with
+        ``round`` ``"coarsen"``).
     keep_analysis_suitable : bool, keyword-only
         Coarsening for analysis: on an analysis-suitable input take only removals whose
         result is analysis-suitable (a candidate that breaks it is skipped and the next
@@ -590,16 +597,23 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
     """``simplify(surface, tol=tol)`` for ``tol > 0`` (docs/simplification.md, "With a
     tolerance").
 
-    1. Exact simplification, so that nothing exact mode removes is kept.
+    1. Exact simplification, so that nothing exact mode removes is kept; on a tensor
+       grid whose screen (:func:`tensor_removal_candidates`) shows nothing exactly
+       removable, skipped (proven: see there).
     2. Polynomial input: the top-down fit (:func:`tsplines.fit`) of the exact result, in
-       the exact result's index space, within what is left of ``tol``; taken only when it
-       has fewer points and none of the anchors that exact mode removed comes back
-       (always so when the exact result is a tensor grid: every mesh in its index space
-       is a sub-mesh, whose vertices are vertices of the grid).
-    3. Otherwise (rational input, or the fit does not help): the removal worklist from
-       the exact result with the budget left (per-removal bounds).
-    4. ``deviation_bound`` is the guaranteed deviation of the result from the input
-       (:func:`tsplines.deviation_bound`), not a sum of per-step bounds; ``<= tol``.
+       the exact result's index space, within what is left of ``tol``; it counts only
+       when none of the anchors that exact mode removed comes back (always so when the
+       exact result is a tensor grid: every mesh in its index space is a sub-mesh, whose
+       vertices are vertices of the grid).
+    3. Polynomial input: bottom-up coarsening (:func:`tsplines.coarsening.coarsen`:
+       priority-queue removal with local re-fitting) from the fit's result
+       (``"fit+coarsen"``) and, up to :data:`COARSEN_MAX` points, from the exact result
+       (``"coarsen"``); it only takes edges away.
+    4. Rational input, nothing better found, or at most :data:`REMOVAL_MAX` points: the
+       removal worklist from the exact result with the budget left (per-removal bounds).
+    5. The fewest points win. ``deviation_bound`` is the guaranteed deviation of the
+       result from the input (:func:`tsplines.deviation_bound`, or the exact result's
+       bound plus the path's own when smaller), not a sum of per-step bounds; ``<= tol``.
 
     The result's ``removed`` and ``added`` are the exact run's, followed by what the
     approximate path took away from the exact result and added to it (as anchors of the
