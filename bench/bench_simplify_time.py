@@ -32,7 +32,15 @@ def main(argv=None) -> int:
     x, y, z = height_grid(args.data, args.size)
     ref = Reference(x, y, z).tspline()
     w0, c0 = time.perf_counter(), time.process_time()
-    res = tsplines.simplify(ref, tol=args.tol)
+    last = [None]
+
+    def progress(p):  # one line per change of round, with the time so far
+        name = p.round.split()[0]
+        if name != last[0]:
+            last[0] = name
+            print(f"  {time.perf_counter() - w0:7.1f} s wall, {time.process_time() - c0:7.1f} s "
+                  f"CPU: {p.round} ({p.control_points} points)", flush=True)
+    res = tsplines.simplify(ref, tol=args.tol, progress=progress)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     print(f"{args.data} {args.size}x{args.size} tol {args.tol:g}: {len(ref)} -> {len(res.surface)} "
           f"control points, path {res.path}, bound {res.deviation_bound:.3g}, measured "

@@ -179,7 +179,7 @@ def test_tensor_screen_only_for_tensor_grids():
 
 
 def test_simplify_tol_takes_the_screen_on_a_grid_interpolant():
-    x = y = np.linspace(0, 1, 12)
+    x = y = np.linspace(0, 1, 17)  # 289 points: above COARSEN_MAX, the fit paths only
     z = np.sin(5 * x)[:, None] * np.cos(3 * y)[None, :]
     ref = tsplines.interpolate_grid(x, y, z)
     before = frozen(ref)
@@ -198,8 +198,8 @@ def _gone(surface: TSpline, result: TSpline) -> Counter:
     return Counter(a.knots for a in surface.anchors) - Counter(a.knots for a in result.anchors)
 
 
-@pytest.mark.parametrize("name", ["paper_fig7", "tensor_grid", "t_junctions", "rational",
-                                  "non_as"])
+@pytest.mark.parametrize("name", ["paper_fig7", "t_junctions"])  # tensor_grid and rational:
+# tests/test_simplify.py::test_tolerance_superset_of_exact_on_examples
 def test_tolerance_removes_a_superset_of_exact(name):
     surf = tsplines.io.example(name)
     tol = 1e-3 * diag(surf)

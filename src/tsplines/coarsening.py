@@ -380,7 +380,8 @@ def _is_vertex_flags(f: int) -> bool:
 
 def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
             priority: str = "cost", iterations: int = _LAWSON,
-            progress: Callable[[CoarsenStep], None] | None = None) -> Coarsening:
+            progress: Callable[[CoarsenStep], None] | None = None,
+            max_evaluations: int | None = None) -> Coarsening:
     """Remove control points while the guaranteed deviation from ``reference`` stays
     within ``tol`` (module docstring).
 
@@ -399,6 +400,9 @@ def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
         Lawson reweighting steps of every local fit (0: plain least squares).
     progress : callable
         Called with a :class:`CoarsenStep` after every taken removal.
+    max_evaluations : int, optional
+        Stop once this many candidates were evaluated (the result is within ``tol`` at
+        every step, so stopping early only keeps more points).
 
     Raises :class:`FitError` for a bad ``tol``/``priority``, a rational surface or a start
     on other knot vectors.
@@ -424,6 +428,8 @@ def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
     def push(keys) -> None:
         nonlocal evaluations, counter
         for key in sorted(keys - queued):
+            if max_evaluations is not None and evaluations >= max_evaluations:
+                return
             ev = _evaluate(state, key, iterations)
             evaluations += 1
             if ev is not None and ev.cost <= budget:
@@ -433,7 +439,7 @@ def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
 
     push(_candidates(state.mesh, map(tuple, state.mesh.anchors.tolist())))
     steps = 0
-    while heap:
+    while heap and (max_evaluations is None or evaluations < max_evaluations):
         r, _, at, key = heapq.heappop(heap)
         queued.discard(key)
         # evaluated again on the current mesh before it is taken (lazy greedy: costs of

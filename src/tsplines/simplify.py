@@ -498,6 +498,12 @@ _TENSOR_SCREEN = 1e-8
 # 1e-2: 139 points against the fit's 172, but 30 x 30: 430 against 196 in 230 s
 # (/tmp runs of coarsen alone, see docs/simplification.md)
 COARSEN_MAX = 256
+# the pass after the fit needs room: skipped when the fit's bound is within this share
+# of the tolerance left (peaks 60 x 60 at 1e-3: the fit's bound is 0.988 tol, the pass
+# spent minutes on candidates none of which fits), and it stops after this many candidate
+# evaluations per control point
+_POST_SLACK = 0.05
+_POST_EVALUATIONS = 40
 # the removal worklist with per-removal budgets runs beside the other paths up to this many
 # points (it decides one anchor at a time, milliseconds each even when nothing can go)
 REMOVAL_MAX = 100
@@ -658,14 +664,16 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
                 progress(Progress("coarsen", r.evaluations, len(surface) - r.control_points,
                                   0, r.control_points))
         starts = []
-        if best_path == "fit":
+        if best_path == "fit" and f.bound < (1 - _POST_SLACK) * (tol - exact_bound):
             starts.append(("fit+coarsen", f.full_surface))
         if len(exact.surface) <= COARSEN_MAX:
             starts.append(("coarsen", None))
         for name, start in starts:
             t1 = time.perf_counter()
             try:
-                c = coarsen(exact.surface, tol - exact_bound, start=start, progress=report_c)
+                c = coarsen(exact.surface, tol - exact_bound, start=start, progress=report_c,
+                            max_evaluations=_POST_EVALUATIONS * len(exact.surface if start is None
+                                                                    else f.surface))
             except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
                 continue
             if len(c.surface) < len(best):
