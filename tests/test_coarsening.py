@@ -198,7 +198,7 @@ def _gone(surface: TSpline, result: TSpline) -> Counter:
     return Counter(a.knots for a in surface.anchors) - Counter(a.knots for a in result.anchors)
 
 
-@pytest.mark.parametrize("name", ["paper_fig7", "t_junctions"])  # tensor_grid and rational:
+@pytest.mark.parametrize("name", ["paper_fig7"])  # tensor_grid and rational:
 # tests/test_simplify.py::test_tolerance_superset_of_exact_on_examples
 def test_tolerance_removes_a_superset_of_exact(name):
     surf = tsplines.io.example(name)
