@@ -494,9 +494,9 @@ def _near_t_junction(mesh, r) -> bool:
 # may be zero by the exactness rule (which accepts at most ~1e-12 of it: tsplines.exactness)
 _TENSOR_SCREEN = 1e-8
 # coarsening from the exact result (tsplines.coarsening) is tried up to this many control
-# points: it evaluates every candidate by a local fit (3-10 ms each); peaks 16 x 16 at tol
-# 1e-2: 139 points against the fit's 172, but 30 x 30: 430 against 196 in 230 s
-# (/tmp runs of coarsen alone, see docs/simplification.md)
+# points: it evaluates every candidate by a local fit (3-10 ms each) and, alone, is ahead
+# of the fit on small grids but far behind (and slow) on 30 x 30 ones
+# (bench_approx.py --methods "tsplines coarsen" "tsplines fit"; docs/simplification.md)
 COARSEN_MAX = 256
 # the pass after the fit needs room: skipped when the fit's bound is within this share
 # of the tolerance left (peaks 60 x 60 at 1e-3: the fit's bound is 0.988 tol, the pass
