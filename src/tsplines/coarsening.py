@@ -31,8 +31,9 @@ from __future__ import annotations
 import heapq
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,7 +47,7 @@ from .workspace import Workspace
 _EPS = np.finfo(float).eps
 _LAWSON = 4  # reweighted solves per local fit
 _PRIORITY = ("cost", "per_point")
-_POPCOUNT = tuple(bin(k).count("1") for k in range(16))
+_POPCOUNT = tuple(k.bit_count() for k in range(16))
 _L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)  # as in TMesh.validate
 
 
@@ -356,7 +357,8 @@ def _candidates(mesh: TMesh, anchors) -> set:
             line, pos, last = (i, j, n) if axis == 0 else (j, i, m)
             if not 4 <= line <= (m if axis == 0 else n) - 4:
                 continue  # frame lines stay
-            on = (lambda x: ws.flags(line, x)) if axis == 0 else (lambda x: ws.flags(x, line))
+            def on(x, line=line, axis=axis):
+                return ws.flags(line, x) if axis == 0 else ws.flags(x, line)
             lo = pos - 1
             while lo > 0 and not _is_vertex_flags(on(lo)):
                 lo -= 1
@@ -440,7 +442,7 @@ def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
     push(_candidates(state.mesh, map(tuple, state.mesh.anchors.tolist())))
     steps = 0
     while heap and (max_evaluations is None or evaluations < max_evaluations):
-        r, _, at, key = heapq.heappop(heap)
+        _, _, at, key = heapq.heappop(heap)
         queued.discard(key)
         # evaluated again on the current mesh before it is taken (lazy greedy: costs of
         # candidates that the last removals did not touch are unchanged, the others are
@@ -512,7 +514,7 @@ def refit_box(state: _State, box, iterations: int = _LAWSON) -> bool:
     fitted = _local_fit(state, funcs, funcs, set(funcs), iterations)
     if fitted is None:  # pragma: no cover (the same functions: the sum is unchanged)
         return False
-    cells, cur, err, w, points = fitted
+    cells, cur, err, _, points = fitted
     if not float(err.max(initial=0.0)) < float(state.err[cells].max(initial=0.0)):
         return False
     state.cur[cells] = cur
