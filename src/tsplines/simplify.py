@@ -504,6 +504,12 @@ COARSEN_MAX = 256
 # evaluations per control point
 _POST_SLACK = 0.05
 _POST_EVALUATIONS = 40
+# and it also starts from a fit to this share of the tolerance, up to SHARE_MAX points
+# (peaks 30 x 30 at 1e-3: the fit to 0.85 tol has 437 points, the pass takes it to 320,
+# where the fit to tol has 424 and leaves no room; one more fit and a longer pass, so not
+# on 100 x 100 grids, where the time goal of issue 12 applies)
+FIT_SHARE = 0.85
+SHARE_MAX = 4000
 # the removal worklist with per-removal budgets runs beside the other paths up to this many
 # points (it decides one anchor at a time, milliseconds each even when nothing can go)
 REMOVAL_MAX = 100
@@ -663,25 +669,35 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
             if progress is not None:
                 progress(Progress("coarsen", r.evaluations, len(surface) - r.control_points,
                                   0, r.control_points))
-        starts = []
-        if best_path == "fit" and f.bound < (1 - _POST_SLACK) * (tol - exact_bound):
-            starts.append(("fit+coarsen", f.full_surface))
-        if len(exact.surface) <= COARSEN_MAX:
-            starts.append(("coarsen", None))
-        for name, start in starts:
+        fit_tol = tol - exact_bound
+        lost = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
+        starts = []  # (path, start surface, its size, the figures of what made it)
+        if best_path == "fit" and f.bound < (1 - _POST_SLACK) * fit_tol:
+            starts.append(("fit+coarsen", f.full_surface, len(f.surface), extra))
+        if len(exact.surface) <= SHARE_MAX:
+            # the fit to a share of the tolerance leaves the pass room to work in
             t1 = time.perf_counter()
             try:
-                c = coarsen(exact.surface, tol - exact_bound, start=start, progress=report_c,
-                            max_evaluations=_POST_EVALUATIONS * len(exact.surface if start is None
-                                                                    else f.surface))
+                f2 = fit(exact.surface, tol=FIT_SHARE * fit_tol, progress=report, measure=False)
+            except FitError:
+                f2 = None
+            if f2 is not None and not lost & {a.knots for a in f2.surface.anchors}:
+                starts.append(("fit+coarsen", f2.full_surface, len(f2.surface),
+                               (len(f2.rounds), time.perf_counter() - t1)))
+        if len(exact.surface) <= COARSEN_MAX:
+            starts.append(("coarsen", None, len(exact.surface), (0, 0.0)))
+        for name, start, size, before in starts:
+            t1 = time.perf_counter()
+            try:
+                c = coarsen(exact.surface, fit_tol, start=start, progress=report_c,
+                            max_evaluations=_POST_EVALUATIONS * size)
             except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
                 continue
             if len(c.surface) < len(best):
                 bound = min(exact_bound + c.bound, deviation_bound(surface, c.surface).bound)
                 if bound <= tol and (not keep_as or c.surface.tmesh.is_analysis_suitable()):
                     best, best_path, best_bound = c.surface, name, bound
-                    extra = (c.evaluations + (extra[0] if name == "fit+coarsen" else 0),
-                             time.perf_counter() - t1 + (extra[1] if name == "fit+coarsen" else 0))
+                    extra = (c.evaluations + before[0], time.perf_counter() - t1 + before[1])
     if exact_bound < tol and (best_path == "exact" or len(exact.surface) <= REMOVAL_MAX):
         # the removal worklist with per-removal budgets (rational surfaces; on small ones
         # it can still beat the other paths)
