@@ -618,9 +618,10 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
        exact result is a tensor grid: every mesh in its index space is a sub-mesh, whose
        vertices are vertices of the grid).
     3. Polynomial input: bottom-up coarsening (:func:`tsplines.coarsening.coarsen`:
-       priority-queue removal with local re-fitting) from the fit's result
-       (``"fit+coarsen"``) and, up to :data:`COARSEN_MAX` points, from the exact result
-       (``"coarsen"``); it only takes edges away.
+       priority-queue removal with local re-fitting) from the fit's result and, up to
+       :data:`SHARE_MAX` points, from a fit to :data:`FIT_SHARE` of the tolerance left
+       (both ``"fit+coarsen"``), and, up to :data:`COARSEN_MAX` points, from the exact
+       result (``"coarsen"``); it only takes edges away.
     4. Rational input, nothing better found, or at most :data:`REMOVAL_MAX` points: the
        removal worklist from the exact result with the budget left (per-removal bounds).
     5. The fewest points win. ``deviation_bound`` is the guaranteed deviation of the
