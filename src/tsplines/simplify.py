@@ -505,8 +505,8 @@ COARSEN_MAX = 256
 _POST_SLACK = 0.05
 _POST_EVALUATIONS = 40
 # and it also starts from a fit to this share of the tolerance, up to SHARE_MAX points
-# (peaks 30 x 30 at 1e-3: the fit to 0.85 tol has 437 points, the pass takes it to 320,
-# where the fit to tol has 424 and leaves no room; one more fit and a longer pass, so not
+# (peaks 30 x 30 at 1e-3: 320 points against the fit's 424, whose bound leaves no room;
+# docs/performance.md; one more fit and a longer pass, so not
 # on 100 x 100 grids, where the time goal of issue 12 applies)
 FIT_SHARE = 0.85
 SHARE_MAX = 4000
