@@ -57,9 +57,12 @@ added, where the sweep stops short:
    round-off (which for bicubic pieces means exact everywhere).
 5. Removals that would add as many points as they remove are never taken.
 
-With ``tol > 0`` a removal is taken only while the accumulated guaranteed deviation
-bound stays within ``tol``; the measured maximum deviation (dense sampling against the
-input) is reported beside it.
+With ``tol > 0`` exact simplification runs first (on a tensor grid possibly decided by a
+proven screen, :func:`tensor_removal_candidates`), then the approximate paths -- the
+top-down fit, bottom-up coarsening with local re-fitting (:mod:`tsplines.coarsening`), the
+removal worklist with per-removal budgets -- and the result with the fewest points is
+taken (:func:`_simplify_within`); its guaranteed deviation bound and the measured maximum
+deviation (dense sampling against the input) are reported.
 """
 
 from __future__ import annotations
@@ -133,8 +136,10 @@ class Simplification:
     strategy : str
     path : str
         How the result was made: ``"exact"`` (exact removals only), ``"fit"`` (the
-        top-down fit of the input, :func:`tsplines.fit`) or ``"removal"`` (exact, then
-        approximate removals); see :func:`_simplify_within`.
+        top-down fit of the input, :func:`tsplines.fit`), ``"fit+coarsen"`` (the fit,
+        then bottom-up coarsening, :func:`tsplines.coarsening.coarsen`), ``"coarsen"``
+        (coarsening of the exact result) or ``"removal"`` (exact, then approximate
+        removals); see :func:`_simplify_within`.
     """
 
     surface: TSpline
@@ -187,12 +192,14 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
         ``None``: exact (every removal exact up to round-off). A number ``> 0``: the
         guaranteed deviation of the result from the input stays within ``tol`` (model
         units); exact simplification runs first, then the fewest points of the
-        approximate paths are taken (:func:`_simplify_within`, docs/simplification.md).
+        approximate paths (fit, coarsening, removals) are taken (:func:`_simplify_within`,
+        docs/simplification.md, "With a tolerance").
     strategy : {"worklist", "sweep"}, keyword-only
         See the module docstring.
     progress : callable, keyword-only
         Called with a :class:`Progress` after every removal check (and after every
-        round of the fit, with ``round`` ``"fit k"``).
+        round of the fit, with ``round`` ``"fit k"``, and every coarsening step, with
+        ``round`` ``"coarsen"``).
     keep_analysis_suitable : bool, keyword-only
         Coarsening for analysis: on an analysis-suitable input take only removals whose
         result is analysis-suitable (a candidate that breaks it is skipped and the next
@@ -489,21 +496,143 @@ def _near_t_junction(mesh, r) -> bool:
 
 
 # ------------------------------------------------------------------ tolerance mode
+# a residue of a tensor grid's knot-removal test below this share of its points' spread
+# may be zero by the exactness rule (which accepts at most ~1e-12 of it: tsplines.exactness)
+_TENSOR_SCREEN = 1e-8
+# coarsening from the exact result (tsplines.coarsening) is tried up to this many control
+# points: it evaluates every candidate by a local fit (3-10 ms each) and, alone, is ahead
+# of the fit on small grids but far behind (and slow) on 30 x 30 ones
+# (bench_approx.py --methods "tsplines coarsen" "tsplines fit"; docs/simplification.md)
+COARSEN_MAX = 256
+# the pass after the fit needs room: skipped when the fit's bound is within this share
+# of the tolerance left (peaks 60 x 60 at 1e-3: the fit's bound is 0.988 tol, the pass
+# spent minutes on candidates none of which fits), and it stops after this many candidate
+# evaluations per control point
+_POST_SLACK = 0.05
+_POST_EVALUATIONS = 40
+# and it also starts from a fit to this share of the tolerance, up to SHARE_MAX points
+# (peaks 30 x 30 at 1e-3: 320 points against the fit's 424, whose bound leaves no room;
+# docs/performance.md; one more fit and a longer pass, so not
+# on 100 x 100 grids, where the time goal of issue 12 applies)
+FIT_SHARE = 0.85
+SHARE_MAX = 4000
+# the removal worklist with per-removal budgets runs beside the other paths up to this many
+# points (it decides one anchor at a time, milliseconds each even when nothing can go)
+REMOVAL_MAX = 100
+
+
+def _knot_removal_functional(knots: np.ndarray, i: int) -> np.ndarray:
+    """The 5 coefficients ``lam`` (max |lam| = 1) with: a spline on ``knots`` (a clamped
+    cubic index-space knot vector, anchor ``k`` on the window ``knots[k-2:k+3]``) lies in
+    the space without knot index ``i`` exactly when ``sum_k lam_k P_(i-2+k) = 0``. The
+    coarse functions are written in the fine ones by collocation; ``lam`` spans the left
+    null space of that 5 x 4 matrix."""
+    from .bspline import cubic_basis
+    fine = np.array([knots[k - 2:k + 3] for k in range(i - 2, i + 3)])
+    coarse_v = np.delete(knots, i)
+    coarse = np.array([coarse_v[c - 2:c + 3] for c in range(i - 2, i + 2)])
+    edges = np.unique(knots[i - 4:i + 5])
+    frac = np.array([0.11, 0.29, 0.5, 0.71, 0.89])
+    x = (edges[:-1, None] + np.diff(edges)[:, None] * frac[None, :]).ravel()
+    F = np.column_stack([cubic_basis(np.repeat(q[None], len(x), axis=0), x) for q in fine])
+    C = np.column_stack([cubic_basis(np.repeat(q[None], len(x), axis=0), x) for q in coarse])
+    A = np.linalg.lstsq(F, C, rcond=None)[0]
+    lam = np.linalg.svd(A)[0][:, -1]
+    return lam / np.abs(lam).max()
+
+
+def tensor_removal_candidates(surface: TSpline) -> np.ndarray | None:
+    """Screen of the exact single removals of a tensor-product surface.
+
+    ``None`` unless every index line of the mesh is complete. Otherwise a boolean array
+    (n_s, n_t) over the anchors (``surface.control_points`` order): ``True`` where a
+    single removal could be exact. On a tensor grid the removal of anchor ``(i, j)`` that
+    takes column ``i``'s edges through it away changes only the functions of row ``j``,
+    which lose knot ``S[i]``: the new space is the old one with row ``j``'s s-spline
+    restricted to the knots without ``S[i]``, so the removal is exact only when the 1D
+    knot-removal residue of row ``j``'s control points at ``i`` is zero (likewise the row's
+    edges and column ``i``'s residue at ``j``; a boundary removal takes the strip's two
+    anchors, one of whose residues must vanish; a whole line needs all its residues to
+    vanish). An anchor whose two residues both exceed ``_TENSOR_SCREEN`` of their points'
+    spread (10^4 times what the exactness rule accepts) is not removable exactly, so when
+    no flagged anchor is removable (:func:`_exact_phase` asks the removal itself about
+    each), exact simplification (either strategy) removes nothing: no single removal, no
+    line (its anchors' residues all vanish), and on a tensor grid no group (groups start
+    at T-junctions and partial lines). ``tests/test_coarsening.py`` checks this against
+    ``simplify``.
+    """
+    mesh = surface.tmesh
+    m, n = mesh.M, mesh.N
+    h, v = mesh.horizontal, mesh.vertical
+    if len(h) != n + 1 or len(v) != m + 1 or (h[:, 1] != 0).any() or (h[:, 2] != m).any() \
+            or (v[:, 1] != 0).any() or (v[:, 2] != n).any():
+        return None
+    ns, nt = m - 3, n - 3
+    hom = surface.homogeneous_control_points.reshape(ns, nt, -1)
+    out = np.zeros((ns, nt), dtype=bool)
+    for axis, knots, count in ((0, mesh.s_knots, m), (1, mesh.t_knots, n)):
+        kf = np.array([float(k) for k in knots])
+        net = hom if axis == 0 else hom.transpose(1, 0, 2)
+        flag = out if axis == 0 else out.T
+        for i in range(4, count - 3):
+            lam = _knot_removal_functional(kf, i)
+            pts = net[i - 4:i + 1]  # anchors i-2..i+2 of this direction, every other line
+            w = pts[..., -1]
+            x = pts[..., :-1] / w[..., None]
+            c = x.mean(axis=0)
+            g = w[..., None] * (x - c)
+            centred = np.einsum("k,kjd->jd", lam, g)
+            weight = np.einsum("k,kj->j", lam, w)
+            spread = np.sqrt((g * g).sum(axis=2)).max(axis=0)
+            res = 1e3 * np.einsum("k,kjd->jd", np.abs(lam), w[..., None] * np.spacing(np.abs(x)))
+            small = np.all(np.abs(centred) <= _TENSOR_SCREEN * spread[:, None] + res, axis=1) \
+                & (np.abs(weight) <= _TENSOR_SCREEN * np.einsum("k,kj->j", np.abs(lam), w))
+            flag[i - 2] |= small
+    return out
+
+
+def _exact_phase(surface: TSpline, strategy: str, progress, keep_as: bool) -> Simplification:
+    """Exact simplification, or its proven shortcut on a tensor grid where
+    :func:`tensor_removal_candidates` flags no anchor (nothing is exactly removable)."""
+    from .removal import is_removable
+    t0 = time.perf_counter()
+    mask = tensor_removal_candidates(surface)
+    if mask is not None:
+        mesh = surface.tmesh
+        flagged = [(int(i) + 2, int(j) + 2) for i, j in np.argwhere(mask)]
+        flagged = [r for r in flagged if not _is_corner(mesh, r)]
+        # the flagged ones are decided by the removal itself (a handful on smooth data)
+        if not any(is_removable(surface, r) for r in flagged):
+            rounds = (Round("exact: tensor screen", int(mask.size) + len(flagged), 0, 0,
+                            time.perf_counter() - t0),)
+            return Simplification(surface, (), (), rounds, 0.0, 0.0, strategy, "exact")
+    return simplify(surface, strategy=strategy, progress=progress,
+                    keep_analysis_suitable=keep_as)
+
+
 def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
                      keep_as: bool = False) -> Simplification:
     """``simplify(surface, tol=tol)`` for ``tol > 0`` (docs/simplification.md, "With a
     tolerance").
 
-    1. Exact simplification, so that nothing exact mode removes is kept.
+    1. Exact simplification, so that nothing exact mode removes is kept; on a tensor
+       grid whose screen (:func:`tensor_removal_candidates`) shows nothing exactly
+       removable, skipped (proven: see there).
     2. Polynomial input: the top-down fit (:func:`tsplines.fit`) of the exact result, in
-       the exact result's index space, within what is left of ``tol``; taken only when it
-       has fewer points and none of the anchors that exact mode removed comes back
-       (always so when the exact result is a tensor grid: every mesh in its index space
-       is a sub-mesh, whose vertices are vertices of the grid).
-    3. Otherwise (rational input, or the fit does not help): the removal worklist from
-       the exact result with the budget left (per-removal bounds).
-    4. ``deviation_bound`` is the guaranteed deviation of the result from the input
-       (:func:`tsplines.deviation_bound`), not a sum of per-step bounds; ``<= tol``.
+       the exact result's index space, within what is left of ``tol``; it counts only
+       when none of the anchors that exact mode removed comes back (always so when the
+       exact result is a tensor grid: every mesh in its index space is a sub-mesh, whose
+       vertices are vertices of the grid).
+    3. Polynomial input: bottom-up coarsening (:func:`tsplines.coarsening.coarsen`:
+       priority-queue removal with local re-fitting) from the fit's result and, up to
+       :data:`SHARE_MAX` points, from a fit to :data:`FIT_SHARE` of the tolerance left
+       (both ``"fit+coarsen"``), and, up to :data:`COARSEN_MAX` points, from the exact
+       result (``"coarsen"``); it only takes edges away.
+    4. Rational input, nothing better found, or at most :data:`REMOVAL_MAX` points: the
+       removal worklist from the exact result with the budget left (per-removal bounds).
+    5. The fewest points win. ``deviation_bound`` is the guaranteed deviation of the
+       result from the input (:func:`tsplines.deviation_bound`, or the exact result's
+       bound plus the path's own when smaller), not a sum of per-step bounds; ``<= tol``.
 
     The result's ``removed`` and ``added`` are the exact run's, followed by what the
     approximate path took away from the exact result and added to it (as anchors of the
@@ -514,12 +643,12 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
     from .fitting import fit
     from .testing import max_deviation
 
-    exact = simplify(surface, strategy=strategy, progress=progress,
-                     keep_analysis_suitable=keep_as)
+    exact = _exact_phase(surface, strategy, progress, keep_as)
     best, best_path = exact.surface, "exact"
-    best_bound = deviation_bound(surface, exact.surface).bound
+    best_bound = exact_bound = deviation_bound(surface, exact.surface).bound
     extra: tuple = ()
-    if best_bound < tol and np.abs(exact.surface.weights - 1).max() <= 1e-12:
+    polynomial = bool(np.abs(exact.surface.weights - 1).max() <= 1e-12)
+    if best_bound < tol and polynomial:
         def report(r):
             if progress is not None:
                 progress(Progress(f"fit {r.round}", r.round, len(surface) - r.control_points,
@@ -536,16 +665,58 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
                     (not keep_as or f.surface.tmesh.is_analysis_suitable()):
                 best, best_path, best_bound = f.surface, "fit", bound
                 extra = (len(f.rounds), time.perf_counter() - t1)
-    if best_path == "exact" and best_bound < tol:
+    if exact_bound < tol and polynomial:
+        # bottom-up: priority-queue removal with local re-fitting (tsplines.coarsening),
+        # from the fit's result (it drops what the fit's bisection and closure put in
+        # needlessly) and, on small surfaces, from the exact result; it only takes edges
+        # away, so nothing exact mode removed comes back
+        from .coarsening import coarsen
+
+        def report_c(r):
+            if progress is not None:
+                progress(Progress("coarsen", r.evaluations, len(surface) - r.control_points,
+                                  0, r.control_points))
+        fit_tol = tol - exact_bound
+        lost = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
+        starts = []  # (path, start surface, its size, the figures of what made it)
+        if best_path == "fit" and f.bound < (1 - _POST_SLACK) * fit_tol:
+            starts.append(("fit+coarsen", f.full_surface, len(f.surface), extra))
+        if len(exact.surface) <= SHARE_MAX:
+            # the fit to a share of the tolerance leaves the pass room to work in
+            t1 = time.perf_counter()
+            try:
+                f2 = fit(exact.surface, tol=FIT_SHARE * fit_tol, progress=report, measure=False)
+            except FitError:
+                f2 = None
+            if f2 is not None and not lost & {a.knots for a in f2.surface.anchors}:
+                starts.append(("fit+coarsen", f2.full_surface, len(f2.surface),
+                               (len(f2.rounds), time.perf_counter() - t1)))
+        if len(exact.surface) <= COARSEN_MAX:
+            starts.append(("coarsen", None, len(exact.surface), (0, 0.0)))
+        for name, start, size, before in starts:
+            t1 = time.perf_counter()
+            try:
+                c = coarsen(exact.surface, fit_tol, start=start, progress=report_c,
+                            max_evaluations=_POST_EVALUATIONS * size)
+            except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
+                continue
+            if len(c.surface) < len(best):
+                bound = min(exact_bound + c.bound, deviation_bound(surface, c.surface).bound)
+                if bound <= tol and (not keep_as or c.surface.tmesh.is_analysis_suitable()):
+                    best, best_path, best_bound = c.surface, name, bound
+                    extra = (c.evaluations + before[0], time.perf_counter() - t1 + before[1])
+    if exact_bound < tol and (best_path == "exact" or len(exact.surface) <= REMOVAL_MAX):
+        # the removal worklist with per-removal budgets (rational surfaces; on small ones
+        # it can still beat the other paths)
         t1 = time.perf_counter()
-        state = _State(exact.surface, tol - best_bound, progress, keep_as)
+        state = _State(exact.surface, tol - exact_bound, progress, keep_as)
         state._round = "removal"
         state.worklist()
         final = state.surface
         final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
                                  final.weights)
         if len(final) < len(best):
-            bound = min(best_bound + state.bound, deviation_bound(surface, final).bound)
+            bound = min(exact_bound + state.bound, deviation_bound(surface, final).bound)
             if bound <= tol:
                 best, best_path, best_bound = final, "removal", bound
                 extra = (state._checked, time.perf_counter() - t1)
