@@ -40,15 +40,14 @@ import numpy as np
 from .errors import FitError
 from .extraction import build_extraction, extraction_pairs
 from .surface import TSpline
-from .tmesh import DOWN, LEFT, RIGHT, UP, TMesh
+from .tmesh import TMesh
 from .validation import check_tolerance
+from .validity import is_vertex, point_defect
 from .workspace import Workspace
 
 _EPS = np.finfo(float).eps
 _LAWSON = 4  # reweighted solves per local fit
 _PRIORITY = ("cost", "per_point")
-_POPCOUNT = tuple(k.bit_count() for k in range(16))
-_L_CORNERS = (LEFT | DOWN, LEFT | UP, RIGHT | DOWN, RIGHT | UP)  # as in TMesh.validate
 
 
 class CoarsenStep(NamedTuple):
@@ -118,7 +117,7 @@ class _State:
         self.err = np.linalg.norm(self.target - self.cur, axis=2).max(axis=1)
         self.scale = float(np.abs(self.target).max(initial=0.0))
         self.mesh = start.tmesh
-        self.points = {tuple(a): p for a, p in zip(start.tmesh.anchors.tolist(),
+        self.points = {tuple(a): p for a, p in zip(start.tmesh.anchor_indices.tolist(),
                                                    start.control_points - self.offset)}
 
     def _coefficients(self, surface: TSpline, name: str) -> np.ndarray:
@@ -172,7 +171,8 @@ class _State:
 
     def surface(self) -> TSpline:
         mesh = self.mesh
-        cp = np.array([self.points[a] for a in map(tuple, mesh.anchors.tolist())]) + self.offset
+        keys = map(tuple, mesh.anchor_indices.tolist())
+        cp = np.array([self.points[a] for a in keys]) + self.offset
         return TSpline(mesh, cp)
 
 
@@ -269,18 +269,9 @@ def _local_fit(state: _State, old, new, fit_keys, iterations: int):
 
 
 def _flags_ok(ws: Workspace, pts, m: int, n: int) -> bool:
-    corners = {(0, 0), (m, 0), (0, n), (m, n)}
-    for p in pts:
-        f = ws.flags(*p)
-        pc = _POPCOUNT[f]
-        if pc == 1 or (f in _L_CORNERS and p not in corners):
-            return False
-        if pc == 3:
-            missing = 15 & ~f
-            if (missing, p[0]) in ((LEFT, 3), (RIGHT, m - 3), (RIGHT, 2), (LEFT, m - 2)) or \
-                    (missing, p[1]) in ((DOWN, 3), (UP, n - 3), (UP, 2), (DOWN, n - 2)):
-                return False
-    return True
+    """No point of ``pts`` breaks a rule of :mod:`tsplines.validity` (dangling end,
+    L-shaped corner, T-junction into a boundary strip)."""
+    return all(point_defect(*p, ws.flags(*p), m, n) is None for p in pts)
 
 
 def _evaluate(state: _State, key, iterations: int) -> _Eval | None:
@@ -310,7 +301,7 @@ def _evaluate(state: _State, key, iterations: int) -> _Eval | None:
     if any(p[0] in (2, 3, m - 3, m - 2) and p[1] in (2, 3, n - 3, n - 2) for p in gone):
         return None  # corner anchors are fixed
     si, ti = mesh.anchor_knot_indices
-    anchors = mesh.anchors
+    anchors = mesh.anchor_indices
     old, new = {}, {}
     gone_set = set(gone)
     for k in mesh.anchors_overlapping(box).tolist():
@@ -360,10 +351,10 @@ def _candidates(mesh: TMesh, anchors) -> set:
             def on(x, line=line, axis=axis):
                 return ws.flags(line, x) if axis == 0 else ws.flags(x, line)
             lo = pos - 1
-            while lo > 0 and not _is_vertex_flags(on(lo)):
+            while lo > 0 and not is_vertex(on(lo)):
                 lo -= 1
             hi = pos + 1
-            while hi < last and not _is_vertex_flags(on(hi)):
+            while hi < last and not is_vertex(on(hi)):
                 hi += 1
             variants = {(lo, hi), (0 if lo <= 3 else lo, last if hi >= last - 3 else hi)}
             for a, b in variants:
@@ -374,10 +365,6 @@ def _candidates(mesh: TMesh, anchors) -> set:
             if a == 0 and b == last and 4 <= line <= top - 4:
                 out.add((axis, line, 0, last))
     return out
-
-
-def _is_vertex_flags(f: int) -> bool:
-    return bool(_POPCOUNT[f] >= 3 or f in _L_CORNERS)
 
 
 def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
@@ -439,7 +426,7 @@ def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
                 queued.add(key)
                 heapq.heappush(heap, (rank(ev), counter, stamp, key))
 
-    push(_candidates(state.mesh, map(tuple, state.mesh.anchors.tolist())))
+    push(_candidates(state.mesh, map(tuple, state.mesh.anchor_indices.tolist())))
     steps = 0
     while heap and (max_evaluations is None or evaluations < max_evaluations):
         _, _, at, key = heapq.heappop(heap)
@@ -464,7 +451,7 @@ def coarsen(reference: TSpline, tol: float, *, start: TSpline | None = None,
         if progress is not None:
             progress(CoarsenStep(steps, len(state.points), ev.cost, evaluations))
         near = state.mesh.anchors_overlapping(ev.box)
-        fresh = _candidates_near(state.mesh, map(tuple, state.mesh.anchors[near].tolist()),
+        fresh = _candidates_near(state.mesh, map(tuple, state.mesh.anchor_indices[near].tolist()),
                                  ev.box)
         push(fresh)
     full = state.surface()
@@ -508,9 +495,9 @@ def refit_box(state: _State, box, iterations: int = _LAWSON) -> bool:
     if not len(idx):
         return False
     si, ti = mesh.anchor_knot_indices
-    anchors = mesh.anchors
-    funcs = {(int(anchors[k, 0]), int(anchors[k, 1])): (tuple(si[k].tolist()), tuple(ti[k].tolist()))
-             for k in idx.tolist()}
+    anchors = mesh.anchor_indices
+    funcs = {(int(anchors[k, 0]), int(anchors[k, 1])):
+             (tuple(si[k].tolist()), tuple(ti[k].tolist())) for k in idx.tolist()}
     fitted = _local_fit(state, funcs, funcs, set(funcs), iterations)
     if fitted is None:  # pragma: no cover (the same functions: the sum is unchanged)
         return False
