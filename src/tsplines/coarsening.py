@@ -1,6 +1,5 @@
 """Bottom-up coarsening within a tolerance: priority-queue removal with local re-fitting
-(issue 12; ``docs/theory.md``, section "Fitting"; docs/simplification.md, "With a
-tolerance").
+(``docs/theory.md``, section 13.7; docs/simplification.md, "With a tolerance").
 
 :func:`coarsen` removes control points from a polynomial T-spline while the guaranteed
 deviation from a polynomial reference (on the same global knot vectors) stays within

@@ -558,8 +558,8 @@ def tensor_removal_candidates(surface: TSpline) -> np.ndarray | None:
     no flagged anchor is removable (:func:`_exact_phase` asks the removal itself about
     each), exact simplification (either strategy) removes nothing: no single removal, no
     line (its anchors' residues all vanish), and on a tensor grid no group (groups start
-    at T-junctions and partial lines). ``tests/test_coarsening.py`` checks this against
-    ``simplify``.
+    at T-junctions and partial lines; ``docs/theory.md`` section 13.6).
+    ``tests/test_coarsening.py`` checks this against ``simplify``.
     """
     mesh = surface.tmesh
     m, n = mesh.M, mesh.N
