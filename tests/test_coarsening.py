@@ -17,7 +17,7 @@ import tsplines
 from tsplines import TSpline
 from tsplines.coarsening import coarsen, refit_region
 from tsplines.errors import FitError
-from tsplines.simplify import tensor_removal_candidates
+from tsplines.simplification import tensor_removal_candidates
 from tsplines.testing import max_deviation, random_bspline
 
 
