@@ -22,7 +22,7 @@ the columns ``4 * cell + p`` of ``C`` viewed as a ``(4 n_cells, 4 dim)`` array. 
 compiled CSR-times-dense loop then reads each parameter's 16 coefficient rows straight
 from the (cache-resident) cell table, without materialising a gathered copy; the outer
 sum over ``q`` is a small ``einsum``. Cells are located with a uniform bucket table per
-direction (:class:`_Axis`), which returns exactly what a binary search would.
+direction (:class:`CellAxis`), which returns exactly what a binary search would.
 :meth:`CellExtraction.blending` (behind ``TSpline.basis_matrix``) uses the same sparse
 products on the separable per-cell blocks of :attr:`CellExtraction.cell_blocks`.
 """
@@ -73,7 +73,7 @@ def bernstein(x: np.ndarray, *, derivative: bool = False):
     return b, d
 
 
-class _Axis:
+class CellAxis:
     """Cell location along one direction: ``find(s)`` is the index ``a`` of the cell
     ``[values[a], values[a+1])`` holding ``s`` (the last cell is closed; parameters
     outside are clamped to the first or last cell), the same as
@@ -153,8 +153,8 @@ class CellExtraction:
         return len(self.u) - 1, len(self.v) - 1
 
     @cached_property
-    def _axes(self) -> tuple[_Axis, _Axis]:
-        return _Axis(self.u), _Axis(self.v)
+    def _axes(self) -> tuple[CellAxis, CellAxis]:
+        return CellAxis(self.u), CellAxis(self.v)
 
     def locate(self, s: np.ndarray, t: np.ndarray):
         """Cell index, local coordinates and cell widths for parameters inside the domain."""
@@ -270,14 +270,30 @@ class CellExtraction:
         return cells, vals
 
 
-def _one_direction(values: np.ndarray, quint_idx: np.ndarray, knots_f: np.ndarray):
-    """1D extraction rows.
+def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(rows, axis=0, return_inverse=True)`` for an integer array (n, w), by a
+    lexicographic sort of the columns (numpy's row-wise unique sorts opaque byte strings,
+    about 30 times slower on 10^5 rows)."""
+    rows = np.asarray(rows)
+    if len(rows) == 0:
+        return rows.reshape(0, rows.shape[1]), np.zeros(0, dtype=np.intp)
+    order = np.lexsort(rows.T[::-1])
+    srt = rows[order]
+    new = np.ones(len(rows), dtype=bool)
+    new[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    inv = np.empty(len(rows), dtype=np.intp)
+    inv[order] = np.cumsum(new) - 1
+    return srt[new], inv
+
+
+def extraction_rows(values: np.ndarray, quint_idx: np.ndarray, knots_f: np.ndarray):
+    """1D extraction rows of anchors with index quintuples ``quint_idx`` (n, 5) on the
+    cells between the distinct knot values ``values``.
 
     Returns per anchor its cell count and the offset of its first row in ``cell`` and
     ``coef``; rows are computed once per distinct quintuple (shared between anchors).
     """
-    uniq, inv = np.unique(quint_idx, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
+    uniq, inv = unique_rows(quint_idx)
     kv = knots_f[uniq]  # (u, 5) float knot values
     first = np.searchsorted(values, kv[:, 0])
     last = np.searchsorted(values, kv[:, 4])
@@ -295,7 +311,11 @@ def _one_direction(values: np.ndarray, quint_idx: np.ndarray, knots_f: np.ndarra
     # the local coordinates the samples really have (xs - lo is exact for nearby values).
     tau = (xs - lo[:, None]) / width
     exact = (tau == _TAU[None, :]).all(axis=1)
-    coef = samples @ _BINV.T
+    # elementwise, not a matmul: a row's value must not depend on how many rows are
+    # computed together (blocks built on demand equal the whole-grid build bit for bit)
+    coef = samples[:, :1] * _BINV[:, 0]
+    for c in range(1, 4):
+        coef += samples[:, c:c + 1] * _BINV[:, c]
     if not exact.all():
         bad = ~exact
         coef[bad] = np.linalg.solve(bernstein(tau[bad]), samples[bad][:, :, None])[:, :, 0]
@@ -313,8 +333,8 @@ def extraction_pairs(u: np.ndarray, v: np.ndarray, s_f: np.ndarray, t_f: np.ndar
     Bernstein rows (k, 4) whose outer product is its block of the extraction;
     ``pairs[k]`` counts anchor ``k``'s cells.
     """
-    cs, off_s, cell_s, coef_s = _one_direction(u, si, s_f)
-    ct, off_t, cell_t, coef_t = _one_direction(v, ti, t_f)
+    cs, off_s, cell_s, coef_s = extraction_rows(u, si, s_f)
+    ct, off_t, cell_t, coef_t = extraction_rows(v, ti, t_f)
     pairs = cs * ct
     total = int(pairs.sum())
     r = np.arange(total) - np.repeat(np.cumsum(pairs) - pairs, pairs)

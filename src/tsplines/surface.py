@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import AnchorError, DomainError, GeometryError, KnotError, TMeshError
+from .cells import BlockCells
 from .extraction import CellExtraction, build_extraction
 from .knots import knot_vector_defects, to_knot, to_knot_vector
 from .rope import Rope
@@ -135,7 +136,8 @@ class TSpline:
 
     The object is immutable: arrays are copied and made read-only. Derive new surfaces
     with ``dataclasses.replace(surface, control_points=...)`` or the library functions.
-    Derived evaluation data (the Bézier extraction) is computed once on first use.
+    Derived evaluation data (per-block Bézier coefficients) is built as evaluation needs
+    it and cached within a fixed memory budget (:mod:`tsplines.cells`).
 
     Examples
     --------
@@ -346,6 +348,14 @@ class TSpline:
 
     # ------------------------------------------------------------------ evaluation
     @cached_property
+    def _cells(self) -> BlockCells:
+        """Evaluation data: per-block Bézier coefficients built as points need them
+        (:mod:`tsplines.cells`), without the whole-surface extraction matrix."""
+        si, ti = self.tmesh.anchor_knot_indices
+        return BlockCells(self.tmesh.s_knots, self.tmesh.t_knots, si, ti,
+                          self.homogeneous_control_points)
+
+    @cached_property
     def _extraction(self) -> CellExtraction:
         si, ti = self.tmesh.anchor_knot_indices
         return build_extraction(self.tmesh.s_knots, self.tmesh.t_knots, si, ti)
@@ -360,7 +370,7 @@ class TSpline:
         """A guaranteed lower bound of the denominator ``sum_k w_k B_k`` over the domain:
         its smallest Bernstein coefficient on the Bézier cells (convex hull property;
         docs/theory.md, "Deviation bounds")."""
-        return float((self._extraction.matrix @ self.homogeneous_control_points[:, -1]).min())
+        return self._cells.min_weight_coefficient()
 
     def _params(self, params) -> tuple[np.ndarray, tuple]:
         try:
@@ -392,8 +402,8 @@ class TSpline:
 
     def _homogeneous(self, p: np.ndarray, order: int) -> list[np.ndarray]:
         """Homogeneous value (and first partials if order 1) at params (n, 2)."""
-        # kernel and its layout: CellExtraction.contract (sparse u-contraction, einsum in v)
-        return self._extraction.contract(self._cell_bezier, p, order)
+        # kernel and its layout: BlockCells.contract (sparse u-contraction, einsum in v)
+        return self._cells.contract(p, order)
 
     def evaluate(self, params) -> np.ndarray:
         """Surface points at parameters ``params`` (shape (..., 2)); returns (..., dim).

@@ -126,7 +126,9 @@ def _units(segs: np.ndarray) -> np.ndarray:
     line = np.repeat(segs[:, 0], lengths)
     start = np.repeat(segs[:, 1], lengths)
     offs = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths)
-    keys = np.unique((line + _KEY) * (2 * _KEY) + (start + offs + _KEY))
+    # sort and drop repeats: np.unique (hash based in numpy 2.4) is ~50x slower here
+    keys = np.sort((line + _KEY) * (2 * _KEY) + (start + offs + _KEY))
+    keys = keys[np.r_[True, keys[1:] != keys[:-1]]]
     return np.stack([keys // (2 * _KEY) - _KEY, keys % (2 * _KEY) - _KEY], axis=1)
 
 

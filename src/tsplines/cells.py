@@ -1,0 +1,334 @@
+"""Lazy per-block Bézier coefficients: the evaluation path of a surface.
+
+The cells of the global knot grid (docs/theory.md section 8; layout as in
+:mod:`tsplines.extraction`) are grouped into square blocks of ``BLOCK x BLOCK`` cells.
+A block's homogeneous Bézier coefficients ``C[cell, p, 4 q + c]`` are built when a
+parameter first falls into it, from the anchors whose supports overlap the block, and
+kept while the cache holds fewer than ``budget`` bytes. So a fresh surface evaluates a
+few points after building a few blocks, and the memory of a set-up surface stays O(n)
+with a small constant (the coefficients of all cells, 16 (dim + 1) floats per cell, are
+never required to be resident at once).
+
+Values do not depend on the blocking: a block's coefficients are the rows of the
+whole-grid extraction for its cells (same 1D rows, the same anchors summed in the same
+increasing order), and evaluation reads the same 16 coefficients per parameter. So
+evaluating through blocks built on demand gives bit-identical results to a single block
+holding the whole grid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .extraction import CHUNK, CellAxis, bernstein, extraction_rows
+
+#: cells per block side (a block of a 3D surface: 32 x 32 cells x 64 floats = 512 KB)
+BLOCK = 32
+#: a block with fewer than 1 / FEW points per cell builds only the cells they need
+FEW = 8
+#: bytes of block coefficients a surface keeps between evaluations (64 MB)
+CACHE_BYTES = 1 << 26
+
+
+class BlockCells:
+    """Cell location and per-block coefficients of one surface (see the module docstring).
+
+    Parameters
+    ----------
+    s_knots, t_knots : sequences of exact knots (the T-mesh's ``S`` and ``T``)
+    si, ti : ndarray, shape (n, 5)
+        Index quintuples of the anchors (``TMesh.anchor_knot_indices``).
+    homogeneous : ndarray, shape (n, k)
+        Homogeneous control points (or any per-anchor values to combine).
+    block : int
+        Cells per block side.
+    budget : int
+        Bytes of coefficients kept between evaluations.
+    """
+
+    def __init__(self, s_knots, t_knots, si, ti, homogeneous, *, block: int = BLOCK,
+                 budget: int = CACHE_BYTES):
+        self.s_f = np.array([float(x) for x in s_knots])
+        self.t_f = np.array([float(x) for x in t_knots])
+        self.u = np.unique(self.s_f)  # small: one value per knot line
+        self.v = np.unique(self.t_f)
+        self.si, self.ti = si, ti
+        self.values = homogeneous
+        self.k = homogeneous.shape[1]
+        self.block = int(block)
+        self.budget = int(budget)
+        self.n_u, self.n_v = len(self.u) - 1, len(self.v) - 1
+        self.n_bu = -(-self.n_u // self.block)
+        self.n_bv = -(-self.n_v // self.block)
+        self.axes = (CellAxis(self.u), CellAxis(self.v))
+        self._cache: dict[int, np.ndarray] = {}
+        self._cached_bytes = 0
+        self._full: np.ndarray | None = None
+        self._members = None
+        self._rows_cache = None
+
+    @property
+    def n_blocks(self) -> int:
+        return self.n_bu * self.n_bv
+
+    @property
+    def table_bytes(self) -> int:
+        """Bytes of the coefficients of all cells."""
+        return self.n_u * self.n_v * 16 * self.k * 8
+
+    # ------------------------------------------------------------ blocks
+    def _rows(self):
+        """The 1D extraction rows of every anchor (:func:`extraction_rows`), per
+        direction: ``(count, offset, cell, coef)``; rows are shared between anchors with
+        equal quintuples, so a B-spline keeps about 4 rows per knot line."""
+        if self._rows_cache is None:
+            def small(x):
+                return x.astype(np.int32) if len(x) and x.max() < 2 ** 31 - 1 else x
+            rs = extraction_rows(self.u, self.si, self.s_f)
+            rt = extraction_rows(self.v, self.ti, self.t_f)
+            # coefficients stored transposed (4, rows): gathers then give contiguous rows
+            self._rows_cache = tuple((small(c), small(o), cell, np.ascontiguousarray(coef.T))
+                                     for c, o, cell, coef in (rs, rt))
+            # first cell of each support (0 when it has none)
+            self._first = tuple(small(np.where(c > 0, cell[np.minimum(o, len(cell) - 1)], 0))
+                                for c, o, cell, _ in self._rows_cache)
+        return self._rows_cache
+
+    def _block_members(self):
+        """CSR ``(ptr, anchors)``: per block, the anchors (increasing) whose support
+        overlaps it; built once, about 1.3 entries per anchor for blocks of 32 cells."""
+        if self._members is None:
+            bs = self.block
+            (cs, _, _, _), (ct, _, _, _) = self._rows()
+            r0, q0 = (x.astype(np.int64) for x in self._first)
+            live = (cs > 0) & (ct > 0)
+            a0, b0 = r0 // bs, q0 // bs
+            ns = np.where(live, (r0 + cs - 1) // bs + 1 - a0, 0)
+            nt = np.where(live, (q0 + ct - 1) // bs + 1 - b0, 0)
+            count = ns * nt
+            total = int(count.sum())
+            owner = np.repeat(np.arange(len(count)), count)
+            r = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+            ntr = nt[owner]
+            bid = (a0[owner] + r // ntr) * self.n_bv + (b0[owner] + r % ntr)
+            order = np.argsort(bid, kind="stable")  # anchors stay increasing per block
+            ptr = np.zeros(self.n_blocks + 1, dtype=np.int64)
+            np.cumsum(np.bincount(bid, minlength=self.n_blocks), out=ptr[1:])
+            self._members = (ptr, owner[order].astype(np.int32 if len(count) < 2 ** 31 - 1
+                                                      else np.int64))
+        return self._members
+
+    def _block_range(self, bid: int) -> tuple[int, int, int, int]:
+        bu, bv = divmod(bid, self.n_bv)
+        bs = self.block
+        return (bu * bs, min((bu + 1) * bs, self.n_u), bv * bs, min((bv + 1) * bs, self.n_v))
+
+    def build_block(self, bid: int) -> np.ndarray:
+        """Coefficients of block ``bid``, shape (cells, 4, 4 k), cells in (s, t)
+        lexicographic order inside the block."""
+        ptr, members = self._block_members()
+        K = members[ptr[bid]:ptr[bid + 1]].astype(np.int64)
+        a0, a1, b0, b1 = self._block_range(bid)
+        width = b1 - b0
+        n_cells = (a1 - a0) * width
+        k = self.k
+        if len(K) == 0:
+            return np.zeros((n_cells, 4, 4 * k))
+        (cs, os_, cell_s, coef_s), (ct, ot, cell_t, coef_t) = self._rows()
+        # each anchor's rows inside the block: its cells are consecutive from the first
+        rs0, rs1 = self._clip(cs[K], os_[K], cell_s, a0, a1)
+        rt0, rt1 = self._clip(ct[K], ot[K], cell_t, b0, b1)
+        ns, nt = rs1 - rs0, rt1 - rt0
+        pairs = ns * nt
+        total = int(pairs.sum())
+        r = np.arange(total) - np.repeat(np.cumsum(pairs) - pairs, pairs)
+        ntr = np.repeat(nt, pairs)
+        i_s = np.repeat(rs0, pairs) + r // ntr
+        i_t = np.repeat(rt0, pairs) + r % ntr
+        owner = np.repeat(np.arange(len(K)), pairs)
+        local = (cell_s[i_s] - a0) * width + (cell_t[i_t] - b0)
+        # the block's extraction as a CSC matrix, one column per anchor: the pairs come
+        # anchor by anchor with cells in lexicographic order, so the rows of a column
+        # increase (canonical, no sort). scipy's CSC product adds column after column,
+        # so every coefficient sums its anchors in increasing order, for every blocking:
+        # the same coefficients bit for bit
+        # (products laid out with the pairs innermost: numpy's loops are fast there)
+        outer = coef_s[:, i_s][:, None, :] * coef_t[:, i_t][None, :, :]  # (4, 4, pairs)
+        data = np.ascontiguousarray(outer.reshape(16, total).T).reshape(-1)
+        itype = np.int32 if 16 * max(n_cells, total) < 2 ** 31 - 1 else np.int64
+        rows = (16 * local.astype(itype)[:, None] + np.arange(16, dtype=itype)).reshape(-1)
+        indptr = np.zeros(len(K) + 1, dtype=itype)
+        np.cumsum(16 * pairs, out=indptr[1:])
+        mat = sp.csc_array((data, rows, indptr), shape=(16 * n_cells, len(K)))
+        mat.has_canonical_format = True
+        coef = mat @ self.values[K]
+        return np.ascontiguousarray(coef).reshape(n_cells, 4, 4 * k)
+
+    def build_cells(self, bid: int, cells: np.ndarray) -> np.ndarray:
+        """Coefficients of some cells of block ``bid`` (``cells``: increasing local
+        indices), shape (len(cells), 4, 4 k): the same values as those cells' rows of
+        :meth:`build_block` (the same products, summed in the same order), for a few
+        points without building the whole block."""
+        ptr, members = self._block_members()
+        K = members[ptr[bid]:ptr[bid + 1]].astype(np.int64)
+        a0, _, b0, b1 = self._block_range(bid)
+        m, k = len(cells), self.k
+        if len(K) == 0:
+            return np.zeros((m, 4, 4 * k))
+        (cs, os_, _, coef_s), (ct, ot, _, coef_t) = self._rows()
+        a = a0 + cells // (b1 - b0)
+        b = b0 + cells % (b1 - b0)
+        r0, q0 = self._first[0][K].astype(np.int64), self._first[1][K].astype(np.int64)
+        ds = a[None, :] - r0[:, None]  # (anchors, cells)
+        dt = b[None, :] - q0[:, None]
+        hit = (ds >= 0) & (ds < cs[K][:, None]) & (dt >= 0) & (dt < ct[K][:, None])
+        kk, jj = np.nonzero(hit)  # anchor by anchor, cells increasing: canonical CSC
+        i_s = os_[K][kk] + ds[kk, jj]
+        i_t = ot[K][kk] + dt[kk, jj]
+        outer = coef_s[:, i_s][:, None, :] * coef_t[:, i_t][None, :, :]
+        data = np.ascontiguousarray(outer.reshape(16, len(kk)).T).reshape(-1)
+        itype = np.int32 if 16 * max(m, len(kk)) < 2 ** 31 - 1 else np.int64
+        rows = (16 * jj.astype(itype)[:, None] + np.arange(16, dtype=itype)).reshape(-1)
+        indptr = np.zeros(len(K) + 1, dtype=itype)
+        np.cumsum(16 * np.bincount(kk, minlength=len(K)), out=indptr[1:])
+        mat = sp.csc_array((data, rows, indptr), shape=(16 * m, len(K)))
+        mat.has_canonical_format = True
+        return np.ascontiguousarray(mat @ self.values[K]).reshape(m, 4, 4 * k)
+
+    @staticmethod
+    def _clip(count, offset, cell, lo, hi):
+        """Row range ``[r0, r1)`` of each anchor's rows whose cells lie in ``[lo, hi)``."""
+        count = count.astype(np.int64)
+        offset = offset.astype(np.int64)
+        first = np.where(count > 0, cell[np.minimum(offset, len(cell) - 1)], lo)
+        start = np.clip(lo - first, 0, count)
+        stop = np.clip(hi - first, 0, count)
+        stop = np.maximum(stop, start)
+        return offset + start, offset + stop
+
+    def block_table(self, bid: int) -> np.ndarray:
+        """Coefficients of block ``bid``, from the cache or built (and cached while the
+        cache holds fewer than ``budget`` bytes)."""
+        hit = self._cache.get(bid)
+        if hit is not None:
+            return hit
+        table = self.build_block(bid)
+        if self._cached_bytes + table.nbytes <= self.budget:
+            table.flags.writeable = False
+            self._cache[bid] = table
+            self._cached_bytes += table.nbytes
+        return table
+
+    def full_table(self) -> np.ndarray:
+        """Coefficients of every cell, shape (n_cells, 4, 4 k), cell ``a * n_v + b``:
+        the blocks put side by side (bit-identical to them)."""
+        if self._full is not None:
+            return self._full
+        out = np.empty((self.n_u, self.n_v, 4, 4 * self.k))
+        for bid in range(self.n_blocks):
+            a0, a1, b0, b1 = self._block_range(bid)
+            out[a0:a1, b0:b1] = self.block_table(bid).reshape(a1 - a0, b1 - b0, 4, 4 * self.k)
+        out = out.reshape(-1, 4, 4 * self.k)
+        out.flags.writeable = False
+        if out.nbytes <= self.budget:
+            self._full = out
+            self._cache.clear()  # the full table holds them
+            self._cached_bytes = out.nbytes
+        return out
+
+    # ------------------------------------------------------------ evaluation
+    def contract(self, p: np.ndarray, order: int = 0) -> list[np.ndarray]:
+        """``sum_pq b_p(u) b_q(v) C[cell, p, q, :]`` at parameters ``p`` (n, 2) inside the
+        domain: ``[value]`` or, with ``order=1``, ``[value, d/ds, d/dt]``, each (n, k)."""
+        n = len(p)
+        outs = [np.empty((n, self.k)) for _ in range(1 + 2 * order)]
+        if n == 0:
+            return outs
+        fits = self.table_bytes <= self.budget
+        if self._full is not None or (fits and n >= self.n_u * self.n_v):
+            table = self.full_table()
+            au, av = self.axes
+            for start in range(0, n, CHUNK):
+                stop = min(start + CHUNK, n)
+                a, x, hu = au.local(p[start:stop, 0])
+                b, y, hv = av.local(p[start:stop, 1])
+                _kernel(table, a * self.n_v + b, x, y, hu, hv, order,
+                        [o[start:stop] for o in outs])
+            return outs
+        bs = self.block
+        au, av = self.axes
+        bid = np.empty(n, dtype=np.int64)
+        for start in range(0, n, CHUNK):
+            stop = min(start + CHUNK, n)
+            bid[start:stop] = ((au.find(p[start:stop, 0]) // bs) * self.n_bv
+                               + av.find(p[start:stop, 1]) // bs)
+        if self.n_blocks == 1:
+            groups = [(0, np.arange(n))]
+        else:
+            perm = np.argsort(bid, kind="stable")
+            cut = np.flatnonzero(np.diff(bid[perm])) + 1
+            starts = np.r_[0, cut]
+            groups = [(int(bid[perm[s0]]), perm[s0:s1])
+                      for s0, s1 in zip(starts, np.r_[cut, n])]
+        del bid
+        for block, idx in groups:
+            a0, a1, b0, b1 = self._block_range(block)
+            few = len(idx) * FEW < (a1 - a0) * (b1 - b0) and block not in self._cache
+            table = None if few else self.block_table(block)
+            for start in range(0, len(idx), CHUNK):
+                sel = idx[start:start + CHUNK]
+                q = p[sel]
+                a, x, hu = au.local(q[:, 0])
+                b, y, hv = av.local(q[:, 1])
+                cell = (a - a0) * (b1 - b0) + (b - b0)
+                if few:  # only the cells these points need (not cached)
+                    cells, cell = np.unique(cell, return_inverse=True)
+                    res = _kernel(self.build_cells(block, cells), cell.reshape(-1), x, y, hu,
+                                  hv, order)
+                else:
+                    res = _kernel(table, cell, x, y, hu, hv, order)
+                for o, r in zip(outs, res):
+                    o[sel] = r
+        return outs
+
+    def min_weight_coefficient(self) -> float:
+        """Smallest Bernstein coefficient of the last coordinate (the denominator) over
+        all cells, block by block."""
+        k = self.k
+        if self._full is not None:
+            return float(self._full.reshape(-1, 4, 4, k)[..., -1].min(initial=np.inf))
+        best = np.inf
+        for bid in range(self.n_blocks):
+            table = self.block_table(bid)
+            best = min(best, float(table.reshape(-1, 4, 4, k)[..., -1].min(initial=np.inf)))
+        return best
+
+
+def _kernel(table, cell, x, y, hu, hv, order, outs=None):
+    """The per-parameter contraction of :meth:`tsplines.extraction.CellExtraction.contract`
+    on a coefficient table (cells, 4, 4 k) at local cell indices ``cell``."""
+    n_cells = table.shape[0]
+    k = table.shape[2] // 4
+    flat = table.reshape(4 * n_cells, 4 * k)
+    m = len(cell)
+    if outs is None:
+        outs = [np.empty((m, k)) for _ in range(1 + 2 * order)]
+    itype = np.int32 if 4 * n_cells < 2 ** 31 - 1 else np.int64
+    cols = ((4 * cell).astype(itype)[:, None] + np.arange(4, dtype=itype)).reshape(-1)
+    ptr = np.arange(0, 4 * m + 1, 4, dtype=itype)
+    if order:
+        bu, dbu = bernstein(x, derivative=True)
+        bv, dbv = bernstein(y, derivative=True)
+    else:
+        bu, bv = bernstein(x), bernstein(y)
+    shape = (m, 4 * n_cells)
+    rows = (sp.csr_array((bu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
+    np.einsum("nq,nqc->nc", bv, rows, out=outs[0])
+    if order:
+        drows = (sp.csr_array((dbu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
+        np.einsum("nq,nqc->nc", bv, drows, out=outs[1])
+        outs[1] /= hu[:, None]
+        np.einsum("nq,nqc->nc", dbv, rows, out=outs[2])
+        outs[2] /= hv[:, None]
+    return outs
