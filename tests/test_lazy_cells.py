@@ -144,3 +144,27 @@ def test_a_fresh_surface_evaluates_few_points_without_building_every_block():
     assert cells._full is None and not cells._cache  # only single cells were built
     assert np.array_equal(surface.evaluate(p), whole(surface).contract(p)[0][:, :-1]
                           / whole(surface).contract(p)[0][:, -1:])
+
+
+# ---------------------------------------------------------------- element count (info)
+def test_element_count_equals_the_extraction_on_random_meshes():
+    from tsplines.bezier import bezier_extraction, element_count
+    from tsplines.testing import random_tmesh
+    seen_non_as = seen_as = 0
+    for seed in range(30):
+        mesh = random_tmesh(7, 7, seed=seed, removals=4 + seed % 12,
+                            multiplicities=((1,), (1, 2), (1, 2, 3))[seed % 3])
+        count = element_count(mesh)  # before the extraction is cached
+        assert count == len(bezier_extraction(mesh))
+        seen_as += mesh.is_analysis_suitable()
+        seen_non_as += not mesh.is_analysis_suitable()
+    assert seen_as and seen_non_as  # both branches were exercised
+
+
+@pytest.mark.parametrize("name", ["hand_mesh_stem", "hand_mesh_crossing", "hand_mesh_crossing_as",
+                                  "hand_mesh_strip"])
+def test_element_count_on_hand_meshes(name):
+    from tsplines.bezier import bezier_extraction, element_count
+    mesh = getattr(ref, name)()
+    mesh = getattr(mesh, "tmesh", mesh)
+    assert element_count(mesh) == len(bezier_extraction(mesh))

@@ -395,17 +395,41 @@ def bezier_extraction(obj) -> BezierExtraction:
     return out
 
 
-def _build(tmesh: TMesh) -> BezierExtraction:
-    S, T = tmesh.s_knots, tmesh.t_knots
-    rs, rt = _value_ranks(S), _value_ranks(T)
-    vs = sorted(set(S))
-    vt = sorted(set(T))
-    extended = extended_tmesh(tmesh)
+def _positive_faces(tmesh: TMesh, extended: TMesh, rs: np.ndarray, rt: np.ndarray):
+    """The faces of the extended T-mesh with positive area: index boxes and value-rank
+    boxes, each (n, 4)."""
     faces = _faces(extended)
-    # positive-area faces, in value ranks
     fr = np.stack([rs[faces[:, 0]], rs[faces[:, 1]], rt[faces[:, 2]], rt[faces[:, 3]]], axis=1)
     keep = (fr[:, 1] > fr[:, 0]) & (fr[:, 3] > fr[:, 2])
-    faces, fr = faces[keep], fr[keep]
+    return faces[keep], fr[keep]
+
+
+def element_count(obj) -> int:
+    """``len(bezier_extraction(obj))`` without the extraction: on an analysis-suitable
+    T-mesh no face is split (docs/theory.md section 8), so the elements are the faces of
+    positive area of the extended T-mesh; otherwise the faces are split as
+    :func:`bezier_extraction` does, without its exact rows.
+
+    Raises :class:`TMeshError` for an invalid T-mesh, like :func:`bezier_extraction`.
+    """
+    tmesh = obj if isinstance(obj, TMesh) else getattr(obj, "tmesh", None)
+    if not isinstance(tmesh, TMesh):
+        raise TMeshError(f"element_count needs a TSpline or a TMesh, not {type(obj).__name__}")
+    hit = _CACHE.get(tmesh)
+    if hit is not None:
+        return len(hit)
+    tmesh.check()
+    rs, rt = _value_ranks(tmesh.s_knots), _value_ranks(tmesh.t_knots)
+    faces, fr = _positive_faces(tmesh, extended_tmesh(tmesh), rs, rt)
+    if tmesh.is_analysis_suitable():
+        return len(fr)
+    return len(_element_boxes(tmesh, faces, fr, rs, rt)[0])
+
+
+def _element_boxes(tmesh: TMesh, faces, fr, rs, rt):
+    """Elements as value-rank boxes: the faces, split where a function overlapping a face
+    has a knot inside it. Returns ``(boxes, n_split)``, ``boxes`` a list of
+    ``(rank box, face, split)``."""
     si, ti = tmesh.knot_indices()
     ks, kt = rs[si], rt[ti]  # (n, 5) knot value ranks of every function
     boxes: list[tuple[tuple[int, int, int, int], tuple[int, int, int, int], bool]] = []
@@ -430,6 +454,20 @@ def _build(tmesh: TMesh) -> BezierExtraction:
             for x in range(len(gs) - 1):
                 for y in range(len(gt) - 1):
                     boxes.append(((gs[x], gs[x + 1], gt[y], gt[y + 1]), face, True))
+    return boxes, n_split
+
+
+def _build(tmesh: TMesh) -> BezierExtraction:
+    S, T = tmesh.s_knots, tmesh.t_knots
+    rs, rt = _value_ranks(S), _value_ranks(T)
+    vs = sorted(set(S))
+    vt = sorted(set(T))
+    extended = extended_tmesh(tmesh)
+    faces, fr = _positive_faces(tmesh, extended, rs, rt)
+    boxes, n_split = _element_boxes(tmesh, faces, fr, rs, rt)
+    si, ti = tmesh.knot_indices()
+    ks, kt = rs[si], rt[ti]
+    chunk = max(1, 4_000_000 // max(1, len(ks)))
     boxes.sort(key=lambda item: (item[0][2], item[0][0]))
     if boxes:
         B = np.array([b for b, _, _ in boxes])

@@ -27,8 +27,8 @@ from .extraction import CHUNK, CellAxis, bernstein, extraction_rows
 BLOCK = 32
 #: a block with fewer than 1 / FEW points per cell builds only the cells they need
 FEW = 8
-#: bytes of block coefficients a surface keeps between evaluations (64 MB)
-CACHE_BYTES = 1 << 26
+#: bytes of block coefficients a surface keeps between evaluations (32 MB)
+CACHE_BYTES = 1 << 25
 
 
 class BlockCells:
@@ -53,7 +53,7 @@ class BlockCells:
         self.t_f = np.array([float(x) for x in t_knots])
         self.u = np.unique(self.s_f)  # small: one value per knot line
         self.v = np.unique(self.t_f)
-        self.si, self.ti = si, ti
+        self.si, self.ti = si, ti  # dropped once the rows are built
         self.values = homogeneous
         self.k = homogeneous.shape[1]
         self.block = int(block)
@@ -85,8 +85,12 @@ class BlockCells:
         if self._rows_cache is None:
             def small(x):
                 return x.astype(np.int32) if len(x) and x.max() < 2 ** 31 - 1 else x
+            # one direction at a time, each quintuple array dropped once used: the (n, 5)
+            # arrays (80 bytes per anchor) need not stay in memory
             rs = extraction_rows(self.u, self.si, self.s_f)
+            self.si = None
             rt = extraction_rows(self.v, self.ti, self.t_f)
+            self.ti = None
             # coefficients stored transposed (4, rows): gathers then give contiguous rows
             self._rows_cache = tuple((small(c), small(o), cell, np.ascontiguousarray(coef.T))
                                      for c, o, cell, coef in (rs, rt))
@@ -238,11 +242,22 @@ class BlockCells:
         return out
 
     # ------------------------------------------------------------ evaluation
-    def contract(self, p: np.ndarray, order: int = 0) -> list[np.ndarray]:
+    def contract(self, p: np.ndarray, order: int = 0, finish=None):
         """``sum_pq b_p(u) b_q(v) C[cell, p, q, :]`` at parameters ``p`` (n, 2) inside the
-        domain: ``[value]`` or, with ``order=1``, ``[value, d/ds, d/dt]``, each (n, k)."""
+        domain: ``[value]`` or, with ``order=1``, ``[value, d/ds, d/dt]``, each (n, k).
+
+        With ``finish``, nothing is returned: ``finish(rows, results)`` is called for
+        parts of the parameters (``rows`` a slice or index array), so a caller that
+        turns them into points needs no (n, k) arrays of homogeneous values.
+        """
         n = len(p)
-        outs = [np.empty((n, self.k)) for _ in range(1 + 2 * order)]
+        outs = None
+        if finish is None:
+            outs = [np.empty((n, self.k)) for _ in range(1 + 2 * order)]
+
+            def finish(rows, res):
+                for o, r in zip(outs, res):
+                    o[rows] = r
         if n == 0:
             return outs
         fits = self.table_bytes <= self.budget
@@ -253,8 +268,7 @@ class BlockCells:
                 stop = min(start + CHUNK, n)
                 a, x, hu = au.local(p[start:stop, 0])
                 b, y, hv = av.local(p[start:stop, 1])
-                _kernel(table, a * self.n_v + b, x, y, hu, hv, order,
-                        [o[start:stop] for o in outs])
+                finish(slice(start, stop), _kernel(table, a * self.n_v + b, x, y, hu, hv, order))
             return outs
         bs = self.block
         au, av = self.axes
@@ -288,8 +302,7 @@ class BlockCells:
                                   hv, order)
                 else:
                     res = _kernel(table, cell, x, y, hu, hv, order)
-                for o, r in zip(outs, res):
-                    o[sel] = r
+                finish(sel, res)
         return outs
 
     def min_weight_coefficient(self) -> float:

@@ -278,12 +278,15 @@ def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(rows) == 0:
         return rows.reshape(0, rows.shape[1]), np.zeros(0, dtype=np.intp)
     order = np.lexsort(rows.T[::-1])
-    srt = rows[order]
-    new = np.ones(len(rows), dtype=bool)
-    new[1:] = (srt[1:] != srt[:-1]).any(axis=1)
+    new = np.zeros(len(rows), dtype=bool)
+    new[0] = True
+    for c in range(rows.shape[1]):  # column by column: no sorted copy of all rows
+        col = rows[:, c][order]
+        new[1:] |= col[1:] != col[:-1]
+    del col
     inv = np.empty(len(rows), dtype=np.intp)
     inv[order] = np.cumsum(new) - 1
-    return srt[new], inv
+    return rows[order[new]], inv
 
 
 def extraction_rows(values: np.ndarray, quint_idx: np.ndarray, knots_f: np.ndarray):

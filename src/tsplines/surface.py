@@ -351,7 +351,9 @@ class TSpline:
     def _cells(self) -> BlockCells:
         """Evaluation data: per-block Bézier coefficients built as points need them
         (:mod:`tsplines.cells`), without the whole-surface extraction matrix."""
-        si, ti = self.tmesh.anchor_knot_indices
+        # knot_indices(), not the mesh's cached anchor_knot_indices: the cells keep
+        # only their 1D rows, so the (n, 5) quintuples need not stay in memory
+        si, ti = self.tmesh.knot_indices()
         return BlockCells(self.tmesh.s_knots, self.tmesh.t_knots, si, ti,
                           self.homogeneous_control_points)
 
@@ -412,8 +414,13 @@ class TSpline:
         finite. On an interior knot line the cell to the right (above) is used.
         """
         p, lead = self._params(params)
-        (h,) = self._homogeneous(p, 0)
-        return (h[:, :-1] / h[:, -1:]).reshape(lead + (self.dim,))
+        out = np.empty((len(p), self.dim))
+
+        def finish(rows, res):  # points part by part: no (n, dim + 1) homogeneous array
+            h = res[0]
+            out[rows] = h[:, :-1] / h[:, -1:]
+        self._cells.contract(p, 0, finish)
+        return out.reshape(lead + (self.dim,))
 
     def derivatives(self, params) -> tuple[np.ndarray, np.ndarray]:
         """First partial derivatives ``(dP/ds, dP/dt)``, each of shape (..., dim).
@@ -422,11 +429,16 @@ class TSpline:
         the one-sided derivative from the right (above) is returned.
         """
         p, lead = self._params(params)
-        h, hs, ht = self._homogeneous(p, 1)
-        w = h[:, -1:]
-        x = h[:, :-1] / w
-        ds = (hs[:, :-1] - x * hs[:, -1:]) / w
-        dt = (ht[:, :-1] - x * ht[:, -1:]) / w
+        ds = np.empty((len(p), self.dim))
+        dt = np.empty((len(p), self.dim))
+
+        def finish(rows, res):
+            h, hs, ht = res
+            w = h[:, -1:]
+            x = h[:, :-1] / w
+            ds[rows] = (hs[:, :-1] - x * hs[:, -1:]) / w
+            dt[rows] = (ht[:, :-1] - x * ht[:, -1:]) / w
+        self._cells.contract(p, 1, finish)
         shape = lead + (self.dim,)
         return ds.reshape(shape), dt.reshape(shape)
 

@@ -13,7 +13,7 @@ _MISSING = {RIGHT: "+s", LEFT: "-s", UP: "+t", DOWN: "-t"}
 
 
 def _report(doc) -> dict:
-    from ..bezier import bezier_extraction
+    from ..bezier import element_count
     surface = doc.surface
     mesh = surface.tmesh
     (s0, s1), (t0, t1) = surface.domain
@@ -21,7 +21,7 @@ def _report(doc) -> dict:
     ext = mesh.extensions()
     crossings = mesh.crossing_extensions()
     defects = mesh.validate()
-    elements = bezier_extraction(surface)
+    elements = element_count(surface)  # counted, not extracted
     by_dir = {name: sum(1 for _, bit in tj if bit == b) for b, name in _MISSING.items()}
     return {
         "file": doc.path,
@@ -35,7 +35,7 @@ def _report(doc) -> dict:
         "knots": {"s": list(mesh.s_knots), "t": list(mesh.t_knots)},
         "segments": {"horizontal": len(mesh.horizontal), "vertical": len(mesh.vertical)},
         "vertices": len(mesh.vertices),
-        "bezier_elements": len(elements),
+        "bezier_elements": elements,
         "t_junctions": {
             "count": len(tj),
             "by_missing_edge": by_dir,

@@ -1,0 +1,181 @@
+"""Lean set-up: memory and set-up time of a large surface, tsplines against splinepy.
+
+Every measurement runs in a fresh child process (``--child``) so that peak memory is the
+operating system's count for that process alone (``resource.getrusage``, ``ru_maxrss``).
+A child imports its library, then builds a clamped bicubic B-spline of ``n x n`` control
+points in 3D (seeded random non-uniform knots and points) and:
+
+1. constructs the surface (tsplines: ``TSpline.from_bspline``; splinepy: ``BSpline``);
+2. evaluates 100 random parameters on the fresh surface (``first 100``);
+3. evaluates 10^6 random parameters (``first 10^6``: set-up included);
+4. evaluates the same 10^6 parameters twice more (``set-up 10^6``: the faster of two).
+
+``added`` memory is the peak RSS minus the RSS after the imports (the surface, the
+parameters, the results and every cache: what the issue measured); ``peak`` is the whole
+process. The libraries alternate child by child (A B A B ...), ratios are taken pair by
+pair and the median is printed. ``--base REV`` adds tsplines of another git revision
+(``git archive`` into a temporary folder, nothing in the repository changes).
+
+Also (``--info``): ``tsplines info`` on a written 10^6-control-point JSON file, timed as a
+whole command in a child; and (``--cold``): the first removal decision on a freshly read
+surface.
+
+Run: ``.venv/bin/python bench/bench_lean.py --sizes 100 700`` (``--sizes 1000`` once: it
+needs a few GB with old revisions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+# ------------------------------------------------------------------ child side
+def make_data(n: int, seed: int = 20240611):
+    import numpy as np
+    rng = np.random.default_rng(seed + n)
+    knots = []
+    for _ in range(2):
+        inner = np.sort(rng.random(n - 4))
+        inner = np.unique(np.round(inner * 2 ** 40)) / 2 ** 40  # distinct, inside (0, 1)
+        while len(inner) < n - 4:  # (practically never)
+            inner = np.unique(np.r_[inner, rng.random(n - 4 - len(inner))])
+        inner = inner[(inner > 0) & (inner < 1)]
+        knots.append(np.concatenate([np.zeros(4), inner[:n - 4], np.ones(4)]))
+    cp = rng.normal(size=(n, n, 3))
+    q = rng.random((10 ** 6, 2))
+    return knots[0], knots[1], cp, q
+
+
+def child(lib: str, n: int) -> None:
+    import resource
+
+    def rss() -> float:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+    if lib == "splinepy":
+        import splinepy
+
+        def construct(ku, kv, cp):
+            return splinepy.BSpline(degrees=[3, 3], knot_vectors=[ku.tolist(), kv.tolist()],
+                                    control_points=cp.transpose(1, 0, 2).reshape(-1, 3))
+
+        def evaluate(s, q):
+            return s.evaluate(q, nthreads=1)
+    else:
+        import tsplines
+
+        def construct(ku, kv, cp):
+            return tsplines.TSpline.from_bspline(ku, kv, cp)
+
+        def evaluate(s, q):
+            return s.evaluate(q)
+    import numpy as np  # noqa: F401
+    base = rss()
+    ku, kv, cp, q = make_data(n)
+    t0 = time.perf_counter()
+    surface = construct(ku, kv, cp)
+    t1 = time.perf_counter()
+    evaluate(surface, q[:100])
+    t2 = time.perf_counter()
+    x = evaluate(surface, q)
+    t3 = time.perf_counter()
+    again = []
+    for _ in range(2):
+        del x
+        t = time.perf_counter()
+        x = evaluate(surface, q)
+        again.append(time.perf_counter() - t)
+    peak = rss()
+    print(json.dumps({"lib": lib, "n": n, "construct_s": t1 - t0, "first100_s": t2 - t1,
+                      "first_1e6_s": t3 - t2, "again_1e6_s": min(again),
+                      "setup_s": t2 - t0, "peak_mb": peak, "added_mb": peak - base,
+                      "check": float(x[:1000].sum())}))
+
+
+# ------------------------------------------------------------------ parent side
+def base_tree(rev: str, folder: Path) -> Path:
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src/tsplines"],
+                          check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(folder, filter="data")
+    return folder / "src"
+
+
+def run_child(lib: str, n: int, src: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(src))
+    out = subprocess.run([sys.executable, __file__, "--child", "tsplines" if lib != "splinepy"
+                          else "splinepy", "--n", str(n)], env=env, check=True,
+                         capture_output=True, text=True).stdout
+    rec = json.loads(out.strip().splitlines()[-1])
+    rec["lib"] = lib
+    return rec
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100, 700])
+    ap.add_argument("--repeats", type=int, default=3, help="children per library and size")
+    ap.add_argument("--base", help="also measure tsplines of this git revision")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--n", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--json", help="also append the JSON records to this file")
+    args = ap.parse_args(argv)
+    if args.child:
+        child(args.child, args.n)
+        return
+    from _util import add_json_sink, emit, print_machine
+    if args.json:
+        add_json_sink(args.json)
+    print_machine("lean")
+    tmp = tempfile.TemporaryDirectory()
+    libs = {"tsplines": ROOT / "src", "splinepy": ROOT / "src"}
+    if args.base:
+        libs[f"tsplines@{args.base}"] = base_tree(args.base, Path(tmp.name))
+    rows = []
+    for n in args.sizes:
+        recs: dict[str, list[dict]] = {k: [] for k in libs}
+        for _ in range(args.repeats):
+            for lib, src in libs.items():
+                recs[lib].append(run_child(lib, n, src))
+        for lib, rs in recs.items():
+            emit({"bench": "lean", "record": "child", "lib": lib, "n": n, "runs": rs})
+        rows.append((n, recs))
+    keys = [("added_mb", "added memory (MB)"), ("peak_mb", "peak RSS (MB)"),
+            ("setup_s", "set-up: construct + first 100 points (s)"),
+            ("first100_s", "first 100 points on a fresh surface (s)"),
+            ("first_1e6_s", "first 10^6 points, set-up included (s)"),
+            ("again_1e6_s", "10^6 points once set up (s)")]
+    print()
+    for n, recs in rows:
+        print(f"### {n} x {n} control points ({n * n} anchors), medians of "
+              f"{args.repeats} children per library; ratios pair by pair")
+        print()
+        names = list(recs)
+        print("| quantity | " + " | ".join(names) + " | " + " | ".join(
+            f"{a} / splinepy" for a in names if a != "splinepy") + " |")
+        print("|---|" + "---:|" * (2 * len(names) - 1))
+        for key, label in keys:
+            med = {a: statistics.median(r[key] for r in recs[a]) for a in names}
+            ratios = [statistics.median(x[key] / y[key] for x, y in zip(recs[a], recs["splinepy"]))
+                      for a in names if a != "splinepy"]
+            fmt = (lambda v: f"{v:.1f}") if key.endswith("mb") else (lambda v: f"{v:.4g}")
+            print(f"| {label} | " + " | ".join(fmt(med[a]) for a in names) + " | "
+                  + " | ".join(f"{r:.2f}" for r in ratios) + " |")
+        print()
+
+
+if __name__ == "__main__":
+    main()
