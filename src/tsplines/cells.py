@@ -116,7 +116,7 @@ class BlockCells:
             r = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
             ntr = nt[owner]
             bid = (a0[owner] + r // ntr) * self.n_bv + (b0[owner] + r % ntr)
-            order = np.argsort(bid, kind="stable")  # anchors stay increasing per block
+            order = _stable_order(bid, self.n_blocks)  # anchors stay increasing per block
             ptr = np.zeros(self.n_blocks + 1, dtype=np.int64)
             np.cumsum(np.bincount(bid, minlength=self.n_blocks), out=ptr[1:])
             self._members = (ptr, owner[order].astype(np.int32 if len(count) < 2 ** 31 - 1
@@ -280,7 +280,7 @@ class BlockCells:
         if self.n_blocks == 1:
             groups = [(0, np.arange(n))]
         else:
-            perm = np.argsort(bid, kind="stable")
+            perm = _stable_order(bid, self.n_blocks)
             cut = np.flatnonzero(np.diff(bid[perm])) + 1
             starts = np.r_[0, cut]
             groups = [(int(bid[perm[s0]]), perm[s0:s1])
@@ -316,6 +316,14 @@ class BlockCells:
             table = self.block_table(bid)
             best = min(best, float(table.reshape(-1, 4, 4, k)[..., -1].min(initial=np.inf)))
         return best
+
+
+def _stable_order(keys: np.ndarray, bound: int) -> np.ndarray:
+    """``np.argsort(keys, kind="stable")`` for keys in ``[0, bound)``: with 16-bit keys
+    numpy sorts by radix (several times faster than on int64)."""
+    if bound <= 1 << 16:
+        return np.argsort(keys.astype(np.uint16), kind="stable")
+    return np.argsort(keys, kind="stable")
 
 
 def _kernel(table, cell, x, y, hu, hv, order, outs=None):
