@@ -16,9 +16,8 @@ process. The libraries alternate child by child (A B A B ...), ratios are taken 
 pair and the median is printed. ``--base REV`` adds tsplines of another git revision
 (``git archive`` into a temporary folder, nothing in the repository changes).
 
-Also (``--info``): ``tsplines info`` on a written 10^6-control-point JSON file, timed as a
-whole command in a child; and (``--cold``): the first removal decision on a freshly read
-surface.
+Also (``--info N``): ``tsplines info`` on a written N x N JSON file, timed as a whole
+command in a child, next to a child that only reads the file.
 
 Run: ``.venv/bin/python bench/bench_lean.py --sizes 100 700`` (``--sizes 1000`` once: it
 needs a few GB with old revisions).
@@ -82,7 +81,6 @@ def child(lib: str, n: int) -> None:
 
         def evaluate(s, q):
             return s.evaluate(q)
-    import numpy as np  # noqa: F401
     base = rss()
     ku, kv, cp, q = make_data(n)
     t0 = time.perf_counter()
@@ -124,11 +122,38 @@ def run_child(lib: str, n: int, src: Path) -> dict:
     return rec
 
 
+def info_case(n: int, libs: dict, repeats: int) -> list[tuple]:
+    """``tsplines info FILE`` as a whole command (and reading FILE alone) on an n x n
+    B-spline written as JSON; each version in its own child, alternating."""
+    import tsplines
+    folder = tempfile.TemporaryDirectory()
+    path = Path(folder.name) / f"bspline_{n}.json"
+    ku, kv, cp, _ = make_data(n)
+    tsplines.write(tsplines.TSpline.from_bspline(ku, kv, cp), path)
+    read = ("from tsplines.cli._common import load; import sys; load(sys.argv[1])")
+    out = []
+    for lib, src in libs.items():
+        if lib == "splinepy":
+            continue
+        env = dict(os.environ, PYTHONPATH=str(src))
+        times = {"info": [], "read": []}
+        for _ in range(repeats):
+            for what, cmd in (("info", [sys.executable, "-m", "tsplines", "info", str(path)]),
+                              ("read", [sys.executable, "-c", read, str(path)])):
+                t = time.perf_counter()
+                subprocess.run(cmd, env=env, check=True, capture_output=True)
+                times[what].append(time.perf_counter() - t)
+        out.append((lib, statistics.median(times["info"]), statistics.median(times["read"])))
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 700])
     ap.add_argument("--repeats", type=int, default=3, help="children per library and size")
     ap.add_argument("--base", help="also measure tsplines of this git revision")
+    ap.add_argument("--info", type=int, nargs="*", default=[],
+                    help="also time `tsplines info` on an n x n JSON file, for these n")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--n", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--json", help="also append the JSON records to this file")
@@ -153,6 +178,10 @@ def main(argv=None) -> None:
         for lib, rs in recs.items():
             emit({"bench": "lean", "record": "child", "lib": lib, "n": n, "runs": rs})
         rows.append((n, recs))
+    infos = [(n, info_case(n, libs, args.repeats)) for n in args.info]
+    for n, res in infos:
+        emit({"bench": "lean", "record": "info", "n": n,
+              "results": [{"lib": a, "info_s": b, "read_s": c} for a, b, c in res]})
     keys = [("added_mb", "added memory (MB)"), ("peak_mb", "peak RSS (MB)"),
             ("setup_s", "set-up: construct + first 100 points (s)"),
             ("first100_s", "first 100 points on a fresh surface (s)"),
@@ -174,6 +203,15 @@ def main(argv=None) -> None:
             fmt = (lambda v: f"{v:.1f}") if key.endswith("mb") else (lambda v: f"{v:.4g}")
             print(f"| {label} | " + " | ".join(fmt(med[a]) for a in names) + " | "
                   + " | ".join(f"{r:.2f}" for r in ratios) + " |")
+        print()
+    for n, res in infos:
+        print(f"### `tsplines info` on a {n} x {n} B-spline JSON file ({n * n} control points), "
+              f"whole command, median of {args.repeats}")
+        print()
+        print("| version | info (s) | reading the file alone (s) | info minus reading (s) |")
+        print("|---|---:|---:|---:|")
+        for lib, t_info, t_read in res:
+            print(f"| {lib} | {t_info:.3g} | {t_read:.3g} | {t_info - t_read:.3g} |")
         print()
 
 

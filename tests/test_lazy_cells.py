@@ -29,8 +29,9 @@ def params_of(surface, n, seed):
     return sample_params(surface, n, seed=seed)
 
 
-CONFIGS = [dict(block=1, budget=0), dict(block=2, budget=1 << 40), dict(block=3, budget=4096),
-           dict(block=5, budget=0), dict(block=32, budget=1 << 40)]
+CONFIGS = [{"block": 1, "budget": 0}, {"block": 2, "budget": 1 << 40},
+           {"block": 3, "budget": 4096}, {"block": 5, "budget": 0},
+           {"block": 32, "budget": 1 << 40}]
 
 
 def assert_identical(a, b):

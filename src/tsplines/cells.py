@@ -2,12 +2,18 @@
 
 The cells of the global knot grid (docs/theory.md section 8; layout as in
 :mod:`tsplines.extraction`) are grouped into square blocks of ``BLOCK x BLOCK`` cells.
-A block's homogeneous Bézier coefficients ``C[cell, p, 4 q + c]`` are built when a
-parameter first falls into it, from the anchors whose supports overlap the block, and
-kept while the cache holds fewer than ``budget`` bytes. So a fresh surface evaluates a
-few points after building a few blocks, and the memory of a set-up surface stays O(n)
-with a small constant (the coefficients of all cells, 16 (dim + 1) floats per cell, are
-never required to be resident at once).
+A block's homogeneous Bézier coefficients ``C[cell, p, 4 q + c]`` are built when an
+evaluation first puts parameters into it (at least one per ``FEW`` cells; fewer build
+only the cells they fall in), from the 1D extraction rows of the anchors whose supports
+overlap the block, and kept while the cache holds at most ``budget`` bytes. When the
+coefficients of all cells fit the budget, a large evaluation builds them all once and
+then reads one table (the former whole-surface path, without its extraction matrix).
+
+So a fresh surface evaluates a few points without a whole-surface extraction, and a
+set-up surface keeps O(n) memory with a small constant: per anchor a few integers (its
+1D rows are shared between equal knot quintuples; a B-spline keeps about four rows per
+knot line), plus the bounded cache; the coefficients of all cells, 16 (dim + 1) floats
+per cell, never have to be resident at once.
 
 Values do not depend on the blocking: a block's coefficients are the rows of the
 whole-grid extraction for its cells (same 1D rows, the same anchors summed in the same
@@ -150,7 +156,6 @@ class BlockCells:
         ntr = np.repeat(nt, pairs)
         i_s = np.repeat(rs0, pairs) + r // ntr
         i_t = np.repeat(rt0, pairs) + r % ntr
-        owner = np.repeat(np.arange(len(K)), pairs)
         local = (cell_s[i_s] - a0) * width + (cell_t[i_t] - b0)
         # the block's extraction as a CSC matrix, one column per anchor: the pairs come
         # anchor by anchor with cells in lexicographic order, so the rows of a column
