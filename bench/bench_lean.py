@@ -58,7 +58,7 @@ def make_data(n: int, seed: int = 20240611):
     return knots[0], knots[1], cp, q
 
 
-def child(lib: str, n: int) -> None:
+def child(lib: str, n: int, cache_mb: float | None = None) -> None:
     import resource
 
     def rss() -> float:
@@ -75,6 +75,9 @@ def child(lib: str, n: int) -> None:
             return s.evaluate(q, nthreads=1)
     else:
         import tsplines
+        if cache_mb is not None:
+            import tsplines.cells
+            tsplines.cells.CACHE_BYTES = int(cache_mb * 2 ** 20)
 
         def construct(ku, kv, cp):
             return tsplines.TSpline.from_bspline(ku, kv, cp)
@@ -114,9 +117,11 @@ def base_tree(rev: str, folder: Path) -> Path:
 
 def run_child(lib: str, n: int, src: Path) -> dict:
     env = dict(os.environ, PYTHONPATH=str(src))
-    out = subprocess.run([sys.executable, __file__, "--child", "tsplines" if lib != "splinepy"
-                          else "splinepy", "--n", str(n)], env=env, check=True,
-                         capture_output=True, text=True).stdout
+    cmd = [sys.executable, __file__, "--child", "tsplines" if lib != "splinepy" else "splinepy",
+           "--n", str(n)]
+    if "cache=" in lib:  # "tsplines cache=<MB>": the working tree with another cache size
+        cmd += ["--cache-mb", lib.split("cache=")[1].split()[0]]
+    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
     rec = json.loads(out.strip().splitlines()[-1])
     rec["lib"] = lib
     return rec
@@ -149,17 +154,19 @@ def info_case(n: int, libs: dict, repeats: int) -> list[tuple]:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[100, 700])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[100, 700])
     ap.add_argument("--repeats", type=int, default=3, help="children per library and size")
     ap.add_argument("--base", help="also measure tsplines of this git revision")
     ap.add_argument("--info", type=int, nargs="*", default=[],
                     help="also time `tsplines info` on an n x n JSON file, for these n")
+    ap.add_argument("--cache-mb", type=float, nargs="*", default=[],
+                    help="also the working tree with tsplines.cells.CACHE_BYTES of these MB")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--n", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--json", help="also append the JSON records to this file")
     args = ap.parse_args(argv)
     if args.child:
-        child(args.child, args.n)
+        child(args.child, args.n, args.cache_mb[0] if args.cache_mb else None)
         return
     from _util import add_json_sink, emit, print_machine
     if args.json:
@@ -167,6 +174,8 @@ def main(argv=None) -> None:
     print_machine("lean")
     tmp = tempfile.TemporaryDirectory()
     libs = {"tsplines": ROOT / "src", "splinepy": ROOT / "src"}
+    for mb in args.cache_mb:
+        libs[f"tsplines cache={mb:g} MB"] = ROOT / "src"
     if args.base:
         libs[f"tsplines@{args.base}"] = base_tree(args.base, Path(tmp.name))
     rows = []

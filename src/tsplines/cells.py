@@ -33,7 +33,9 @@ from .extraction import CHUNK, CellAxis, bernstein, extraction_rows
 BLOCK = 32
 #: a block with fewer than 1 / FEW points per cell builds only the cells they need
 FEW = 8
-#: bytes of block coefficients a surface keeps between evaluations (32 MB)
+#: bytes of block coefficients a surface keeps between evaluations (32 MB). The trade-off:
+#: a surface whose coefficients (16 (dim + 1) floats per cell) exceed it rebuilds the
+#: blocks it does not keep on every large evaluation (docs/performance.md, "Lean set-up")
 CACHE_BYTES = 1 << 25
 
 
@@ -49,12 +51,13 @@ class BlockCells:
         Homogeneous control points (or any per-anchor values to combine).
     block : int
         Cells per block side.
-    budget : int
-        Bytes of coefficients kept between evaluations.
+    budget : int, optional
+        Bytes of coefficients kept between evaluations; default the module's
+        ``CACHE_BYTES`` at the time the object is made.
     """
 
     def __init__(self, s_knots, t_knots, si, ti, homogeneous, *, block: int = BLOCK,
-                 budget: int = CACHE_BYTES):
+                 budget: int | None = None):
         self.s_f = np.array([float(x) for x in s_knots])
         self.t_f = np.array([float(x) for x in t_knots])
         self.u = np.unique(self.s_f)  # small: one value per knot line
@@ -63,7 +66,7 @@ class BlockCells:
         self.values = homogeneous
         self.k = homogeneous.shape[1]
         self.block = int(block)
-        self.budget = int(budget)
+        self.budget = int(CACHE_BYTES if budget is None else budget)  # read when made
         self.n_u, self.n_v = len(self.u) - 1, len(self.v) - 1
         self.n_bu = -(-self.n_u // self.block)
         self.n_bv = -(-self.n_v // self.block)
