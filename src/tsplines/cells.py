@@ -240,12 +240,16 @@ class BlockCells:
         out = np.empty((self.n_u, self.n_v, 4, 4 * self.k))
         for bid in range(self.n_blocks):
             a0, a1, b0, b1 = self._block_range(bid)
-            out[a0:a1, b0:b1] = self.block_table(bid).reshape(a1 - a0, b1 - b0, 4, 4 * self.k)
+            table = self._cache.pop(bid, None)  # moved into the full table, not kept twice
+            if table is None:
+                table = self.build_block(bid)
+            else:
+                self._cached_bytes -= table.nbytes
+            out[a0:a1, b0:b1] = table.reshape(a1 - a0, b1 - b0, 4, 4 * self.k)
         out = out.reshape(-1, 4, 4 * self.k)
         out.flags.writeable = False
         if out.nbytes <= self.budget:
             self._full = out
-            self._cache.clear()  # the full table holds them
             self._cached_bytes = out.nbytes
         return out
 
