@@ -17,7 +17,7 @@ from tsplines.testing import random_bspline, random_tspline, sample_params
 def cells_of(surface, **kw):
     si, ti = surface.tmesh.anchor_knot_indices
     return BlockCells(surface.tmesh.s_knots, surface.tmesh.t_knots, si, ti,
-                      surface.homogeneous_control_points, **kw)
+                      surface.control_points, surface.weights, **kw)
 
 
 def whole(surface):

@@ -47,8 +47,12 @@ class BlockCells:
     s_knots, t_knots : sequences of exact knots (the T-mesh's ``S`` and ``T``)
     si, ti : ndarray, shape (n, 5)
         Index quintuples of the anchors (``TMesh.anchor_knot_indices``).
-    homogeneous : ndarray, shape (n, k)
-        Homogeneous control points (or any per-anchor values to combine).
+    points : ndarray, shape (n, dim)
+        Control points.
+    weights : ndarray, shape (n,)
+        Weights. The homogeneous values ``(w x, w)`` (``k = dim + 1`` of them) are
+        formed for the anchors of one block at a time, the same products as
+        ``TSpline.homogeneous_control_points`` (so no (n, k) array is kept).
     block : int
         Cells per block side.
     budget : int, optional
@@ -56,15 +60,15 @@ class BlockCells:
         ``CACHE_BYTES`` at the time the object is made.
     """
 
-    def __init__(self, s_knots, t_knots, si, ti, homogeneous, *, block: int = BLOCK,
+    def __init__(self, s_knots, t_knots, si, ti, points, weights, *, block: int = BLOCK,
                  budget: int | None = None):
         self.s_f = np.array([float(x) for x in s_knots])
         self.t_f = np.array([float(x) for x in t_knots])
         self.u = np.unique(self.s_f)  # small: one value per knot line
         self.v = np.unique(self.t_f)
         self.si, self.ti = si, ti  # dropped once the rows are built
-        self.values = homogeneous
-        self.k = homogeneous.shape[1]
+        self.points, self.weights = points, weights
+        self.k = points.shape[1] + 1
         self.block = int(block)
         self.budget = int(CACHE_BYTES if budget is None else budget)  # read when made
         self.n_u, self.n_v = len(self.u) - 1, len(self.v) - 1
@@ -137,6 +141,11 @@ class BlockCells:
         bs = self.block
         return (bu * bs, min((bu + 1) * bs, self.n_u), bv * bs, min((bv + 1) * bs, self.n_v))
 
+    def homogeneous(self, K: np.ndarray) -> np.ndarray:
+        """``(w x, w)`` of the anchors ``K``, shape (len(K), k)."""
+        w = self.weights[K]
+        return np.hstack([self.points[K] * w[:, None], w[:, None]])
+
     def build_block(self, bid: int) -> np.ndarray:
         """Coefficients of block ``bid``, shape (cells, 4, 4 k), cells in (s, t)
         lexicographic order inside the block."""
@@ -174,7 +183,7 @@ class BlockCells:
         np.cumsum(16 * pairs, out=indptr[1:])
         mat = sp.csc_array((data, rows, indptr), shape=(16 * n_cells, len(K)))
         mat.has_canonical_format = True
-        coef = mat @ self.values[K]
+        coef = mat @ self.homogeneous(K)
         return np.ascontiguousarray(coef).reshape(n_cells, 4, 4 * k)
 
     def build_cells(self, bid: int, cells: np.ndarray) -> np.ndarray:
@@ -206,7 +215,7 @@ class BlockCells:
         np.cumsum(16 * np.bincount(kk, minlength=len(K)), out=indptr[1:])
         mat = sp.csc_array((data, rows, indptr), shape=(16 * m, len(K)))
         mat.has_canonical_format = True
-        return np.ascontiguousarray(mat @ self.values[K]).reshape(m, 4, 4 * k)
+        return np.ascontiguousarray(mat @ self.homogeneous(K)).reshape(m, 4, 4 * k)
 
     @staticmethod
     def _clip(count, offset, cell, lo, hi):

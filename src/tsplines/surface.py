@@ -355,7 +355,7 @@ class TSpline:
         # only their 1D rows, so the (n, 5) quintuples need not stay in memory
         si, ti = self.tmesh.knot_indices()
         return BlockCells(self.tmesh.s_knots, self.tmesh.t_knots, si, ti,
-                          self.homogeneous_control_points)
+                          self.control_points, self.weights)
 
     @cached_property
     def _extraction(self) -> CellExtraction:
