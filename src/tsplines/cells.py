@@ -39,6 +39,22 @@ FEW = 8
 CACHE_BYTES = 1 << 25
 
 
+def anchor_quintuples(tmesh, chunk: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
+    """``tmesh.knot_indices()`` of every anchor as int32 arrays, inferred a chunk of
+    anchors at a time (the int64 arrays and the ray-casting temporaries of all anchors
+    at once would dominate the peak memory of a surface's set-up)."""
+    anchors = tmesh.anchors
+    n = len(anchors)
+    small = max(tmesh.M, tmesh.N) < 2 ** 31 - 1
+    si = np.empty((n, 5), dtype=np.int32 if small else np.int64)
+    ti = np.empty_like(si)
+    for start in range(0, n, chunk):
+        a, b = tmesh.knot_indices(anchors[start:start + chunk])
+        si[start:start + chunk] = a
+        ti[start:start + chunk] = b
+    return si, ti
+
+
 class BlockCells:
     """Cell location and per-block coefficients of one surface (see the module docstring).
 
@@ -118,22 +134,30 @@ class BlockCells:
         if self._members is None:
             bs = self.block
             (cs, _, _, _), (ct, _, _, _) = self._rows()
-            r0, q0 = (x.astype(np.int64) for x in self._first)
+            # 32-bit work arrays where they fit: this pass is the set-up's memory peak
+            big = max(len(cs), self.n_u, self.n_v, self.n_blocks) >= 2 ** 30
+            it = np.int64 if big else np.int32
+            r0, q0 = (x.astype(it, copy=False) for x in self._first)
             live = (cs > 0) & (ct > 0)
             a0, b0 = r0 // bs, q0 // bs
-            ns = np.where(live, (r0 + cs - 1) // bs + 1 - a0, 0)
-            nt = np.where(live, (q0 + ct - 1) // bs + 1 - b0, 0)
+            ns = np.where(live, (r0 + cs - 1) // bs + 1 - a0, 0).astype(it, copy=False)
+            nt = np.where(live, (q0 + ct - 1) // bs + 1 - b0, 0).astype(it, copy=False)
             count = ns * nt
-            total = int(count.sum())
-            owner = np.repeat(np.arange(len(count)), count)
-            r = np.arange(total) - np.repeat(np.cumsum(count) - count, count)
+            total = int(count.sum(dtype=np.int64))
+            if total >= 2 ** 31 - 1:
+                it = np.int64
+            owner = np.repeat(np.arange(len(count), dtype=it), count)
+            r = np.arange(total, dtype=it)
+            r -= np.repeat((np.cumsum(count, dtype=it) - count).astype(it, copy=False), count)
             ntr = nt[owner]
-            bid = (a0[owner] + r // ntr) * self.n_bv + (b0[owner] + r % ntr)
+            bid = (a0[owner] + r // ntr).astype(it, copy=False)
+            bid *= self.n_bv
+            bid += b0[owner] + r % ntr
+            del r, ntr
             order = _stable_order(bid, self.n_blocks)  # anchors stay increasing per block
             ptr = np.zeros(self.n_blocks + 1, dtype=np.int64)
             np.cumsum(np.bincount(bid, minlength=self.n_blocks), out=ptr[1:])
-            self._members = (ptr, owner[order].astype(np.int32 if len(count) < 2 ** 31 - 1
-                                                      else np.int64))
+            self._members = (ptr, owner[order])
         return self._members
 
     def _block_range(self, bid: int) -> tuple[int, int, int, int]:

@@ -17,7 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import AnchorError, DomainError, GeometryError, KnotError, TMeshError
-from .cells import BlockCells
+from .cells import BlockCells, anchor_quintuples
 from .extraction import CellExtraction, build_extraction
 from .knots import knot_vector_defects, to_knot, to_knot_vector
 from .rope import Rope
@@ -351,9 +351,9 @@ class TSpline:
     def _cells(self) -> BlockCells:
         """Evaluation data: per-block Bézier coefficients built as points need them
         (:mod:`tsplines.cells`), without the whole-surface extraction matrix."""
-        # knot_indices(), not the mesh's cached anchor_knot_indices: the cells keep
-        # only their 1D rows, so the (n, 5) quintuples need not stay in memory
-        si, ti = self.tmesh.knot_indices()
+        # not the mesh's cached anchor_knot_indices: the cells keep only their 1D rows,
+        # so the (n, 5) quintuples need not stay in memory
+        si, ti = anchor_quintuples(self.tmesh)
         return BlockCells(self.tmesh.s_knots, self.tmesh.t_knots, si, ti,
                           self.control_points, self.weights)
 
