@@ -314,11 +314,7 @@ def extraction_rows(values: np.ndarray, quint_idx: np.ndarray, knots_f: np.ndarr
     # the local coordinates the samples really have (xs - lo is exact for nearby values).
     tau = (xs - lo[:, None]) / width
     exact = (tau == _TAU[None, :]).all(axis=1)
-    # elementwise, not a matmul: a row's value must not depend on how many rows are
-    # computed together (blocks built on demand equal the whole-grid build bit for bit)
-    coef = samples[:, :1] * _BINV[:, 0]
-    for c in range(1, 4):
-        coef += samples[:, c:c + 1] * _BINV[:, c]
+    coef = samples @ _BINV.T
     if not exact.all():
         bad = ~exact
         coef[bad] = np.linalg.solve(bernstein(tau[bad]), samples[bad][:, :, None])[:, :, 0]
