@@ -21,6 +21,7 @@ import scipy.sparse as sp
 
 from .errors import (AnchorError, DomainError, GeometryError, KnotError, ParameterError,
                      TMeshError)
+from .cells import BlockCells, anchor_quintuples
 from .extraction import CellExtraction, build_extraction
 from .hints import AnchorRef, ArrayLike, KnotValue, KnotVector, Params
 from .knots import knot_vector_defects, to_knot, to_knot_vector
@@ -163,8 +164,9 @@ class TSpline:
 
     The object is immutable: arrays are copied and made read-only. Derive new surfaces
     with ``dataclasses.replace(surface, control_points=...)`` or the library functions.
-    Derived evaluation data (the Bézier extraction) is computed once on first use. ``==``
-    compares the T-mesh, control points and weights by value.
+    Derived evaluation data (per-block Bézier coefficients) is built as evaluation needs
+    it and cached within a fixed memory budget (:mod:`tsplines.cells`).
+    ``==`` compares the T-mesh, control points and weights by value.
 
     Examples
     --------
@@ -390,6 +392,16 @@ class TSpline:
 
     # ------------------------------------------------------------------ evaluation
     @cached_property
+    def _cells(self) -> BlockCells:
+        """Evaluation data: per-block Bézier coefficients built as points need them
+        (:mod:`tsplines.cells`), without the whole-surface extraction matrix."""
+        # not the mesh's cached anchor_knot_indices: the cells keep only their 1D rows,
+        # so the (n, 5) quintuples need not stay in memory
+        si, ti = anchor_quintuples(self.tmesh)
+        return BlockCells(self.tmesh.s_knots, self.tmesh.t_knots, si, ti,
+                          self.control_points, self.weights)
+
+    @cached_property
     def _extraction(self) -> CellExtraction:
         si, ti = self.tmesh.anchor_knot_indices
         return build_extraction(self.tmesh.s_knots, self.tmesh.t_knots, si, ti)
@@ -404,7 +416,7 @@ class TSpline:
         """A guaranteed lower bound of the denominator ``sum_k w_k B_k`` over the domain:
         its smallest Bernstein coefficient on the Bézier cells (convex hull property;
         docs/theory.md, "Deviation bounds")."""
-        return float((self._extraction.matrix @ self.homogeneous_control_points[:, -1]).min())
+        return self._cells.min_weight_coefficient()
 
     def _params(self, params) -> tuple[np.ndarray, tuple]:
         try:
@@ -436,8 +448,8 @@ class TSpline:
 
     def _homogeneous(self, p: np.ndarray, order: int) -> list[np.ndarray]:
         """Homogeneous value (and first partials if order 1) at params (n, 2)."""
-        # kernel and its layout: CellExtraction.contract (sparse u-contraction, einsum in v)
-        return self._extraction.contract(self._cell_bezier, p, order)
+        # kernel and its layout: BlockCells.contract (sparse u-contraction, einsum in v)
+        return self._cells.contract(p, order)
 
     def evaluate(self, params: Params) -> np.ndarray:
         """Surface points at parameters ``params`` (shape (..., 2)); returns (..., dim).
@@ -446,8 +458,13 @@ class TSpline:
         finite. On an interior knot line the cell to the right (above) is used.
         """
         p, lead = self._params(params)
-        (h,) = self._homogeneous(p, 0)
-        return (h[:, :-1] / h[:, -1:]).reshape(lead + (self.dim,))
+        out = np.empty((len(p), self.dim))
+
+        def finish(rows, res):  # points part by part: no (n, dim + 1) homogeneous array
+            h = res[0]
+            out[rows] = h[:, :-1] / h[:, -1:]
+        self._cells.contract(p, 0, finish)
+        return out.reshape(lead + (self.dim,))
 
     def derivatives(self, params: Params) -> tuple[np.ndarray, np.ndarray]:
         """First partial derivatives ``(dP/ds, dP/dt)``, each of shape (..., dim).
@@ -456,11 +473,16 @@ class TSpline:
         the one-sided derivative from the right (above) is returned.
         """
         p, lead = self._params(params)
-        h, hs, ht = self._homogeneous(p, 1)
-        w = h[:, -1:]
-        x = h[:, :-1] / w
-        ds = (hs[:, :-1] - x * hs[:, -1:]) / w
-        dt = (ht[:, :-1] - x * ht[:, -1:]) / w
+        ds = np.empty((len(p), self.dim))
+        dt = np.empty((len(p), self.dim))
+
+        def finish(rows, res):
+            h, hs, ht = res
+            w = h[:, -1:]
+            x = h[:, :-1] / w
+            ds[rows] = (hs[:, :-1] - x * hs[:, -1:]) / w
+            dt[rows] = (ht[:, :-1] - x * ht[:, -1:]) / w
+        self._cells.contract(p, 1, finish)
         shape = lead + (self.dim,)
         return ds.reshape(shape), dt.reshape(shape)
 
