@@ -157,7 +157,7 @@ def test_tensor_screen_decides_exact_simplify(seed, planted, rational):
         if planted == "part":  # only the lower rows stay removable on the new line
             cp = lined.control_points.copy()
             col = lined.tmesh.s_knots.index(Fraction(1, 3))
-            for k, (i, j) in enumerate(lined.tmesh.anchors.tolist()):
+            for k, (i, j) in enumerate(lined.tmesh.anchor_indices.tolist()):
                 if i == col and j > 4:
                     cp[k] += 0.3
             lined = lined.with_control_points(cp)
