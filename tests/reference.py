@@ -179,14 +179,42 @@ def reference_rational_basis(surface, params):
     return wb / wb.sum(axis=1, keepdims=True)
 
 
+def spread(b) -> float:
+    """The size a tolerance on the values ``b`` is relative to: the diagonal of their
+    bounding box (rows are points, the last axis their coordinates), unchanged by a
+    translation; for values that all coincide their largest magnitude, or 1 at zero."""
+    b = np.asarray(b, dtype=float)
+    if b.size == 0:
+        return 1.0
+    rows = b.reshape(-1, b.shape[-1]) if b.ndim > 1 else b.reshape(-1, 1)
+    diag = float(np.linalg.norm(rows.max(axis=0) - rows.min(axis=0)))
+    return diag if diag > 0 else (float(np.abs(b).max()) or 1.0)
+
+
+def allowed(b, tol: float = 1e-12) -> float:
+    """``tol`` of :func:`spread` plus the values' float resolution (64 eps of their largest
+    magnitude: what a sum of 16 rounded products cannot resolve far from the origin)."""
+    b = np.asarray(b, dtype=float)
+    return tol * spread(b) + 64 * np.finfo(float).eps * float(np.abs(b).max(initial=0.0))
+
+
+def close(a, b, tol: float = 1e-12) -> bool:
+    """``max |a - b| <= allowed(b, tol)``."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise AssertionError(f"shapes differ: {a.shape} != {b.shape}")
+    return a.size == 0 or float(np.abs(a - b).max()) <= allowed(b, tol)
+
+
 def rel_err(a, b):
-    """``max |a - b| / max(1, max |b|)``."""
+    """``max |a - b| / spread(b)``, the resolution term subtracted (0 when within it)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if a.shape != b.shape:
         raise AssertionError(f"shapes differ: {a.shape} != {b.shape}")
     if a.size == 0:
         return 0.0
-    return float(np.abs(a - b).max() / max(1.0, float(np.abs(b).max())))
+    res = 64 * np.finfo(float).eps * float(np.abs(b).max())
+    return max(0.0, float(np.abs(a - b).max()) - res) / spread(b)
 
 
 # ---------------------------------------------------------------- hand-built T-meshes

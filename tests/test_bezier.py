@@ -111,16 +111,16 @@ def test_element_patches_equal_the_surface(name):
     local = np.vstack([rng.random((6, 2)), [[1e-9, 1e-9], [1 - 1e-9, 1 - 1e-9], [0.5, 0.5]]])
     bb = (bernstein(local[:, 1])[:, :, None] * bernstein(local[:, 0])[:, None, :]).reshape(-1, 16)
     worst = 0.0
+    size, res = tt.model_size(surface), tt.resolution(surface.control_points)
     for e in ext.elements:
         h = bb @ q[e.index]
         ref = surface.evaluate(e.to_parameter(local))
-        scale = max(1.0, float(np.abs(ref).max()))
-        worst = max(worst, float(np.abs(h[:, :-1] / h[:, -1:] - ref).max()) / scale)
-    assert worst <= 1e-12, worst
+        worst = max(worst, float(np.abs(h[:, :-1] / h[:, -1:] - ref).max()))
+    assert worst <= 1e-12 * size + res, worst
     # the independent evaluation path of BezierExtraction
     p = tt.sample_params(surface, 300, seed=4)
     dev = np.abs(ext.evaluate(surface, p) - surface.evaluate(p)).max()
-    assert dev <= 1e-12 * max(1.0, float(np.abs(surface.evaluate(p)).max()))
+    assert dev <= 1e-12 * size + res
 
 
 @pytest.mark.parametrize("name", sorted(SURFACES))
@@ -238,8 +238,8 @@ def test_random_surfaces_through_elements(seed):
     ext = bezier_extraction(surface)
     p = tt.sample_params(surface, 300, seed=seed)
     ref = surface.evaluate(p)
-    scale = max(1.0, float(np.abs(ref).max()))
-    assert np.abs(ext.evaluate(surface, p) - ref).max() <= 1e-12 * scale
+    allowed = 1e-12 * tt.model_size(surface) + tt.resolution(ref)
+    assert np.abs(ext.evaluate(surface, p) - ref).max() <= allowed
     (s0, s1), (t0, t1) = surface.domain
     assert sum(e.area for e in ext.elements) == (s1 - s0) * (t1 - t0)
     if surface.tmesh.is_analysis_suitable():

@@ -11,6 +11,7 @@ import pytest
 import tsplines
 from tsplines import testing as tt
 from mesh_cases import AS_SURFACE, NON_AS_SURFACE, SPLIT_MESH, find_seed  # noqa: F401
+import reference
 from tsplines.bezier import bezier_extraction
 from tsplines.export import (UnsupportedSplineError, evaluate_iga, from_splinepy, read_3dm_nurbs,
                              read_iga, tessellate, write_3dm, write_iga, write_mesh)
@@ -49,7 +50,7 @@ SURFACES = {"as": AS_SURFACE, "non-as": NON_AS_SURFACE, "split": SPLIT_SURFACE,
 
 
 def rel(a, b):
-    return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(1.0, np.abs(b).max()))
+    return reference.rel_err(a, b)
 
 
 # ---------------------------------------------------------------- tessellation

@@ -9,6 +9,7 @@ from scipy.interpolate import BSpline, NdBSpline
 
 import tsplines
 from tsplines.refinement import insert, insert_knot_line, refinement_matrix
+from reference import close
 from tsplines.testing import (assert_surfaces_equal, max_relative_deviation, random_bspline,
                               random_tspline, sample_params)
 
@@ -51,7 +52,7 @@ def test_knot_line_equals_bspline_knot_insertion(seed):
     else:
         ref = np.swapaxes(BSpline(kv, np.swapaxes(h, 0, 1), 3).insert_knot(float(value)).c, 0, 1)
     got = res.surface.homogeneous_control_points.reshape(ref.shape)
-    assert np.abs(got - ref).max() <= 1e-13 * max(1.0, np.abs(ref).max())
+    assert close(got, ref, 1e-13)
     assert len(res.inserted) == (n_v if axis == 0 else n_u)
     assert res.added == ()
 
@@ -98,7 +99,7 @@ def test_insert_on_bspline_matches_scipy_of_original(rational):
             continue
         p = sample_params(current, 500, seed=2)
         ref = oracle(p)
-        assert np.abs(current.evaluate(p) - ref).max() <= 1e-12 * max(1, np.abs(ref).max())
+        assert close(current.evaluate(p), ref)
     assert len(current) > len(surf)
 
 

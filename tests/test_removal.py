@@ -18,7 +18,7 @@ from hypothesis import given, settings, strategies as st
 import tsplines
 from removal_cases import single_blas_thread
 import removal_cases as rc
-from reference import reference_surface
+from reference import close, reference_surface
 from tsplines.blending import NoIdentity, reverse_1d
 from tsplines.refinement import insert, insert_knot_line, refinement_matrix
 from tsplines.removal import TOPOLOGIES, candidate_meshes, remove, removal_candidates
@@ -64,7 +64,7 @@ def same_surface(a, b):
     if a.tmesh != b.tmesh:
         return False
     ha, hb = a.homogeneous_control_points, b.homogeneous_control_points
-    return bool(np.abs(ha - hb).max() <= 1e-12 * max(1.0, np.abs(hb).max()))
+    return close(ha, hb)
 
 
 def check_exact(before, res, tol=1e-12):
@@ -88,7 +88,7 @@ def _against_reference(before, after, n=150):
     old one: independent of the library's evaluation."""
     p = sample_params(before, n, seed=11)
     want = reference_surface(before, p)[0]
-    assert np.abs(after.evaluate(p) - want).max() <= 1e-12 * max(1.0, np.abs(want).max())
+    assert close(after.evaluate(p), want)
 
 
 def safe_remove(surface, anchor, **kw):

@@ -66,8 +66,8 @@ def same_surface(a, b, tol=1e-12):
     """Mesh equal and control points and weights equal to ``tol`` (relative)."""
     if a.tmesh != b.tmesh:
         return False
-    scale = max(1.0, float(np.abs(b.control_points).max()))
-    return bool(np.abs(a.control_points - b.control_points).max() <= tol * scale
+    allowed = tol * tt.model_size(b) + tt.resolution(b.control_points)
+    return bool(np.abs(a.control_points - b.control_points).max() <= allowed
                 and np.abs(a.weights - b.weights).max() <= tol)
 
 
@@ -112,7 +112,7 @@ def check_result(surface, res, strategy, *, tol=None):
         assert 0 <= res.deviation_bound <= 1e-12 * size
         assert dev <= res.deviation_bound * (1 + 1e-9) + 1e-14 * size
         assert max_relative_deviation(surface, out, params) < 1e-12
-        assert res.max_deviation < 1e-12 * max(1.0, float(np.abs(surface.control_points).max()))
+        assert res.max_deviation < 1e-12 * size
     else:
         # exact removals are always taken, so their round-off bounds may pass a tiny tol
         size = float(np.linalg.norm(np.ptp(surface.control_points, axis=0)))

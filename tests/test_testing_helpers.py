@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 from tsplines import TMesh, TSpline
 from tsplines.knots import knot_vector_defects
-from tsplines.testing import (assert_surfaces_equal, max_relative_deviation, random_bspline,
+from tsplines.testing import (assert_surfaces_equal, max_relative_deviation, model_size,
+                              resolution, same_tspline, random_bspline,
                               random_knot_vector, random_tmesh, random_tspline, sample_params)
 
 
@@ -160,15 +161,38 @@ def test_max_relative_deviation_and_assert_surfaces_equal():
     assert max_relative_deviation(a, a) == 0.0
     assert_surfaces_equal(a, a)
     b = a.with_control_points(a.control_points + 1e-3)
-    p = sample_params(a)
-    scale = max(1.0, float(np.abs(a.evaluate(p)).max()))
-    assert max_relative_deviation(a, b) == pytest.approx(1e-3 / scale, rel=1e-8)
-    assert_surfaces_equal(a, b, tol=2e-3)
-    with pytest.raises(AssertionError, match=r"surfaces differ by .* \(relative\), above tol=1.0e-12"):
+    cp = a.control_points
+    size = float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)))
+    assert model_size(a) == size
+    assert max_relative_deviation(a, b) == pytest.approx(1e-3 / size, rel=1e-8)
+    assert_surfaces_equal(a, b, tol=2e-3 / size)
+    with pytest.raises(AssertionError, match=r"surfaces differ by .* \(relative to the model's "
+                       r"size .*\), above tol=1.0e-12"):
         assert_surfaces_equal(a, b)
     # explicit params are used
     only = np.array([[0.5, 0.5]])
-    assert max_relative_deviation(a, b, only) == pytest.approx(1e-3 / max(1.0, np.abs(a.evaluate(only)).max()))
+    assert max_relative_deviation(a, b, only) == pytest.approx(1e-3 / size)
+
+
+def test_tolerances_follow_the_model_not_the_origin():
+    """The same relative error passes or fails alike at the origin and far from it; the
+    coordinates' resolution is allowed on top."""
+    a = random_tspline(6, 6, seed=5, removals=4)
+    size = model_size(a)
+    for offset in (0.0, 1e3, 1e6):
+        far = a.with_control_points(a.control_points + offset)
+        assert model_size(far) == pytest.approx(size, rel=1e-9)
+        off = far.with_control_points(far.control_points + [0.0, 0.0, 1e-6 * size])
+        with pytest.raises(AssertionError, match="surfaces differ"):
+            assert_surfaces_equal(far, off)  # 1e-6 of the size is not 1e-12 anywhere
+        assert_surfaces_equal(far, off, tol=2e-6)
+        assert same_tspline(far, far) and not same_tspline(far, off)
+        assert same_tspline(far, off, tol=2e-6)
+    # a translated copy's own round-off (one ulp at 1e6) is within the resolution term
+    far = a.with_control_points(a.control_points + 1e6)
+    nudged = far.with_control_points(np.nextafter(far.control_points, np.inf))
+    assert_surfaces_equal(far, nudged)
+    assert resolution(far.control_points) > 0 and resolution(np.zeros(3)) == 0
 
 
 def test_assert_surfaces_equal_domain_and_dimension():

@@ -120,9 +120,10 @@ def _removal_job(*, insertions: int = 12, seed: int = 3) -> bool:
     from .removal import remove
     from .simplification import simplify
     from .io import example
+    from .testing import model_size, resolution
 
     original = example("tensor_grid")
-    scale = max(1.0, float(np.abs(original.control_points).max()))
+    scale = model_size(original)
     print(f"\nremoval: tensor_grid ({len(original)} points)")
     point = (Fraction(3, 8), Fraction(1, 3))
     ins = insert(original, *point)
@@ -167,7 +168,7 @@ def _removal_job(*, insertions: int = 12, seed: int = 3) -> bool:
         print(f"  simplify ({strategy:8s}): {len(current)} -> {len(res.surface)} points in "
               f"{sum(r.seconds for r in res.rounds):.1f} s (removed per round: {rounds}); "
               f"max deviation {res.max_deviation:.1e}: {fate}")
-        ok = ok and res.max_deviation <= 1e-12 * max(1.0, float(np.abs(original.control_points).max()))
+        ok = ok and res.max_deviation <= 1e-12 * scale + resolution(original.control_points)
     return ok
 
 

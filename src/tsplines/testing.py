@@ -21,6 +21,8 @@ from .errors import DomainError
 from .surface import TSpline
 from .tmesh import TMesh
 
+_EPS = float(np.finfo(float).eps)
+
 
 def _rng(seed) -> np.random.Generator:
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
@@ -43,13 +45,33 @@ def sample_params(surface: TSpline, n: int = 2000, *, seed=0, include_knots: boo
     return np.concatenate(pts)
 
 
+def model_size(surface: TSpline) -> float:
+    """The size tolerances are relative to: the diagonal of the control points' bounding
+    box (the geometry's own spread, unchanged by a translation); for a surface whose
+    control points all coincide, their largest coordinate, or 1 at the origin."""
+    cp = np.asarray(surface.control_points, dtype=float)
+    if not cp.size:
+        return 1.0
+    diag = float(np.linalg.norm(cp.max(axis=0) - cp.min(axis=0)))
+    if diag > 0:
+        return diag
+    return float(np.abs(cp).max()) or 1.0
+
+
+def resolution(values: np.ndarray) -> float:
+    """What evaluation cannot resolve at the coordinates' magnitude: 64 eps times the
+    largest coordinate (a point is a sum of 16 rounded products)."""
+    v = np.asarray(values, dtype=float)
+    return 64 * _EPS * float(np.abs(v).max(initial=0.0))
+
+
 def max_relative_deviation(a: TSpline, b: TSpline, params=None, *, seed=0) -> float:
-    """``max |a(p) - b(p)| / max(1, max |a(p)|)`` over sample parameters."""
+    """``max |a(p) - b(p)| / model_size(a)`` over sample parameters (``params``, or
+    :func:`sample_params` of ``a``)."""
     if params is None:
         params = sample_params(a, seed=seed)
     pa, pb = a.evaluate(params), b.evaluate(params)
-    scale = max(1.0, float(np.abs(pa).max()))
-    return float(np.abs(pa - pb).max() / scale)
+    return float(np.abs(pa - pb).max() / model_size(a))
 
 
 def max_deviation(a: TSpline, b: TSpline, *, n: int = 201, region=None,
@@ -90,21 +112,30 @@ def max_deviation(a: TSpline, b: TSpline, *, n: int = 201, region=None,
     return best, where
 
 
-def assert_surfaces_equal(a: TSpline, b: TSpline, *, tol: float = 1e-12, params=None, seed=0) -> None:
-    """Assert that two surfaces agree at sample parameters to relative tolerance ``tol``."""
+def assert_surfaces_equal(a: TSpline, b: TSpline, *, tol: float = 1e-12, params=None,
+                          seed=0) -> None:
+    """Assert that two surfaces agree at sample parameters within ``tol`` of
+    :func:`model_size` of ``a``, plus the coordinates' :func:`resolution` (so translated
+    copies of a model are held to the same relative standard as the original)."""
     if a.domain != b.domain:
         raise AssertionError(f"domains differ: {a.domain} != {b.domain}")
     if a.dim != b.dim:
         raise AssertionError(f"dimensions differ: {a.dim} != {b.dim}")
-    dev = max_relative_deviation(a, b, params, seed=seed)
-    if not dev <= tol:
-        raise AssertionError(f"surfaces differ by {dev:.3e} (relative), above tol={tol:.1e}")
+    if params is None:
+        params = sample_params(a, seed=seed)
+    pa, pb = a.evaluate(params), b.evaluate(params)
+    size = model_size(a)
+    dev = float(np.abs(pa - pb).max())
+    if not dev <= tol * size + resolution(pa):
+        raise AssertionError(f"surfaces differ by {dev / size:.3e} (relative to the model's "
+                             f"size {size:.3e}), above tol={tol:.1e}")
 
 
 def same_tspline(a: TSpline, b: TSpline, *, tol: float = 1e-12) -> bool:
     """``True`` when ``a`` and ``b`` are the same T-spline: the same blending functions
     (local knot vectors compared by value, which also fixes the anchors) with control
-    points and weights equal to ``tol`` (relative to ``max(1, max |P|)``).
+    points equal to ``tol`` of :func:`model_size` plus their :func:`resolution`, and
+    weights equal to ``tol``.
 
     Two different T-meshes can infer exactly the same blending functions (an edge that
     no ray meets makes no difference), so this is the comparison to use when a mesh is
@@ -122,8 +153,8 @@ def same_tspline(a: TSpline, b: TSpline, *, tol: float = 1e-12) -> bool:
         return False
     ia = np.array(list(fa.values()), dtype=np.int64)
     ib = np.array([fb[key] for key in fa], dtype=np.int64)
-    scale = max(1.0, float(np.abs(a.control_points).max(initial=0.0)))
-    return bool(np.abs(a.control_points[ia] - b.control_points[ib]).max(initial=0.0) <= tol * scale
+    allowed = tol * model_size(a) + resolution(a.control_points)
+    return bool(np.abs(a.control_points[ia] - b.control_points[ib]).max(initial=0.0) <= allowed
                 and np.abs(a.weights[ia] - b.weights[ib]).max(initial=0.0) <= tol)
 
 
