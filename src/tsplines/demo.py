@@ -34,7 +34,8 @@ def _num(x: float, width: int, digits: int) -> str:
 
 def main(argv=None) -> int:
     """Run the demo; returns the exit status (0 when all checks pass)."""
-    parser = argparse.ArgumentParser(prog="python -m tsplines.demo", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m tsplines.demo",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("source", nargs="?", default="t_junctions",
                         help=f"a bundled example ({', '.join(example_names())}) or a .json file")
     args = parser.parse_args(argv)

@@ -436,7 +436,8 @@ class _State:
                 failed = []
             tried: set = set()
             for r in sorted(set(failed)):
-                if self.surface.tmesh.anchor_position(*r) is None or _is_corner(self.surface.tmesh, r):
+                mesh = self.surface.tmesh
+                if mesh.anchor_position(*r) is None or _is_corner(mesh, r):
                     continue
                 if not _near_t_junction(self.surface.tmesh, r):
                     continue  # on complete lines only: single removals already decided
@@ -617,7 +618,7 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
 
     1. Exact simplification, so that nothing exact mode removes is kept; on a tensor
        grid whose screen (:func:`tensor_removal_candidates`) shows nothing exactly
-       removable, skipped (proven: see there).
+       removable, skipped (the argument: ``docs/theory.md`` section 13.6).
     2. Polynomial input: the top-down fit (:func:`tsplines.fit`) of the exact result, in
        the exact result's index space, within what is left of ``tol``; it counts only
        when none of the anchors that exact mode removed comes back (always so when the
@@ -638,97 +639,139 @@ def _simplify_within(surface: TSpline, tol: float, strategy: str, progress,
     approximate path took away from the exact result and added to it (as anchors of the
     input's index space); its rounds are the exact run's plus one round for that path.
     """
-    from .deviation import deviation_bound
-    from .errors import FitError
-    from .fitting import fit
     from .testing import max_deviation
 
     exact = _exact_phase(surface, strategy, progress, keep_as)
-    best, best_path = exact.surface, "exact"
-    best_bound = exact_bound = deviation_bound(surface, exact.surface).bound
-    extra: tuple = ()
-    polynomial = bool(np.abs(exact.surface.weights - 1).max() <= 1e-12)
-    if best_bound < tol and polynomial:
-        def report(r):
-            if progress is not None:
-                progress(Progress(f"fit {r.round}", r.round, len(surface) - r.control_points,
-                                  0, r.control_points))
-        t1 = time.perf_counter()
-        try:
-            f = fit(exact.surface, tol=tol - best_bound, progress=report, measure=False)
-        except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
-            f = None
-        if f is not None and len(f.surface) < len(best):
-            bound = min(best_bound + f.bound, deviation_bound(surface, f.surface).bound)
-            gone = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
-            if bound <= tol and not gone & {a.knots for a in f.surface.anchors} and \
-                    (not keep_as or f.surface.tmesh.is_analysis_suitable()):
-                best, best_path, best_bound = f.surface, "fit", bound
-                extra = (len(f.rounds), time.perf_counter() - t1)
-    if exact_bound < tol and polynomial:
-        # bottom-up: priority-queue removal with local re-fitting (tsplines.coarsening),
-        # from the fit's result (it drops what the fit's bisection and closure put in
-        # needlessly) and, on small surfaces, from the exact result; it only takes edges
-        # away, so nothing exact mode removed comes back
-        from .coarsening import coarsen
-
-        def report_c(r):
-            if progress is not None:
-                progress(Progress("coarsen", r.evaluations, len(surface) - r.control_points,
-                                  0, r.control_points))
-        fit_tol = tol - exact_bound
-        lost = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
-        starts = []  # (path, start surface, its size, the figures of what made it)
-        if best_path == "fit" and f.bound < (1 - _POST_SLACK) * fit_tol:
-            starts.append(("fit+coarsen", f.full_surface, len(f.surface), extra))
-        if len(exact.surface) <= SHARE_MAX:
-            # the fit to a share of the tolerance leaves the pass room to work in
-            t1 = time.perf_counter()
-            try:
-                f2 = fit(exact.surface, tol=FIT_SHARE * fit_tol, progress=report, measure=False)
-            except FitError:
-                f2 = None
-            if f2 is not None and not lost & {a.knots for a in f2.surface.anchors}:
-                starts.append(("fit+coarsen", f2.full_surface, len(f2.surface),
-                               (len(f2.rounds), time.perf_counter() - t1)))
-        if len(exact.surface) <= COARSEN_MAX:
-            starts.append(("coarsen", None, len(exact.surface), (0, 0.0)))
-        for name, start, size, before in starts:
-            t1 = time.perf_counter()
-            try:
-                c = coarsen(exact.surface, fit_tol, start=start, progress=report_c,
-                            max_evaluations=_POST_EVALUATIONS * size)
-            except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
-                continue
-            if len(c.surface) < len(best):
-                bound = min(exact_bound + c.bound, deviation_bound(surface, c.surface).bound)
-                if bound <= tol and (not keep_as or c.surface.tmesh.is_analysis_suitable()):
-                    best, best_path, best_bound = c.surface, name, bound
-                    extra = (c.evaluations + before[0], time.perf_counter() - t1 + before[1])
-    if exact_bound < tol and (best_path == "exact" or len(exact.surface) <= REMOVAL_MAX):
-        # the removal worklist with per-removal budgets (rational surfaces; on small ones
-        # it can still beat the other paths)
-        t1 = time.perf_counter()
-        state = _State(exact.surface, tol - exact_bound, progress, keep_as)
-        state._round = "removal"
-        state.worklist()
-        final = state.surface
-        final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
-                                 final.weights)
-        if len(final) < len(best):
-            bound = min(exact_bound + state.bound, deviation_bound(surface, final).bound)
-            if bound <= tol:
-                best, best_path, best_bound = final, "removal", bound
-                extra = (state._checked, time.perf_counter() - t1)
+    best = _Best(surface, exact, tol, keep_as)
+    if best.exact_bound < tol and best.polynomial:
+        f = _fit_path(best, progress)
+        _coarsen_paths(best, f, progress)
+    if best.exact_bound < tol and (best.path == "exact" or len(exact.surface) <= REMOVAL_MAX):
+        _removal_path(best, progress)
     removed, added, rounds = list(exact.removed), list(exact.added), list(exact.rounds)
-    if best_path != "exact":
-        gone, new = _continued(surface, exact, best)
+    if best.path != "exact":
+        gone, new = _continued(surface, exact, best.surface)
         removed += gone
         added += new
-        rounds.append(Round(best_path, extra[0], len(gone), len(new), extra[1]))
-    measured, _ = max_deviation(surface, best)
-    return Simplification(best, tuple(removed), tuple(added), tuple(rounds),
-                          float(best_bound), float(measured), strategy, best_path)
+        rounds.append(Round(best.path, best.extra[0], len(gone), len(new), best.extra[1]))
+    measured, _ = max_deviation(surface, best.surface)
+    return Simplification(best.surface, tuple(removed), tuple(added), tuple(rounds),
+                          float(best.bound), float(measured), strategy, best.path)
+
+
+class _Best:
+    """The tolerance paths' best result so far: the fewest points within ``tol``."""
+
+    def __init__(self, surface: TSpline, exact: Simplification, tol: float, keep_as: bool):
+        from .deviation import deviation_bound
+
+        self.input, self.exact, self.tol, self.keep_as = surface, exact, tol, keep_as
+        self.surface, self.path = exact.surface, "exact"
+        self.bound = self.exact_bound = deviation_bound(surface, exact.surface).bound
+        self.extra: tuple = ()
+        self.polynomial = bool(np.abs(exact.surface.weights - 1).max() <= 1e-12)
+        # the anchors exact mode removed: no path may bring one back
+        self.lost = {a.knots for a in exact.removed} - {a.knots for a in exact.surface.anchors}
+
+    def offer(self, result: TSpline, path: str, own_bound: float, extra: tuple, *,
+              base_bound: float | None = None, check_lost: bool = False) -> bool:
+        """Take ``result`` when it has fewer points and its guaranteed bound against the
+        input (the smaller of ``base_bound + own_bound`` and the deviation bound) is within
+        ``tol``."""
+        from .deviation import deviation_bound
+
+        if len(result) >= len(self.surface):
+            return False
+        base = self.exact_bound if base_bound is None else base_bound
+        bound = min(base + own_bound, deviation_bound(self.input, result).bound)
+        if bound > self.tol or (check_lost and self.lost & {a.knots for a in result.anchors}):
+            return False
+        if self.keep_as and not result.tmesh.is_analysis_suitable():
+            return False
+        self.surface, self.path, self.bound, self.extra = result, path, bound, extra
+        return True
+
+
+def _fit_path(best: _Best, progress):
+    """Path "fit": the top-down fit of the exact result within what is left of ``tol``
+    (it counts only when none of the anchors exact mode removed comes back). Returns the
+    fit (or ``None``) for the coarsening paths."""
+    from .errors import FitError
+    from .fitting import fit
+
+    t1 = time.perf_counter()
+    try:
+        f = fit(best.exact.surface, tol=best.tol - best.bound,
+                progress=_fit_report(progress, len(best.input)), measure=False)
+    except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
+        return None
+    best.offer(f.surface, "fit", f.bound, (len(f.rounds), time.perf_counter() - t1),
+               base_bound=best.bound, check_lost=True)
+    return f
+
+
+def _fit_report(progress, n_input: int):
+    def report(r):
+        if progress is not None:
+            progress(Progress(f"fit {r.round}", r.round, n_input - r.control_points, 0,
+                              r.control_points))
+    return report
+
+
+def _coarsen_paths(best: _Best, f, progress) -> None:
+    """Paths "fit+coarsen" and "coarsen": priority-queue removal with local re-fitting
+    (:mod:`tsplines.coarsening`) from the fit's result (it drops what the fit's bisection
+    and closure put in needlessly), from a fit to :data:`FIT_SHARE` of the tolerance left
+    and, on small surfaces, from the exact result. It only takes edges away, so nothing
+    exact mode removed comes back."""
+    from .coarsening import coarsen
+    from .errors import FitError
+    from .fitting import fit
+
+    def report_c(r):
+        if progress is not None:
+            progress(Progress("coarsen", r.evaluations, len(best.input) - r.control_points,
+                              0, r.control_points))
+    exact = best.exact.surface
+    fit_tol = best.tol - best.exact_bound
+    starts = []  # (path, start surface, its size, the figures of what made it)
+    if best.path == "fit" and f.bound < (1 - _POST_SLACK) * fit_tol:
+        starts.append(("fit+coarsen", f.full_surface, len(f.surface), best.extra))
+    if len(exact) <= SHARE_MAX:
+        # the fit to a share of the tolerance leaves the pass room to work in
+        t1 = time.perf_counter()
+        try:
+            f2 = fit(exact, tol=FIT_SHARE * fit_tol,
+                     progress=_fit_report(progress, len(best.input)), measure=False)
+        except FitError:
+            f2 = None
+        if f2 is not None and not best.lost & {a.knots for a in f2.surface.anchors}:
+            starts.append(("fit+coarsen", f2.full_surface, len(f2.surface),
+                           (len(f2.rounds), time.perf_counter() - t1)))
+    if len(exact) <= COARSEN_MAX:
+        starts.append(("coarsen", None, len(exact), (0, 0.0)))
+    for name, start, size, before in starts:
+        t1 = time.perf_counter()
+        try:
+            c = coarsen(exact, fit_tol, start=start, progress=report_c,
+                        max_evaluations=_POST_EVALUATIONS * size)
+        except FitError:  # not a polynomial spline (the blending functions' sum is not 1)
+            continue
+        best.offer(c.surface, name, c.bound,
+                   (c.evaluations + before[0], time.perf_counter() - t1 + before[1]))
+
+
+def _removal_path(best: _Best, progress) -> None:
+    """Path "removal": the removal worklist from the exact result with per-removal budgets
+    (rational surfaces; on small ones it can still beat the other paths)."""
+    t1 = time.perf_counter()
+    state = _State(best.exact.surface, best.tol - best.exact_bound, progress, best.keep_as)
+    state._round = "removal"
+    state.worklist()
+    final = state.surface
+    final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
+                             final.weights)
+    best.offer(final, "removal", state.bound, (state._checked, time.perf_counter() - t1))
 
 
 def _continued(surface: TSpline, exact: Simplification, final: TSpline):

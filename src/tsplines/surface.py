@@ -54,7 +54,8 @@ def _float_array(value, *, name: str) -> np.ndarray:
                 raise GeometryError(f"{name} must hold real numbers, got {_what(x)}")
     elif kind not in "iuf":
         what = {"c": "complex numbers", "b": "booleans", "U": "strings",
-                "S": "byte strings", "M": "dates", "m": "time differences"}.get(kind, str(arr.dtype))
+                "S": "byte strings", "M": "dates",
+                "m": "time differences"}.get(kind, str(arr.dtype))
         raise GeometryError(f"{name} must hold real numbers, got {what} (dtype {arr.dtype})")
     try:
         with np.errstate(over="ignore"):
@@ -432,7 +433,9 @@ class TSpline:
         hi = np.array([float(s1), float(t1)])
 
         def where(k):  # "#k" on the flattened params, plus the index for nested shapes
-            return f"#{k}" if len(lead) <= 1 else f"#{k} (params{[int(x) for x in np.unravel_index(k, lead)]})"
+            if len(lead) <= 1:
+                return f"#{k}"
+            return f"#{k} (params{[int(x) for x in np.unravel_index(k, lead)]})"
 
         bad = np.flatnonzero(~np.isfinite(p).all(axis=1))
         if len(bad):

@@ -28,7 +28,8 @@ def _rng(seed) -> np.random.Generator:
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
-def sample_params(surface: TSpline, n: int = 2000, *, seed=0, include_knots: bool = True) -> np.ndarray:
+def sample_params(surface: TSpline, n: int = 2000, *, seed=0,
+                  include_knots: bool = True) -> np.ndarray:
     """Random parameters in the domain, plus (optionally) points on every knot line and
     the domain corners; shape (m, 2)."""
     rng = _rng(seed)
@@ -188,7 +189,8 @@ def random_knot_vector(n_functions: int, *, seed=0, multiplicities=(1, 1, 1, 2, 
         values = [Fraction(k + 1) for k in range(len(mult))]
         end = Fraction(len(mult) + 1)
     else:
-        values = sorted(Fraction(int(v), 64) for v in rng.choice(np.arange(1, 64), len(mult), replace=False))
+        picks = rng.choice(np.arange(1, 64), len(mult), replace=False)
+        values = sorted(Fraction(int(v), 64) for v in picks)
         end = Fraction(1)
     knots = [Fraction(0)] * 4
     for v, m in zip(values, mult):

@@ -27,8 +27,8 @@ and ``2 <= j <= N-2``, in ``(i, j)`` lexicographic order; control point ``k`` of
 :class:`~tsplines.surface.TSpline` belongs to anchor ``k``.
 
 The mesh is an immutable value object. Derived topology (vertices, the sorted crossing
-tables used by knot inference, :mod:`tsplines.inference`) is computed once on first use. A mesh made by a local
-edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts from persistent
+tables used by knot inference, :mod:`tsplines.inference`) is computed once on first use.
+A mesh made by a local edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts from persistent
 label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in time independent
 of the mesh size; its arrays, the segments included, are built from them (or patched
 from the parent's arrays) when first used.
@@ -113,7 +113,8 @@ def _as_segments(segments, *, name: str) -> np.ndarray:
         try:
             vals = list(seg)
         except TypeError:
-            raise TMeshError(f"{name} segment #{k} = {seg!r} is not a (line, start, stop) triple") from None
+            raise TMeshError(f"{name} segment #{k} = {seg!r} is not a (line, start, stop) "
+                             "triple") from None
         if len(vals) != 3:
             raise TMeshError(f"{name} segment #{k} = {seg!r} has {len(vals)} entries, expected 3")
         for v in vals:
@@ -252,7 +253,8 @@ def _splice_lines(segs: np.ndarray, lines: dict[int, list[list[int]]]) -> np.nda
     pieces, prev = [], 0
     for line, lo, hi in zip(order, starts.tolist(), ends.tolist()):
         pieces.append(segs[prev:lo])
-        pieces.append(np.array([(line, a, b) for a, b in lines[line]], dtype=np.int64).reshape(-1, 3))
+        rows = [(line, a, b) for a, b in lines[line]]
+        pieces.append(np.array(rows, dtype=np.int64).reshape(-1, 3))
         prev = hi
     pieces.append(segs[prev:])
     out = np.concatenate(pieces)
