@@ -30,8 +30,8 @@ The mesh is an immutable value object. Derived topology (vertices, the sorted cr
 tables used by knot inference, :mod:`tsplines.inference`) is computed once on first use.
 A mesh made by a local edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts
 from persistent label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in
-time independent of the mesh size; its arrays, the segments included, are built from them (or patched
-from the parent's arrays) when first used.
+time independent of the mesh size; its arrays, the segments included, are built from
+them (or patched from the parent's arrays) when first used.
 
 Internal interface for the other topology modules (:mod:`tsplines.tables`,
 :mod:`tsplines.workspace`, :mod:`tsplines.removal`, :mod:`tsplines.bezier`), not public
