@@ -93,7 +93,11 @@ def main(argv=None) -> None:
                 " (another refined mesh)"
         plain[o] += 1
         alone[(not ins.added_by_refinement, o)] += 1
-        m = outcome(remove_many(ins.surface, ins.inserted + ins.added), surf)
+        many_res = remove_many(ins.surface, ins.inserted + ins.added)
+        m = outcome(many_res, surf)
+        if m == "extra edges":
+            m += " (same refined mesh)" if _inserts_back(many_res.surface, surf, pt, ins) \
+                else " (another refined mesh)"
         many[m] += 1
         if o != "==":
             odd.setdefault(("remove", not ins.added_by_refinement, o), []).append(seed - 1)

@@ -185,7 +185,8 @@ def test_different_knot_grids(seed, rational, tspline):
 
 def test_simplified_surface():
     """The bound of ``simplify(tol=)``'s result against its input: within 2x of the
-    measured deviation (and below the summed per-removal bound simplify reports)."""
+    measured deviation; simplify's own reported bound (the smaller of two guaranteed
+    bounds) is never below what is measured and within tol."""
     n = 10
     knots = [0.0] * 4 + list(np.arange(1, n - 3) / (n - 3)) + [1.0] * 4
     g = np.linspace(0, 1, n)
@@ -195,7 +196,8 @@ def test_simplified_surface():
     res = tsplines.simplify(a, tol=1e-2)
     assert len(res.surface) < len(a)
     r = check(a, res.surface)
-    assert r.bound <= res.deviation_bound
+    assert r.sampled <= res.deviation_bound * (1 + 1e-12) <= 1e-2
+    assert res.max_deviation <= res.deviation_bound
 
 
 def test_tol_settles_the_question():
