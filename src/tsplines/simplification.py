@@ -511,10 +511,10 @@ COARSEN_MAX = 256
 # evaluations per control point
 _POST_SLACK = 0.05
 _POST_EVALUATIONS = 40
-# and it also starts from a fit to this share of the tolerance, up to SHARE_MAX points
-# (peaks 30 x 30 at 1e-3: 320 points against the fit's 424, whose bound leaves no room;
-# docs/performance.md; one more fit and a longer pass, so not
-# on 100 x 100 grids, where the time goal of issue 12 applies)
+# and it also starts from a fit to this share of the tolerance (peaks 30 x 30 at 1e-3:
+# 320 points against the fit's 424, whose bound leaves no room; docs/performance.md).
+# Both starts only up to SHARE_MAX points: the pass costs 3-10 ms per evaluation, 40 per
+# point (terrain 60 x 60 at 1e-2: 413 s for 3372 -> 2967 points), so not on 100 x 100 grids
 FIT_SHARE = 0.85
 SHARE_MAX = 4000
 # the removal worklist with per-removal budgets runs beside the other paths up to this many
@@ -735,7 +735,8 @@ def _coarsen_paths(best: _Best, f, progress) -> None:
     exact = best.exact.surface
     fit_tol = best.tol - best.exact_bound
     starts = []  # (path, start surface, its size, the figures of what made it)
-    if best.path == "fit" and f.bound < (1 - _POST_SLACK) * fit_tol:
+    if best.path == "fit" and len(f.surface) <= SHARE_MAX and \
+            f.bound < (1 - _POST_SLACK) * fit_tol:
         starts.append(("fit+coarsen", f.full_surface, len(f.surface), best.extra))
     if len(exact) <= SHARE_MAX:
         # the fit to a share of the tolerance leaves the pass room to work in
