@@ -7,10 +7,18 @@ with identical quintuples are the same function; their coefficients add.
 
 Quintuples are ordered by index; coefficients are computed from the exact knot values
 (docs/theory.md section 9, pitfall 4), with 0/0 = 0.
+
+The kernels (:func:`refine_1d`, :func:`reverse_1d`) run on integer-scaled knots: every
+coefficient is a ratio of knot differences (or of products of two), so scaling all knots
+of a line by the common denominator of their values leaves it unchanged; the numerator
+and denominator are then Python ints and one ``Fraction`` is made per coefficient, not
+one per arithmetic step. The results are the same Fractions as the direct formulas
+(:func:`refine_1d_fraction`, :func:`reverse_1d_fraction`, kept as the reference).
 """
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 from typing import Iterator, Sequence
 
@@ -27,8 +35,82 @@ def ratio(num: Fraction, den: Fraction) -> Fraction:
     return _ZERO if den == 0 else num / den
 
 
+class _Scaled:
+    """A knot sequence scaled to integers (``ints[i] = knots[i] * den``), with a memo of
+    the kernels' results on it (the knots of a mesh are shared by all its edits)."""
+
+    __slots__ = ("knots", "ints", "memo")
+
+    def __init__(self, knots: Sequence):
+        vals = [x if isinstance(x, Fraction) else Fraction(x) for x in knots]
+        den = math.lcm(*(v.denominator for v in vals)) if vals else 1
+        self.knots = knots
+        self.ints = tuple(v.numerator * (den // v.denominator) for v in vals)
+        self.memo: dict = {}
+
+
+_SCALED: dict[int, _Scaled] = {}
+_SCALED_MAX = 64  # knot tuples remembered (a few meshes' s and t knots)
+
+
+def _scaled(knots: Sequence) -> _Scaled | None:
+    """The integer-scaled form of a knot tuple, remembered (a tuple is immutable, so the
+    object held here keeps its value and its id); ``None`` for other sequences (one-off
+    calls: the direct formulas are as cheap) and for values that are not rationals."""
+    if type(knots) is not tuple:
+        return None
+    got = _SCALED.get(id(knots))
+    if got is not None and got.knots is knots:
+        return got
+    try:
+        got = _Scaled(knots)
+    except (TypeError, ValueError, OverflowError):  # not a finite rational: no fast path
+        return None
+    if len(_SCALED) >= _SCALED_MAX:
+        _SCALED.clear()
+    _SCALED[id(knots)] = got
+    return got
+
+
+def _q(num: int, den: int) -> Fraction:
+    """``num / den`` of ints with ``x / 0 = 0``."""
+    return _ZERO if den == 0 or num == 0 else Fraction(num, den)
+
+
 def refine_1d(knots: Sequence[Fraction], q: Quint, k: int) -> list[tuple[Fraction, Quint]]:
     """Insert index line ``k`` (``q[0] < k < q[4]``, not in ``q``) into ``N[knots[q]]``.
+
+    Returns ``[(c, first), (d, second)]`` (zero coefficients dropped) with
+    ``N[q] = c N[first] + d N[second]`` exactly (docs/theory.md section 4); computed on
+    integer-scaled knots (module docstring), equal to :func:`refine_1d_fraction`.
+    """
+    s0, s1, _, s3, s4 = q
+    if not (s0 < k < s4) or k in q:
+        raise ValueError(f"refine_1d: index {k} is not strictly inside {q} or already in it")
+    sc = _scaled(knots)
+    if sc is None:
+        return refine_1d_fraction(knots, q, k)
+    memo_key = (q, k)
+    got = sc.memo.get(memo_key)
+    if got is not None:
+        return list(got)
+    K = sc.ints
+    m = sorted(q + (k,))
+    c = _q(K[k] - K[s0], K[s3] - K[s0]) if k < s3 else _ONE
+    d = _q(K[s4] - K[k], K[s4] - K[s1]) if k > s1 else _ONE
+    out = []
+    if c != 0:
+        out.append((c, tuple(m[:5])))
+    if d != 0:
+        out.append((d, tuple(m[1:])))
+    sc.memo[memo_key] = tuple(out)
+    return out
+
+
+def refine_1d_fraction(knots: Sequence[Fraction], q: Quint, k: int) -> list[tuple[Fraction, Quint]]:
+    """:func:`refine_1d` by direct ``Fraction`` arithmetic (the reference for tests).
+
+    Insert index line ``k`` (``q[0] < k < q[4]``, not in ``q``) into ``N[knots[q]]``.
 
     Returns ``[(c, first), (d, second)]`` (zero coefficients dropped) with
     ``N[q] = c N[first] + d N[second]`` exactly (docs/theory.md section 4).
@@ -54,6 +136,42 @@ class NoIdentity(ValueError):
 
 
 def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[tuple[Fraction, Quint]]:
+    """Reverse transformation (paper eqs. 5-8, docs/theory.md section 5) on integer-scaled
+    knots (module docstring); the same contract, results and errors as
+    :func:`reverse_1d_fraction`.
+    """
+    sc = _scaled(knots)
+    if sc is None:
+        return reverse_1d_fraction(knots, q, drop, a)
+    memo_key = (q, drop, a)
+    got = sc.memo.get(memo_key)
+    if got is not None:
+        return list(got)
+    if drop not in (0, 1, 3, 4) or (drop < 2 and not a < q[0]) or (drop > 2 and not a > q[4]):
+        return reverse_1d_fraction(knots, q, drop, a)  # raises the contract's ValueError
+    K = sc.ints
+    i0, i1, i2, i3, i4 = q
+    s0, s1, s3, s4, av = K[i0], K[i1], K[i3], K[i4], K[a]
+    dens = {0: (s3 - av,), 1: (s4 - s1, s3 - av), 3: (s3 - s0, s1 - av), 4: (s1 - av,)}[drop]
+    if any(d == 0 for d in dens):
+        return reverse_1d_fraction(knots, q, drop, a)  # raises NoIdentity with the values
+    if drop == 0:
+        pairs = [(_ONE, (a, i1, i2, i3, i4)), (_q(av - s0, s3 - av), (a, i0, i1, i2, i3))]
+    elif drop == 1:
+        pairs = [(_q(s4 - s0, s4 - s1), (a, i0, i2, i3, i4)),
+                 (_q((av - s1) * (s4 - s0), (s3 - av) * (s4 - s1)), (a, i0, i1, i2, i3))]
+    elif drop == 4:
+        pairs = [(_ONE, (i0, i1, i2, i3, a)), (_q(av - s4, s1 - av), (i1, i2, i3, i4, a))]
+    else:
+        pairs = [(_q(s4 - s0, s3 - s0), (i0, i1, i2, i4, a)),
+                 (_q((av - s3) * (s4 - s0), (s1 - av) * (s3 - s0)), (i1, i2, i3, i4, a))]
+    out = [(c, k) for c, k in pairs if c != 0]
+    sc.memo[memo_key] = tuple(out)
+    return out
+
+
+def reverse_1d_fraction(knots: Sequence[Fraction], q: Quint, drop: int,
+                        a: int) -> list[tuple[Fraction, Quint]]:
     """Reverse transformation (paper eqs. 5-8, docs/theory.md section 5).
 
     Replace the non-centre knot at position ``drop`` (0, 1, 3 or 4) of ``q`` by index line
@@ -123,8 +241,11 @@ class Terms:
     def add(self, key: Key, coef: Coef, factor: Fraction = _ONE) -> None:
         """Add ``factor * coef`` to the term ``key`` (dropping exact zeros)."""
         own = self._d.setdefault(key, {})
+        one = factor == 1  # the common case: no Fraction product
         for k, v in coef.items():
-            x = own.get(k, _ZERO) + factor * v
+            y = v if one else factor * v
+            old = own.get(k)
+            x = y if old is None else old + y
             if x:
                 own[k] = x
             else:
