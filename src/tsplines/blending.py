@@ -42,10 +42,11 @@ class _Scaled:
     __slots__ = ("knots", "ints", "memo")
 
     def __init__(self, knots: Sequence):
-        vals = [x if isinstance(x, Fraction) else Fraction(x) for x in knots]
-        den = math.lcm(*(v.denominator for v in vals)) if vals else 1
+        if not all(type(x) is Fraction for x in knots):
+            raise TypeError("only Fraction knots are scaled")
+        den = math.lcm(*(v.denominator for v in knots)) if knots else 1
         self.knots = knots
-        self.ints = tuple(v.numerator * (den // v.denominator) for v in vals)
+        self.ints = tuple(v.numerator * (den // v.denominator) for v in knots)
         self.memo: dict = {}
 
 
@@ -56,7 +57,8 @@ _SCALED_MAX = 64  # knot tuples remembered (a few meshes' s and t knots)
 def _scaled(knots: Sequence) -> _Scaled | None:
     """The integer-scaled form of a knot tuple, remembered (a tuple is immutable, so the
     object held here keeps its value and its id); ``None`` for other sequences (one-off
-    calls: the direct formulas are as cheap) and for values that are not rationals."""
+    calls: the direct formulas are as cheap) and for values that are not all Fractions
+    (the direct formulas then keep their arithmetic, e.g. floats)."""
     if type(knots) is not tuple:
         return None
     got = _SCALED.get(id(knots))
@@ -64,7 +66,7 @@ def _scaled(knots: Sequence) -> _Scaled | None:
         return got
     try:
         got = _Scaled(knots)
-    except (TypeError, ValueError, OverflowError):  # not a finite rational: no fast path
+    except TypeError:  # not all Fractions: no fast path
         return None
     if len(_SCALED) >= _SCALED_MAX:
         _SCALED.clear()
