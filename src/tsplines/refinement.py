@@ -106,6 +106,10 @@ class Refiner:
         self.active: set[int] = set()
         self.tables = ws._tables  # the base mesh's local tables
         self.steps = 0
+        # terms that lack no dictated knot, valid while the mesh has ws.edits edits: a
+        # rescan after a pass that only changed terms checks the new ones alone
+        self._complete: set[Key] = set()
+        self._complete_at = -1
 
     def _tick(self):
         self.steps += 1
@@ -138,10 +142,14 @@ class Refiner:
     def violation1_pass(self) -> bool:
         """Refine terms until none lacks a dictated knot. Returns True if anything changed."""
         changed = False
+        if self._complete_at != self.ws.edits:
+            self._complete_at = self.ws.edits
+            self._complete.clear()
+        complete = self._complete
         queue = list(self.terms)
         while queue:
             key = queue.pop()
-            if key not in self.terms:
+            if key in complete or key not in self.terms:
                 continue
             si, ti = key
             msi, mti = self.ws.infer(si[2], ti[2])
@@ -156,6 +164,8 @@ class Refiner:
                 queue += self.terms.refine(key, 1, k, self.T)
                 changed = True
                 self._tick()
+                continue
+            complete.add(key)
         return changed
 
     def violation2_fix(self, skip: Callable[[Key], bool] = lambda key: False) -> bool:

@@ -445,6 +445,10 @@ class _Remover(Refiner):
         super().__init__(ws)
         self.base_ws = base_ws
         self.topology_points = frozenset(ws.modified_points)
+        # terms no reverse transform applies to, valid while the mesh has ws.edits edits
+        # (the decision depends only on the key and the mesh, not on the coefficients)
+        self._settled: set[Key] = set()
+        self._settled_at = -1
 
     def lost(self, p) -> bool:
         """``p`` was touched by the topology update and is no anchor any more."""
@@ -461,10 +465,15 @@ class _Remover(Refiner):
 
     def reverse_pass(self) -> bool:
         changed = False
+        if self._settled_at != self.ws.edits:
+            self._settled_at = self.ws.edits
+            self._settled.clear()
+        settled = self._settled
         for key in self.terms:
-            if key not in self.terms:
+            if key in settled or key not in self.terms:
                 continue
             if self.is_residue(key):
+                settled.add(key)
                 continue  # residue terms are only refined (paper step 4): no ping-pong
             si, ti = key
             c = (si[2], ti[2])
@@ -497,6 +506,8 @@ class _Remover(Refiner):
                 else:
                     continue
                 break
+            else:
+                settled.add(key)
         return changed
 
     def run(self) -> None:

@@ -74,6 +74,9 @@ class Workspace:
         self._memo: dict[tuple[int, int], tuple] = {}
         self._memo_cols: dict[int, set[int]] = {}
         self._memo_rows: dict[int, set[int]] = {}
+        # edits made so far: a caller's answers that depend only on the mesh stay valid
+        # while this count is unchanged
+        self.edits = 0
 
     def copy(self) -> "Workspace":
         """An independent workspace with the same edits (on the same base)."""
@@ -86,6 +89,7 @@ class Workspace:
         out._mod_rows_sorted = list(self._mod_rows_sorted)
         out._mod_cols_sorted = list(self._mod_cols_sorted)
         out.modified_points = set(self.modified_points)
+        out.edits = self.edits
         return out
 
     # ------------------------------------------------------------------ edges
@@ -159,6 +163,7 @@ class Workspace:
     def _touch(self, horizontal: bool, line: int, a: int, b: int):
         # a horizontal edge on [a, b] changes only the vertical rays of columns a..b (and
         # a vertical one only the horizontal rays of rows a..b): forget those inferences
+        self.edits += 1
         memo = self._memo
         index = self._memo_cols if horizontal else self._memo_rows
         for x in range(a, b + 1):
