@@ -620,10 +620,8 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     for k in range(len(si)):
         key = (tuple(smap[x] for x in si[k].tolist()), tuple(tmap[x] for x in ti[k].tolist()))
         terms.add(key, {k: Fraction(1)})
-    ref = Refiner.__new__(Refiner)
-    ref.ws, ref.base, ref.S, ref.T = ws, nm, nm.s_knots, nm.t_knots
-    ref.terms, ref.active, ref.steps = terms, set(range(len(si))), 0
-    ref.tables = ws._tables
+    ref = Refiner(ws)  # on nm: its knots and tables
+    ref.terms, ref.active = terms, set(range(len(si)))
     ref.violation1_pass()
     rows, col, val = [], [], []
     for a, (i, j) in enumerate(nm.anchor_indices.tolist()):
