@@ -51,6 +51,21 @@ def _subtract(intervals: Intervals, a: int, b: int) -> Intervals:
     return tuple(out)
 
 
+# the base mesh's inferred quintuples, shared by all workspaces on the same tables (a
+# simplification tries many edits of one mesh); only the last few meshes are kept
+_BASE_MEMO: dict[int, tuple[object, dict]] = {}
+_BASE_MEMO_MESHES = 4
+
+
+def _base_memo(tables) -> dict:
+    got = _BASE_MEMO.get(id(tables))
+    if got is None or got[0] is not tables:
+        if len(_BASE_MEMO) >= _BASE_MEMO_MESHES:
+            _BASE_MEMO.clear()
+        got = _BASE_MEMO[id(tables)] = (tables, {})
+    return got[1]
+
+
 class Workspace:
     """Editable edges on top of ``base`` (which is never modified)."""
 
@@ -74,6 +89,7 @@ class Workspace:
         self._memo: dict[tuple[int, int], tuple] = {}
         self._memo_cols: dict[int, set[int]] = {}
         self._memo_rows: dict[int, set[int]] = {}
+        self._base = _base_memo(tables)
         # edits made so far: a caller's answers that depend only on the mesh stay valid
         # while this count is unchanged
         self.edits = 0
@@ -250,11 +266,39 @@ class Workspace:
         return got
 
     def _infer(self, i: int, j: int):
-        left, right = self.ray_s(i, j, -1), self.ray_s(i, j, 1)
-        down, up = self.ray_t(i, j, -1), self.ray_t(i, j, 1)
+        # each ray of the base mesh holds when no touched line lies between the start and
+        # its second crossing (vertical lines for the s rays, horizontal ones for the t
+        # rays): the first two crossings change only by such a line
+        left, right, down, up = self._base_rays(i, j)
+        cols, rows = self._mod_cols_sorted, self._mod_rows_sorted
+        if cols:
+            if len(left) < 2 or bisect_left(cols, left[1]) != bisect_left(cols, i):
+                left = self.ray_s(i, j, -1)
+            if len(right) < 2 or bisect_right(cols, i) != bisect_right(cols, right[1]):
+                right = self.ray_s(i, j, 1)
+        if rows:
+            if len(down) < 2 or bisect_left(rows, down[1]) != bisect_left(rows, j):
+                down = self.ray_t(i, j, -1)
+            if len(up) < 2 or bisect_right(rows, j) != bisect_right(rows, up[1]):
+                up = self.ray_t(i, j, 1)
         if len(left) < 2 or len(right) < 2 or len(down) < 2 or len(up) < 2:
             raise InternalError(f"knot inference at {(i, j)}: a ray meets fewer than two lines")
         return ((left[1], left[0], i, right[0], right[1]), (down[1], down[0], j, up[0], up[1]))
+
+    def _base_rays(self, i: int, j: int):
+        """The four rays from ``(i, j)`` in the base mesh (left, right, down, up; each
+        the first two lines met, nearest first), remembered across the base's workspaces."""
+        got = self._base.get((i, j))
+        if got is None:
+            none: tuple = ()
+            got = self._base[(i, j)] = tuple(
+                self._next(table, line, pos, index_of, a, b, step, none, [], covers)
+                for table, line, pos, index_of, a, b, covers in (
+                    (self._vrow, self._rl[j], self._cl[i], self._col_of, j, i, self.on_vertical),
+                    (self._hcol, self._cl[i], self._rl[j], self._row_of, i, j,
+                     self._on_horizontal_at))
+                for step in (-1, 1))
+        return got
 
     # ------------------------------------------------------------------ result
     def to_tmesh(self) -> TMesh:
