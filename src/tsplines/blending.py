@@ -52,6 +52,7 @@ class _Scaled:
 
 _SCALED: dict[int, _Scaled] = {}
 _SCALED_MAX = 64  # knot tuples remembered (a few meshes' s and t knots)
+_MEMO_MAX = 1 << 16  # results remembered per knot tuple (then the memo starts afresh)
 
 
 def _scaled(knots: Sequence) -> _Scaled | None:
@@ -105,6 +106,8 @@ def refine_1d(knots: Sequence[Fraction], q: Quint, k: int) -> list[tuple[Fractio
         out.append((c, tuple(m[:5])))
     if d != 0:
         out.append((d, tuple(m[1:])))
+    if len(sc.memo) >= _MEMO_MAX:
+        sc.memo.clear()
     sc.memo[memo_key] = tuple(out)
     return out
 
@@ -168,6 +171,8 @@ def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[t
         pairs = [(_q(s4 - s0, s3 - s0), (i0, i1, i2, i4, a)),
                  (_q((av - s3) * (s4 - s0), (s1 - av) * (s3 - s0)), (i1, i2, i3, i4, a))]
     out = [(c, k) for c, k in pairs if c != 0]
+    if len(sc.memo) >= _MEMO_MAX:
+        sc.memo.clear()
     sc.memo[memo_key] = tuple(out)
     return out
 

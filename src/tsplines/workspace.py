@@ -13,6 +13,7 @@ mesh (:meth:`edited`) is derived from the base's tables locally too (docs/design
 
 from __future__ import annotations
 
+import weakref
 from bisect import bisect_left, bisect_right, insort
 
 
@@ -51,18 +52,21 @@ def _subtract(intervals: Intervals, a: int, b: int) -> Intervals:
     return tuple(out)
 
 
-# the base mesh's inferred quintuples, shared by all workspaces on the same tables (a
-# simplification tries many edits of one mesh); only the last few meshes are kept
-_BASE_MEMO: dict[int, tuple[object, dict]] = {}
-_BASE_MEMO_MESHES = 4
+# the base mesh's rays, shared by all workspaces on the same tables (a simplification
+# tries many edits of one mesh). Held by weak reference, for the last few meshes and up
+# to a bounded number of points each, so that the memo never keeps a mesh alive nor
+# grows with the mesh's size
+_BASE_MEMO: dict[int, tuple[weakref.ref, dict]] = {}
+_BASE_MEMO_MESHES = 2
+_BASE_MEMO_POINTS = 1 << 16
 
 
 def _base_memo(tables) -> dict:
     got = _BASE_MEMO.get(id(tables))
-    if got is None or got[0] is not tables:
+    if got is None or got[0]() is not tables:
         if len(_BASE_MEMO) >= _BASE_MEMO_MESHES:
             _BASE_MEMO.clear()
-        got = _BASE_MEMO[id(tables)] = (tables, {})
+        got = _BASE_MEMO[id(tables)] = (weakref.ref(tables), {})
     return got[1]
 
 
@@ -290,6 +294,8 @@ class Workspace:
         the first two lines met, nearest first), remembered across the base's workspaces."""
         got = self._base.get((i, j))
         if got is None:
+            if len(self._base) >= _BASE_MEMO_POINTS:
+                self._base.clear()
             none: tuple = ()
             got = self._base[(i, j)] = tuple(
                 self._next(table, line, pos, index_of, a, b, step, none, [], covers)
