@@ -140,7 +140,8 @@ class NoIdentity(ValueError):
     arguments (a plain ``ValueError``)."""
 
 
-def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int, a: int) -> list[tuple[Fraction, Quint]]:
+def reverse_1d(knots: Sequence[Fraction], q: Quint, drop: int,
+               a: int) -> list[tuple[Fraction, Quint]]:
     """Reverse transformation (paper eqs. 5-8, docs/theory.md section 5) on integer-scaled
     knots (module docstring); the same contract, results and errors as
     :func:`reverse_1d_fraction`.
