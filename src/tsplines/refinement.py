@@ -264,7 +264,8 @@ class Refiner:
         np.add.at(mid, r_extra - a, v_extra[:, None] * h_old.take(c_extra))
         left = [key for key in self.terms if key not in used and key not in residue_keys]
         if left:
-            raise InternalError(f"{len(left)} terms match no anchor after refinement, e.g. {left[0]}")
+            raise InternalError(f"{len(left)} terms match no anchor after refinement, "
+                                f"e.g. {left[0]}")
         # rows that are one old function unchanged keep its point bit for bit
         single = np.bincount(r_extra - a, minlength=b - a)[rows] == 1
         at = np.searchsorted(r_extra, a + rows[single])
@@ -477,13 +478,15 @@ def insert(surface: TSpline, s: KnotValue, t: KnotValue, *, direction: str | Non
         ambiguous (repeated knots), or a direction that does not fit.
     """
     if direction not in (None, "+s", "-s", "+t", "-t"):
-        raise RefinementError(f"direction must be '+s', '-s', '+t', '-t' or None, got {direction!r}")
+        raise RefinementError("direction must be '+s', '-s', '+t', '-t' or None, "
+                              f"got {direction!r}")
     base, (i, j), ws = _locate(surface, s, t)
     on_h = ws.on_horizontal(i, j)
     axis = 1 if on_h else 0  # the stem runs perpendicular to the edge the point is on
     if direction is not None and (direction[1] == "t") != (axis == 1):
-        raise RefinementError(f"(s, t) = ({s}, {t}) lies on a {'horizontal' if on_h else 'vertical'} "
-                              f"edge; its stem runs along {'t' if axis else 's'}, not {direction}")
+        kind = "horizontal" if on_h else "vertical"
+        raise RefinementError(f"(s, t) = ({s}, {t}) lies on a {kind} edge; its stem runs "
+                              f"along {'t' if axis else 's'}, not {direction}")
     lo = _first_cross(ws, axis, i, j, -1)
     hi = _first_cross(ws, axis, i, j, 1)
     pos = j if axis else i
@@ -592,7 +595,8 @@ def _index_map(old_knots, new_knots) -> list[int]:
         while k < len(new_knots) and new_knots[k] != x:
             k += 1
         if k == len(new_knots):
-            raise RefinementError("new is not a refinement of old: its knot vectors do not contain the old ones")
+            raise RefinementError("new is not a refinement of old: its knot vectors do not "
+                                  "contain the old ones")
         out.append(k)
         k += 1
     return out

@@ -922,8 +922,8 @@ def remove(surface: TSpline, anchor: AnchorRef, *, tol: float | None = None,
     result does not insert back to the input (``insert(result, s, t)``), but the same
     T-spline without one idle link crossing the point's knot value does, that mesh is
     returned (chosen when ``surface`` is first built; every anchor, knot vector and
-    control point stays; not with ``keep_analysis_suitable``). The exact undo of an insertion is :func:`remove_many` with
-    ``edges=insertion.added_edges``.
+    control point stays; not with ``keep_analysis_suitable``). The exact undo of an
+    insertion is :func:`remove_many` with ``edges=insertion.added_edges``.
 
     Last resort (``topology="auto"`` only, when no candidate is removable): the point
     together with the other anchors of its line piece (:func:`line_piece_groups`: the
