@@ -655,6 +655,16 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         projected = _project(surface, topo_ws, gone, name, removed, compact,
                              max_unknowns=int(completion))
         return result if projected is None else projected
+    return _fixed_point_removal(surface, ws, base_ws, gone, name, tol, cands, compact,
+                                removed)
+
+
+def _fixed_point_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name,
+                         tol, cands, compact: bool, removed: tuple) -> Removal:
+    """The paper's fixed point on the edited topology, then the residue test
+    (``docs/theory.md`` sections 7.3-7.5)."""
+    mesh = surface.tmesh
+    d1 = surface.dim + 1
     rem = _Remover(ws, base_ws)
     rem.activate(ws.modified_points | set(gone))
     try:
@@ -664,17 +674,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                        f"a blending function cannot lose a knot of the edit ({exc})", removed)
     h_old = surface.homogeneous_control_points
     residue_keys = [k for k in rem.terms if rem.is_residue(k)]
-    terms = []
-    main = np.zeros(d1)
-    for key in residue_keys:
-        coef = rem.terms.get(key)
-        value = sum((float(x) * h_old[k] for k, x in coef.items()), np.zeros(d1))
-        center = (key[0][2], key[1][2])
-        terms.append(ResidueTerm(center, (tuple(mesh.s_knots[x] for x in key[0]),
-                                          tuple(mesh.t_knots[x] for x in key[1])),
-                                 dict(coef), value))
-        if center in gone:
-            main = main + value
+    terms, main = _residue_terms(rem, mesh, residue_keys, h_old, gone, d1)
     added = tuple(Anchor(p, (mesh.s_knots[p[0]], mesh.t_knots[p[1]]))
                   for p in sorted(ws.modified_points)
                   if ws.is_anchor(*p) and not base_ws.is_anchor(*p))
@@ -699,18 +699,9 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
                     f"weight {h[-1]:.3e}")
     judged = [_judge_term(t, h_old) for t in terms]
     if tol is None:
-        bad = [(t, j) for t, j in zip(terms, judged) if not j.zero]
-        if bad:
-            decided = [(t, j) for t, j in bad if not j.undecidable]
-            if decided:
-                t, j = max(decided, key=lambda tj: tj[1].size)
-                return fail(f"the residue is not zero: |R| = {j.size:.3e} "
-                            f"for the term centred at {t.center}")
-            t, j = bad[0]
-            return fail(f"cannot decide: the residue of the term centred at {t.center} "
-                        f"(|R| = {j.size:.3e}) is within the float resolution of "
-                        "the coordinates, which is too coarse for the local spread of the "
-                        "control points (a model far from the origin for its size)")
+        reason = _exact_refusal(terms, judged)
+        if reason is not None:
+            return fail(reason)
     parts: tuple | Callable[[], tuple] | None = (0.0, 0.0)
     bound: float | Callable[[], float] = 0.0
     if terms:
@@ -744,6 +735,41 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         return asm.surface(new_mesh.without_empty_lines() if compact else new_mesh)
     return Removal(True, build, main, tuple(terms), bound, added, name, cands, None, removed,
                    parts)
+
+
+def _residue_terms(rem, mesh, residue_keys, h_old: np.ndarray, gone, d1: int):
+    """The residue terms of the fixed point and the sum of those centred at a removed
+    point (the main residue)."""
+    terms = []
+    main = np.zeros(d1)
+    for key in residue_keys:
+        coef = rem.terms.get(key)
+        value = sum((float(x) * h_old[k] for k, x in coef.items()), np.zeros(d1))
+        center = (key[0][2], key[1][2])
+        terms.append(ResidueTerm(center, (tuple(mesh.s_knots[x] for x in key[0]),
+                                          tuple(mesh.t_knots[x] for x in key[1])),
+                                 dict(coef), value))
+        if center in gone:
+            main = main + value
+    return terms, main
+
+
+def _exact_refusal(terms, judged) -> str | None:
+    """Why an exact removal is refused (a residue term that is not zero, or one the
+    coordinates' resolution cannot decide: ``docs/theory.md`` section 11), or ``None``."""
+    bad = [(t, j) for t, j in zip(terms, judged) if not j.zero]
+    if not bad:
+        return None
+    decided = [(t, j) for t, j in bad if not j.undecidable]
+    if decided:
+        t, j = max(decided, key=lambda tj: tj[1].size)
+        return (f"the residue is not zero: |R| = {j.size:.3e} "
+                f"for the term centred at {t.center}")
+    t, j = bad[0]
+    return (f"cannot decide: the residue of the term centred at {t.center} "
+            f"(|R| = {j.size:.3e}) is within the float resolution of "
+            "the coordinates, which is too coarse for the local spread of the "
+            "control points (a model far from the origin for its size)")
 
 
 PROJECT_MAX = 48  # unknown control points in one local projection (groups of simplify)
@@ -1288,6 +1314,27 @@ def _link_edits(mesh: TMesh, gone):
     and shortest edges taken away first."""
     base_ws = Workspace(mesh)
     links = {g: _links(base_ws, g) for g in gone}
+    tried = 0
+    seen: set = set()
+    for cut in _link_cuts(gone, links):
+        for ws in _cut_variants(mesh, base_ws, cut):
+            k = edit_key(ws)
+            if k in seen:
+                continue
+            seen.add(k)
+            lost = set(_lost_anchors(ws, base_ws))
+            if lost != set(gone) or _topology_defect(ws, base_ws, gone) is not None:
+                continue
+            yield base_ws, ws
+            tried += 1
+            if tried >= _LINK_EDITS:
+                return
+
+
+def _link_cuts(gone, links) -> list:
+    """The consistent choices of links to take away (each point of ``gone`` keeps none,
+    or one straight pair, of its links), as sorted lists of ``(p, q)`` edges, fewest and
+    shortest first; at most :data:`_LINK_NODES` search nodes."""
     gone_set = set(gone)
     options = []
     for g in gone:
@@ -1297,12 +1344,20 @@ def _link_edits(mesh: TMesh, gone):
             if set(pair) <= dirs:
                 opts.append(frozenset(pair))
         options.append([dirs - keep for keep in opts])
-
-    def key(p, d, q):
-        return (min(p, q), max(p, q))
-
     found = []
     nodes = 0
+
+    def choose(g, drop, state):
+        """The links of ``g`` that ``drop`` decides, or ``None`` if they contradict."""
+        new = {}
+        for d, (q, _) in links[g].items():
+            lk = (min(g, q), max(g, q))
+            removed = d in drop
+            if state.get(lk, removed) != removed or new.get(lk, removed) != removed:
+                return None
+            if q in gone_set or removed:
+                new[lk] = removed
+        return new
 
     def search(k, state):
         nonlocal nodes
@@ -1312,19 +1367,9 @@ def _link_edits(mesh: TMesh, gone):
         if k == len(gone):
             found.append(dict(state))
             return
-        g = gone[k]
         for drop in options[k]:
-            new = {}
-            ok = True
-            for d, (q, n) in links[g].items():
-                lk = key(g, d, q)
-                removed = d in drop
-                if state.get(lk, removed) != removed or new.get(lk, removed) != removed:
-                    ok = False
-                    break
-                if q in gone_set or removed:
-                    new[lk] = removed
-            if ok:
+            new = choose(gone[k], drop, state)
+            if new is not None:
                 search(k + 1, {**state, **new})
 
     search(0, {})
@@ -1334,30 +1379,23 @@ def _link_edits(mesh: TMesh, gone):
         length = sum(abs(a[0] - b[0]) + abs(a[1] - b[1]) for a, b in cut)
         scored.append((len(cut), length, cut))
     scored.sort()
-    tried = 0
-    seen = set()
-    for _, _, cut in scored:
-        plain = Workspace(mesh)
-        for a, b in cut:
-            if a[1] == b[1]:
-                plain.remove_h(a[1], a[0], b[0])
-            else:
-                plain.remove_v(a[0], a[1], b[1])
-        stubbed = plain.copy()
-        variants = (stubbed, plain) if _drop_bare_stubs(stubbed, base_ws) else (plain,)
-        for ws in variants:  # the given anchors decide whether a bare stub goes
-            _drop_frame_stubs(ws)
-            k = edit_key(ws)
-            if k in seen:
-                continue
-            seen.add(k)
-            lost = set(_lost_anchors(ws, base_ws))
-            if lost != gone_set or _topology_defect(ws, base_ws, gone) is not None:
-                continue
-            yield base_ws, ws
-            tried += 1
-            if tried >= _LINK_EDITS:
-                return
+    return [cut for _, _, cut in scored]
+
+
+def _cut_variants(mesh: TMesh, base_ws: Workspace, cut) -> tuple:
+    """The edit that takes the edges of ``cut`` away, with and without the bare stubs it
+    leaves (the given anchors decide whether a bare stub goes), frame stubs dropped."""
+    plain = Workspace(mesh)
+    for a, b in cut:
+        if a[1] == b[1]:
+            plain.remove_h(a[1], a[0], b[0])
+        else:
+            plain.remove_v(a[0], a[1], b[1])
+    stubbed = plain.copy()
+    variants = (stubbed, plain) if _drop_bare_stubs(stubbed, base_ws) else (plain,)
+    for ws in variants:
+        _drop_frame_stubs(ws)
+    return variants
 
 
 def _remove_group(surface: TSpline, rs, tol_v, *, compact: bool = True) -> Removal:
