@@ -17,6 +17,7 @@ demo: $(VENV)/.installed
 	$(PY) -m tsplines.demo
 
 test: $(VENV)/.installed
+	$(PY) -m ruff check src
 	$(PY) -m mypy
 	$(PY) -m pytest -q
 
