@@ -47,22 +47,16 @@ def peaks(x, y):
 
 def _refine(lib, rng, surface, k: int):
     """``k`` random local insertions (as ``bench_recovery.refine``, for either version)."""
-    from fractions import Fraction
+    from bench_recovery import random_point
+
     done = attempts = 0
     while done < k:
         attempts += 1
         if attempts > 100 * k + 100:
             raise SystemExit(f"only {done} of {k} insertions succeeded")
-        (s0, s1), (t0, t1) = surface.domain
-        axis = int(rng.integers(2))
-        lo, hi = (s0, s1) if axis == 0 else (t0, t1)
-        knots = surface.tmesh.s_knots if axis == 0 else surface.tmesh.t_knots
-        inner = sorted({x for x in knots if lo < x < hi})
-        m = int(rng.integers(3, 7))
-        other_lo, other_hi = (t0, t1) if axis == 0 else (s0, s1)
-        y = other_lo + (other_hi - other_lo) * Fraction(int(rng.integers(1, 2 ** m)), 2 ** m)
-        x = inner[int(rng.integers(len(inner)))]
-        p = (x, y) if axis == 0 else (y, x)
+        p = random_point(rng, surface)
+        if p is None:
+            continue
         try:
             surface = lib.insert(surface, *p).surface
         except lib.RefinementError:

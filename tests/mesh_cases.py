@@ -28,3 +28,17 @@ SPLIT_MESH = tsplines.TMesh(
     [[0, 0, 13], [1, 0, 13], [2, 0, 13], [3, 0, 13], [4, 0, 8], [4, 10, 13], [5, 0, 9],
      [5, 10, 13], [6, 0, 8], [6, 10, 13], [7, 0, 5], [7, 10, 13], [8, 0, 13], [9, 0, 13],
      [10, 0, 13], [11, 0, 13], [12, 0, 13]])
+
+
+def random_edit(ws, rng):
+    """A piece of an interior line added or taken away, inside the frame."""
+    M, N = ws.M, ws.N
+    horizontal = rng.random() < 0.5
+    length, across = (M, N) if horizontal else (N, M)
+    line = int(rng.integers(4, across - 3))
+    lo = int(rng.integers(3, length - 3))
+    hi = int(rng.integers(lo + 1, length - 2))
+    if rng.random() < 0.5:
+        (ws.add_h if horizontal else ws.add_v)(line, lo, hi)
+    else:
+        (ws.remove_h if horizontal else ws.remove_v)(line, lo, hi)

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import reference as ref
+from mesh_cases import random_edit
 import tsplines
 from tsplines import TMeshError
 from tsplines.inference import quintuples, walk
@@ -121,17 +122,8 @@ def test_edit_sessions_infer_like_a_fresh_mesh(seed, edits, pieces):
             tab, vrow=_in_pieces(tab.vrow, 6, rng), hcol=_in_pieces(tab.hcol, 6, rng)))
     ws = Workspace(mesh)
     M, N = mesh.M, mesh.N
-    for _ in range(edits):
-        # a piece of an interior line, inside the frame (so every ray meets two lines)
-        horizontal = rng.random() < 0.5
-        length, across = (M, N) if horizontal else (N, M)
-        line = int(rng.integers(4, across - 3))
-        lo = int(rng.integers(3, length - 3))
-        hi = int(rng.integers(lo + 1, length - 2))
-        if rng.random() < 0.5:
-            (ws.add_h if horizontal else ws.add_v)(line, lo, hi)
-        else:
-            (ws.remove_h if horizontal else ws.remove_v)(line, lo, hi)
+    for _ in range(edits):  # pieces inside the frame, so every ray meets two lines
+        random_edit(ws, rng)
     rows = {j: ws.row(j) for j in range(N + 1)}
     cols = {i: ws.col(i) for i in range(M + 1)}
     fresh = tsplines.TMesh(mesh.s_knots, mesh.t_knots,

@@ -9,23 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import reference as ref
+from mesh_cases import random_edit
 import tsplines
 from tsplines.testing import random_tmesh
 from tsplines.workspace import Workspace
-
-
-def _random_edit(ws, rng):
-    """A piece of an interior line added or taken away, inside the frame."""
-    M, N = ws.M, ws.N
-    horizontal = rng.random() < 0.5
-    length, across = (M, N) if horizontal else (N, M)
-    line = int(rng.integers(4, across - 3))
-    lo = int(rng.integers(3, length - 3))
-    hi = int(rng.integers(lo + 1, length - 2))
-    if rng.random() < 0.5:
-        (ws.add_h if horizontal else ws.add_v)(line, lo, hi)
-    else:
-        (ws.remove_h if horizontal else ws.remove_v)(line, lo, hi)
 
 
 def _expected(ws, mesh):
@@ -57,7 +44,7 @@ def test_interleaved_sessions_of_one_mesh_infer_like_fresh_meshes(seed, sessions
                 p = keys[int(k)]
                 assert ws.infer(*p) == want[p], (step, p)
             if step < edits:
-                _random_edit(ws, rng)
+                random_edit(ws, rng)
     # a session started after all of these still sees the base mesh
     fresh = Workspace(mesh)
     want = _expected(fresh, mesh)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .extraction import CHUNK, CellAxis, bernstein, extraction_rows
+from .extraction import CHUNK, CellAxis, bernstein, extraction_rows, row_pairs
 
 #: cells per block side (a block of a 3D surface: 32 x 32 cells x 64 floats = 512 KB)
 BLOCK = 32
@@ -185,13 +185,8 @@ class BlockCells:
         # each anchor's rows inside the block: its cells are consecutive from the first
         rs0, rs1 = self._clip(cs[K], os_[K], cell_s, a0, a1)
         rt0, rt1 = self._clip(ct[K], ot[K], cell_t, b0, b1)
-        ns, nt = rs1 - rs0, rt1 - rt0
-        pairs = ns * nt
-        total = int(pairs.sum())
-        r = np.arange(total) - np.repeat(np.cumsum(pairs) - pairs, pairs)
-        ntr = np.repeat(nt, pairs)
-        i_s = np.repeat(rs0, pairs) + r // ntr
-        i_t = np.repeat(rt0, pairs) + r % ntr
+        i_s, i_t, pairs = row_pairs(rs0, rs1 - rs0, rt0, rt1 - rt0)
+        total = len(i_s)
         local = (cell_s[i_s] - a0) * width + (cell_t[i_t] - b0)
         # the block's extraction as a CSC matrix, one column per anchor: the pairs come
         # anchor by anchor with cells in lexicographic order, so the rows of a column

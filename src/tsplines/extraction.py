@@ -321,6 +321,18 @@ def extraction_rows(values: np.ndarray, quint_idx: np.ndarray, knots_f: np.ndarr
     return count[inv], offset[inv], cell, coef
 
 
+def row_pairs(first_s: np.ndarray, n_s: np.ndarray, first_t: np.ndarray,
+              n_t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (s row, t row) pair of each anchor, anchor by anchor, s-major: anchor ``k``
+    has the s rows ``first_s[k] + (0 .. n_s[k])`` and the t rows likewise. Returns the s
+    and t row of each pair and the pairs per anchor."""
+    pairs = n_s * n_t
+    r = np.arange(int(pairs.sum())) - np.repeat(np.cumsum(pairs) - pairs, pairs)
+    per_t = np.repeat(n_t, pairs)
+    return (np.repeat(first_s, pairs) + r // per_t, np.repeat(first_t, pairs) + r % per_t,
+            pairs)
+
+
 def extraction_pairs(u: np.ndarray, v: np.ndarray, s_f: np.ndarray, t_f: np.ndarray,
                      si: np.ndarray, ti: np.ndarray):
     """The separable extraction of anchors with index quintuples ``si``, ``ti``, without
@@ -334,12 +346,7 @@ def extraction_pairs(u: np.ndarray, v: np.ndarray, s_f: np.ndarray, t_f: np.ndar
     """
     cs, off_s, cell_s, coef_s = extraction_rows(u, si, s_f)
     ct, off_t, cell_t, coef_t = extraction_rows(v, ti, t_f)
-    pairs = cs * ct
-    total = int(pairs.sum())
-    r = np.arange(total) - np.repeat(np.cumsum(pairs) - pairs, pairs)
-    ctr = np.repeat(ct, pairs)
-    rs = np.repeat(off_s, pairs) + r // ctr
-    rt = np.repeat(off_t, pairs) + r % ctr
+    rs, rt, pairs = row_pairs(off_s, cs, off_t, ct)
     nvc = len(v) - 1
     cell = cell_s[rs] * nvc + cell_t[rt]
     owner = np.repeat(np.arange(len(si)), pairs)
