@@ -237,9 +237,9 @@ INVERSE_CASES = (65, 243, 323, 449)  # bench_round_trip -n 400: the stem runs to
 def test_remove_prefers_the_mesh_that_inserts_back(seed, offset, scale):
     """The refinement filled a gap next to the stem's line; the edit's result keeps that
     unit edge, and inserting the point into it would turn the stem the other way (up
-    to the filled unit instead of down to the boundary). ``remove`` takes the mesh
-    without the idle unit, which inserts back to the refined mesh: the original
-    (before, "extra edges")."""
+    to the filled unit instead of down to the boundary). ``remove`` and ``remove_many``
+    take the mesh without the idle unit, which inserts back to the refined mesh: the
+    original (before, "extra edges")."""
     surf, pt, ins = random_case(seed)
     surf = _moved(surf, offset, scale)
     ins = insert(surf, *pt)
@@ -250,12 +250,13 @@ def test_remove_prefers_the_mesh_that_inserts_back(seed, offset, scale):
     assert res.surface.tmesh == surf.tmesh
     assert same_functions(res.surface, surf, size)
     check_surface(ins.surface, res.surface, size)
-    # the edit's own result (what remove_many's search gives) keeps the filled unit and
-    # does not insert back
+    # remove_many makes the same choice for its group (before: the edit's own result,
+    # which keeps the filled unit and does not insert back)
     many = remove_many(ins.surface, ins.inserted + ins.added)
-    assert many.removable and many.surface.tmesh != surf.tmesh
+    assert many.removable and many.surface.tmesh == surf.tmesh
     assert same_functions(many.surface, surf, size)
-    assert insert(many.surface, *pt).surface.tmesh != ins.surface.tmesh
+    check_surface(ins.surface, many.surface, size)
+    assert insert(many.surface, *pt).surface.tmesh == ins.surface.tmesh
 
 
 def test_seed_177_remove_many_gives_the_original():

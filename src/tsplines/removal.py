@@ -877,6 +877,28 @@ def _links_in(ws: Workspace, box):
 
 
 def _inverse_of_insert(surface: TSpline, r, got: TSpline) -> TSpline:
+    """:func:`_reinsertion_preimage`, or ``got`` when there is none."""
+    found = _reinsertion_preimage(surface, r, got)
+    return got if found is None else found
+
+
+def _inverse_of_some_insert(surface: TSpline, rs, got: TSpline) -> TSpline:
+    """:func:`_reinsertion_preimage` for the first of the anchors ``rs`` (in order) that
+    has one, or ``got`` (the choice of :func:`remove_many` for a group: the points an
+    insertion brought, one of which it inserted)."""
+    for r in rs[:_REINSERT_TRIES]:
+        found = _reinsertion_preimage(surface, r, got)
+        if found is not None:
+            return found
+    return got
+
+
+# remove_many tries the reinsertion of at most this many of its anchors (each costs an
+# insertion or a few, paid when the result's surface is built)
+_REINSERT_TRIES = 8
+
+
+def _reinsertion_preimage(surface: TSpline, r, got: TSpline) -> TSpline | None:
     """The result ``got`` of removing anchor ``r`` from ``surface``, or the same T-spline
     on ``got``'s mesh without one idle link -- a link near ``r`` that crosses ``r``'s
     knot value and on which no vertex, validity or knot vector depends
@@ -885,7 +907,8 @@ def _inverse_of_insert(surface: TSpline, r, got: TSpline) -> TSpline:
     of an insertion can fill a gap of a line that the stem meets; the removal keeps
     that unit edge (the surface alone does not show whether the original had it), and
     where the unit would turn the reinsertion's stem the other way, the mesh without it
-    is the one the insertion came from (docs/removal.md, "Which T-mesh comes back")."""
+    is the one the insertion came from (docs/removal.md, "Which T-mesh comes back").
+    ``None`` when neither inserts back."""
     from .errors import TSplineError
     from .refinement import insert
     S, T = surface.tmesh.s_knots, surface.tmesh.t_knots
@@ -898,6 +921,8 @@ def _inverse_of_insert(surface: TSpline, r, got: TSpline) -> TSpline:
             return False
     if inserts_back(got):
         return got
+    if surface.tmesh.anchor_position(*r) is None:
+        return None
     si, ti = Workspace(surface.tmesh).infer(*r)
     mesh = got.tmesh
     S2, T2 = mesh.s_knots, mesh.t_knots
@@ -914,7 +939,7 @@ def _inverse_of_insert(surface: TSpline, r, got: TSpline) -> TSpline:
                        got.weights if got.is_rational else None)
         if inserts_back(cand):
             return cand
-    return got
+    return None
 
 
 def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
@@ -1219,12 +1244,24 @@ def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | 
         if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
             res = _not_as(res)
         if res.removable:
-            return res
+            return _prefer_reinsertion(surface, rs, res, keep_as)
         first = first or res
     res = _remove_group(surface, rs, tol_v)
     if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
         res = _not_as(res)
-    return res if res.removable or first is None else first
+    if res.removable:
+        return _prefer_reinsertion(surface, rs, res, keep_as)
+    return res if first is None else first
+
+
+def _prefer_reinsertion(surface: TSpline, rs, res: Removal, keep_as: bool) -> Removal:
+    """``res`` whose surface, when first built, is the mesh that one of the removed
+    anchors ``rs`` inserts back to the input, if a mesh of the same T-spline with one idle
+    link less does and ``res``'s own does not (:func:`_reinsertion_preimage`; as in
+    :func:`remove`; not with ``keep_as``, whose check was made on the edit's result)."""
+    if keep_as or len(res.removed) < 2:
+        return res
+    return replace(res, _surface=lambda: _inverse_of_some_insert(surface, rs, res.surface))
 
 
 def _check_edges(mesh: TMesh, edges) -> list[tuple[int, int, int, int]]:
