@@ -59,7 +59,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _util import add_common_options, begin, emit, fmt_s, print_json  # noqa: E402
 
 from tsplines import RefinementError, TSpline, insert  # noqa: E402
-from tsplines.simplification import simplify  # noqa: E402
+from tsplines import simplify  # noqa: E402  (older trees name the module tsplines.simplify)
 from tsplines.testing import delete_random_edges, random_knot_vector, same_tspline  # noqa: E402
 
 KS = (5, 10, 20, 50, 100, 200)

@@ -295,7 +295,7 @@ def main(argv=None) -> None:
     report(rows, args.limit)
     if args.profile:
         from bench_insert import print_profile, profile_table
-        from tsplines.simplification import simplify
+        from tsplines import simplify
         _, refined, _ = build(sizes[0], args.seed)
         for strategy in args.strategies:
             total, cum, tot = profile_table(lambda: simplify(refined, strategy=strategy),
