@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .extraction import CHUNK, CellAxis, bernstein, extraction_rows, row_pairs
+from .extraction import CHUNK, CellAxis, contract_cells, extraction_rows, row_pairs
 
 #: cells per block side (a block of a 3D surface: 32 x 32 cells x 64 floats = 512 KB)
 BLOCK = 32
@@ -308,7 +308,8 @@ class BlockCells:
                 stop = min(start + CHUNK, n)
                 a, x, hu = au.local(p[start:stop, 0])
                 b, y, hv = av.local(p[start:stop, 1])
-                finish(slice(start, stop), _kernel(table, a * self.n_v + b, x, y, hu, hv, order))
+                finish(slice(start, stop),
+                       contract_cells(table, a * self.n_v + b, x, y, hu, hv, order))
             return outs
         bs = self.block
         au, av = self.axes
@@ -338,10 +339,10 @@ class BlockCells:
                 cell = (a - a0) * (b1 - b0) + (b - b0)
                 if few:  # only the cells these points need (not cached)
                     cells, cell = np.unique(cell, return_inverse=True)
-                    res = _kernel(self.build_cells(block, cells), cell.reshape(-1), x, y, hu,
+                    res = contract_cells(self.build_cells(block, cells), cell.reshape(-1), x, y, hu,
                                   hv, order)
                 else:
-                    res = _kernel(table, cell, x, y, hu, hv, order)
+                    res = contract_cells(table, cell, x, y, hu, hv, order)
                 finish(sel, res)
         return outs
 
@@ -364,32 +365,3 @@ def _stable_order(keys: np.ndarray, bound: int) -> np.ndarray:
     if bound <= 1 << 16:
         return np.argsort(keys.astype(np.uint16), kind="stable")
     return np.argsort(keys, kind="stable")
-
-
-def _kernel(table, cell, x, y, hu, hv, order, outs=None):
-    """The per-parameter contraction of :meth:`tsplines.extraction.CellExtraction.contract`
-    on a coefficient table (cells, 4, 4 k) at local cell indices ``cell``."""
-    n_cells = table.shape[0]
-    k = table.shape[2] // 4
-    flat = table.reshape(4 * n_cells, 4 * k)
-    m = len(cell)
-    if outs is None:
-        outs = [np.empty((m, k)) for _ in range(1 + 2 * order)]
-    itype = np.int32 if 4 * n_cells < 2 ** 31 - 1 else np.int64
-    cols = ((4 * cell).astype(itype)[:, None] + np.arange(4, dtype=itype)).reshape(-1)
-    ptr = np.arange(0, 4 * m + 1, 4, dtype=itype)
-    if order:
-        bu, dbu = bernstein(x, derivative=True)
-        bv, dbv = bernstein(y, derivative=True)
-    else:
-        bu, bv = bernstein(x), bernstein(y)
-    shape = (m, 4 * n_cells)
-    rows = (sp.csr_array((bu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
-    np.einsum("nq,nqc->nc", bv, rows, out=outs[0])
-    if order:
-        drows = (sp.csr_array((dbu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
-        np.einsum("nq,nqc->nc", bv, drows, out=outs[1])
-        outs[1] /= hu[:, None]
-        np.einsum("nq,nqc->nc", dbv, rows, out=outs[2])
-        outs[2] /= hv[:, None]
-    return outs

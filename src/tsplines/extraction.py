@@ -170,41 +170,18 @@ class CellExtraction:
         ``coef`` has shape (n_cells, 4, 4 * k), index ``[cell, p, q * k + c]``. Returns
         ``[value]`` or, with ``order=1``, ``[value, d/ds, d/dt]``, each of shape (n, k).
         """
-        n_cells = coef.shape[0]
         k = coef.shape[2] // 4
-        table = np.ascontiguousarray(coef).reshape(4 * n_cells, 4 * k)
+        table = np.ascontiguousarray(coef)
         n = len(p)
         outs = [np.empty((n, k)) for _ in range(1 + 2 * order)]
-        itype = np.int32 if 4 * n_cells < 2 ** 31 - 1 else np.int64
-        four = np.arange(4, dtype=itype)
         n_t = len(self.v) - 1
         au, av = self._axes
         for start in range(0, n, chunk):
             stop = min(start + chunk, n)
-            m = stop - start
             a, x, hu = au.local(p[start:stop, 0])
             b, y, hv = av.local(p[start:stop, 1])
-            cell = a * (4 * n_t)
-            cell += 4 * b
-            cols = (cell.astype(itype)[:, None] + four).reshape(-1)
-            ptr = np.arange(0, 4 * m + 1, 4, dtype=itype)
-            if order:
-                bu, dbu = bernstein(x, derivative=True)
-                bv, dbv = bernstein(y, derivative=True)
-            else:
-                bu, bv = bernstein(x), bernstein(y)
-            rows = (sp.csr_array((bu.reshape(-1), cols, ptr), shape=(m, 4 * n_cells))
-                    @ table).reshape(m, 4, k)
-            np.einsum("nq,nqc->nc", bv, rows, out=outs[0][start:stop])
-            if order:
-                drows = (sp.csr_array((dbu.reshape(-1), cols, ptr), shape=(m, 4 * n_cells))
-                         @ table).reshape(m, 4, k)
-                ds = outs[1][start:stop]
-                np.einsum("nq,nqc->nc", bv, drows, out=ds)
-                ds /= hu[:, None]
-                dt = outs[2][start:stop]
-                np.einsum("nq,nqc->nc", dbv, rows, out=dt)
-                dt /= hv[:, None]
+            contract_cells(table, a * n_t + b, x, y, hu, hv, order,
+                           [o[start:stop] for o in outs])
         return outs
 
     @cached_property
@@ -372,3 +349,36 @@ def build_extraction(s_knots, t_knots, si: np.ndarray, ti: np.ndarray) -> CellEx
     np.cumsum(16 * pairs, out=indptr[1:])
     mat = sp.csc_array((vals, rows, indptr), shape=(16 * ncell, n)).tocsr()
     return CellExtraction(u, v, mat, (cell.astype(np.int64), owner, rows_s, rows_t))
+
+
+def contract_cells(table: np.ndarray, cell: np.ndarray, x: np.ndarray, y: np.ndarray,
+                   hu: np.ndarray, hv: np.ndarray, order: int, outs=None) -> list[np.ndarray]:
+    """``sum_pq b_p(x) b_q(y) table[cell, p, q, :]`` per parameter (local coordinates
+    ``x``, ``y`` in cells ``cell`` of widths ``hu``, ``hv``), and with ``order=1`` the two
+    partial derivatives: the contraction of :meth:`CellExtraction.contract` and of the
+    per-block tables of :mod:`tsplines.cells`. ``table`` has shape (cells, 4, 4 k);
+    ``outs`` (optional) receives the results."""
+    n_cells = table.shape[0]
+    k = table.shape[2] // 4
+    flat = table.reshape(4 * n_cells, 4 * k)
+    m = len(cell)
+    if outs is None:
+        outs = [np.empty((m, k)) for _ in range(1 + 2 * order)]
+    itype = np.int32 if 4 * n_cells < 2 ** 31 - 1 else np.int64
+    cols = ((4 * cell).astype(itype)[:, None] + np.arange(4, dtype=itype)).reshape(-1)
+    ptr = np.arange(0, 4 * m + 1, 4, dtype=itype)
+    if order:
+        bu, dbu = bernstein(x, derivative=True)
+        bv, dbv = bernstein(y, derivative=True)
+    else:
+        bu, bv = bernstein(x), bernstein(y)
+    shape = (m, 4 * n_cells)
+    rows = (sp.csr_array((bu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
+    np.einsum("nq,nqc->nc", bv, rows, out=outs[0])
+    if order:
+        drows = (sp.csr_array((dbu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
+        np.einsum("nq,nqc->nc", bv, drows, out=outs[1])
+        outs[1] /= hu[:, None]
+        np.einsum("nq,nqc->nc", dbv, rows, out=outs[2])
+        outs[2] /= hv[:, None]
+    return outs
