@@ -116,8 +116,12 @@ def random_point(rng, surface: TSpline):
     return (x, y) if axis == 0 else (y, x)
 
 
-def refine(rng, surface: TSpline, k: int) -> tuple[TSpline, int, int]:
-    """``k`` successful random insertions; returns (surface, attempts, skipped)."""
+def refine(rng, surface: TSpline, k: int, *, lib=None) -> tuple[TSpline, int, int]:
+    """``k`` successful random insertions; returns (surface, attempts, skipped). ``lib``:
+    the tsplines package to insert with (default this one; another version for
+    before/after benchmarks)."""
+    do_insert, error = (insert, RefinementError) if lib is None else \
+        (lib.insert, lib.RefinementError)
     done = attempts = 0
     while done < k:
         attempts += 1
@@ -127,8 +131,8 @@ def refine(rng, surface: TSpline, k: int) -> tuple[TSpline, int, int]:
         if p is None:
             continue
         try:
-            surface = insert(surface, *p).surface
-        except RefinementError:
+            surface = do_insert(surface, *p).surface
+        except error:
             continue
         done += 1
     return surface, attempts, attempts - done

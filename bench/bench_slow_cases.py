@@ -46,23 +46,10 @@ def peaks(x, y):
 
 
 def _refine(lib, rng, surface, k: int):
-    """``k`` random local insertions (as ``bench_recovery.refine``, for either version)."""
-    from bench_recovery import random_point
+    """``k`` random local insertions with the package ``lib`` (either version)."""
+    from bench_recovery import refine
 
-    done = attempts = 0
-    while done < k:
-        attempts += 1
-        if attempts > 100 * k + 100:
-            raise SystemExit(f"only {done} of {k} insertions succeeded")
-        p = random_point(rng, surface)
-        if p is None:
-            continue
-        try:
-            surface = lib.insert(surface, *p).surface
-        except lib.RefinementError:
-            continue
-        done += 1
-    return surface
+    return refine(rng, surface, k, lib=lib)[0]
 
 
 def _bspline(lib, n: int, rng):
