@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tsplines.testing import resolution  # the tolerance rule only; the oracles are here
+
 
 # ---------------------------------------------------------------- topology by brute force
 def unit_edges(horizontal, vertical):
@@ -195,7 +197,7 @@ def allowed(b, tol: float = 1e-12) -> float:
     """``tol`` of :func:`spread` plus the values' float resolution (64 eps of their largest
     magnitude: what a sum of 16 rounded products cannot resolve far from the origin)."""
     b = np.asarray(b, dtype=float)
-    return tol * spread(b) + 64 * np.finfo(float).eps * float(np.abs(b).max(initial=0.0))
+    return tol * spread(b) + resolution(b)
 
 
 def close(a, b, tol: float = 1e-12) -> bool:
@@ -213,8 +215,7 @@ def rel_err(a, b):
         raise AssertionError(f"shapes differ: {a.shape} != {b.shape}")
     if a.size == 0:
         return 0.0
-    res = 64 * np.finfo(float).eps * float(np.abs(b).max())
-    return max(0.0, float(np.abs(a - b).max()) - res) / spread(b)
+    return max(0.0, float(np.abs(a - b).max()) - resolution(b)) / spread(b)
 
 
 # ---------------------------------------------------------------- hand-built T-meshes

@@ -74,8 +74,7 @@ def test_sparse_projection_matches_dense(perturb):
     dense, sparse = results[False].surface, results[True].surface
     assert dense.tmesh == sparse.tmesh
     h_d, h_s = dense.homogeneous_control_points, sparse.homogeneous_control_points
-    assert np.abs(h_d - h_s).max() <= 1e-12 * reference.spread(h_d) + \
-        64 * np.finfo(float).eps * np.abs(h_d).max()
+    assert reference.close(h_s, h_d)
     assert np.array_equal(results[None].surface.homogeneous_control_points, h_s)
     # and the projection keeps the surface
     params = np.random.default_rng(1).uniform(0.0, 7.0, size=(500, 2))

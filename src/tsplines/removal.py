@@ -921,8 +921,6 @@ def _reinsertion_preimage(surface: TSpline, r, got: TSpline) -> TSpline | None:
             return False
     if inserts_back(got):
         return got
-    if surface.tmesh.anchor_position(*r) is None:
-        return None
     si, ti = Workspace(surface.tmesh).infer(*r)
     mesh = got.tmesh
     S2, T2 = mesh.s_knots, mesh.t_knots
