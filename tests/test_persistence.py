@@ -193,7 +193,7 @@ def _chain(seed):
         cur, done = res.surface, done + 1
         bulk = {"_flags_grid_sparse", "anchor_indices", "anchor_knot_indices", "_crossings", "_h"}
         assert not bulk & cur.tmesh.built_tables()
-        assert "control_points" not in cur.__dict__
+        assert "control_points" not in cur.built_arrays()
     if done:
         assert_local_tables_match(cur.tmesh)
         fresh = TSpline(TMesh(cur.tmesh.s_knots, cur.tmesh.t_knots, cur.tmesh.horizontal,
@@ -214,7 +214,7 @@ def _inserted():
 def test_a_surface_from_ropes_reads_like_a_dense_one():
     surf, res = _inserted()
     new = res.surface
-    assert "control_points" not in new.__dict__
+    assert "control_points" not in new.built_arrays()
     assert len(new) == len(new.tmesh.anchor_indices) and new.dim == 3
     dense = TSpline(new.tmesh, np.array(new.control_points), np.array(new.weights))
     for name in ("control_points", "weights", "homogeneous_control_points"):
@@ -225,6 +225,7 @@ def test_a_surface_from_ropes_reads_like_a_dense_one():
         np.testing.assert_allclose(got, getattr(dense, name), rtol=1e-15, atol=0)
     np.testing.assert_array_equal(new.control_points, dense.control_points)
     assert new.control_points is new.control_points  # built once
+    assert new.built_arrays() == {"control_points", "weights", "homogeneous_control_points"}
     # rows the insertion did not touch are the input's, bit for bit
     mat = res.matrix
     copied = np.flatnonzero((np.diff(mat.indptr) == 1) & (mat.data[mat.indptr[:-1]] == 1.0))

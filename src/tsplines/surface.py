@@ -247,6 +247,13 @@ class TSpline:
             return ropes[name]
         return Rope.of(getattr(self, name), share=True)
 
+    def built_arrays(self) -> frozenset[str]:
+        """Internal: which of ``control_points``, ``weights`` and
+        ``homogeneous_control_points`` exist as arrays (a surface made by a local edit
+        builds them from ropes on first read); for tests, instead of ``__dict__``."""
+        names = ("control_points", "weights", "homogeneous_control_points")
+        return frozenset(n for n in names if n in self.__dict__)
+
     def __eq__(self, other) -> bool:
         """Equal T-meshes, control points and weights (by value, exactly)."""
         if not isinstance(other, TSpline):
