@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .extraction import CHUNK, CellAxis, contract_cells, extraction_rows, row_pairs
+from .extraction import CHUNK, CellAxis, bernstein, contract_cells, extraction_rows, row_pairs
 
 #: cells per block side (a block of a 3D surface: 32 x 32 cells x 64 floats = 512 KB)
 BLOCK = 32
@@ -74,10 +74,17 @@ class BlockCells:
     budget : int, optional
         Bytes of coefficients kept between evaluations; default the module's
         ``CACHE_BYTES`` at the time the object is made.
+    direct : bool or None
+        Evaluate the blocks whose anchors form a local tensor grid directly from basis
+        values (:meth:`tensor_block`, :func:`tensor_contract`) instead of building their
+        Bézier coefficients; the other blocks as above. Equal to the Bézier path up to
+        rounding (not bit for bit). None: when the coefficients of all cells do not fit
+        ``budget`` (where blocks would otherwise be rebuilt on every call); ``TSpline``
+        passes None.
     """
 
     def __init__(self, s_knots, t_knots, si, ti, points, weights, *, block: int = BLOCK,
-                 budget: int | None = None):
+                 budget: int | None = None, direct: bool | None = False):
         self.s_f = np.array([float(x) for x in s_knots])
         self.t_f = np.array([float(x) for x in t_knots])
         self.u = np.unique(self.s_f)  # small: one value per knot line
@@ -96,6 +103,8 @@ class BlockCells:
         self._full: np.ndarray | None = None
         self._members = None
         self._rows_cache = None
+        self.direct = self.table_bytes > self.budget if direct is None else bool(direct)
+        self._tensors: dict[int, tuple | None] = {}
 
     @property
     def n_blocks(self) -> int:
@@ -247,6 +256,42 @@ class BlockCells:
         stop = np.maximum(stop, start)
         return offset + start, offset + stop
 
+    def tensor_block(self, bid: int):
+        """Block ``bid`` as a local tensor grid, or None when its anchors are not one.
+
+        The anchors overlapping the block form a tensor grid when they are every pair of
+        a set of distinct s rows (knot quintuples in s) and a set of t rows: then on each
+        cell ``(a, b)`` of the block the anchors are exactly the pairs of the s rows
+        covering column ``a`` and the t rows covering row ``b`` (docs/theory.md section 8),
+        and a value is ``sum_ij Bs_i(s) Bt_j(t) P_ij`` as for a B-spline. Returns
+        ``(grid, s_index, s_coef, t_index, t_coef)``: ``grid`` (I, J) the anchors,
+        ``s_index`` (block columns, w) the grid rows covering each column, ``s_coef``
+        (block columns, w, 4) their Bernstein coefficients on it (zero rows pad), and
+        likewise in t. Remembered per block (a few KB)."""
+        if bid in self._tensors:
+            return self._tensors[bid]
+        ptr, members = self._block_members()
+        K = members[ptr[bid]:ptr[bid + 1]]
+        out = None
+        if len(K):
+            (cs, os_, _, coef_s), (ct, ot, _, coef_t) = self._rows()
+            a0, a1, b0, b1 = self._block_range(bid)
+            su, s_inv = np.unique(os_[K], return_inverse=True)
+            tu, t_inv = np.unique(ot[K], return_inverse=True)
+            if len(K) == len(su) * len(tu):
+                key = s_inv.astype(np.int64) * len(tu) + t_inv
+                if np.bincount(key, minlength=len(su) * len(tu)).max() == 1:
+                    grid = np.empty(len(su) * len(tu), dtype=np.int64)
+                    grid[key] = K
+                    grid = grid.reshape(len(su), len(tu))
+                    # one anchor per grid row / column gives that row's 1D data
+                    ks, kt = grid[:, 0], grid[0, :]
+                    out = (grid,) + _cover(self._first[0][ks], cs[ks], os_[ks], coef_s,
+                                           a0, a1) + _cover(self._first[1][kt], ct[kt],
+                                                            ot[kt], coef_t, b0, b1)
+        self._tensors[bid] = out
+        return out
+
     def block_table(self, bid: int) -> np.ndarray:
         """Coefficients of block ``bid``, from the cache or built (and cached while the
         cache holds fewer than ``budget`` bytes)."""
@@ -313,11 +358,15 @@ class BlockCells:
             return outs
         bs = self.block
         au, av = self.axes
+        # cells located once (the blocks' groups reuse them); 32-bit where they fit
+        it = np.int32 if max(self.n_u, self.n_v) < 2 ** 31 - 1 else np.int64
+        ca, cb = np.empty(n, dtype=it), np.empty(n, dtype=it)
         bid = np.empty(n, dtype=np.int64)
         for start in range(0, n, CHUNK):
             stop = min(start + CHUNK, n)
-            bid[start:stop] = ((au.find(p[start:stop, 0]) // bs) * self.n_bv
-                               + av.find(p[start:stop, 1]) // bs)
+            ca[start:stop] = au.find(p[start:stop, 0])
+            cb[start:stop] = av.find(p[start:stop, 1])
+            bid[start:stop] = ((ca[start:stop] // bs) * self.n_bv + cb[start:stop] // bs)
         if self.n_blocks == 1:
             groups = [(0, np.arange(n))]
         else:
@@ -329,13 +378,25 @@ class BlockCells:
         del bid
         for block, idx in groups:
             a0, a1, b0, b1 = self._block_range(block)
+            tensor = self.tensor_block(block) if self.direct else None
+            if tensor is not None:
+                grid = tensor[0]
+                hom = self.homogeneous(grid.reshape(-1))
+                for start in range(0, len(idx), CHUNK):
+                    sel = idx[start:start + CHUNK]
+                    a, b = ca[sel], cb[sel]
+                    x, hu = au.at(p[sel, 0], a)
+                    y, hv = av.at(p[sel, 1], b)
+                    finish(sel, tensor_contract(tensor, hom, a - a0, x, hu, b - b0, y, hv,
+                                                order))
+                continue
             few = len(idx) * FEW < (a1 - a0) * (b1 - b0) and block not in self._cache
             table = None if few else self.block_table(block)
             for start in range(0, len(idx), CHUNK):
                 sel = idx[start:start + CHUNK]
-                q = p[sel]
-                a, x, hu = au.local(q[:, 0])
-                b, y, hv = av.local(q[:, 1])
+                a, b = ca[sel], cb[sel]
+                x, hu = au.at(p[sel, 0], a)
+                y, hv = av.at(p[sel, 1], b)
                 cell = (a - a0) * (b1 - b0) + (b - b0)
                 if few:  # only the cells these points need (not cached)
                     cells, cell = np.unique(cell, return_inverse=True)
@@ -357,6 +418,68 @@ class BlockCells:
             table = self.block_table(bid)
             best = min(best, float(table.reshape(-1, 4, 4, k)[..., -1].min(initial=np.inf)))
         return best
+
+
+def _cover(first, count, offset, coef, lo, hi):
+    """Per column ``c`` of ``[lo, hi)``: the rows (of ``len(first)`` 1D functions, function
+    ``r`` with cells ``first[r] + (0 .. count[r])`` and rows ``offset[r] + ...`` in
+    ``coef`` (4, rows)) that cover it, as ``(index (cols, w), coef (cols, w, 4))``,
+    padded with zero coefficients."""
+    first = first.astype(np.int64)
+    count = count.astype(np.int64)
+    offset = offset.astype(np.int64)
+    col = np.arange(lo, hi)
+    d = col[None, :] - first[:, None]  # (functions, cols)
+    hit = (d >= 0) & (d < count[:, None])
+    w = max(int(hit.sum(axis=0).max()), 1)
+    index = np.zeros((len(col), w), dtype=np.int64)
+    c = np.zeros((len(col), w, 4))
+    r, cc = np.nonzero(hit.T)  # column by column
+    slot = np.arange(len(r)) - np.searchsorted(r, r)
+    index[r, slot] = cc
+    c[r, slot] = coef[:, offset[cc] + d[cc, r]].T
+    return index, c
+
+
+def tensor_contract(tensor, hom, a, x, hu, b, y, hv, order: int) -> list[np.ndarray]:
+    """Homogeneous values (and with ``order=1`` the two partials) at local coordinates
+    ``x``, ``y`` of the block columns ``a`` and rows ``b`` of a tensor block
+    (:meth:`BlockCells.tensor_block`): ``sum_ij Bs_i Bt_j hom[i, j]`` with the 1D basis
+    values ``Bs = s_coef[a] . b(x)``; ``hom`` (I * J, k) the homogeneous control points,
+    grid row-major. As in :func:`~tsplines.extraction.contract_cells`, the sum over the
+    anchors is scipy's compiled CSR-times-dense loop (no gathered copy of the points)."""
+    grid, s_index, s_coef, t_index, t_coef = tensor
+    if order:
+        bu, dbu = bernstein(x, derivative=True)
+        bv, dbv = bernstein(y, derivative=True)
+    else:
+        bu, bv = bernstein(x), bernstein(y)
+    cs, ct = s_coef[a], t_coef[b]  # (m, w, 4)
+    Bs, Bt = _dot4(cs, bu), _dot4(ct, bv)
+    m, ws, wt = len(a), Bs.shape[1], Bt.shape[1]
+    itype = np.int32 if hom.shape[0] < 2 ** 31 - 1 else np.int64
+    cols = s_index[a].astype(itype)
+    cols *= grid.shape[1]
+    cols = (cols[:, :, None] + t_index[b].astype(itype)[:, None, :]).reshape(-1)
+    ptr = np.arange(0, ws * wt * m + 1, ws * wt, dtype=itype)
+    shape = (m, len(hom))
+
+    def product(u, v):
+        return sp.csr_array(((u[:, :, None] * v[:, None, :]).reshape(-1), cols, ptr),
+                            shape=shape) @ hom
+    out = [product(Bs, Bt)]
+    if order:
+        out.append(product(_dot4(cs, dbu), Bt) / hu[:, None])
+        out.append(product(Bs, _dot4(ct, dbv)) / hv[:, None])
+    return out
+
+
+def _dot4(c, b):
+    """``einsum("mwp,mp->mw", c, b)`` for the 4 Bernstein values, unrolled."""
+    out = c[:, :, 0] * b[:, :1]
+    for p in range(1, 4):
+        out += c[:, :, p] * b[:, p:p + 1]
+    return out
 
 
 def _stable_order(keys: np.ndarray, bound: int) -> np.ndarray:

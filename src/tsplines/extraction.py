@@ -124,8 +124,13 @@ class CellAxis:
     def local(self, s: np.ndarray):
         """Cell index, local coordinate in [0, 1] and cell width."""
         a = self.find(s)
+        x, h = self.at(s, a)
+        return a, x, h
+
+    def at(self, s: np.ndarray, a: np.ndarray):
+        """Local coordinate and width of parameters ``s`` in their cells ``a`` (``find``)."""
         h = self.width[a]
-        return a, (s - self.lo[a]) / h, h
+        return (s - self.lo[a]) / h, h
 
 
 @dataclass(frozen=True)

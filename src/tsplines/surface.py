@@ -400,7 +400,7 @@ class TSpline:
         # so the (n, 5) quintuples need not stay in memory
         si, ti = anchor_quintuples(self.tmesh)
         return BlockCells(self.tmesh.s_knots, self.tmesh.t_knots, si, ti,
-                          self.control_points, self.weights)
+                          self.control_points, self.weights, direct=None)
 
     @cached_property
     def _extraction(self) -> CellExtraction:
