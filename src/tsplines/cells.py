@@ -105,6 +105,8 @@ class BlockCells:
         self._rows_cache = None
         self.direct = self.table_bytes > self.budget if direct is None else bool(direct)
         self._tensors: dict[int, tuple | None] = {}
+        self._whole = False  # not looked for yet
+        self._hom_weights = None if np.all(weights == 1.0) else weights
 
     @property
     def n_blocks(self) -> int:
@@ -257,40 +259,54 @@ class BlockCells:
         return offset + start, offset + stop
 
     def tensor_block(self, bid: int):
-        """Block ``bid`` as a local tensor grid, or None when its anchors are not one.
+        """Block ``bid`` as a local tensor grid (:meth:`tensor_of`), or None; remembered
+        per block (a few KB)."""
+        if bid not in self._tensors:
+            ptr, members = self._block_members()
+            self._tensors[bid] = self.tensor_of(members[ptr[bid]:ptr[bid + 1]],
+                                                *self._block_range(bid))
+        return self._tensors[bid]
 
-        The anchors overlapping the block form a tensor grid when they are every pair of
-        a set of distinct s rows (knot quintuples in s) and a set of t rows: then on each
-        cell ``(a, b)`` of the block the anchors are exactly the pairs of the s rows
-        covering column ``a`` and the t rows covering row ``b`` (docs/theory.md section 8),
-        and a value is ``sum_ij Bs_i(s) Bt_j(t) P_ij`` as for a B-spline. Returns
-        ``(grid, s_index, s_coef, t_index, t_coef)``: ``grid`` (I, J) the anchors,
-        ``s_index`` (block columns, w) the grid rows covering each column, ``s_coef``
-        (block columns, w, 4) their Bernstein coefficients on it (zero rows pad), and
-        likewise in t. Remembered per block (a few KB)."""
-        if bid in self._tensors:
-            return self._tensors[bid]
-        ptr, members = self._block_members()
-        K = members[ptr[bid]:ptr[bid + 1]]
-        out = None
-        if len(K):
-            (cs, os_, _, coef_s), (ct, ot, _, coef_t) = self._rows()
-            a0, a1, b0, b1 = self._block_range(bid)
-            su, s_inv = np.unique(os_[K], return_inverse=True)
-            tu, t_inv = np.unique(ot[K], return_inverse=True)
-            if len(K) == len(su) * len(tu):
-                key = s_inv.astype(np.int64) * len(tu) + t_inv
-                if np.bincount(key, minlength=len(su) * len(tu)).max() == 1:
-                    grid = np.empty(len(su) * len(tu), dtype=np.int64)
-                    grid[key] = K
-                    grid = grid.reshape(len(su), len(tu))
-                    # one anchor per grid row / column gives that row's 1D data
-                    ks, kt = grid[:, 0], grid[0, :]
-                    out = (grid,) + _cover(self._first[0][ks], cs[ks], os_[ks], coef_s,
-                                           a0, a1) + _cover(self._first[1][kt], ct[kt],
-                                                            ot[kt], coef_t, b0, b1)
-        self._tensors[bid] = out
-        return out
+    def whole_tensor(self):
+        """The whole mesh as one tensor grid (a B-spline, or a T-mesh whose anchors are
+        every pair of their s and t rows), or None; found once."""
+        if self._whole is False:
+            (cs, _, _, _), (ct, _, _, _) = self._rows()
+            live = np.flatnonzero((cs > 0) & (ct > 0))
+            self._whole = self.tensor_of(live, 0, self.n_u, 0, self.n_v)
+        return self._whole
+
+    def tensor_of(self, K: np.ndarray, a0: int, a1: int, b0: int, b1: int):
+        """The anchors ``K`` (all that overlap the cells ``[a0, a1) x [b0, b1)``) as a
+        tensor grid, or None when they are not one.
+
+        They form a tensor grid when they are every pair of a set of distinct s rows
+        (knot quintuples in s) and a set of t rows: then on each cell ``(a, b)`` the
+        anchors are exactly the pairs of the s rows covering column ``a`` and the t rows
+        covering row ``b`` (docs/theory.md section 8), and a value is
+        ``sum_ij Bs_i(s) Bt_j(t) P_ij`` as for a B-spline. Returns ``(grid, s_index,
+        s_coef, t_index, t_coef)``: ``grid`` (I, J) the anchors, ``s_index`` (columns, w)
+        the grid rows covering each column ``a0 ..``, ``s_coef`` (columns, w, 4) their
+        Bernstein coefficients on it (zero rows pad), and likewise in t.
+        """
+        if len(K) == 0:
+            return None
+        (cs, os_, _, coef_s), (ct, ot, _, coef_t) = self._rows()
+        su, s_inv = np.unique(os_[K], return_inverse=True)
+        tu, t_inv = np.unique(ot[K], return_inverse=True)
+        if len(K) != len(su) * len(tu):
+            return None
+        key = s_inv.astype(np.int64) * len(tu) + t_inv
+        if np.bincount(key, minlength=len(K)).max() != 1:
+            return None
+        it = np.int32 if len(self.weights) < 2 ** 31 - 1 else np.int64
+        grid = np.empty(len(K), dtype=it)
+        grid[key] = K
+        grid = grid.reshape(len(su), len(tu))
+        ks, kt = grid[:, 0], grid[0, :]  # one anchor per grid row / column: its 1D data
+        s_index, s_coef = _cover(self._first[0][ks], cs[ks], os_[ks], coef_s, a0, a1)
+        t_index, t_coef = _cover(self._first[1][kt], ct[kt], ot[kt], coef_t, b0, b1)
+        return _Grid(grid, s_index, t_index), s_index, s_coef, t_index, t_coef
 
     def block_table(self, bid: int) -> np.ndarray:
         """Coefficients of block ``bid``, from the cache or built (and cached while the
@@ -358,6 +374,7 @@ class BlockCells:
             return outs
         bs = self.block
         au, av = self.axes
+        whole = self.whole_tensor() if self.direct else None
         # cells located once (the blocks' groups reuse them); 32-bit where they fit
         it = np.int32 if max(self.n_u, self.n_v) < 2 ** 31 - 1 else np.int64
         ca, cb = np.empty(n, dtype=it), np.empty(n, dtype=it)
@@ -367,6 +384,20 @@ class BlockCells:
             ca[start:stop] = au.find(p[start:stop, 0])
             cb[start:stop] = av.find(p[start:stop, 1])
             bid[start:stop] = ((ca[start:stop] // bs) * self.n_bv + cb[start:stop] // bs)
+        if whole is not None:
+            # one grid: no per-block work; the parameters are only taken block by block
+            # so that the control points each part reads stay in cache
+            perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
+            del bid
+            for start in range(0, n, CHUNK):
+                sel = perm[start:start + CHUNK]
+                a, b = ca.take(sel), cb.take(sel)
+                q = p.take(sel, axis=0)
+                x, hu = au.at(q[:, 0], a)
+                y, hv = av.at(q[:, 1], b)
+                finish(sel, tensor_contract(whole, self.points, self._hom_weights,
+                                            a, x, hu, b, y, hv, order))
+            return outs
         if self.n_blocks == 1:
             groups = [(0, np.arange(n))]
         else:
@@ -380,15 +411,13 @@ class BlockCells:
             a0, a1, b0, b1 = self._block_range(block)
             tensor = self.tensor_block(block) if self.direct else None
             if tensor is not None:
-                grid = tensor[0]
-                hom = self.homogeneous(grid.reshape(-1))
                 for start in range(0, len(idx), CHUNK):
                     sel = idx[start:start + CHUNK]
                     a, b = ca[sel], cb[sel]
                     x, hu = au.at(p[sel, 0], a)
                     y, hv = av.at(p[sel, 1], b)
-                    finish(sel, tensor_contract(tensor, hom, a - a0, x, hu, b - b0, y, hv,
-                                                order))
+                    finish(sel, tensor_contract(tensor, self.points, self._hom_weights,
+                                                a - a0, x, hu, b - b0, y, hv, order))
                 continue
             few = len(idx) * FEW < (a1 - a0) * (b1 - b0) and block not in self._cache
             table = None if few else self.block_table(block)
@@ -421,52 +450,62 @@ class BlockCells:
 
 
 def _cover(first, count, offset, coef, lo, hi):
-    """Per column ``c`` of ``[lo, hi)``: the rows (of ``len(first)`` 1D functions, function
-    ``r`` with cells ``first[r] + (0 .. count[r])`` and rows ``offset[r] + ...`` in
-    ``coef`` (4, rows)) that cover it, as ``(index (cols, w), coef (cols, w, 4))``,
-    padded with zero coefficients."""
+    """Per column ``c`` of ``[lo, hi)``: the 1D functions covering it, of ``len(first)``
+    functions (function ``r`` on the cells ``first[r] + (0 .. count[r])`` with its rows
+    ``offset[r] + ...`` in ``coef`` (4, rows)), as ``(index (cols, w), coef (cols, w, 4))``
+    in increasing ``r``, padded with zero coefficients."""
     first = first.astype(np.int64)
     count = count.astype(np.int64)
-    offset = offset.astype(np.int64)
-    col = np.arange(lo, hi)
-    d = col[None, :] - first[:, None]  # (functions, cols)
-    hit = (d >= 0) & (d < count[:, None])
-    w = max(int(hit.sum(axis=0).max()), 1)
-    index = np.zeros((len(col), w), dtype=np.int64)
-    c = np.zeros((len(col), w, 4))
-    r, cc = np.nonzero(hit.T)  # column by column
-    slot = np.arange(len(r)) - np.searchsorted(r, r)
-    index[r, slot] = cc
-    c[r, slot] = coef[:, offset[cc] + d[cc, r]].T
+    r0 = np.clip(lo - first, 0, count)  # each function's cells inside [lo, hi)
+    r1 = np.clip(hi - first, 0, count)
+    n = np.maximum(r1 - r0, 0)
+    fn = np.repeat(np.arange(len(first)), n)
+    d = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + np.repeat(r0, n)
+    col = first[fn] + d - lo
+    order = np.argsort(col, kind="stable")  # column by column, functions increasing
+    col, fn, d = col[order], fn[order], d[order]
+    per = np.bincount(col, minlength=hi - lo)
+    w = max(int(per.max()), 1)
+    slot = np.arange(len(col)) - (np.cumsum(per) - per)[col]
+    index = np.zeros((hi - lo, w), dtype=np.int64)
+    c = np.zeros((hi - lo, w, 4))
+    index[col, slot] = fn
+    c[col, slot] = coef[:, offset.astype(np.int64)[fn] + d].T
     return index, c
 
 
-def tensor_contract(tensor, hom, a, x, hu, b, y, hv, order: int) -> list[np.ndarray]:
+def tensor_contract(tensor, points, weights, a, x, hu, b, y, hv, order: int) -> list[np.ndarray]:
     """Homogeneous values (and with ``order=1`` the two partials) at local coordinates
-    ``x``, ``y`` of the block columns ``a`` and rows ``b`` of a tensor block
-    (:meth:`BlockCells.tensor_block`): ``sum_ij Bs_i Bt_j hom[i, j]`` with the 1D basis
-    values ``Bs = s_coef[a] . b(x)``; ``hom`` (I * J, k) the homogeneous control points,
-    grid row-major. As in :func:`~tsplines.extraction.contract_cells`, the sum over the
-    anchors is scipy's compiled CSR-times-dense loop (no gathered copy of the points)."""
+    ``x``, ``y`` of the columns ``a`` and rows ``b`` of a tensor grid
+    (:meth:`BlockCells.tensor_of`): ``sum_ij Bs_i Bt_j (w P, w)_ij`` with the 1D basis
+    values ``Bs = s_coef[a] . b(x)``; ``weights`` None when all are 1. As in
+    :func:`~tsplines.extraction.contract_cells`, the sum over the anchors is scipy's
+    compiled CSR-times-dense loop, here straight on the control points (no gathered or
+    homogeneous copy of them): ``sum (W_ij w_ij) P_ij`` and ``sum W_ij w_ij``."""
     grid, s_index, s_coef, t_index, t_coef = tensor
     if order:
         bu, dbu = bernstein(x, derivative=True)
         bv, dbv = bernstein(y, derivative=True)
     else:
         bu, bv = bernstein(x), bernstein(y)
-    cs, ct = s_coef[a], t_coef[b]  # (m, w, 4)
+    cs, ct = s_coef.take(a, axis=0), t_coef.take(b, axis=0)  # (m, w, 4)
     Bs, Bt = _dot4(cs, bu), _dot4(ct, bv)
     m, ws, wt = len(a), Bs.shape[1], Bt.shape[1]
-    itype = np.int32 if hom.shape[0] < 2 ** 31 - 1 else np.int64
-    cols = s_index[a].astype(itype)
-    cols *= grid.shape[1]
-    cols = (cols[:, :, None] + t_index[b].astype(itype)[:, None, :]).reshape(-1)
-    ptr = np.arange(0, ws * wt * m + 1, ws * wt, dtype=itype)
-    shape = (m, len(hom))
+    cols = grid.cols(s_index, a, t_index, b)
+    w = None if weights is None else weights.take(cols).reshape(m, ws * wt)
+    ptr = np.arange(0, ws * wt * m + 1, ws * wt, dtype=cols.dtype)
+    shape = (m, len(points))
+    dim = points.shape[1]
+    ones = np.ones(ws * wt)
 
     def product(u, v):
-        return sp.csr_array(((u[:, :, None] * v[:, None, :]).reshape(-1), cols, ptr),
-                            shape=shape) @ hom
+        data = (u[:, :, None] * v[:, None, :]).reshape(m, ws * wt)
+        if w is not None:
+            data *= w
+        res = np.empty((m, dim + 1))
+        res[:, :dim] = sp.csr_array((data.reshape(-1), cols, ptr), shape=shape) @ points
+        np.matmul(data, ones, out=res[:, dim])
+        return res
     out = [product(Bs, Bt)]
     if order:
         out.append(product(_dot4(cs, dbu), Bt) / hu[:, None])
@@ -474,12 +513,44 @@ def tensor_contract(tensor, hom, a, x, hu, b, y, hv, order: int) -> list[np.ndar
     return out
 
 
+class _Grid:
+    """The anchors of a tensor grid (I, J), and the anchor numbers ``cols(...)`` of the
+    pairs of rows ``s_index[a]`` and ``t_index[b]``, (m * ws * wt,) s-major: by
+    arithmetic where the grid is the anchors in order and the rows of every column are
+    consecutive (a B-spline), else by a gather."""
+
+    def __init__(self, grid: np.ndarray, s_index: np.ndarray, t_index: np.ndarray):
+        self.shape = grid.shape
+        self.flat = grid.reshape(-1)
+        J = grid.shape[1]
+        self.identity = bool(grid[0, 0] == 0 and (np.diff(self.flat) == 1).all())
+        consecutive = all((ix == ix[:, :1] + np.arange(ix.shape[1])).all()
+                          for ix in (s_index, t_index))
+        itype = self.flat.dtype
+        if consecutive:  # one base per column and row, 16 fixed offsets
+            self.s_base = (s_index[:, 0] * J).astype(itype)
+            self.t_base = t_index[:, 0].astype(itype)
+            ws, wt = s_index.shape[1], t_index.shape[1]
+            self.offsets = (np.arange(ws)[:, None] * J + np.arange(wt)).reshape(-1).astype(itype)
+        else:
+            self.s_base = None
+
+    def cols(self, s_index, a, t_index, b) -> np.ndarray:
+        if self.s_base is not None:
+            base = self.s_base.take(a)
+            base += self.t_base.take(b)
+            flat = (base[:, None] + self.offsets).reshape(-1)
+        else:
+            J = self.shape[1]
+            flat = ((s_index.take(a, axis=0) * J)[:, :, None]
+                    + t_index.take(b, axis=0)[:, None, :]).reshape(-1)
+        return flat if self.identity else self.flat.take(flat)
+
+
 def _dot4(c, b):
-    """``einsum("mwp,mp->mw", c, b)`` for the 4 Bernstein values, unrolled."""
-    out = c[:, :, 0] * b[:, :1]
-    for p in range(1, 4):
-        out += c[:, :, p] * b[:, p:p + 1]
-    return out
+    """``einsum("mwp,mp->mw", c, b)``: the 1D basis values from their Bernstein
+    coefficients ``c`` (m, w, 4) and the Bernstein values ``b`` (m, 4)."""
+    return np.matmul(c, b[:, :, None])[:, :, 0]
 
 
 def _stable_order(keys: np.ndarray, bound: int) -> np.ndarray:

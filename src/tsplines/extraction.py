@@ -129,8 +129,10 @@ class CellAxis:
 
     def at(self, s: np.ndarray, a: np.ndarray):
         """Local coordinate and width of parameters ``s`` in their cells ``a`` (``find``)."""
-        h = self.width[a]
-        return (s - self.lo[a]) / h, h
+        h = self.width.take(a)
+        x = s - self.lo.take(a)
+        x /= h
+        return x, h
 
 
 @dataclass(frozen=True)
