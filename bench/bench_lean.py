@@ -10,6 +10,9 @@ points in 3D (seeded random non-uniform knots and points) and:
 3. evaluates 10^6 random parameters (``first 10^6``: set-up included);
 4. evaluates the same 10^6 parameters twice more (``set-up 10^6``: the faster of two).
 
+``construct + first 100 + first 10^6`` is steps 1-3 together (the set-up target of
+issue 13: construction plus the first evaluation of 10^6 points).
+
 ``added`` memory is the peak RSS minus the RSS after the imports (the surface, the
 parameters, the results and every cache: what the issue measured); ``peak`` is the whole
 process. The libraries alternate child by child (A B A B ...), ratios are taken pair by
@@ -102,7 +105,7 @@ def child(lib: str, n: int, cache_mb: float | None = None) -> None:
     peak = rss()
     print(json.dumps({"lib": lib, "n": n, "construct_s": t1 - t0, "first100_s": t2 - t1,
                       "first_1e6_s": t3 - t2, "again_1e6_s": min(again),
-                      "setup_s": t2 - t0, "peak_mb": peak, "added_mb": peak - base,
+                      "setup_s": t2 - t0, "setup_1e6_s": t3 - t0, "peak_mb": peak, "added_mb": peak - base,
                       "check": float(x[:1000].sum())}))
 
 
@@ -195,6 +198,7 @@ def main(argv=None) -> None:
             ("setup_s", "set-up: construct + first 100 points (s)"),
             ("first100_s", "first 100 points on a fresh surface (s)"),
             ("first_1e6_s", "first 10^6 points, set-up included (s)"),
+            ("setup_1e6_s", "construct + first 100 + first 10^6 points (s)"),
             ("again_1e6_s", "10^6 points once set up (s)")]
     print()
     for n, recs in rows:

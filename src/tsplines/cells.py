@@ -378,7 +378,7 @@ class BlockCells:
         # cells located once (the blocks' groups reuse them); 32-bit where they fit
         it = np.int32 if max(self.n_u, self.n_v) < 2 ** 31 - 1 else np.int64
         ca, cb = np.empty(n, dtype=it), np.empty(n, dtype=it)
-        bid = np.empty(n, dtype=np.int64)
+        bid = np.empty(n, dtype=np.int32 if self.n_blocks < 2 ** 31 else np.int64)
         for start in range(0, n, CHUNK):
             stop = min(start + CHUNK, n)
             ca[start:stop] = au.find(p[start:stop, 0])
