@@ -549,8 +549,9 @@ class _Grid:
 
 def _dot4(c, b):
     """``einsum("mwp,mp->mw", c, b)``: the 1D basis values from their Bernstein
-    coefficients ``c`` (m, w, 4) and the Bernstein values ``b`` (m, 4)."""
-    return np.matmul(c, b[:, :, None])[:, :, 0]
+    coefficients ``c`` (m, w, 4) and the Bernstein values ``b`` (m, 4) (einsum: batched
+    4 x 4 matmul is twice as slow here)."""
+    return np.einsum("mwp,mp->mw", c, b)
 
 
 def _stable_order(keys: np.ndarray, bound: int) -> np.ndarray:
