@@ -105,7 +105,8 @@ def child(lib: str, n: int, cache_mb: float | None = None) -> None:
     peak = rss()
     print(json.dumps({"lib": lib, "n": n, "construct_s": t1 - t0, "first100_s": t2 - t1,
                       "first_1e6_s": t3 - t2, "again_1e6_s": min(again),
-                      "setup_s": t2 - t0, "setup_1e6_s": t3 - t0, "peak_mb": peak, "added_mb": peak - base,
+                      "setup_s": t2 - t0, "setup_1e6_s": t3 - t0, "peak_mb": peak,
+                      "added_mb": peak - base,
                       "check": float(x[:1000].sum())}))
 
 

@@ -86,8 +86,9 @@ def test_direct_path_against_reference_on_random_tsplines(seed, n_s, n_t, remova
 
 def test_mixed_meshes_use_both_kinds_of_blocks():
     """T-splines whose anchors are not one tensor grid: some blocks are tensor grids,
-    some are not (at least 4 such meshes); both kinds evaluate to the reference. (A random T-mesh may still be one
-    grid: its anchors every pair of their s and t quintuples; those are skipped here.)"""
+    some are not (at least 4 such meshes); both kinds evaluate to the reference. (A
+    random T-mesh may still be one grid, its anchors every pair of their s and t
+    quintuples; those are skipped here.)"""
     mixed = 0
     for seed in range(12):
         surface = random_tspline(9, 9, 3, seed=seed, removals=10, rational=seed % 2 == 0,

@@ -15,9 +15,18 @@ set-up surface keeps O(n) memory with a small constant: per anchor a few integer
 knot line), plus the bounded cache; the coefficients of all cells, 16 (dim + 1) floats
 per cell, never have to be resident at once.
 
-Values do not depend on the blocking: a block's coefficients are the rows of the
-whole-grid extraction for its cells (same 1D rows, the same anchors summed in the same
-increasing order), and evaluation reads the same 16 coefficients per parameter. So
+Direct evaluation (``direct``; ``TSpline`` uses it when the coefficients of all cells
+exceed the budget, where the blocks would otherwise be rebuilt on every large call):
+where the anchors overlapping a block (or the whole mesh) are every pair of a set of s
+rows and a set of t rows (a local tensor grid; a B-spline is one), a point is summed
+straight from the 1D basis values and the control points, ``sum_ij Bs_i(s) Bt_j(t)
+(w P, w)_ij`` (:func:`tensor_contract`), with no per-cell coefficients at all; other
+blocks take the Bézier path. It equals the Bézier path up to rounding (a few ulp of the
+coefficients' size, tests/test_direct_eval.py), not bit for bit.
+
+Values of the Bézier path do not depend on the blocking: a block's coefficients are the
+rows of the whole-grid extraction for its cells (same 1D rows, the same anchors summed in
+the same increasing order), and evaluation reads the same 16 coefficients per parameter. So
 evaluating through blocks built on demand gives bit-identical results to a single block
 holding the whole grid.
 """
@@ -385,18 +394,7 @@ class BlockCells:
             cb[start:stop] = av.find(p[start:stop, 1])
             bid[start:stop] = ((ca[start:stop] // bs) * self.n_bv + cb[start:stop] // bs)
         if whole is not None:
-            # one grid: no per-block work; the parameters are only taken block by block
-            # so that the control points each part reads stay in cache
-            perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
-            del bid
-            for start in range(0, n, CHUNK):
-                sel = perm[start:start + CHUNK]
-                a, b = ca.take(sel), cb.take(sel)
-                q = p.take(sel, axis=0)
-                x, hu = au.at(q[:, 0], a)
-                y, hv = av.at(q[:, 1], b)
-                finish(sel, tensor_contract(whole, self.points, self._hom_weights,
-                                            a, x, hu, b, y, hv, order))
+            self._contract_grid(whole, p, ca, cb, bid, order, finish)
             return outs
         if self.n_blocks == 1:
             groups = [(0, np.arange(n))]
@@ -435,6 +433,23 @@ class BlockCells:
                     res = contract_cells(table, cell, x, y, hu, hv, order)
                 finish(sel, res)
         return outs
+
+    def _contract_grid(self, whole, p, ca, cb, bid, order, finish) -> None:
+        """:meth:`contract` on a mesh that is one tensor grid (:meth:`whole_tensor`), the
+        parameters' cells ``ca``, ``cb`` and blocks ``bid`` given: no per-block work; the
+        parameters are only taken block by block so that the control points each part
+        reads stay in cache."""
+        n = len(p)
+        perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
+        au, av = self.axes
+        for start in range(0, n, CHUNK):
+            sel = perm[start:start + CHUNK]
+            a, b = ca.take(sel), cb.take(sel)
+            q = p.take(sel, axis=0)
+            x, hu = au.at(q[:, 0], a)
+            y, hv = av.at(q[:, 1], b)
+            finish(sel, tensor_contract(whole, self.points, self._hom_weights,
+                                        a, x, hu, b, y, hv, order))
 
     def min_weight_coefficient(self) -> float:
         """Smallest Bernstein coefficient of the last coordinate (the denominator) over
