@@ -411,9 +411,10 @@ class BlockCells:
             if tensor is not None:
                 for start in range(0, len(idx), CHUNK):
                     sel = idx[start:start + CHUNK]
-                    a, b = ca[sel], cb[sel]
-                    x, hu = au.at(p[sel, 0], a)
-                    y, hv = av.at(p[sel, 1], b)
+                    a, b = ca.take(sel), cb.take(sel)
+                    q = p.take(sel, axis=0)
+                    x, hu = au.at(q[:, 0], a)
+                    y, hv = av.at(q[:, 1], b)
                     finish(sel, tensor_contract(tensor, self.points, self._hom_weights,
                                                 a - a0, x, hu, b - b0, y, hv, order))
                 continue
@@ -421,9 +422,10 @@ class BlockCells:
             table = None if few else self.block_table(block)
             for start in range(0, len(idx), CHUNK):
                 sel = idx[start:start + CHUNK]
-                a, b = ca[sel], cb[sel]
-                x, hu = au.at(p[sel, 0], a)
-                y, hv = av.at(p[sel, 1], b)
+                a, b = ca.take(sel), cb.take(sel)
+                q = p.take(sel, axis=0)
+                x, hu = au.at(q[:, 0], a)
+                y, hv = av.at(q[:, 1], b)
                 cell = (a - a0) * (b1 - b0) + (b - b0)
                 if few:  # only the cells these points need (not cached)
                     cells, cell = np.unique(cell, return_inverse=True)
