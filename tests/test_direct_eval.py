@@ -154,3 +154,47 @@ def test_surface_chooses_direct_only_when_the_coefficients_do_not_fit(monkeypatc
     assert ref.close(gs, ds, 1e-10) and ref.close(gt, dt, 1e-10)
     n = fresh.normals(p)
     assert np.abs(np.einsum("nc,nc->n", n, gs)).max() <= 1e-10 * np.abs(gs).max()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_grid_knot_indices_are_the_anchor_quintuples_of_a_full_grid(seed):
+    """TMesh.grid_knot_indices (one row's and one column's crossings) gives every
+    anchor's quintuples of a full grid (repeated knots included), in anchor order, and
+    None for a T-mesh with T-junctions."""
+    surface = random_bspline(5 + seed, 9 - seed, 2, seed=seed, multiplicities=(1, 2, 3))
+    mesh = surface.tmesh
+    si, ti = mesh.grid_knot_indices()
+    anchors = mesh.anchor_indices
+    full_si, full_ti = mesh.anchor_knot_indices
+    assert np.array_equal(full_si, si[anchors[:, 0] - 2])
+    assert np.array_equal(full_ti, ti[anchors[:, 1] - 2])
+    assert np.array_equal((anchors[:, 0] - 2) * (mesh.N - 3) + anchors[:, 1] - 2,
+                          np.arange(len(anchors)))
+    tmesh = random_tspline(8, 8, seed=seed, removals=6).tmesh
+    if len(tmesh.t_junctions()):
+        assert tmesh.grid_knot_indices() is None
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_grid_mode_equals_per_anchor_set_up(seed):
+    """BlockCells given the per-line quintuples of a full grid: the Bézier path bit for
+    bit as with every anchor's quintuples (its per-anchor rows are made from the lines'),
+    the same bound of the denominator, and the direct path within rounding."""
+    surface = random_bspline(10, 9, 3, seed=seed, rational=seed % 2 == 1,
+                             multiplicities=(1, 2, 3))
+    mesh = surface.tmesh
+    p = sample_params(surface, 150, seed=seed)
+    full = cells_of(surface, block=3, budget=1 << 40)
+    expect = full.contract(p, 1)
+    line = mesh.grid_knot_indices()
+    for direct in (False, True):
+        c = BlockCells(mesh.s_knots, mesh.t_knots, None, None, surface.control_points,
+                       surface.weights, block=3, budget=1 << 40, direct=direct, grid=line)
+        got = c.contract(p, 1)
+        for g, e in zip(got, expect):
+            if direct:
+                assert np.abs(g - e).max() <= 64 * EPS * np.abs(e).max()
+            else:
+                assert np.array_equal(g, e)
+        assert c.min_weight_coefficient() == full.min_weight_coefficient()
+    assert_close_to_reference(surface, c, p)

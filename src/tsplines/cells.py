@@ -64,6 +64,21 @@ def anchor_quintuples(tmesh, chunk: int = 1 << 16) -> tuple[np.ndarray, np.ndarr
     return si, ti
 
 
+def surface_cells(tmesh, points, weights) -> "BlockCells":
+    """The evaluation data of a surface (``TSpline._cells``): direct evaluation when the
+    coefficients of all cells exceed the cache; a full tensor grid's mesh then gives its
+    quintuples per line (O(M + N) set-up, no knot inference of every anchor)."""
+    cells = BlockCells(tmesh.s_knots, tmesh.t_knots, None, None, points, weights, direct=None)
+    grid = tmesh.grid_knot_indices() if cells.direct else None
+    if grid is not None:
+        cells._grid = grid
+    else:
+        # not the mesh's cached anchor_knot_indices: the cells keep only their 1D rows,
+        # so the (n, 5) quintuples need not stay in memory
+        cells.si, cells.ti = anchor_quintuples(tmesh)
+    return cells
+
+
 class BlockCells:
     """Cell location and per-block coefficients of one surface (see the module docstring).
 
@@ -83,6 +98,11 @@ class BlockCells:
     budget : int, optional
         Bytes of coefficients kept between evaluations; default the module's
         ``CACHE_BYTES`` at the time the object is made.
+    grid : tuple, optional
+        ``(si, ti)`` per anchor column and row of a full tensor grid
+        (:meth:`~tsplines.tmesh.TMesh.grid_knot_indices`), given instead of ``si``, ``ti``:
+        the set-up is then O(M + N) (:meth:`whole_tensor` directly, per-anchor rows only
+        if the Bézier path needs them).
     direct : bool or None
         Evaluate the blocks whose anchors form a local tensor grid directly from basis
         values (:meth:`tensor_block`, :func:`tensor_contract`) instead of building their
@@ -93,7 +113,7 @@ class BlockCells:
     """
 
     def __init__(self, s_knots, t_knots, si, ti, points, weights, *, block: int = BLOCK,
-                 budget: int | None = None, direct: bool | None = False):
+                 budget: int | None = None, direct: bool | None = False, grid=None):
         self.s_f = np.array([float(x) for x in s_knots])
         self.t_f = np.array([float(x) for x in t_knots])
         self.u = np.unique(self.s_f)  # small: one value per knot line
@@ -115,6 +135,10 @@ class BlockCells:
         self.direct = self.table_bytes > self.budget if direct is None else bool(direct)
         self._tensors: dict[int, tuple | None] = {}
         self._whole = False  # not looked for yet
+        # a full tensor grid's T-mesh: the quintuples per anchor column and row
+        # (TMesh.grid_knot_indices) instead of per anchor; per-anchor rows only on demand
+        self._grid = grid
+        self._line_rows = None
         self._hom_weights = None if np.all(weights == 1.0) else weights
 
     @property
@@ -131,6 +155,12 @@ class BlockCells:
         """The 1D extraction rows of every anchor (:func:`extraction_rows`), per
         direction: ``(count, offset, cell, coef)``; rows are shared between anchors with
         equal quintuples, so a B-spline keeps about 4 rows per knot line."""
+        if self._rows_cache is None and self._grid is not None:
+            (cs, os_, cell_s, coef_s), (ct, ot, cell_t, coef_t) = self._lines()
+            ns, nt = len(cs), len(ct)  # anchor (a, b) of the grid is a * nt + b
+            self._rows_cache = ((np.repeat(cs, nt), np.repeat(os_, nt), cell_s, coef_s),
+                                (np.tile(ct, ns), np.tile(ot, ns), cell_t, coef_t))
+            self._first = (np.repeat(self._line_first[0], nt), np.tile(self._line_first[1], ns))
         if self._rows_cache is None:
             def small(x):
                 return x.astype(np.int32) if len(x) and x.max() < 2 ** 31 - 1 else x
@@ -147,6 +177,20 @@ class BlockCells:
             self._first = tuple(small(np.where(c > 0, cell[np.minimum(o, len(cell) - 1)], 0))
                                 for c, o, cell, _ in self._rows_cache)
         return self._rows_cache
+
+    def _lines(self):
+        """Grid mode: the 1D rows of the anchor columns and rows (``_rows`` per line)."""
+        if self._line_rows is None:
+            out = []
+            for q, values, knots in ((self._grid[0], self.u, self.s_f),
+                                     (self._grid[1], self.v, self.t_f)):
+                c, o, cell, coef = extraction_rows(values, q, knots)
+                out.append((c.astype(np.int32), o.astype(np.int32), cell,
+                            np.ascontiguousarray(coef.T)))
+            self._line_rows = tuple(out)
+            self._line_first = tuple(np.where(c > 0, cell[np.minimum(o, len(cell) - 1)], 0)
+                                     for c, o, cell, _ in out)
+        return self._line_rows
 
     def _block_members(self):
         """CSR ``(ptr, anchors)``: per block, the anchors (increasing) whose support
@@ -279,6 +323,12 @@ class BlockCells:
     def whole_tensor(self):
         """The whole mesh as one tensor grid (a B-spline, or a T-mesh whose anchors are
         every pair of their s and t rows), or None; found once."""
+        if self._whole is False and self._grid is not None:
+            (cs, os_, _, coef_s), (ct, ot, _, coef_t) = self._lines()
+            s_index, s_coef = _cover(self._line_first[0], cs, os_, coef_s, 0, self.n_u)
+            t_index, t_coef = _cover(self._line_first[1], ct, ot, coef_t, 0, self.n_v)
+            self._whole = (_Grid(None, s_index, t_index, (len(cs), len(ct))), s_index, s_coef,
+                           t_index, t_coef)
         if self._whole is False:
             (cs, _, _, _), (ct, _, _, _) = self._rows()
             live = np.flatnonzero((cs > 0) & (ct > 0))
@@ -536,14 +586,21 @@ class _Grid:
     arithmetic where the grid is the anchors in order and the rows of every column are
     consecutive (a B-spline), else by a gather."""
 
-    def __init__(self, grid: np.ndarray, s_index: np.ndarray, t_index: np.ndarray):
-        self.shape = grid.shape
-        self.flat = grid.reshape(-1)
-        J = grid.shape[1]
-        self.identity = bool(grid[0, 0] == 0 and (np.diff(self.flat) == 1).all())
+    def __init__(self, grid: np.ndarray | None, s_index: np.ndarray, t_index: np.ndarray,
+                 shape: tuple[int, int] | None = None):
+        # grid None: the anchors in order, (I, J) = shape (a full tensor grid's T-mesh)
+        self.shape = grid.shape if grid is not None else shape
+        J = self.shape[1]
+        if grid is None:
+            self.flat = None
+            self.identity = True
+            itype = np.int32 if self.shape[0] * J < 2 ** 31 - 1 else np.int64
+        else:
+            self.flat = grid.reshape(-1)
+            self.identity = bool(grid[0, 0] == 0 and (np.diff(self.flat) == 1).all())
+            itype = self.flat.dtype
         consecutive = all((ix == ix[:, :1] + np.arange(ix.shape[1])).all()
                           for ix in (s_index, t_index))
-        itype = self.flat.dtype
         if consecutive:  # one base per column and row, 16 fixed offsets
             self.s_base = (s_index[:, 0] * J).astype(itype)
             self.t_base = t_index[:, 0].astype(itype)

@@ -21,7 +21,7 @@ import scipy.sparse as sp
 
 from .errors import (AnchorError, DomainError, GeometryError, KnotError, ParameterError,
                      TMeshError)
-from .cells import BlockCells, anchor_quintuples
+from .cells import BlockCells, surface_cells
 from .extraction import CellExtraction, build_extraction
 from .hints import AnchorRef, ArrayLike, KnotValue, KnotVector, Params
 from .knots import knot_vector_defects, to_knot, to_knot_vector
@@ -396,11 +396,7 @@ class TSpline:
     def _cells(self) -> BlockCells:
         """Evaluation data: per-block Bézier coefficients built as points need them
         (:mod:`tsplines.cells`), without the whole-surface extraction matrix."""
-        # not the mesh's cached anchor_knot_indices: the cells keep only their 1D rows,
-        # so the (n, 5) quintuples need not stay in memory
-        si, ti = anchor_quintuples(self.tmesh)
-        return BlockCells(self.tmesh.s_knots, self.tmesh.t_knots, si, ti,
-                          self.control_points, self.weights, direct=None)
+        return surface_cells(self.tmesh, self.control_points, self.weights)
 
     @cached_property
     def _extraction(self) -> CellExtraction:

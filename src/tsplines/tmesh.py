@@ -819,6 +819,41 @@ class TMesh:
         ti.flags.writeable = False
         return si, ti
 
+    def grid_knot_indices(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The knot quintuples of a full tensor grid, per anchor column and row, found
+        locally; ``None`` for any other mesh.
+
+        A full grid (every index line one segment over the whole range, as
+        :meth:`from_grid` makes) has every vertex of ``[2, M-2] x [2, N-2]`` as an anchor,
+        in position ``(i - 2) (N - 3) + (j - 2)``, and every row meets every vertical
+        line, so the s quintuple of anchor ``(i, j)`` depends on ``i`` alone (and the t
+        one on ``j``). Returns ``(si, ti)`` of shapes (M - 3, 5) and (N - 3, 5): the one
+        ray-casting rule (:func:`~tsplines.inference.quintuples`) on the crossings of one
+        row and of one column, O(M + N), without the whole mesh's tables.
+        """
+        if self._tables_first or self._out_of_range != ((), ()):
+            return None
+        m, n = self.M, self.N
+        h, v = self._h, self._v
+        if m < 4 or n < 4 or len(h) != n + 1 or len(v) != m + 1:
+            return None
+        # maximal segments: one full segment per line means every line is whole
+        if not ((h[:, 1] == 0).all() and (h[:, 2] == m).all() and (v[:, 1] == 0).all()
+                and (v[:, 2] == n).all() and (h[:, 0] == np.arange(n + 1)).all()
+                and (v[:, 0] == np.arange(m + 1)).all()):
+            return None
+        m1, n1 = m + 1, n + 1
+        i = np.arange(2, m - 1, dtype=np.int64)
+        j = np.arange(2, n - 1, dtype=np.int64)
+        # the crossings of row 2 (every column) and of column 2 (every row)
+        row = with_sentinels(2 * m1 + np.arange(m1, dtype=np.int64))
+        col = with_sentinels(2 * n1 + np.arange(n1, dtype=np.int64))
+        si = quintuples(row, 2 * m1 + i, np.full(len(i), 2), m1,
+                        np.stack([i, np.full(len(i), 2)], axis=1), "s")
+        ti = quintuples(col, 2 * n1 + j, np.full(len(j), 2), n1,
+                        np.stack([np.full(len(j), 2), j], axis=1), "t")
+        return si, ti
+
     def local_knots(self, i: int, j: int) -> tuple[tuple[Fraction, ...], tuple[Fraction, ...]]:
         """Exact knot quintuples ``(S[si], T[ti])`` inferred at index point ``(i, j)``."""
         si, ti = self.knot_indices([(i, j)])
