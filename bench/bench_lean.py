@@ -19,6 +19,10 @@ process. The libraries alternate child by child (A B A B ...), ratios are taken 
 pair and the median is printed. ``--base REV`` adds tsplines of another git revision
 (``git archive`` into a temporary folder, nothing in the repository changes).
 
+Also (``--paired N``): 10^6 points once set up with both libraries in one child,
+alternating call by call, so that the ratio is not moved by the machine's load changing
+between children.
+
 Also (``--info N``): ``tsplines info`` on a written N x N JSON file, timed as a whole
 command in a child, next to a child that only reads the file.
 
@@ -110,6 +114,30 @@ def child(lib: str, n: int, cache_mb: float | None = None) -> None:
                       "check": float(x[:1000].sum())}))
 
 
+def paired_child(n: int, repeats: int) -> None:
+    """Both libraries in one process, set up, then 10^6 points alternately (A B A B ...):
+    each ratio is taken between two neighbouring calls, so a change of the machine's load
+    between children does not enter it (no memory figures here)."""
+    import splinepy
+
+    import tsplines
+    ku, kv, cp, q = make_data(n)
+    ts = tsplines.TSpline.from_bspline(ku, kv, cp)
+    sp = splinepy.BSpline(degrees=[3, 3], knot_vectors=[ku.tolist(), kv.tolist()],
+                          control_points=cp.transpose(1, 0, 2).reshape(-1, 3))
+    ts.evaluate(q)
+    sp.evaluate(q, nthreads=1)
+    a, b = [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        ts.evaluate(q)
+        a.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        sp.evaluate(q, nthreads=1)
+        b.append(time.perf_counter() - t)
+    print(json.dumps({"n": n, "tsplines_s": a, "splinepy_s": b}))
+
+
 # ------------------------------------------------------------------ parent side
 def base_tree(rev: str, folder: Path) -> Path:
     data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src/tsplines"],
@@ -156,6 +184,35 @@ def info_case(n: int, libs: dict, repeats: int) -> list[tuple]:
     return out
 
 
+def run_paired(n: int, repeats: int) -> dict:
+    """:func:`paired_child` in a child process (this working tree's tsplines)."""
+    from _util import emit
+    cmd = [sys.executable, __file__, "--child", "paired", "--n", str(n), "--repeats",
+           str(max(repeats, 5))]
+    out = subprocess.run(cmd, env=dict(os.environ, PYTHONPATH=str(ROOT / "src")),
+                         check=True, capture_output=True, text=True).stdout
+    rec = json.loads(out.strip().splitlines()[-1])
+    emit({"bench": "lean", "record": "paired", **rec})
+    return rec
+
+
+def print_paired(paired: list[dict]) -> None:
+    if not paired:
+        return
+    print("### 10^6 points once set up, both libraries in one process, alternating "
+          "(ratios of neighbouring calls)")
+    print()
+    print("| n x n | calls | tsplines median (s) | splinepy median (s) | "
+          "ratios (min, median, max) |")
+    print("|---|---:|---:|---:|---|")
+    for rec in paired:
+        r = sorted(x / y for x, y in zip(rec["tsplines_s"], rec["splinepy_s"]))
+        print(f"| {rec['n']} | {len(r)} | {statistics.median(rec['tsplines_s']):.4g} | "
+              f"{statistics.median(rec['splinepy_s']):.4g} | {r[0]:.2f}, "
+              f"{statistics.median(r):.2f}, {r[-1]:.2f} |")
+    print()
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[100, 700])
@@ -165,10 +222,16 @@ def main(argv=None) -> None:
                     help="also time `tsplines info` on an n x n JSON file, for these n")
     ap.add_argument("--cache-mb", type=float, nargs="*", default=[],
                     help="also the working tree with tsplines.cells.CACHE_BYTES of these MB")
+    ap.add_argument("--paired", type=int, nargs="*", default=[],
+                    help="also time 10^6 points once set up with both libraries in one "
+                         "process, alternating, for these n")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--n", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--json", help="also append the JSON records to this file")
     args = ap.parse_args(argv)
+    if args.child == "paired":
+        paired_child(args.n, args.repeats)
+        return
     if args.child:
         child(args.child, args.n, args.cache_mb[0] if args.cache_mb else None)
         return
@@ -192,9 +255,7 @@ def main(argv=None) -> None:
             emit({"bench": "lean", "record": "child", "lib": lib, "n": n, "runs": rs})
         rows.append((n, recs))
     infos = [(n, info_case(n, libs, args.repeats)) for n in args.info]
-    for n, res in infos:
-        emit({"bench": "lean", "record": "info", "n": n,
-              "results": [{"lib": a, "info_s": b, "read_s": c} for a, b, c in res]})
+    paired = [run_paired(n, args.repeats) for n in args.paired]
     keys = [("added_mb", "added memory (MB)"), ("peak_mb", "peak RSS (MB)"),
             ("setup_s", "set-up: construct + first 100 points (s)"),
             ("first100_s", "first 100 points on a fresh surface (s)"),
@@ -218,6 +279,7 @@ def main(argv=None) -> None:
             print(f"| {label} | " + " | ".join(fmt(med[a]) for a in names) + " | "
                   + " | ".join(f"{r:.2f}" for r in ratios) + " |")
         print()
+    print_paired(paired)
     for n, res in infos:
         print(f"### `tsplines info` on a {n} x {n} B-spline JSON file ({n * n} control points), "
               f"whole command, median of {args.repeats}")
