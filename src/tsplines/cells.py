@@ -15,9 +15,18 @@ set-up surface keeps O(n) memory with a small constant: per anchor a few integer
 knot line), plus the bounded cache; the coefficients of all cells, 16 (dim + 1) floats
 per cell, never have to be resident at once.
 
-Values do not depend on the blocking: a block's coefficients are the rows of the
-whole-grid extraction for its cells (same 1D rows, the same anchors summed in the same
-increasing order), and evaluation reads the same 16 coefficients per parameter. So
+Direct evaluation (``direct``; ``TSpline`` uses it when the coefficients of all cells
+exceed the budget, where the blocks would otherwise be rebuilt on every large call):
+where the anchors overlapping a block (or the whole mesh) are every pair of a set of s
+rows and a set of t rows (a local tensor grid; a B-spline is one), a point is summed
+straight from the 1D basis values and the control points, ``sum_ij Bs_i(s) Bt_j(t)
+(w P, w)_ij`` (:func:`tensor_contract`), with no per-cell coefficients at all; other
+blocks take the Bézier path. It equals the Bézier path up to rounding (a few ulp of the
+coefficients' size, tests/test_direct_eval.py), not bit for bit.
+
+Values of the Bézier path do not depend on the blocking: a block's coefficients are the
+rows of the whole-grid extraction for its cells (same 1D rows, the same anchors summed in
+the same increasing order), and evaluation reads the same 16 coefficients per parameter. So
 evaluating through blocks built on demand gives bit-identical results to a single block
 holding the whole grid.
 """
@@ -27,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .extraction import CHUNK, CellAxis, contract_cells, extraction_rows, row_pairs
+from .extraction import CHUNK, CellAxis, bernstein, contract_cells, extraction_rows, row_pairs
 
 #: cells per block side (a block of a 3D surface: 32 x 32 cells x 64 floats = 512 KB)
 BLOCK = 32
@@ -55,6 +64,21 @@ def anchor_quintuples(tmesh, chunk: int = 1 << 16) -> tuple[np.ndarray, np.ndarr
     return si, ti
 
 
+def surface_cells(tmesh, points, weights) -> "BlockCells":
+    """The evaluation data of a surface (``TSpline._cells``): direct evaluation when the
+    coefficients of all cells exceed the cache; a full tensor grid's mesh then gives its
+    quintuples per line (O(M + N) set-up, no knot inference of every anchor)."""
+    cells = BlockCells(tmesh.s_knots, tmesh.t_knots, None, None, points, weights, direct=None)
+    grid = tmesh.grid_knot_indices() if cells.direct else None
+    if grid is not None:
+        cells._grid = grid
+    else:
+        # not the mesh's cached anchor_knot_indices: the cells keep only their 1D rows,
+        # so the (n, 5) quintuples need not stay in memory
+        cells.si, cells.ti = anchor_quintuples(tmesh)
+    return cells
+
+
 class BlockCells:
     """Cell location and per-block coefficients of one surface (see the module docstring).
 
@@ -74,10 +98,22 @@ class BlockCells:
     budget : int, optional
         Bytes of coefficients kept between evaluations; default the module's
         ``CACHE_BYTES`` at the time the object is made.
+    grid : tuple, optional
+        ``(si, ti)`` per anchor column and row of a full tensor grid
+        (:meth:`~tsplines.tmesh.TMesh.grid_knot_indices`), given instead of ``si``, ``ti``:
+        the set-up is then O(M + N) (:meth:`whole_tensor` directly, per-anchor rows only
+        if the Bézier path needs them).
+    direct : bool or None
+        Evaluate the blocks whose anchors form a local tensor grid directly from basis
+        values (:meth:`tensor_block`, :func:`tensor_contract`) instead of building their
+        Bézier coefficients; the other blocks as above. Equal to the Bézier path up to
+        rounding (not bit for bit). None: when the coefficients of all cells do not fit
+        ``budget`` (where blocks would otherwise be rebuilt on every call); ``TSpline``
+        passes None.
     """
 
     def __init__(self, s_knots, t_knots, si, ti, points, weights, *, block: int = BLOCK,
-                 budget: int | None = None):
+                 budget: int | None = None, direct: bool | None = False, grid=None):
         self.s_f = np.array([float(x) for x in s_knots])
         self.t_f = np.array([float(x) for x in t_knots])
         self.u = np.unique(self.s_f)  # small: one value per knot line
@@ -96,6 +132,14 @@ class BlockCells:
         self._full: np.ndarray | None = None
         self._members = None
         self._rows_cache = None
+        self.direct = self.table_bytes > self.budget if direct is None else bool(direct)
+        self._tensors: dict[int, tuple | None] = {}
+        self._whole = False  # not looked for yet
+        # a full tensor grid's T-mesh: the quintuples per anchor column and row
+        # (TMesh.grid_knot_indices) instead of per anchor; per-anchor rows only on demand
+        self._grid = grid
+        self._line_rows = None
+        self._hom_weights = None if np.all(weights == 1.0) else weights
 
     @property
     def n_blocks(self) -> int:
@@ -111,6 +155,12 @@ class BlockCells:
         """The 1D extraction rows of every anchor (:func:`extraction_rows`), per
         direction: ``(count, offset, cell, coef)``; rows are shared between anchors with
         equal quintuples, so a B-spline keeps about 4 rows per knot line."""
+        if self._rows_cache is None and self._grid is not None:
+            (cs, os_, cell_s, coef_s), (ct, ot, cell_t, coef_t) = self._lines()
+            ns, nt = len(cs), len(ct)  # anchor (a, b) of the grid is a * nt + b
+            self._rows_cache = ((np.repeat(cs, nt), np.repeat(os_, nt), cell_s, coef_s),
+                                (np.tile(ct, ns), np.tile(ot, ns), cell_t, coef_t))
+            self._first = (np.repeat(self._line_first[0], nt), np.tile(self._line_first[1], ns))
         if self._rows_cache is None:
             def small(x):
                 return x.astype(np.int32) if len(x) and x.max() < 2 ** 31 - 1 else x
@@ -127,6 +177,20 @@ class BlockCells:
             self._first = tuple(small(np.where(c > 0, cell[np.minimum(o, len(cell) - 1)], 0))
                                 for c, o, cell, _ in self._rows_cache)
         return self._rows_cache
+
+    def _lines(self):
+        """Grid mode: the 1D rows of the anchor columns and rows (``_rows`` per line)."""
+        if self._line_rows is None:
+            out = []
+            for q, values, knots in ((self._grid[0], self.u, self.s_f),
+                                     (self._grid[1], self.v, self.t_f)):
+                c, o, cell, coef = extraction_rows(values, q, knots)
+                out.append((c.astype(np.int32), o.astype(np.int32), cell,
+                            np.ascontiguousarray(coef.T)))
+            self._line_rows = tuple(out)
+            self._line_first = tuple(np.where(c > 0, cell[np.minimum(o, len(cell) - 1)], 0)
+                                     for c, o, cell, _ in out)
+        return self._line_rows
 
     def _block_members(self):
         """CSR ``(ptr, anchors)``: per block, the anchors (increasing) whose support
@@ -247,6 +311,62 @@ class BlockCells:
         stop = np.maximum(stop, start)
         return offset + start, offset + stop
 
+    def tensor_block(self, bid: int):
+        """Block ``bid`` as a local tensor grid (:meth:`tensor_of`), or None; remembered
+        per block (a few KB)."""
+        if bid not in self._tensors:
+            ptr, members = self._block_members()
+            self._tensors[bid] = self.tensor_of(members[ptr[bid]:ptr[bid + 1]],
+                                                *self._block_range(bid))
+        return self._tensors[bid]
+
+    def whole_tensor(self):
+        """The whole mesh as one tensor grid (a B-spline, or a T-mesh whose anchors are
+        every pair of their s and t rows), or None; found once."""
+        if self._whole is False and self._grid is not None:
+            (cs, os_, _, coef_s), (ct, ot, _, coef_t) = self._lines()
+            s_index, s_coef = _cover(self._line_first[0], cs, os_, coef_s, 0, self.n_u)
+            t_index, t_coef = _cover(self._line_first[1], ct, ot, coef_t, 0, self.n_v)
+            self._whole = (_Grid(None, s_index, t_index, (len(cs), len(ct))), s_index, s_coef,
+                           t_index, t_coef)
+        if self._whole is False:
+            (cs, _, _, _), (ct, _, _, _) = self._rows()
+            live = np.flatnonzero((cs > 0) & (ct > 0))
+            self._whole = self.tensor_of(live, 0, self.n_u, 0, self.n_v)
+        return self._whole
+
+    def tensor_of(self, K: np.ndarray, a0: int, a1: int, b0: int, b1: int):
+        """The anchors ``K`` (all that overlap the cells ``[a0, a1) x [b0, b1)``) as a
+        tensor grid, or None when they are not one.
+
+        They form a tensor grid when they are every pair of a set of distinct s rows
+        (knot quintuples in s) and a set of t rows: then on each cell ``(a, b)`` the
+        anchors are exactly the pairs of the s rows covering column ``a`` and the t rows
+        covering row ``b`` (docs/theory.md section 8), and a value is
+        ``sum_ij Bs_i(s) Bt_j(t) P_ij`` as for a B-spline. Returns ``(grid, s_index,
+        s_coef, t_index, t_coef)``: ``grid`` (I, J) the anchors, ``s_index`` (columns, w)
+        the grid rows covering each column ``a0 ..``, ``s_coef`` (columns, w, 4) their
+        Bernstein coefficients on it (zero rows pad), and likewise in t.
+        """
+        if len(K) == 0:
+            return None
+        (cs, os_, _, coef_s), (ct, ot, _, coef_t) = self._rows()
+        su, s_inv = np.unique(os_[K], return_inverse=True)
+        tu, t_inv = np.unique(ot[K], return_inverse=True)
+        if len(K) != len(su) * len(tu):
+            return None
+        key = s_inv.astype(np.int64) * len(tu) + t_inv
+        if np.bincount(key, minlength=len(K)).max() != 1:
+            return None
+        it = np.int32 if len(self.weights) < 2 ** 31 - 1 else np.int64
+        grid = np.empty(len(K), dtype=it)
+        grid[key] = K
+        grid = grid.reshape(len(su), len(tu))
+        ks, kt = grid[:, 0], grid[0, :]  # one anchor per grid row / column: its 1D data
+        s_index, s_coef = _cover(self._first[0][ks], cs[ks], os_[ks], coef_s, a0, a1)
+        t_index, t_coef = _cover(self._first[1][kt], ct[kt], ot[kt], coef_t, b0, b1)
+        return _Grid(grid, s_index, t_index), s_index, s_coef, t_index, t_coef
+
     def block_table(self, bid: int) -> np.ndarray:
         """Coefficients of block ``bid``, from the cache or built (and cached while the
         cache holds fewer than ``budget`` bytes)."""
@@ -313,11 +433,19 @@ class BlockCells:
             return outs
         bs = self.block
         au, av = self.axes
-        bid = np.empty(n, dtype=np.int64)
+        whole = self.whole_tensor() if self.direct else None
+        # cells located once (the blocks' groups reuse them); 32-bit where they fit
+        it = np.int32 if max(self.n_u, self.n_v) < 2 ** 31 - 1 else np.int64
+        ca, cb = np.empty(n, dtype=it), np.empty(n, dtype=it)
+        bid = np.empty(n, dtype=np.int32 if self.n_blocks < 2 ** 31 else np.int64)
         for start in range(0, n, CHUNK):
             stop = min(start + CHUNK, n)
-            bid[start:stop] = ((au.find(p[start:stop, 0]) // bs) * self.n_bv
-                               + av.find(p[start:stop, 1]) // bs)
+            ca[start:stop] = au.find(p[start:stop, 0])
+            cb[start:stop] = av.find(p[start:stop, 1])
+            bid[start:stop] = ((ca[start:stop] // bs) * self.n_bv + cb[start:stop] // bs)
+        if whole is not None:
+            self._contract_grid(whole, p, ca, cb, bid, order, finish)
+            return outs
         if self.n_blocks == 1:
             groups = [(0, np.arange(n))]
         else:
@@ -329,13 +457,25 @@ class BlockCells:
         del bid
         for block, idx in groups:
             a0, a1, b0, b1 = self._block_range(block)
+            tensor = self.tensor_block(block) if self.direct else None
+            if tensor is not None:
+                for start in range(0, len(idx), CHUNK):
+                    sel = idx[start:start + CHUNK]
+                    a, b = ca.take(sel), cb.take(sel)
+                    q = p.take(sel, axis=0)
+                    x, hu = au.at(q[:, 0], a)
+                    y, hv = av.at(q[:, 1], b)
+                    finish(sel, tensor_contract(tensor, self.points, self._hom_weights,
+                                                a - a0, x, hu, b - b0, y, hv, order))
+                continue
             few = len(idx) * FEW < (a1 - a0) * (b1 - b0) and block not in self._cache
             table = None if few else self.block_table(block)
             for start in range(0, len(idx), CHUNK):
                 sel = idx[start:start + CHUNK]
-                q = p[sel]
-                a, x, hu = au.local(q[:, 0])
-                b, y, hv = av.local(q[:, 1])
+                a, b = ca.take(sel), cb.take(sel)
+                q = p.take(sel, axis=0)
+                x, hu = au.at(q[:, 0], a)
+                y, hv = av.at(q[:, 1], b)
                 cell = (a - a0) * (b1 - b0) + (b - b0)
                 if few:  # only the cells these points need (not cached)
                     cells, cell = np.unique(cell, return_inverse=True)
@@ -345,6 +485,23 @@ class BlockCells:
                     res = contract_cells(table, cell, x, y, hu, hv, order)
                 finish(sel, res)
         return outs
+
+    def _contract_grid(self, whole, p, ca, cb, bid, order, finish) -> None:
+        """:meth:`contract` on a mesh that is one tensor grid (:meth:`whole_tensor`), the
+        parameters' cells ``ca``, ``cb`` and blocks ``bid`` given: no per-block work; the
+        parameters are only taken block by block so that the control points each part
+        reads stay in cache."""
+        n = len(p)
+        perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
+        au, av = self.axes
+        for start in range(0, n, CHUNK):
+            sel = perm[start:start + CHUNK]
+            a, b = ca.take(sel), cb.take(sel)
+            q = p.take(sel, axis=0)
+            x, hu = au.at(q[:, 0], a)
+            y, hv = av.at(q[:, 1], b)
+            finish(sel, tensor_contract(whole, self.points, self._hom_weights,
+                                        a, x, hu, b, y, hv, order))
 
     def min_weight_coefficient(self) -> float:
         """Smallest Bernstein coefficient of the last coordinate (the denominator) over
@@ -357,6 +514,118 @@ class BlockCells:
             table = self.block_table(bid)
             best = min(best, float(table.reshape(-1, 4, 4, k)[..., -1].min(initial=np.inf)))
         return best
+
+
+def _cover(first, count, offset, coef, lo, hi):
+    """Per column ``c`` of ``[lo, hi)``: the 1D functions covering it, of ``len(first)``
+    functions (function ``r`` on the cells ``first[r] + (0 .. count[r])`` with its rows
+    ``offset[r] + ...`` in ``coef`` (4, rows)), as ``(index (cols, w), coef (cols, w, 4))``
+    in increasing ``r``, padded with zero coefficients."""
+    first = first.astype(np.int64)
+    count = count.astype(np.int64)
+    r0 = np.clip(lo - first, 0, count)  # each function's cells inside [lo, hi)
+    r1 = np.clip(hi - first, 0, count)
+    n = np.maximum(r1 - r0, 0)
+    fn = np.repeat(np.arange(len(first)), n)
+    d = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + np.repeat(r0, n)
+    col = first[fn] + d - lo
+    order = np.argsort(col, kind="stable")  # column by column, functions increasing
+    col, fn, d = col[order], fn[order], d[order]
+    per = np.bincount(col, minlength=hi - lo)
+    w = max(int(per.max()), 1)
+    slot = np.arange(len(col)) - (np.cumsum(per) - per)[col]
+    index = np.zeros((hi - lo, w), dtype=np.int64)
+    c = np.zeros((hi - lo, w, 4))
+    index[col, slot] = fn
+    c[col, slot] = coef[:, offset.astype(np.int64)[fn] + d].T
+    return index, c
+
+
+def tensor_contract(tensor, points, weights, a, x, hu, b, y, hv, order: int) -> list[np.ndarray]:
+    """Homogeneous values (and with ``order=1`` the two partials) at local coordinates
+    ``x``, ``y`` of the columns ``a`` and rows ``b`` of a tensor grid
+    (:meth:`BlockCells.tensor_of`): ``sum_ij Bs_i Bt_j (w P, w)_ij`` with the 1D basis
+    values ``Bs = s_coef[a] . b(x)``; ``weights`` None when all are 1. As in
+    :func:`~tsplines.extraction.contract_cells`, the sum over the anchors is scipy's
+    compiled CSR-times-dense loop, here straight on the control points (no gathered or
+    homogeneous copy of them): ``sum (W_ij w_ij) P_ij`` and ``sum W_ij w_ij``."""
+    grid, s_index, s_coef, t_index, t_coef = tensor
+    if order:
+        bu, dbu = bernstein(x, derivative=True)
+        bv, dbv = bernstein(y, derivative=True)
+    else:
+        bu, bv = bernstein(x), bernstein(y)
+    cs, ct = s_coef.take(a, axis=0), t_coef.take(b, axis=0)  # (m, w, 4)
+    Bs, Bt = _dot4(cs, bu), _dot4(ct, bv)
+    m, ws, wt = len(a), Bs.shape[1], Bt.shape[1]
+    cols = grid.cols(s_index, a, t_index, b)
+    w = None if weights is None else weights.take(cols).reshape(m, ws * wt)
+    ptr = np.arange(0, ws * wt * m + 1, ws * wt, dtype=cols.dtype)
+    shape = (m, len(points))
+    dim = points.shape[1]
+    ones = np.ones(ws * wt)
+
+    def product(u, v):
+        data = (u[:, :, None] * v[:, None, :]).reshape(m, ws * wt)
+        if w is not None:
+            data *= w
+        res = np.empty((m, dim + 1))
+        res[:, :dim] = sp.csr_array((data.reshape(-1), cols, ptr), shape=shape) @ points
+        np.matmul(data, ones, out=res[:, dim])
+        return res
+    out = [product(Bs, Bt)]
+    if order:
+        out.append(product(_dot4(cs, dbu), Bt) / hu[:, None])
+        out.append(product(Bs, _dot4(ct, dbv)) / hv[:, None])
+    return out
+
+
+class _Grid:
+    """The anchors of a tensor grid (I, J), and the anchor numbers ``cols(...)`` of the
+    pairs of rows ``s_index[a]`` and ``t_index[b]``, (m * ws * wt,) s-major: by
+    arithmetic where the grid is the anchors in order and the rows of every column are
+    consecutive (a B-spline), else by a gather."""
+
+    def __init__(self, grid: np.ndarray | None, s_index: np.ndarray, t_index: np.ndarray,
+                 shape: tuple[int, int] | None = None):
+        # grid None: the anchors in order, (I, J) = shape (a full tensor grid's T-mesh)
+        self.shape = grid.shape if grid is not None else shape
+        J = self.shape[1]
+        if grid is None:
+            self.flat = None
+            self.identity = True
+            itype = np.int32 if self.shape[0] * J < 2 ** 31 - 1 else np.int64
+        else:
+            self.flat = grid.reshape(-1)
+            self.identity = bool(grid[0, 0] == 0 and (np.diff(self.flat) == 1).all())
+            itype = self.flat.dtype
+        consecutive = all((ix == ix[:, :1] + np.arange(ix.shape[1])).all()
+                          for ix in (s_index, t_index))
+        if consecutive:  # one base per column and row, 16 fixed offsets
+            self.s_base = (s_index[:, 0] * J).astype(itype)
+            self.t_base = t_index[:, 0].astype(itype)
+            ws, wt = s_index.shape[1], t_index.shape[1]
+            self.offsets = (np.arange(ws)[:, None] * J + np.arange(wt)).reshape(-1).astype(itype)
+        else:
+            self.s_base = None
+
+    def cols(self, s_index, a, t_index, b) -> np.ndarray:
+        if self.s_base is not None:
+            base = self.s_base.take(a)
+            base += self.t_base.take(b)
+            flat = (base[:, None] + self.offsets).reshape(-1)
+        else:
+            J = self.shape[1]
+            flat = ((s_index.take(a, axis=0) * J)[:, :, None]
+                    + t_index.take(b, axis=0)[:, None, :]).reshape(-1)
+        return flat if self.identity else self.flat.take(flat)
+
+
+def _dot4(c, b):
+    """``einsum("mwp,mp->mw", c, b)``: the 1D basis values from their Bernstein
+    coefficients ``c`` (m, w, 4) and the Bernstein values ``b`` (m, 4) (einsum: batched
+    4 x 4 matmul is twice as slow here)."""
+    return np.einsum("mwp,mp->mw", c, b)
 
 
 def _stable_order(keys: np.ndarray, bound: int) -> np.ndarray:

@@ -124,8 +124,15 @@ class CellAxis:
     def local(self, s: np.ndarray):
         """Cell index, local coordinate in [0, 1] and cell width."""
         a = self.find(s)
-        h = self.width[a]
-        return a, (s - self.lo[a]) / h, h
+        x, h = self.at(s, a)
+        return a, x, h
+
+    def at(self, s: np.ndarray, a: np.ndarray):
+        """Local coordinate and width of parameters ``s`` in their cells ``a`` (``find``)."""
+        h = self.width.take(a)
+        x = s - self.lo.take(a)
+        x /= h
+        return x, h
 
 
 @dataclass(frozen=True)
