@@ -55,9 +55,9 @@ from .errors import TMeshError
 from .hints import ArrayLike, KnotValue, KnotVector, Segments
 from .inference import quintuples, with_sentinels
 from .knots import knot_vector_defect_list, to_knot_vector
-from .validity import (CORNER, DANGLING, DOWN, LEFT, RIGHT, STRIP, UP,
+from .validity import (CORNER, DANGLING, DOWN, LEFT, POPCOUNT, RIGHT, STRIP, UP,
                        anchor_region_mask, frame_lines, is_complete_line, may_have_defect,
-                       point_defect, valence, vertex_mask)
+                       point_defect, vertex_mask)
 
 if TYPE_CHECKING:
     from .tables import LocalTables
@@ -559,10 +559,18 @@ class TMesh:
         # vertical unit (i, j): UP at (i, j), DOWN at (i, j+1)
         keys = np.concatenate([h[:, 1] * n1 + h[:, 0], (h[:, 1] + 1) * n1 + h[:, 0],
                                v[:, 0] * n1 + v[:, 1], v[:, 0] * n1 + v[:, 1] + 1])
+        if len(keys) == 0:
+            return keys, np.zeros(0, dtype=np.int8)
+        size = (self.M + 1) * n1
+        if size <= 4 * len(keys):  # dense enough: OR the bits into a grid, no sort
+            grid = np.zeros(size, dtype=np.int8)
+            quarter = np.cumsum([0, len(h), len(h), len(v), len(v)])
+            for bit, a, b in zip((RIGHT, LEFT, UP, DOWN), quarter[:-1], quarter[1:]):
+                grid[keys[a:b]] |= np.int8(bit)  # unit edges are distinct: keys too
+            touched = np.flatnonzero(grid)
+            return touched, grid[touched]
         bits = np.concatenate([np.full(len(h), RIGHT), np.full(len(h), LEFT),
                                np.full(len(v), UP), np.full(len(v), DOWN)]).astype(np.int8)
-        if len(keys) == 0:
-            return keys, bits
         order = np.argsort(keys, kind="stable")
         keys, bits = keys[order], bits[order]
         first = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
@@ -835,17 +843,15 @@ class TMesh:
         """
         keys, fl = self._vertex_keys
         n1, m, n = self.N + 1, self.M, self.N
-        out = []
-        for key, bits in zip(keys.tolist(), fl.tolist()):
-            if valence(bits) != 3:
-                continue
-            i, j = divmod(key, n1)
-            missing = 15 & ~bits
-            di, dj = {LEFT: (-1, 0), RIGHT: (1, 0), DOWN: (0, -1), UP: (0, 1)}[missing]
-            if 2 <= min(i, i + di) and max(i, i + di) <= m - 2 and \
-                    2 <= min(j, j + dj) and max(j, j + dj) <= n - 2:
-                out.append(((i, j), missing))
-        return out
+        three = POPCOUNT[fl] == 3  # array operations: a B-spline has 10^6 vertices
+        keys, missing = keys[three], (15 & ~fl[three]).astype(np.int64)
+        i, j = keys // n1, keys % n1
+        i2 = i + (missing == RIGHT) - (missing == LEFT)  # the far end of the missing edge
+        j2 = j + (missing == UP) - (missing == DOWN)
+        inside = ((np.minimum(i, i2) >= 2) & (np.maximum(i, i2) <= m - 2)
+                  & (np.minimum(j, j2) >= 2) & (np.maximum(j, j2) <= n - 2))
+        return [((a, b), c) for a, b, c in zip(i[inside].tolist(), j[inside].tolist(),
+                                               missing[inside].tolist())]
 
     def extensions(self) -> list[Extension]:
         """Face-and-edge extensions of every interior T-junction (docs/theory.md section 3)."""

@@ -31,6 +31,7 @@ from ..errors import GeometryError, KnotError, ReadError, TMeshError, WriteError
 from ..knots import float_knot_defect, to_knot
 from ..surface import TSpline, control_point_defect
 from ..tmesh import TMesh
+from .json_fast import control_point_table, split_control_points
 
 FORMAT = "tsplines"
 VERSION = 1
@@ -356,9 +357,84 @@ def _control_point_anchor(r: _Reader, cp, where: str, mesh: TMesh, position: dic
     return p
 
 
+def _fast_document(data: bytes | str, source: str) -> JsonDocument | None:
+    """The document of a text in the writer's layout, its control points read with
+    array operations (:mod:`tsplines.io.json_fast`); ``None`` when anything is off
+    (then the careful reader reads the text and reports the problem)."""
+    split = split_control_points(data)
+    if split is None:
+        return None
+    head, body = split
+    r = _Reader(source)
+    try:
+        doc = _parse(head, source)
+        _check_format(r, doc)
+        r.obj(doc, "", _TOP_REQUIRED, _TOP_OPTIONAL)
+        if not (isinstance(doc["control_points"], list) and not doc["control_points"]):
+            return None
+        name = r.string(doc["name"], "name") if "name" in doc else None
+        description = (r.string(doc["description"], "description") if "description" in doc
+                       else None)
+        end = body.find(b"\n", 1)
+        first = json.loads(body[:len(body) if end < 0 else end].strip().rstrip(b","))
+        if not (isinstance(first, dict) and list(first) in (["anchor", "point"],
+                                                           ["anchor", "point", "weight"])
+                and isinstance(first["point"], list)):
+            return None
+        mesh = _read_tmesh(r, doc, source)
+    except (ReadError, ValueError):
+        return None
+    dim, rational = len(first["point"]), "weight" in first
+    table = control_point_table(body, dim, rational)
+    if table is None:
+        return None
+    found = _fast_points(table, mesh, dim, rational)
+    if found is None:
+        return None
+    try:
+        surface = TSpline(mesh, *found)
+    except (GeometryError, TMeshError):
+        return None
+    return JsonDocument(surface, name, description)
+
+
+def _fast_points(table: np.ndarray, mesh: TMesh, dim: int, rational: bool):
+    """``(points, weights)`` in anchor order from the rows ``(i, j, point.., weight)``,
+    or ``None`` unless every anchor of ``mesh`` is given once with sound numbers."""
+    anchors = mesh.anchor_indices
+    ij = table[:, :2]
+    if len(table) != len(anchors) or not np.isfinite(ij).all() or (ij != np.floor(ij)).any():
+        return None
+    i, j = ij[:, 0], ij[:, 1]
+    if i.min() < 0 or i.max() > mesh.M or j.min() < 0 or j.max() > mesh.N:
+        return None
+    n1 = mesh.N + 1
+    keys = i.astype(np.int64) * n1 + j.astype(np.int64)
+    want = anchors[:, 0] * n1 + anchors[:, 1]
+    order = None
+    if not np.array_equal(keys, want):  # another order: each anchor once, then sorted
+        order = np.argsort(keys, kind="stable")
+        if not np.array_equal(keys[order], want):
+            return None
+    points = table[:, 2:2 + dim]
+    weights = table[:, 2 + dim] if rational else np.ones(len(table))
+    if order is not None:
+        points, weights = points[order], weights[order]
+    points, weights = np.ascontiguousarray(points), np.ascontiguousarray(weights)
+    if control_point_defect(points, weights) is not None:
+        return None
+    return points, weights
+
+
+def _document(data: bytes | str, source: str) -> JsonDocument:
+    """The document of a JSON text: the fast path, else the careful reader."""
+    fast = _fast_document(data, source)
+    return fast if fast is not None else document_from_dict(_parse(data, source), source=source)
+
+
 def loads(data: bytes | str, source: str = "<string>") -> TSpline:
     """The surface of a JSON text (``bytes`` are decoded as UTF-8)."""
-    return document_from_dict(_parse(data, source), source=source).surface
+    return _document(data, source).surface
 
 
 def read(data: bytes, source: str) -> TSpline:
@@ -370,7 +446,7 @@ def read_document(path) -> JsonDocument:
     """Read a JSON file with its ``name`` and ``description``."""
     from . import checked_fspath, read_file_bytes
     path = checked_fspath(path, ReadError)
-    return document_from_dict(_parse(read_file_bytes(path), path), source=path)
+    return _document(read_file_bytes(path), path)
 
 
 # ---------------------------------------------------------------------- writing
