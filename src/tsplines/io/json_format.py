@@ -456,6 +456,22 @@ def to_dict(surface: TSpline, *, name: str | None = None, description: str | Non
     ``name`` and ``description`` are written when given. ``weight`` is written on every
     control point of a rational surface and omitted otherwise (it defaults to 1).
     """
+    doc = _head_dict(surface, name, description)
+    mesh = surface.tmesh
+    rational = surface.is_rational
+    cps = []
+    for (i, j), point, w in zip(mesh.anchor_indices.tolist(), surface.control_points.tolist(),
+                                surface.weights.tolist()):
+        entry = {"anchor": [i, j], "point": point}
+        if rational:
+            entry["weight"] = w
+        cps.append(entry)
+    doc["control_points"] = cps
+    return doc
+
+
+def _head_dict(surface: TSpline, name, description) -> dict:
+    """Every field of the document but ``control_points`` (which :func:`to_dict` adds)."""
     if not isinstance(surface, TSpline):
         raise WriteError(f"expected a TSpline, got {type(surface).__name__}")
     for key, value in (("name", name), ("description", description)):
@@ -469,16 +485,30 @@ def to_dict(surface: TSpline, *, name: str | None = None, description: str | Non
         doc["description"] = description
     doc["knots"] = {"s": [str(k) for k in mesh.s_knots], "t": [str(k) for k in mesh.t_knots]}
     doc["edges"] = {"horizontal": mesh.horizontal.tolist(), "vertical": mesh.vertical.tolist()}
-    rational = surface.is_rational
-    cps = []
-    for (i, j), point, w in zip(mesh.anchor_indices.tolist(), surface.control_points.tolist(),
-                                surface.weights.tolist()):
-        entry = {"anchor": [i, j], "point": point}
-        if rational:
-            entry["weight"] = w
-        cps.append(entry)
-    doc["control_points"] = cps
     return doc
+
+
+def _point_lines(surface: TSpline):
+    """The text of each control point entry, as ``json.dumps`` of :func:`to_dict`'s
+    entries writes it (``repr`` of each float), without a dict per point."""
+    anchors = surface.tmesh.anchor_indices.tolist()
+    points = surface.control_points.tolist()
+    if surface.is_rational:
+        for (i, j), p, w in zip(anchors, points, surface.weights.tolist()):
+            yield (f'{{"anchor": [{i}, {j}], "point": [{", ".join(map(repr, p))}], '
+                   f'"weight": {w!r}}}')
+    else:
+        for (i, j), p in zip(anchors, points):
+            yield f'{{"anchor": [{i}, {j}], "point": [{", ".join(map(repr, p))}]}}'
+
+
+def _document_chunks(surface: TSpline, name, description):
+    """The text of the document of ``surface``, as ``_chunks(to_dict(...))`` gives it."""
+    doc = _head_dict(surface, name, description)
+    if not (np.isfinite(surface.control_points).all() and np.isfinite(surface.weights).all()):
+        return _chunks(to_dict(surface, name=name, description=description))  # json refuses
+    doc["control_points"] = None
+    return _chunks(doc, _point_lines(surface))
 
 
 def _dumps(value) -> str:
@@ -486,8 +516,9 @@ def _dumps(value) -> str:
     return json.dumps(value, allow_nan=False, ensure_ascii=False)
 
 
-def _chunks(doc: dict):
-    """The text of ``doc``: one line per scalar field, edge and control point."""
+def _chunks(doc: dict, point_lines=None):
+    """The text of ``doc``: one line per scalar field, edge and control point (the
+    control points' texts given by ``point_lines`` when it is not ``None``)."""
     yield "{\n"
     keys = list(doc)
     for n, key in enumerate(keys):
@@ -506,9 +537,8 @@ def _chunks(doc: dict):
                        else f'    "{kind}": []{close}\n')
             yield f"  }}{end}"
         elif key == "control_points":
-            yield '  "control_points": [\n'
-            for m, cp in enumerate(value):
-                yield f"    {_dumps(cp)}{',' if m < len(value) - 1 else ''}\n"
+            lines = (map(_dumps, value) if point_lines is None else point_lines)
+            yield '  "control_points": [' + ",".join(f"\n    {t}" for t in lines) + "\n"
             yield f"  ]{end}"
         else:
             yield f"  {_dumps(key)}: {_dumps(value)}{end}"
@@ -517,14 +547,13 @@ def _chunks(doc: dict):
 
 def dumps(surface: TSpline, *, name: str | None = None, description: str | None = None) -> str:
     """The JSON text of a surface (see :func:`to_dict`)."""
-    return "".join(_chunks(to_dict(surface, name=name, description=description)))
+    return "".join(_document_chunks(surface, name, description))
 
 
 def write(surface: TSpline, stream: IO[str], *, name: str | None = None,
           description: str | None = None) -> None:
     """Format writer for :func:`tsplines.io.write`: write the JSON text to a text stream."""
-    doc = to_dict(surface, name=name, description=description)
-    for chunk in _chunks(doc):
+    for chunk in _document_chunks(surface, name, description):
         stream.write(chunk)
 
 
