@@ -490,16 +490,21 @@ def _head_dict(surface: TSpline, name, description) -> dict:
 
 def _point_lines(surface: TSpline):
     """The text of each control point entry, as ``json.dumps`` of :func:`to_dict`'s
-    entries writes it (``repr`` of each float), without a dict per point."""
+    entries writes it, without a dict per point: ``json.dumps`` of a block of points
+    (at most 1/64 of them) at a time, split into the points' texts."""
     anchors = surface.tmesh.anchor_indices.tolist()
     points = surface.control_points.tolist()
-    if surface.is_rational:
-        for (i, j), p, w in zip(anchors, points, surface.weights.tolist()):
-            yield (f'{{"anchor": [{i}, {j}], "point": [{", ".join(map(repr, p))}], '
-                   f'"weight": {w!r}}}')
-    else:
-        for (i, j), p in zip(anchors, points):
-            yield f'{{"anchor": [{i}, {j}], "point": [{", ".join(map(repr, p))}]}}'
+    weights = surface.weights.tolist() if surface.is_rational else None
+    step = max(1, len(points) // 64)
+    for a in range(0, len(points), step):
+        texts = _dumps(points[a:a + step])[2:-2].split("], [")
+        if weights is None:
+            for (i, j), p in zip(anchors[a:a + step], texts):
+                yield f'{{"anchor": [{i}, {j}], "point": [{p}]}}'
+        else:
+            for (i, j), p, w in zip(anchors[a:a + step], texts,
+                                    _dumps(weights[a:a + step])[1:-1].split(", ")):
+                yield f'{{"anchor": [{i}, {j}], "point": [{p}], "weight": {w}}}'
 
 
 def _document_chunks(surface: TSpline, name, description):
