@@ -542,11 +542,14 @@ class TMesh:
 
     def check(self) -> "TMesh":
         """Raise :class:`TMeshError` listing the defects, or return the mesh unchanged."""
+        if "_checked" in self.__dict__:  # immutable: once found valid, always valid
+            return self
         defects = self.validate()
         if defects:
             shown = "; ".join(d.message for d in defects[:5])
             more = f" (and {len(defects) - 5} more)" if len(defects) > 5 else ""
             raise TMeshError(f"invalid T-mesh: {shown}{more}", defects)
+        self.__dict__["_checked"] = True
         return self
 
     # ------------------------------------------------------------------ topology
@@ -878,17 +881,20 @@ class TMesh:
         vs = [e for e in ext if e.direction == "t"]
         if not hs or not vs:
             return []
-        H = np.array([(e.line, e.start, e.stop) for e in hs])
-        V = np.array([(e.line, e.start, e.stop) for e in vs])
-        out = []
-        chunk = max(1, 2_000_000 // len(V))
-        for a in range(0, len(H), chunk):
-            h = H[a:a + chunk]
-            hit = ((h[:, None, 1] <= V[None, :, 0]) & (V[None, :, 0] <= h[:, None, 2])
-                   & (V[None, :, 1] <= h[:, None, 0]) & (h[:, None, 0] <= V[None, :, 2]))
-            for x, y in zip(*np.nonzero(hit)):
-                out.append((hs[a + int(x)], vs[int(y)]))
-        return out
+        H = np.array([(e.line, e.start, e.stop) for e in hs], dtype=np.int64)
+        V = np.array([(e.line, e.start, e.stop) for e in vs], dtype=np.int64)
+        # candidates: the vertical extensions whose column lies in a horizontal one's
+        # span (a binary search each), then the row test; O((H + V) log V + candidates)
+        by_col = np.argsort(V[:, 0], kind="stable")
+        cols = V[by_col, 0]
+        lo = np.searchsorted(cols, H[:, 1], side="left")
+        hi = np.maximum(np.searchsorted(cols, H[:, 2], side="right"), lo)
+        x = np.repeat(np.arange(len(H)), hi - lo)
+        y = by_col[np.arange(len(x)) - np.repeat(np.cumsum(hi - lo) - (hi - lo) - lo, hi - lo)]
+        hit = (V[y, 1] <= H[x, 0]) & (H[x, 0] <= V[y, 2])
+        x, y = x[hit], y[hit]
+        order = np.lexsort((y, x))  # pairs in (horizontal, vertical) order, as listed
+        return [(hs[a], vs[b]) for a, b in zip(x[order].tolist(), y[order].tolist())]
 
     def is_analysis_suitable(self) -> bool:
         """``True`` when no horizontal T-junction extension meets a vertical one."""

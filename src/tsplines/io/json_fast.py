@@ -277,7 +277,10 @@ def _decimal_values(a, chunk, starts, ends, sep, run, dig) -> np.ndarray:
         out[is_int & (m == 0)] = 0.0  # json: the integer 0 (also "-0"), float +0.0
     for k in np.flatnonzero(slow).tolist():
         tok = chunk[starts[k]:ends[k]]
-        out[k] = float(int(tok)) if is_int[k] else float(tok)
+        try:
+            out[k] = float(int(tok)) if is_int[k] else float(tok)
+        except OverflowError:  # an integer beyond float: the careful reader reports it
+            out[k] = np.inf
     return out
 
 

@@ -512,8 +512,8 @@ def _document_chunks(surface: TSpline, name, description):
     doc = _head_dict(surface, name, description)
     if not (np.isfinite(surface.control_points).all() and np.isfinite(surface.weights).all()):
         return _chunks(to_dict(surface, name=name, description=description))  # json refuses
-    doc["control_points"] = None
-    return _chunks(doc, _point_lines(surface))
+    doc["control_points"] = _PointTexts(_point_lines(surface))
+    return _chunks(doc)
 
 
 def _dumps(value) -> str:
@@ -521,9 +521,15 @@ def _dumps(value) -> str:
     return json.dumps(value, allow_nan=False, ensure_ascii=False)
 
 
-def _chunks(doc: dict, point_lines=None):
-    """The text of ``doc``: one line per scalar field, edge and control point (the
-    control points' texts given by ``point_lines`` when it is not ``None``)."""
+class _PointTexts(NamedTuple):
+    """``control_points`` of a document being written, as the entries' JSON texts."""
+
+    texts: object  # an iterable of str
+
+
+def _chunks(doc: dict):
+    """The text of ``doc``: one line per scalar field, edge and control point
+    (``control_points`` a list of entries or :class:`_PointTexts`)."""
     yield "{\n"
     keys = list(doc)
     for n, key in enumerate(keys):
@@ -542,7 +548,7 @@ def _chunks(doc: dict, point_lines=None):
                        else f'    "{kind}": []{close}\n')
             yield f"  }}{end}"
         elif key == "control_points":
-            lines = (map(_dumps, value) if point_lines is None else point_lines)
+            lines = value.texts if isinstance(value, _PointTexts) else map(_dumps, value)
             yield '  "control_points": [' + ",".join(f"\n    {t}" for t in lines) + "\n"
             yield f"  ]{end}"
         else:
