@@ -96,7 +96,7 @@ def split_control_points(data):
     """
     key = KEY if isinstance(data, str) else KEY.encode()
     close = "]" if isinstance(data, str) else b"]"
-    k = data.rfind(key)
+    k = data.find(key)  # the first: a second one is inside the body and fails there
     e = data.rfind(close)
     if k < 0 or e < k + len(key):
         return None
@@ -104,7 +104,10 @@ def split_control_points(data):
     if rest.strip() not in ("}", b"}"):
         return None
     start = k + len(key)
-    body = data[start:e].rstrip()
+    stop = e
+    while stop > start and data[stop - 1:stop] in (" ", "\n", b" ", b"\n"):
+        stop -= 1
+    body = data[start:stop]
     if isinstance(body, str):
         if not body.isascii():
             return None
