@@ -163,8 +163,8 @@ def _numbers(chunk: bytes, pieces: list[str], lines: int, last: bool, width: int
     text is exactly the layout with valid JSON numbers."""
     a = np.frombuffer(chunk, dtype=np.uint8)
     cls = np.full(len(a) + 3, _OTHER, dtype=np.uint16)
-    cls[2:-1] = _CLASS[a]
-    rule = _RULE[(cls[:-3] << 9) | (cls[1:-2] << 6) | (cls[2:-1] << 3) | cls[3:]]
+    np.take(_CLASS, a, out=cls[2:-1])  # take: faster than fancy indexing
+    rule = np.take(_RULE, (cls[:-3] << 9) | (cls[1:-2] << 6) | (cls[2:-1] << 3) | cls[3:])
     mask = (rule & _MASKED).view(bool)
     # everything else is the skeleton, which must be the layout's, with a number
     # exactly before the layout's slots
@@ -174,7 +174,7 @@ def _numbers(chunk: bytes, pieces: list[str], lines: int, last: bool, width: int
         return None
     if not np.array_equal(a[skel_pos], sk):
         return None
-    if not np.array_equal(np.diff(skel_pos, prepend=-1) > 1, slot):
+    if skel_pos[0] != 0 or not np.array_equal((skel_pos[1:] - skel_pos[:-1]) > 1, slot[1:]):
         return None
     # each number -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)?: the window rules, and
     # at most one '.' and one exponent per number, the '.' first
@@ -189,10 +189,9 @@ def _numbers(chunk: bytes, pieces: list[str], lines: int, last: bool, width: int
     same = run[1:] == run[:-1]
     if same.any() and not ((a[sep[:-1]][same] == 46) & (a[sep[1:]][same] != 46)).all():
         return None
-    dig = cls[2:-1] <= _DIG
     if len(starts) != lines * width:
         return None
-    values = _decimal_values(a, chunk, starts, ends, sep, run, dig)
+    values = _decimal_values(a, chunk, starts, ends, sep, run)
     return values.reshape(lines, width)
 
 
@@ -207,23 +206,25 @@ _LOW = np.array([(0xFFFFFFFFFFFFFFFF << (8 * k)) & 0xFFFFFFFFFFFFFFFF for k in r
                 dtype=np.uint64)
 
 
-def _digits_value(digits: np.ndarray, last: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """The integer of the ``count[r] <= 19`` digit values ``digits`` ending at
-    ``last[r]``, exact in uint64: 24-byte windows as three words of 8 digits, the digits
-    of earlier numbers cleared, each word converted by the SWAR reduction (pairs, then
-    fours, then eights)."""
-    pad = np.zeros(len(digits) + 24, dtype=np.uint8)
-    pad[24:] = digits
-    rows = np.lib.stride_tricks.sliding_window_view(pad, 24)[last + 1]
-    w = rows.view("<u8")
-    w = w & _LOW[np.clip(24 - count[:, None] - np.array([0, 8, 16]), 0, 8)]
+_U10 = np.array([10 ** k for k in range(20)], dtype=np.uint64)
+_ZEROS = np.uint64(0x3030303030303030)
+
+
+def _digits_value(padded: np.ndarray, end: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """The integer of the ``count[r] <= 19`` ASCII digits ending before ``end[r]``,
+    exact in uint64 (``padded`` is the text after 24 zero bytes): 24-byte windows as
+    three words of 8 digits, the bytes before the digits cleared, each word converted by
+    the SWAR reduction (pairs, then fours, then eights)."""
+    w = np.lib.stride_tricks.sliding_window_view(padded, 24)[end].view("<u8")
+    keep = _LOW[np.clip(24 - count[:, None] - np.array([0, 8, 16]), 0, 8)]
+    w = (w & keep) - (_ZEROS & keep)  # digits only in the kept bytes: no borrow
     w = (w * 10 + (w >> 8)) & 0x00FF00FF00FF00FF
     w = (w * 100 + (w >> 16)) & 0x0000FFFF0000FFFF
     w = (w * 10000 + (w >> 32)) & 0x00000000FFFFFFFF
     return w[:, 0] * 10 ** 16 + w[:, 1] * 10 ** 8 + w[:, 2]
 
 
-def _decimal_values(a, chunk, starts, ends, sep, run, dig) -> np.ndarray:
+def _decimal_values(a, chunk, starts, ends, sep, run) -> np.ndarray:
     """float(token) of every number (runs ``starts:ends`` of ``a``), bit for bit as json
     reads them (an integer token through int, so ``-0`` is +0.0).
 
@@ -245,23 +246,19 @@ def _decimal_values(a, chunk, starts, ends, sep, run, dig) -> np.ndarray:
     count = mend - starts - neg - has_dot
     frac = np.where(has_dot, mend - dot - 1, 0)
     slow = count > 19
-    # mantissa digits: digits before the exponent letter; exponent digits after it
-    if has_exp.any():
-        marks = np.zeros(len(a) + 1, dtype=np.int8)
-        marks[mend[has_exp]] = 1
-        marks[ends[has_exp]] = -1
-        inexp = np.cumsum(marks[:-1], dtype=np.int8).view(bool)
-        mdig = dig & ~inexp
-    else:
-        mdig = dig
-    m = _digits_value(a[mdig] - np.uint8(48), np.cumsum(count) - 1, np.minimum(count, 19))
+    padded = np.concatenate([np.zeros(24, dtype=np.uint8), a])
+    # integer part and fraction as two integers (no copy of the digits)
+    ipart = np.where(has_dot, dot, mend)
+    fcount = np.where(has_dot, frac, 0)
+    m = _digits_value(padded, ipart, np.minimum(ipart - starts - neg, 19))
+    if has_dot.any():
+        m = m * _U10[np.minimum(fcount, 19)] + _digits_value(padded, mend, np.minimum(fcount, 19))
     q = -frac
     if has_exp.any():
         xs = np.flatnonzero(has_exp)
         xsign = a[mend[xs] + 1]
         xcount = ends[xs] - mend[xs] - 1 - ((xsign == 45) | (xsign == 43))
-        xval = _digits_value(a[dig & inexp] - np.uint8(48), np.cumsum(xcount) - 1,
-                             np.minimum(xcount, 4)).astype(np.int64)
+        xval = _digits_value(padded, ends[xs], np.minimum(xcount, 4)).astype(np.int64)
         q[xs] += np.where(xsign == 45, -xval, xval)
         slow[xs] |= xcount > 4
     slow |= (np.abs(q) > 27) & (m != 0)
