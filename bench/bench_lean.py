@@ -17,7 +17,8 @@ pair and the median is printed. ``--base REV`` adds tsplines of another git revi
 (``git archive`` into a temporary folder, nothing in the repository changes).
 
 Also (``--info N``): ``tsplines info`` on a written N x N JSON file, timed as a whole
-command in a child, next to a child that only reads the file.
+command in a child (wall and CPU seconds), next to a child that only reads the file, and
+(``--write``) ``tsplines.write`` of the read surface timed inside a child.
 
 Run: ``.venv/bin/python bench/bench_lean.py --sizes 100 700`` (``--sizes 1000`` once: it
 needs a few GB with old revisions).
@@ -127,28 +128,45 @@ def run_child(lib: str, n: int, src: Path) -> dict:
     return rec
 
 
-def info_case(n: int, libs: dict, repeats: int) -> list[tuple]:
-    """``tsplines info FILE`` as a whole command (and reading FILE alone) on an n x n
-    B-spline written as JSON; each version in its own child, alternating."""
+def info_case(n: int, libs: dict, repeats: int, with_write: bool = False) -> list[tuple]:
+    """``tsplines info FILE`` as a whole command (wall and CPU seconds), reading FILE
+    alone and (``with_write``) ``tsplines.write`` of the read surface, on an n x n
+    B-spline written as JSON; each version in its own child."""
+    import resource
+
     import tsplines
     folder = tempfile.TemporaryDirectory()
     path = Path(folder.name) / f"bspline_{n}.json"
     ku, kv, cp, _ = make_data(n)
     tsplines.write(tsplines.TSpline.from_bspline(ku, kv, cp), path)
     read = ("from tsplines.cli._common import load; import sys; load(sys.argv[1])")
+    write = ("import sys, time, tsplines; s = tsplines.read(sys.argv[1]); t = time.perf_counter(); "
+             "tsplines.write(s, sys.argv[2]); print(time.perf_counter() - t)")
     out = []
     for lib, src in libs.items():
         if lib == "splinepy":
             continue
         env = dict(os.environ, PYTHONPATH=str(src))
-        times = {"info": [], "read": []}
+        times = {"info": [], "read": [], "info_cpu": [], "write": []}
         for _ in range(repeats):
             for what, cmd in (("info", [sys.executable, "-m", "tsplines", "info", str(path)]),
                               ("read", [sys.executable, "-c", read, str(path)])):
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t = time.perf_counter()
                 subprocess.run(cmd, env=env, check=True, capture_output=True)
                 times[what].append(time.perf_counter() - t)
-        out.append((lib, statistics.median(times["info"]), statistics.median(times["read"])))
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                if what == "info":  # CPU seconds: less sensitive to a shared machine
+                    times["info_cpu"].append(after.ru_utime + after.ru_stime
+                                             - before.ru_utime - before.ru_stime)
+            if with_write:
+                res = subprocess.run([sys.executable, "-c", write, str(path),
+                                      str(path.with_name("copy.json"))],
+                                     env=env, check=True, capture_output=True, text=True)
+                times["write"].append(float(res.stdout.strip().splitlines()[-1]))
+        out.append((lib, statistics.median(times["info"]), statistics.median(times["read"]),
+                    statistics.median(times["info_cpu"]),
+                    statistics.median(times["write"]) if times["write"] else None))
     return out
 
 
@@ -159,6 +177,8 @@ def main(argv=None) -> None:
     ap.add_argument("--base", help="also measure tsplines of this git revision")
     ap.add_argument("--info", type=int, nargs="*", default=[],
                     help="also time `tsplines info` on an n x n JSON file, for these n")
+    ap.add_argument("--write", action="store_true",
+                    help="with --info: also time tsplines.write of the read surface (in a child)")
     ap.add_argument("--cache-mb", type=float, nargs="*", default=[],
                     help="also the working tree with tsplines.cells.CACHE_BYTES of these MB")
     ap.add_argument("--child", help=argparse.SUPPRESS)
@@ -187,10 +207,11 @@ def main(argv=None) -> None:
         for lib, rs in recs.items():
             emit({"bench": "lean", "record": "child", "lib": lib, "n": n, "runs": rs})
         rows.append((n, recs))
-    infos = [(n, info_case(n, libs, args.repeats)) for n in args.info]
+    infos = [(n, info_case(n, libs, args.repeats, args.write)) for n in args.info]
     for n, res in infos:
         emit({"bench": "lean", "record": "info", "n": n,
-              "results": [{"lib": a, "info_s": b, "read_s": c} for a, b, c in res]})
+              "results": [{"lib": a, "info_s": b, "read_s": c, "info_cpu_s": d, "write_s": e}
+                          for a, b, c, d, e in res]})
     keys = [("added_mb", "added memory (MB)"), ("peak_mb", "peak RSS (MB)"),
             ("setup_s", "set-up: construct + first 100 points (s)"),
             ("first100_s", "first 100 points on a fresh surface (s)"),
@@ -217,10 +238,13 @@ def main(argv=None) -> None:
         print(f"### `tsplines info` on a {n} x {n} B-spline JSON file ({n * n} control points), "
               f"whole command, median of {args.repeats}")
         print()
-        print("| version | info (s) | reading the file alone (s) | info minus reading (s) |")
-        print("|---|---:|---:|---:|")
-        for lib, t_info, t_read in res:
-            print(f"| {lib} | {t_info:.3g} | {t_read:.3g} | {t_info - t_read:.3g} |")
+        print("| version | info (s) | info, CPU (s) | reading the file alone (s) | "
+              "info minus reading (s) | write (s) |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for lib, t_info, t_read, cpu, t_write in res:
+            wr = "-" if t_write is None else f"{t_write:.3g}"
+            print(f"| {lib} | {t_info:.3g} | {cpu:.3g} | {t_read:.3g} | {t_info - t_read:.3g} "
+                  f"| {wr} |")
         print()
 
 
