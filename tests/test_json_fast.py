@@ -395,3 +395,21 @@ def test_crossing_extensions_of_the_non_as_example():
     mesh = tsplines.io.example("non_as").tmesh
     got = mesh.crossing_extensions()
     assert got and got == _crossings_brute_force(mesh)
+
+
+@settings(max_examples=80)
+@given(st.text(alphabet="0123456789-+.eE", min_size=1, max_size=7), st.integers(0, 2))
+def test_random_number_tokens_same_outcome(token, slot):
+    """A coordinate (or the weight) replaced by a random string of number characters:
+    valid JSON numbers are read as json reads them, everything else as the careful
+    reader reports it."""
+    line = _TEXT[_TEXT.index('{"anchor": [2, 2]'):].split("\n")[0]
+    point = line[line.index('"point": [') + 10:line.index("]", line.index('"point"'))]
+    coords = point.split(", ")
+    if slot < 2:
+        coords[slot] = token
+        new = line.replace(point, ", ".join(coords))
+    else:
+        new = line[:line.index('"weight": ') + 10] + token + "},"
+    text = _TEXT.replace(line, new, 1)
+    assert_same_outcome(text.encode())

@@ -28,61 +28,32 @@ _INDENT = "\n    "
 _CHUNK = 1 << 22  # bytes of text per vectorised pass: bounds the temporaries (~30x)
 _MAX_TOKEN = 1000  # longer numbers go the careful way (json limits integer digits)
 
-# character classes: '0', '1'-'9', 'e'/'E', '-', '+', '.', '[' or ' ', anything else
-_ZERO, _DIG, _EXP, _MINUS, _PLUS, _DOT, _OPEN, _OTHER = range(8)
-_CLASS = np.full(256, _OTHER, dtype=np.uint16)
-_CLASS[ord("0")] = _ZERO
-_CLASS[ord("1"):ord("9") + 1] = _DIG
-_CLASS[[ord("e"), ord("E")]] = _EXP
-_CLASS[ord("-")], _CLASS[ord("+")], _CLASS[ord(".")] = _MINUS, _PLUS, _DOT
-_CLASS[[ord("["), ord(" ")]] = _OPEN
-_MASKED, _BAD, _SEP = 1, 2, 4
-
-
-def _is_digit(c: int) -> bool:
-    return c in (_ZERO, _DIG)
-
-
-def _number_char(pp: int, p: int, c: int) -> bool:
-    """Whether a character of class ``c`` after ``pp, p`` belongs to a number: only where
-    the JSON number grammar allows it after its left neighbour (a sign after '[', ' '
-    or an exponent letter, '.' and the exponent letter after a digit)."""
-    if _is_digit(c):
-        return True
-    if c in (_EXP, _DOT):
-        return _is_digit(p)
-    if c == _MINUS:
-        return p == _OPEN or (p == _EXP and _is_digit(pp))
-    if c == _PLUS:
-        return p == _EXP and _is_digit(pp)
-    return False
-
-
-def _window_rule(p2: int, p1: int, c: int, n1: int) -> int:
-    """Bits of a character from the classes of its window (two left, one right):
-    _MASKED (a number character), _BAD (a number that breaks the JSON grammar here:
-    a sign, '.' or exponent not followed by what must follow, a leading zero, an end
-    that is not a digit) and _SEP ('.' or an exponent letter of a number)."""
-    if not _number_char(p2, p1, c):
-        return 0
-    nxt = n1 if _number_char(p1, c, n1) else _OTHER
-    bad = False
-    if c in (_MINUS, _PLUS, _DOT):
-        bad = not _is_digit(nxt)
-    elif c == _EXP:
-        bad = not (_is_digit(nxt) or nxt in (_MINUS, _PLUS))
-    elif c == _ZERO:
-        # the first digit of the integer part (p1's own left neighbour is taken as a
-        # digit: where that is wrong, p1 is no number character and the skeleton fails)
-        lead = not _number_char(_DIG, p2, p1) or (p1 == _MINUS and p2 == _OPEN)
-        bad = lead and _is_digit(nxt)
-    if nxt == _OTHER and not _is_digit(c):
-        bad = True
-    return _MASKED | (_BAD if bad else 0) | (_SEP if c in (_EXP, _DOT) else 0)
-
-
-_RULE = np.array([_window_rule(k >> 9, (k >> 6) & 7, (k >> 3) & 7, k & 7)
-                  for k in range(4096)], dtype=np.uint8)
+def _classify(chunk: bytes):
+    """Per character: whether it belongs to a number (digits, '-', '+', '.', and 'e' or
+    'E' after a digit: the 'e' of "weight" is no number character), whether it breaks
+    the JSON number grammar -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)? locally (a
+    sign not after '[', ' ' or an exponent letter, a '+' not after one, a '.' not
+    between digits, an exponent letter not followed by a digit or sign, a sign not
+    followed by a digit, a number not ending with a digit; leading zeros are checked per
+    number), and whether it is a number's '.' or exponent letter. Element-wise
+    operations on shifted views (no table lookups: they cost more here)."""
+    x = np.frombuffer(b"\n\n" + chunk + b"\n", dtype=np.uint8)
+    n = len(chunk)
+    dig = (x - np.uint8(48)) < 10
+    exp1 = ((x[1:] | np.uint8(32)) == 101) & dig[:-1]  # exp1[k - 1]: an exponent letter at k
+    minus, plus, dot = x == 45, x == 43, x == 46
+    num1 = dig[1:] | exp1 | minus[1:] | plus[1:] | dot[1:]  # num1[k - 1]: number char at k
+    cur, prev, nxt = slice(2, n + 2), slice(1, n + 1), slice(3, n + 3)
+    mask, mask_next = num1[1:n + 1], num1[2:n + 2]
+    e_cur, e_prev = exp1[1:n + 1], exp1[0:n]
+    x_prev, x_next, d_prev, d_next = x[prev], x[nxt], dig[prev], dig[nxt]
+    bad = minus[cur] & ~((x_prev == 91) | (x_prev == 32) | e_prev)
+    bad |= (minus[cur] | plus[cur] | dot[cur]) & ~d_next
+    bad |= plus[cur] & ~e_prev
+    bad |= dot[cur] & ~d_prev
+    bad |= e_cur & ~(d_next | (x_next == 43) | (x_next == 45))
+    bad |= mask & ~mask_next & ~dig[cur]
+    return mask, bad, e_cur | dot[cur]
 
 
 def split_control_points(data):
@@ -162,10 +133,7 @@ def _numbers(chunk: bytes, pieces: list[str], lines: int, last: bool, width: int
     """The numbers of ``lines`` whole lines, shape (lines, width); ``None`` unless the
     text is exactly the layout with valid JSON numbers."""
     a = np.frombuffer(chunk, dtype=np.uint8)
-    cls = np.full(len(a) + 3, _OTHER, dtype=np.uint16)
-    np.take(_CLASS, a, out=cls[2:-1])  # take: faster than fancy indexing
-    rule = np.take(_RULE, (cls[:-3] << 9) | (cls[1:-2] << 6) | (cls[2:-1] << 3) | cls[3:])
-    mask = (rule & _MASKED).view(bool)
+    mask, bad, sep_at = _classify(chunk)
     # everything else is the skeleton, which must be the layout's, with a number
     # exactly before the layout's slots
     skel_pos = np.flatnonzero(~mask)
@@ -178,13 +146,17 @@ def _numbers(chunk: bytes, pieces: list[str], lines: int, last: bool, width: int
         return None
     # each number -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)?: the window rules, and
     # at most one '.' and one exponent per number, the '.' first
-    if (rule & _BAD).any():
+    if bad.any():
         return None
     starts = skel_pos[:-1][slot[1:]] + 1
     ends = skel_pos[slot]
     if (ends - starts).max(initial=0) > _MAX_TOKEN:
         return None
-    sep = np.flatnonzero(rule & _SEP)
+    first = starts + (a[starts] == 45)  # the first digit: no leading zero before a digit
+    if ((a[first] == 48) & (first + 1 < ends) & (a[np.minimum(first + 1, len(a) - 1)] - np.uint8(48)
+                                                 < 10)).any():
+        return None
+    sep = np.flatnonzero(sep_at)
     run = np.searchsorted(starts, sep, side="right") - 1
     same = run[1:] == run[:-1]
     if same.any() and not ((a[sep[:-1]][same] == 46) & (a[sep[1:]][same] != 46)).all():

@@ -16,6 +16,11 @@ The reader needs nothing beyond the standard library: it checks the document its
 raises :class:`~tsplines.errors.ReadError` naming the file and the JSON location of the
 first problem, e.g. ``"mesh.json: control_points[3].anchor: (4, 7) is not an anchor"``.
 ``jsonschema`` is used only by the tests, against ``tsplines/schema/tspline-1.schema.json``.
+
+A text in the writer's own layout (one control point per line) has its control points
+read with array operations (:mod:`tsplines.io.json_fast`); any other text, and any text
+with a problem, is read by the careful reader above, so results and messages are the
+same either way (``tests/test_json_fast.py``).
 """
 
 from __future__ import annotations
