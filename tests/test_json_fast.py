@@ -230,6 +230,7 @@ EDITS = {
     "bom": "\ufeff" + _TEXT,
     "second control_points": _TEXT.replace('"format"', '"control_points": [], "format"', 1),
     "comment-like tail": _TEXT + "x",
+    "deep first line": _swap('"point": [' + _FIRST, '"point": [' + "[" * 100000 + _FIRST),
     "points reversed": None,  # filled below
 }
 

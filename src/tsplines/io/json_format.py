@@ -387,7 +387,7 @@ def _fast_document(data: bytes | str, source: str) -> JsonDocument | None:
                 and isinstance(first["point"], list)):
             return None
         mesh = _read_tmesh(r, doc, source)
-    except (ReadError, ValueError):
+    except (ReadError, ValueError, RecursionError):  # the careful reader says what
         return None
     dim, rational = len(first["point"]), "weight" in first
     table = control_point_table(body, dim, rational)
