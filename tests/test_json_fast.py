@@ -414,3 +414,18 @@ def test_random_number_tokens_same_outcome(token, slot):
         new = line[:line.index('"weight": ') + 10] + token + "},"
     text = _TEXT.replace(line, new, 1)
     assert_same_outcome(text.encode())
+
+
+@pytest.mark.parametrize("token", [
+    "9007199254740993", "9007199254740993.0", "-9007199254740993e0", "9007199254740995",
+    "1.00000000000000011102230246251565404236316680908203125", "0.30000000000000004",
+    "2.2250738585072011e-308", "4.9406564584124654e-324", "1.7976931348623157e308",
+    "123456789012345678", "1234567890123456789", "12345678901234567890", "1e22", "1e23",
+    "8.988465674311579e307", "0.1e-26", "1e27", "1e-27", "-0.0", "-0", "0e5", "-0E-5"])
+def test_hard_tokens_equal_float(token):
+    """Halfway cases of the extended-precision rounding (2**53 + 1), more than 19
+    digits, exponents beyond 27, signed zeros: bit for bit as json reads them."""
+    body = f'\n    {{"anchor": [2, 2], "point": [{token}]}}'.encode()
+    table = json_fast.control_point_table(body, 1, False)
+    expect = float(int(token)) if token.lstrip("-").isdigit() else float(token)
+    assert bits(table[:, 2]).tolist() == bits([expect]).tolist()
