@@ -16,6 +16,11 @@ The reader needs nothing beyond the standard library: it checks the document its
 raises :class:`~tsplines.errors.ReadError` naming the file and the JSON location of the
 first problem, e.g. ``"mesh.json: control_points[3].anchor: (4, 7) is not an anchor"``.
 ``jsonschema`` is used only by the tests, against ``tsplines/schema/tspline-1.schema.json``.
+
+A text in the writer's own layout (one control point per line) has its control points
+read with array operations (:mod:`tsplines.io.json_fast`); any other text, and any text
+with a problem, is read by the careful reader above, so results and messages are the
+same either way (``tests/test_json_fast.py``).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from ..errors import GeometryError, KnotError, ReadError, TMeshError, WriteError
 from ..knots import float_knot_defect, to_knot
 from ..surface import TSpline, control_point_defect
 from ..tmesh import TMesh
+from .json_fast import control_point_table, split_control_points
 
 FORMAT = "tsplines"
 VERSION = 1
@@ -356,9 +362,84 @@ def _control_point_anchor(r: _Reader, cp, where: str, mesh: TMesh, position: dic
     return p
 
 
+def _fast_document(data: bytes | str, source: str) -> JsonDocument | None:
+    """The document of a text in the writer's layout, its control points read with
+    array operations (:mod:`tsplines.io.json_fast`); ``None`` when anything is off
+    (then the careful reader reads the text and reports the problem)."""
+    split = split_control_points(data)
+    if split is None:
+        return None
+    head, body = split
+    r = _Reader(source)
+    try:
+        doc = _parse(head, source)
+        _check_format(r, doc)
+        r.obj(doc, "", _TOP_REQUIRED, _TOP_OPTIONAL)
+        if not (isinstance(doc["control_points"], list) and not doc["control_points"]):
+            return None
+        name = r.string(doc["name"], "name") if "name" in doc else None
+        description = (r.string(doc["description"], "description") if "description" in doc
+                       else None)
+        end = body.find(b"\n", 1)
+        first = json.loads(body[:len(body) if end < 0 else end].strip().rstrip(b","))
+        if not (isinstance(first, dict) and list(first) in (["anchor", "point"],
+                                                           ["anchor", "point", "weight"])
+                and isinstance(first["point"], list)):
+            return None
+        mesh = _read_tmesh(r, doc, source)
+    except (ReadError, ValueError, RecursionError):  # the careful reader says what
+        return None
+    dim, rational = len(first["point"]), "weight" in first
+    table = control_point_table(body, dim, rational)
+    if table is None:
+        return None
+    found = _fast_points(table, mesh, dim, rational)
+    if found is None:
+        return None
+    try:
+        surface = TSpline(mesh, *found)
+    except (GeometryError, TMeshError):
+        return None
+    return JsonDocument(surface, name, description)
+
+
+def _fast_points(table: np.ndarray, mesh: TMesh, dim: int, rational: bool):
+    """``(points, weights)`` in anchor order from the rows ``(i, j, point.., weight)``,
+    or ``None`` unless every anchor of ``mesh`` is given once with sound numbers."""
+    anchors = mesh.anchor_indices
+    ij = table[:, :2]
+    if len(table) != len(anchors) or not np.isfinite(ij).all() or (ij != np.floor(ij)).any():
+        return None
+    i, j = ij[:, 0], ij[:, 1]
+    if i.min() < 0 or i.max() > mesh.M or j.min() < 0 or j.max() > mesh.N:
+        return None
+    n1 = mesh.N + 1
+    keys = i.astype(np.int64) * n1 + j.astype(np.int64)
+    want = anchors[:, 0] * n1 + anchors[:, 1]
+    order = None
+    if not np.array_equal(keys, want):  # another order: each anchor once, then sorted
+        order = np.argsort(keys, kind="stable")
+        if not np.array_equal(keys[order], want):
+            return None
+    points = table[:, 2:2 + dim]
+    weights = table[:, 2 + dim] if rational else np.ones(len(table))
+    if order is not None:
+        points, weights = points[order], weights[order]
+    points, weights = np.ascontiguousarray(points), np.ascontiguousarray(weights)
+    if control_point_defect(points, weights) is not None:
+        return None
+    return points, weights
+
+
+def _document(data: bytes | str, source: str) -> JsonDocument:
+    """The document of a JSON text: the fast path, else the careful reader."""
+    fast = _fast_document(data, source)
+    return fast if fast is not None else document_from_dict(_parse(data, source), source=source)
+
+
 def loads(data: bytes | str, source: str = "<string>") -> TSpline:
     """The surface of a JSON text (``bytes`` are decoded as UTF-8)."""
-    return document_from_dict(_parse(data, source), source=source).surface
+    return _document(data, source).surface
 
 
 def read(data: bytes, source: str) -> TSpline:
@@ -370,7 +451,7 @@ def read_document(path) -> JsonDocument:
     """Read a JSON file with its ``name`` and ``description``."""
     from . import checked_fspath, read_file_bytes
     path = checked_fspath(path, ReadError)
-    return document_from_dict(_parse(read_file_bytes(path), path), source=path)
+    return _document(read_file_bytes(path), path)
 
 
 # ---------------------------------------------------------------------- writing
@@ -380,6 +461,22 @@ def to_dict(surface: TSpline, *, name: str | None = None, description: str | Non
     ``name`` and ``description`` are written when given. ``weight`` is written on every
     control point of a rational surface and omitted otherwise (it defaults to 1).
     """
+    doc = _head_dict(surface, name, description)
+    mesh = surface.tmesh
+    rational = surface.is_rational
+    cps = []
+    for (i, j), point, w in zip(mesh.anchor_indices.tolist(), surface.control_points.tolist(),
+                                surface.weights.tolist()):
+        entry = {"anchor": [i, j], "point": point}
+        if rational:
+            entry["weight"] = w
+        cps.append(entry)
+    doc["control_points"] = cps
+    return doc
+
+
+def _head_dict(surface: TSpline, name, description) -> dict:
+    """Every field of the document but ``control_points`` (which :func:`to_dict` adds)."""
     if not isinstance(surface, TSpline):
         raise WriteError(f"expected a TSpline, got {type(surface).__name__}")
     for key, value in (("name", name), ("description", description)):
@@ -393,16 +490,35 @@ def to_dict(surface: TSpline, *, name: str | None = None, description: str | Non
         doc["description"] = description
     doc["knots"] = {"s": [str(k) for k in mesh.s_knots], "t": [str(k) for k in mesh.t_knots]}
     doc["edges"] = {"horizontal": mesh.horizontal.tolist(), "vertical": mesh.vertical.tolist()}
-    rational = surface.is_rational
-    cps = []
-    for (i, j), point, w in zip(mesh.anchor_indices.tolist(), surface.control_points.tolist(),
-                                surface.weights.tolist()):
-        entry = {"anchor": [i, j], "point": point}
-        if rational:
-            entry["weight"] = w
-        cps.append(entry)
-    doc["control_points"] = cps
     return doc
+
+
+def _point_lines(surface: TSpline):
+    """The text of each control point entry, as ``json.dumps`` of :func:`to_dict`'s
+    entries writes it, without a dict per point: ``json.dumps`` of a block of points
+    (at most 1/64 of them) at a time, split into the points' texts."""
+    anchors = surface.tmesh.anchor_indices.tolist()
+    points = surface.control_points.tolist()
+    weights = surface.weights.tolist() if surface.is_rational else None
+    step = max(1, len(points) // 64)
+    for a in range(0, len(points), step):
+        texts = _dumps(points[a:a + step])[2:-2].split("], [")
+        if weights is None:
+            for (i, j), p in zip(anchors[a:a + step], texts):
+                yield f'{{"anchor": [{i}, {j}], "point": [{p}]}}'
+        else:
+            for (i, j), p, w in zip(anchors[a:a + step], texts,
+                                    _dumps(weights[a:a + step])[1:-1].split(", ")):
+                yield f'{{"anchor": [{i}, {j}], "point": [{p}], "weight": {w}}}'
+
+
+def _document_chunks(surface: TSpline, name, description):
+    """The text of the document of ``surface``, as ``_chunks(to_dict(...))`` gives it."""
+    doc = _head_dict(surface, name, description)
+    if not (np.isfinite(surface.control_points).all() and np.isfinite(surface.weights).all()):
+        return _chunks(to_dict(surface, name=name, description=description))  # json refuses
+    doc["control_points"] = _PointTexts(_point_lines(surface))
+    return _chunks(doc)
 
 
 def _dumps(value) -> str:
@@ -410,8 +526,15 @@ def _dumps(value) -> str:
     return json.dumps(value, allow_nan=False, ensure_ascii=False)
 
 
+class _PointTexts(NamedTuple):
+    """``control_points`` of a document being written, as the entries' JSON texts."""
+
+    texts: object  # an iterable of str
+
+
 def _chunks(doc: dict):
-    """The text of ``doc``: one line per scalar field, edge and control point."""
+    """The text of ``doc``: one line per scalar field, edge and control point
+    (``control_points`` a list of entries or :class:`_PointTexts`)."""
     yield "{\n"
     keys = list(doc)
     for n, key in enumerate(keys):
@@ -430,9 +553,8 @@ def _chunks(doc: dict):
                        else f'    "{kind}": []{close}\n')
             yield f"  }}{end}"
         elif key == "control_points":
-            yield '  "control_points": [\n'
-            for m, cp in enumerate(value):
-                yield f"    {_dumps(cp)}{',' if m < len(value) - 1 else ''}\n"
+            lines = value.texts if isinstance(value, _PointTexts) else map(_dumps, value)
+            yield '  "control_points": [' + ",".join(f"\n    {t}" for t in lines) + "\n"
             yield f"  ]{end}"
         else:
             yield f"  {_dumps(key)}: {_dumps(value)}{end}"
@@ -441,14 +563,13 @@ def _chunks(doc: dict):
 
 def dumps(surface: TSpline, *, name: str | None = None, description: str | None = None) -> str:
     """The JSON text of a surface (see :func:`to_dict`)."""
-    return "".join(_chunks(to_dict(surface, name=name, description=description)))
+    return "".join(_document_chunks(surface, name, description))
 
 
 def write(surface: TSpline, stream: IO[str], *, name: str | None = None,
           description: str | None = None) -> None:
     """Format writer for :func:`tsplines.io.write`: write the JSON text to a text stream."""
-    doc = to_dict(surface, name=name, description=description)
-    for chunk in _chunks(doc):
+    for chunk in _document_chunks(surface, name, description):
         stream.write(chunk)
 
 
