@@ -158,9 +158,29 @@ def _private_imports():
 
 
 def test_no_module_imports_another_modules_private_names():
-    """Modules talk through named (internal) interfaces, e.g. simplification through the
-    removal steps listed in removal's docstring, never through ``_private`` names."""
+    """Modules talk through named (internal) interfaces, e.g. simplification through
+    ``tsplines.removal_steps``, never through ``_private`` names."""
     assert _private_imports() == []
+
+
+def test_simplification_reaches_removal_through_its_steps_module():
+    """``tsplines.simplification`` takes removal's internals from ``tsplines.removal_steps``
+    (the steps module), and from ``tsplines.removal`` only public API."""
+    import ast
+    import pathlib
+    path = pathlib.Path(tsplines.__file__).parent / "simplification.py"
+    from_removal, from_steps = set(), set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            names = {a.name for a in node.names}
+            if node.module == "removal":
+                from_removal |= names
+            elif node.module == "removal_steps":
+                from_steps |= names
+    assert from_steps and from_removal <= set(tsplines.__all__), from_removal
+    import tsplines.removal_steps as steps
+    assert from_steps <= set(steps.__all__)
+    assert all(getattr(steps, name) is not None for name in steps.__all__)
 
 
 def test_the_private_import_check_can_fail(tmp_path, monkeypatch):

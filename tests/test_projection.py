@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from tsplines import RefinementError, TSpline, insert, insert_knot_line
-from tsplines import projection, removal
+from tsplines import projection, removal, removal_steps
 import reference
 
 
@@ -44,7 +44,7 @@ def _refined_bspline() -> TSpline:
 
 def _skeleton_edit(surface: TSpline):
     """The workspace of ``remove_partial_lines``'s edit and the anchors it takes away."""
-    base_ws, ws = removal._skeleton_edit(surface.tmesh)
+    base_ws, ws = removal_steps.skeleton_edit(surface.tmesh)
     return ws, removal._lost_anchors(ws, base_ws)
 
 

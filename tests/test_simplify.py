@@ -381,7 +381,7 @@ def test_tspline_start_recovers_t_junctions_first():
 def test_partial_line_levels():
     """The levels run over the partial lines' coverages, coarsest (the skeleton) first,
     each one a subset of the one before."""
-    from tsplines.removal import partial_line_levels
+    from tsplines.removal_steps import partial_line_levels
     s = random_tspline(7, 7, 3, seed=2, removals=8)
     levels = partial_line_levels(s.tmesh)
     assert levels, "a T-spline has partial lines"

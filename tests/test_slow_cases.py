@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import tsplines
-from tsplines.removal import _finish_removal, _lost_anchors, _skeleton_edit
+from tsplines.removal_steps import finish_removal, lost_anchors, skeleton_edit
 from tsplines.testing import sample_params
 from tsplines.threads import single_blas_thread
 
@@ -22,9 +22,9 @@ def _skeleton_both(surface):
     fixed-point-first (the order before)."""
     out = []
     for first in (True, False):
-        base_ws, ws = _skeleton_edit(surface.tmesh)
-        gone = _lost_anchors(ws, base_ws)
-        out.append(_finish_removal(surface, ws, base_ws, gone, "skeleton", None, (), False,
+        base_ws, ws = skeleton_edit(surface.tmesh)
+        gone = lost_anchors(ws, base_ws)
+        out.append(finish_removal(surface, ws, base_ws, gone, "skeleton", None, (), False,
                                    100_000, project_first=first))
     return out
 

@@ -37,13 +37,13 @@ residues' support. Taking the terms about their own centres keeps the bound the 
 wherever the model sits (docs/theory.md section 11).
 
 Internal interface (names without an underscore but not public API, not in
-``tsplines.__all__``): the steps :mod:`tsplines.simplification` composes --
-:func:`remove_one`, :func:`remove_edit`, :func:`remove_units`, :func:`remove_lines`,
-:func:`remove_partial_lines`, :func:`repaired_unit_edits`, :func:`segment_removals`,
-:func:`partial_line_levels`, :func:`edit_key`, :func:`bound_parts`, :func:`check_as_input`,
-:func:`check_tolerance` and :data:`PROJECT_MAX` -- and, for :mod:`tsplines.knot_lines`,
-:func:`remove_index_line`, :func:`residues_are_roundoff`. No other module uses this
-module's underscore names.
+``tsplines.__all__``): for :mod:`tsplines.removal_steps` (the steps simplification
+composes) :func:`remove_one`, :func:`edit_key`, :func:`bound_parts`,
+:func:`check_as_input`, :func:`check_tolerance`, :data:`PROJECT_MAX` and the edit-session
+helpers :func:`finish_removal`, :func:`project_removal`, :func:`topology_defect`,
+:func:`repairs`, :func:`drop_frame_stubs`, :func:`lost_anchors`, :func:`take_lines_away`;
+for :mod:`tsplines.knot_lines`, :func:`remove_index_line`, :func:`residues_are_roundoff`.
+No other module uses this module's underscore names.
 """
 
 from __future__ import annotations
@@ -1474,107 +1474,6 @@ def _topology_defect_partial(ws: Workspace, base_ws: Workspace, gone) -> str | N
     return _topology_defect(ws, base_ws, still, skip=frozenset(gone) - set(still))
 
 
-def _line_vertices(ws: Workspace, r, axis: int, reach: int) -> list[int]:
-    """Positions (along ``axis``) of the vertices on the maximal segment through ``r``.
-
-    Walks from ``r`` both ways along the edge line (``axis`` 0: the row, 1: the column)
-    while edges continue, up to ``reach`` vertices per side; sorted.
-    """
-    i, j = r
-    out = [i if axis == 0 else j]
-    for step in (-1, 1):
-        p, found = r, 0
-        while found < reach:
-            q = (p[0] + step, p[1]) if axis == 0 else (p[0], p[1] + step)
-            has = ws.has_h(min(p[0], q[0]), p[1]) if axis == 0 else ws.has_v(p[0], min(p[1], q[1]))
-            if not has:
-                break
-            p = q
-            if ws.is_vertex(*p):
-                out.append(p[0] if axis == 0 else p[1])
-                found += 1
-    return sorted(out)
-
-
-def segment_removals(surface: TSpline, anchor, *, reach: int = 4):
-    """Candidate groups for simultaneous removal: pieces of an edge line through ``anchor``.
-
-    Yields ``(axis, line, a, b)``: removing the edge units of row/column ``line`` between
-    positions ``a`` and ``b`` (vertices of that line). These undo the insertion of an
-    edge (paper section 4: several points inserted together are removed together).
-    """
-    r = tuple(surface.tmesh.anchor_indices[surface.position(anchor)].tolist())
-    ws = Workspace(surface.tmesh)
-    out = []
-    for axis in (0, 1):
-        verts = _line_vertices(ws, r, axis, reach)
-        if len(verts) < 2:
-            continue
-        k = verts.index(r[axis])
-        line = r[1] if axis == 0 else r[0]
-        for lo in range(0, k + 1):
-            for hi in range(max(k, lo + 1), len(verts)):
-                out.append((hi - lo, axis, line, verts[lo], verts[hi]))
-    out.sort()
-    return [c[1:] for c in out]
-
-
-def remove_units(surface: TSpline, axis: int, line: int, a: int, b: int, tol_v, *,
-                  compact: bool = True, completion: int = 0) -> Removal:
-    """Remove the edge units of a row (axis 0) or column (axis 1) between ``a`` and ``b``;
-    every anchor this takes off the mesh is removed (simultaneous removal)."""
-    mesh = surface.tmesh
-    base_ws = Workspace(mesh)
-    ws = Workspace(mesh)
-    if axis == 0:
-        ws.remove_h(line, a, b)
-        last, pieces, drop = mesh.M, ws.row(line), ws.remove_h
-    else:
-        ws.remove_v(line, a, b)
-        last, pieces, drop = mesh.N, ws.col(line), ws.remove_v
-    # a leftover piece between the two outer frame lines carries no anchor: drop it too,
-    # or the index line could never disappear
-    for x, y in [p for p in pieces if p[1] <= 1 or p[0] >= last - 1]:
-        drop(line, x, y)
-    gone = _lost_anchors(ws, base_ws)
-    if not gone:
-        return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), None, (),
-                       "the edit removes no anchor", ())
-    what = "row" if axis == 0 else "column"
-    return _finish_removal(surface, ws, base_ws, gone, f"segment {what} {line} [{a}, {b}]",
-                           tol_v, (), compact, completion)
-
-
-def _skeleton_edit(mesh: TMesh) -> tuple[Workspace, Workspace]:
-    """``(base, edited)`` workspaces of the skeleton edit: every segment off the complete
-    index lines taken away."""
-    base_ws, ws = Workspace(mesh), Workspace(mesh)
-    for segs, n_pos, remove in ((mesh.horizontal, mesh.M, ws.remove_h),
-                                (mesh.vertical, mesh.N, ws.remove_v)):
-        full = set(segs[(segs[:, 1] == 0) & (segs[:, 2] == n_pos), 0].tolist())
-        for line, a, b in segs.tolist():
-            if line not in full:
-                remove(line, a, b)
-    return base_ws, ws
-
-
-def remove_partial_lines(surface: TSpline, tol_v, *, compact: bool = True,
-                          completion: int = 0) -> Removal:
-    """Simultaneous removal of every anchor that is not on two complete index lines.
-
-    The coarsest candidate topology: only the complete lines (the tensor-product
-    skeleton) stay. Exact whenever the surface is a B-spline on that skeleton.
-    """
-    base_ws, ws = _skeleton_edit(surface.tmesh)
-    gone = _lost_anchors(ws, base_ws)
-    if not gone:
-        return Removal(False, None, np.zeros(surface.dim + 1), (), math.inf, (), None, (),
-                       "the mesh is a tensor grid already", ())
-    # exact: the projection first (the fixed point on a group this large is slow)
-    return _finish_removal(surface, ws, base_ws, gone, "skeleton", tol_v, (), compact,
-                           completion, project_first=True)
-
-
 # ---------------------------------------------------------------------- repaired groups
 def _edit_defects(ws: Workspace):
     """The first point of an edit that a retraction can repair: ``(p, directions)``.
@@ -1647,63 +1546,6 @@ def _lost_anchors(ws: Workspace, base_ws: Workspace) -> tuple[tuple[int, int], .
                         if base_ws.is_anchor(*p) and not ws.is_anchor(*p)))
 
 
-def repaired_unit_edits(surface: TSpline, axis: int, line: int, a: int, b: int, **kw):
-    """The valid edits that remove the edge units of row/column ``line`` between ``a``
-    and ``b`` and retract what this leaves dangling (:func:`_repairs`); yields
-    ``(ws, gone, name)`` with ``gone`` the anchors the edit takes off the mesh."""
-    mesh = surface.tmesh
-    base_ws = Workspace(mesh)
-    ws = Workspace(mesh)
-    (ws.remove_h if axis == 0 else ws.remove_v)(line, a, b)
-    _drop_frame_stubs(ws)
-    what = "row" if axis == 0 else "column"
-    for k, done in enumerate(_repairs(ws, **kw)):
-        _drop_frame_stubs(done)
-        gone = _lost_anchors(done, base_ws)
-        if not gone:
-            continue
-        name = f"segment {what} {line} [{a}, {b}]" + (" (repaired)" if done is not ws else "")
-        yield done, base_ws, gone, name
-
-
-def remove_edit(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name, tol_v, *,
-                 compact: bool = True, completion: int = 0) -> Removal:
-    """Remove ``gone`` by the edited topology ``ws`` (validated, then the paper's fixed
-    point; with ``completion`` the local projection as the fallback)."""
-    return _finish_removal(surface, ws, base_ws, gone, name, tol_v, (), compact, completion)
-
-
-def partial_line_levels(mesh: TMesh) -> list[tuple[tuple[int, int], ...]]:
-    """Nested candidate groups of whole partial index lines, coarsest first (ours).
-
-    A partial index line is one whose edges do not cover it from frame to frame; its
-    coverage is the fraction of its unit edges that exist. Level ``theta`` takes away
-    every partial line of coverage at most ``theta``; the levels run over the distinct
-    coverages, largest first, so the first level is the skeleton (every partial line)
-    and each further level keeps the longest lines of the one before. Points inserted
-    into a T-spline bring short new lines, while the original's partial lines are long
-    (complete lines with a few holes): some level separates them.
-
-    Returns the levels as tuples of ``(axis, line)`` (axis 0: a row, 1: a column).
-    """
-    cov = []
-    for axis, segs, full in ((0, mesh.horizontal, mesh.M), (1, mesh.vertical, mesh.N)):
-        if not len(segs):
-            continue
-        lines = segs[:, 0]
-        length = segs[:, 2] - segs[:, 1]
-        uniq, inv = np.unique(lines, return_inverse=True)
-        total = np.bincount(inv, weights=length)
-        for line, c in zip(uniq.tolist(), total.tolist()):
-            if c < full:
-                cov.append((Fraction(int(c), full), axis, line))
-    cov.sort()
-    out = []
-    for theta in sorted({c for c, _, _ in cov}, reverse=True):
-        out.append(tuple((axis, line) for c, axis, line in cov if c <= theta))
-    return out
-
-
 def _take_lines_away(ws: Workspace, lines) -> None:
     """Take away every edge of the index lines ``(axis, line)`` (axis 0: a row), then the
     frame stubs this leaves."""
@@ -1717,41 +1559,15 @@ def _take_lines_away(ws: Workspace, lines) -> None:
     _drop_frame_stubs(ws)
 
 
-def remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
-                  completion: int = 0, max_nodes: int = 64) -> Removal:
-    """Take away every edge of the given index lines (``(axis, line)``, axis 0: a row),
-    retract the edges this leaves dangling (:func:`_repairs`, the first valid result),
-    and remove every anchor that this takes off the mesh simultaneously.
-
-    Exact (``tol_v`` None): decided by the local projection alone (up to ``completion``
-    unknowns; it is exact whenever the surface lies in the coarser spline space, and
-    far cheaper than the fixed point for a group this large). With a tolerance: the
-    paper's fixed point and the deviation bound.
-    """
-    mesh = surface.tmesh
-    base_ws = Workspace(mesh)
-    ws = Workspace(mesh)
-    _take_lines_away(ws, lines)
-    name = f"lines ({len(lines)})"
-    d1 = surface.dim + 1
-    for done in _repairs(ws, max_edits=4 * len(lines) + 16, max_nodes=max_nodes):
-        _drop_frame_stubs(done)
-        gone = _lost_anchors(done, base_ws)
-        if not gone or _topology_defect(done, base_ws, gone) is not None:
-            continue
-        removed = tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone)
-        if tol_v is not None:
-            return _finish_removal(surface, done, base_ws, gone, name, tol_v, (), compact)
-        projected = None
-        if completion:
-            projected = _project(surface, done, gone, name, removed, compact,
-                                 max_unknowns=int(completion))
-        if projected is not None:
-            return projected
-        return Removal(False, None, np.zeros(d1), (), math.inf, (), name, (),
-                       "the local projection is not exact", removed)
-    return Removal(False, None, np.zeros(d1), (), math.inf, (), name, (),
-                   "no valid edit takes these lines away", ())
+# ---------------------------------------------------------------------- for removal_steps.py
+# the named interface of tsplines.removal_steps (the steps simplification composes)
+finish_removal = _finish_removal
+project_removal = _project
+topology_defect = _topology_defect
+repairs = _repairs
+drop_frame_stubs = _drop_frame_stubs
+lost_anchors = _lost_anchors
+take_lines_away = _take_lines_away
 
 
 # ---------------------------------------------------------------------- for knot_lines.py

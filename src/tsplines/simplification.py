@@ -15,7 +15,7 @@ added, where the sweep stops short:
    the paper's fixed point only when the projection is not exact (on thousands of
    anchors the fixed point costs about quadratically). When the skeleton is not
    exact, the finer *skeleton levels* (ours;
-   :func:`tsplines.removal.partial_line_levels`): level ``theta`` takes away every
+   :func:`tsplines.removal_steps.partial_line_levels`): level ``theta`` takes away every
    partial index line whose edges cover at most the fraction ``theta`` of it,
    for the distinct coverages from the largest down, so each level keeps the longest
    partial lines of the one before; the edges this leaves dangling are retracted up to
@@ -76,10 +76,11 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from .errors import RemovalError
-# the removal steps simplification composes: removal's internal interface (its docstring)
-from .removal import (PROJECT_MAX, Removal, bound_parts, check_as_input, check_tolerance,
-                      edit_key, partial_line_levels, remove_edit, remove_lines, remove_one,
-                      remove_partial_lines, remove_units, repaired_unit_edits, segment_removals)
+# the removal steps simplification composes (their module's docstring)
+from .removal_steps import (PROJECT_MAX, Removal, bound_parts, check_as_input,
+                            check_tolerance, edit_key, partial_line_levels, remove_edit,
+                            remove_lines, remove_one, remove_partial_lines, remove_units,
+                            repaired_unit_edits, segment_removals)
 from .surface import Anchor, TSpline
 from .testing import sample_params
 from .threads import single_blas_thread
@@ -374,7 +375,7 @@ class _State:
         return True
 
     def _levels(self) -> bool:
-        """The finer skeleton levels (:func:`~tsplines.removal.partial_line_levels`),
+        """The finer skeleton levels (:func:`~tsplines.removal_steps.partial_line_levels`),
         coarsest first; after a success, again on the new mesh. True if any was taken."""
         took = False
         while True:
