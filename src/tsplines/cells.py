@@ -459,28 +459,18 @@ class BlockCells:
             a0, a1, b0, b1 = self._block_range(block)
             tensor = self.tensor_block(block) if self.direct else None
             if tensor is not None:
-                for start in range(0, len(idx), CHUNK):
-                    sel = idx[start:start + CHUNK]
-                    a, b = ca.take(sel), cb.take(sel)
-                    q = p.take(sel, axis=0)
-                    x, hu = au.at(q[:, 0], a)
-                    y, hv = av.at(q[:, 1], b)
+                for sel, a, b, x, hu, y, hv in self._parts(p, idx, ca, cb):
                     finish(sel, tensor_contract(tensor, self.points, self._hom_weights,
                                                 a - a0, x, hu, b - b0, y, hv, order))
                 continue
             few = len(idx) * FEW < (a1 - a0) * (b1 - b0) and block not in self._cache
             table = None if few else self.block_table(block)
-            for start in range(0, len(idx), CHUNK):
-                sel = idx[start:start + CHUNK]
-                a, b = ca.take(sel), cb.take(sel)
-                q = p.take(sel, axis=0)
-                x, hu = au.at(q[:, 0], a)
-                y, hv = av.at(q[:, 1], b)
+            for sel, a, b, x, hu, y, hv in self._parts(p, idx, ca, cb):
                 cell = (a - a0) * (b1 - b0) + (b - b0)
                 if few:  # only the cells these points need (not cached)
                     cells, cell = np.unique(cell, return_inverse=True)
-                    res = contract_cells(self.build_cells(block, cells), cell.reshape(-1), x, y, hu,
-                                  hv, order)
+                    res = contract_cells(self.build_cells(block, cells), cell.reshape(-1),
+                                         x, y, hu, hv, order)
                 else:
                     res = contract_cells(table, cell, x, y, hu, hv, order)
                 finish(sel, res)
@@ -493,15 +483,22 @@ class BlockCells:
         reads stay in cache."""
         n = len(p)
         perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
+        for sel, a, b, x, hu, y, hv in self._parts(p, perm, ca, cb):
+            finish(sel, tensor_contract(whole, self.points, self._hom_weights,
+                                        a, x, hu, b, y, hv, order))
+
+    def _parts(self, p, idx, ca, cb):
+        """The parameters ``p[idx]`` in parts of at most ``CHUNK``: ``(sel, a, b, x, hu,
+        y, hv)``, their cells ``a``, ``b`` (located already: ``ca``, ``cb``) and local
+        coordinates with the cells' widths."""
         au, av = self.axes
-        for start in range(0, n, CHUNK):
-            sel = perm[start:start + CHUNK]
+        for start in range(0, len(idx), CHUNK):
+            sel = idx[start:start + CHUNK]
             a, b = ca.take(sel), cb.take(sel)
             q = p.take(sel, axis=0)
             x, hu = au.at(q[:, 0], a)
             y, hv = av.at(q[:, 1], b)
-            finish(sel, tensor_contract(whole, self.points, self._hom_weights,
-                                        a, x, hu, b, y, hv, order))
+            yield sel, a, b, x, hu, y, hv
 
     def min_weight_coefficient(self) -> float:
         """Smallest Bernstein coefficient of the last coordinate (the denominator) over
