@@ -2,8 +2,9 @@
 
 A *term* is ``coefficient x N[S[si]](s) N[T[ti]](t)`` where ``si`` and ``ti`` are index
 quintuples (strictly increasing index lines, centre at position 2) and the coefficient is
-an exact linear combination of the original control points, ``{k: Fraction}``. Terms
-with identical quintuples are the same function; their coefficients add.
+an exact linear combination of the original control points (a :class:`Combination`:
+integer numerators over a common denominator, ``{k: Fraction}`` in value). Terms with
+identical quintuples are the same function; their coefficients add.
 
 Quintuples are ordered by index; coefficients are computed from the exact knot values
 (docs/theory.md section 9, pitfall 4), with 0/0 = 0.
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Iterator, Sequence
+from typing import Iterator, Mapping, Sequence
 
 Quint = tuple[int, int, int, int, int]
 Key = tuple[Quint, Quint]
@@ -223,8 +224,151 @@ def reverse_1d_fraction(knots: Sequence[Fraction], q: Quint, drop: int,
     return [(c, k) for c, k in pairs if c != 0]
 
 
+class Combination:
+    """An exact combination ``sum_k (nums[k] / den) P_k``: Python ints over one common
+    denominator (``den > 0``; not necessarily in lowest terms). The coefficients of
+    :class:`Terms` (ours; docs/theory.md section 9): adding two combinations scales both
+    to the least common multiple of their denominators once, then adds ints, instead of
+    one ``Fraction`` operation (a gcd each) per entry. The entries keep their insertion
+    order, as the ``{k: Fraction}`` dicts did, so float sums over them are the same."""
+
+    __slots__ = ("den", "nums", "_limit")
+
+    def __init__(self, den: int = 1, nums: dict[int, int] | None = None):
+        self.den = den
+        self.nums: dict[int, int] = {} if nums is None else nums
+        self._limit = _REDUCE_BITS
+
+    @classmethod
+    def of(cls, coef: "Mapping[int, Fraction] | Combination") -> "Combination":
+        """A new combination equal to ``coef`` (a ``{k: Fraction}`` mapping or one)."""
+        if isinstance(coef, Combination):
+            return cls(coef.den, dict(coef.nums))
+        den = math.lcm(*(Fraction(v).denominator for v in coef.values())) if coef else 1
+        nums = {}
+        for k, v in coef.items():
+            v = Fraction(v)
+            if v:
+                nums[k] = v.numerator * (den // v.denominator)
+        return cls(den, nums)
+
+    def __len__(self) -> int:
+        return len(self.nums)
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self.nums)
+
+    def items(self) -> list[tuple[int, Fraction]]:
+        """``[(k, Fraction)]`` in order (exact; for results and tests, not hot loops)."""
+        d = self.den
+        return [(k, Fraction(n, d)) for k, n in self.nums.items()]
+
+    def fractions(self) -> dict[int, Fraction]:
+        return dict(self.items())
+
+    def floats(self) -> list[tuple[int, float]]:
+        """``[(k, float)]`` in order, each the correctly rounded value (int true division
+        rounds correctly, as ``float(Fraction)`` does: the same floats)."""
+        d = self.den
+        return [(k, n / d) for k, n in self.nums.items()]
+
+    def _reduce(self) -> None:
+        """Lowest common terms once the denominator has grown past the limit (it grows
+        by products of knot differences; the gcd is then taken once, not per entry)."""
+        g = math.gcd(self.den, *self.nums.values())
+        if g > 1:
+            self.den //= g
+            for k in self.nums:
+                self.nums[k] //= g
+        self._limit = self.den.bit_length() + _REDUCE_BITS
+
+
+_REDUCE_BITS = 96  # a combination's denominator is reduced when it passes this many bits
+
+
 class Terms:
-    """A sum of terms: ``{(si, ti): {k: coefficient}}`` with addition on insert."""
+    """A sum of terms: ``{(si, ti): Combination}`` with addition on insert (exact
+    integer arithmetic: :class:`Combination`; :class:`FractionTerms` is the reference)."""
+
+    __slots__ = ("_d",)
+
+    def __init__(self):
+        self._d: dict[Key, Combination] = {}
+
+    def __contains__(self, key: Key) -> bool:
+        return key in self._d
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+    def __iter__(self) -> Iterator[Key]:
+        return iter(list(self._d))
+
+    def get(self, key: Key) -> Combination | None:
+        return self._d.get(key)
+
+    def items(self):
+        return list(self._d.items())
+
+    def add(self, key: Key, coef: "Coef | Combination", factor: Fraction = _ONE) -> None:
+        """Add ``factor * coef`` to the term ``key`` (dropping exact zeros); ``coef`` is a
+        :class:`Combination` or a ``{k: Fraction}`` mapping, and is not changed."""
+        if not isinstance(coef, Combination):
+            coef = Combination.of(coef)
+        p, q = factor.numerator, factor.denominator
+        if not p:
+            return
+        e = coef.den * q  # the incoming entries are n * p / e
+        own = self._d.get(key)
+        if own is None:
+            if not coef.nums:
+                return
+            own = Combination(e, {k: n * p for k, n in coef.nums.items()}
+                              if p != 1 else dict(coef.nums))
+            if e.bit_length() > own._limit:
+                own._reduce()
+            self._d[key] = own
+            return
+        d = own.den
+        nums = own.nums
+        if d == e:
+            mult = p
+        else:
+            g = math.gcd(d, e)
+            scale, mult = e // g, p * (d // g)
+            if scale != 1:
+                for k in nums:
+                    nums[k] *= scale
+            own.den = d * scale
+        for k, n in coef.nums.items():
+            x = nums.get(k, 0) + n * mult
+            if x:
+                nums[k] = x
+            else:
+                nums.pop(k, None)
+        if not nums:
+            del self._d[key]
+        elif own.den.bit_length() > own._limit:
+            own._reduce()
+
+    def pop(self, key: Key) -> Combination:
+        return self._d.pop(key)
+
+    def refine(self, key: Key, axis: int, k: int, knots: Sequence[Fraction]) -> list[Key]:
+        """Replace term ``key`` by its refinement at index ``k`` along ``axis`` (0 = s)."""
+        coef = self._d.pop(key)
+        si, ti = key
+        out = []
+        for c, q in refine_1d(knots, si if axis == 0 else ti, k):
+            new = (q, ti) if axis == 0 else (si, q)
+            self.add(new, coef, c)
+            out.append(new)
+        return out
+
+
+class FractionTerms:
+    """:class:`Terms` with ``{k: Fraction}`` coefficients, one ``Fraction`` operation per
+    entry (the reference for tests)."""
 
     __slots__ = ("_d",)
 

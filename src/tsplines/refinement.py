@@ -251,12 +251,12 @@ class Refiner:
             if coef is None:
                 if not missing_ok:
                     raise InternalError(f"violation 3: anchor {tuple(p)} has no blending function")
-                coef = {}
+                coef = None
             used.add(key)
-            for k, x in coef.items():
+            for k, x in coef.floats() if coef is not None else ():
                 r_extra.append(a + r)
                 c_extra.append(k)
-                v_extra.append(float(x))
+                v_extra.append(x)
         r_extra = np.array(r_extra, dtype=np.int64)
         c_extra = np.array(c_extra, dtype=np.int64)
         v_extra = np.array(v_extra)
@@ -630,10 +630,10 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     rows, col, val = [], [], []
     for a, (i, j) in enumerate(nm.anchor_indices.tolist()):
         coef = terms.get(ws.infer(i, j))
-        for k, x in (coef or {}).items():
+        for k, x in coef.floats() if coef is not None else ():
             rows.append(a)
             col.append(k)
-            val.append(float(x))
+            val.append(x)
     matched = {ws.infer(i, j) for i, j in nm.anchor_indices.tolist()}
     stray = [key for key in terms if key not in matched]
     if stray:

@@ -53,7 +53,7 @@ import math
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -69,7 +69,7 @@ from . import validation
 from . import validity
 from .tmesh import TMesh
 from .validity import DOWN, L_CORNERS, LEFT, POPCOUNT, RIGHT, UP, valence
-from .values import frozen_array, value_semantics
+from .values import FrozenMapping, frozen_array, value_semantics
 from .workspace import Workspace
 
 _STEP = {LEFT: (-1, 0), RIGHT: (1, 0), DOWN: (0, -1), UP: (0, 1)}
@@ -84,19 +84,22 @@ class ResidueTerm:
 
     ``knots`` are the exact knot quintuples ``(S[si], T[ti])`` of its blending function,
     ``center`` its index point, ``combination`` the exact coefficients ``{position: rho}``
-    over the original control points, ``value`` the homogeneous vector ``R``.
+    over the original control points (a read-only mapping, equal to the ``dict`` of the
+    same items), ``value`` the homogeneous vector ``R``.
     """
 
     center: tuple[int, int]
     knots: tuple[tuple[Fraction, ...], tuple[Fraction, ...]]
-    combination: dict[int, Fraction]
+    combination: Mapping[int, Fraction]
     value: np.ndarray
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "combination", FrozenMapping(self.combination))
         object.__setattr__(self, "value", frozen_array(self.value))
 
     def __setstate__(self, state: dict) -> None:  # an unpickled array is writable again
-        self.__dict__.update(state, value=frozen_array(state["value"]))
+        self.__dict__.update(state, value=frozen_array(state["value"]),
+                             combination=FrozenMapping(state["combination"]))
 
 
 # == compares the surfaces too (building them), by value; hash leaves them out
@@ -744,11 +747,11 @@ def _residue_terms(rem, mesh, residue_keys, h_old: np.ndarray, gone, d1: int):
     main = np.zeros(d1)
     for key in residue_keys:
         coef = rem.terms.get(key)
-        value = sum((float(x) * h_old[k] for k, x in coef.items()), np.zeros(d1))
+        value = sum((x * h_old[k] for k, x in coef.floats()), np.zeros(d1))
         center = (key[0][2], key[1][2])
         terms.append(ResidueTerm(center, (tuple(mesh.s_knots[x] for x in key[0]),
                                           tuple(mesh.t_knots[x] for x in key[1])),
-                                 dict(coef), value))
+                                 coef.fractions(), value))
         if center in gone:
             main = main + value
     return terms, main
@@ -802,10 +805,10 @@ def _local_rows(rem: "_Remover", ws: Workspace, base_ws: Workspace, h_old):
     for p in sorted(pts):
         if not ws.is_anchor(*p):
             continue
-        coef = rem.terms.get(ws.infer(*p)) or {}
+        coef = rem.terms.get(ws.infer(*p))
         h = np.zeros(h_old.shape[1])
-        for k, x in coef.items():
-            h += float(x) * h_old[k]
+        for k, x in coef.floats() if coef is not None else ():
+            h += x * h_old[k]
         out.append((p, h))
     return out
 

@@ -10,7 +10,8 @@ and ``-0.0`` (equal) hash alike. Internal: used by :mod:`tsplines.removal` and
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, TypeVar
+from collections.abc import Mapping
+from typing import Any, Callable, Iterator, TypeVar
 
 import numpy as np
 
@@ -22,6 +23,50 @@ def frozen_array(value: Any, *, dtype: Any = np.float64) -> np.ndarray:
     out = np.array(value, dtype=dtype)
     out.flags.writeable = False
     return out
+
+
+class FrozenMapping(Mapping):
+    """A read-only mapping (a copy of the one given) with ``==`` and ``hash`` by value;
+    equal to any mapping with the same items (a ``dict`` included)."""
+
+    __slots__ = ("_d", "_hash")
+
+    def __init__(self, items: Any = ()) -> None:
+        object.__setattr__(self, "_d", dict(items))
+        object.__setattr__(self, "_hash", None)
+
+    def __getitem__(self, key: Any) -> Any:
+        return self._d[key]
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter(self._d)
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+    def __contains__(self, key: Any) -> bool:
+        return key in self._d
+
+    def __eq__(self, other: Any) -> bool:
+        if isinstance(other, FrozenMapping):
+            return self._d == other._d
+        if isinstance(other, Mapping):
+            return self._d == dict(other.items())
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        if self._hash is None:
+            object.__setattr__(self, "_hash", hash(frozenset(self._d.items())))
+        return self._hash  # type: ignore[return-value]
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"{type(self).__name__} is read-only")
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self._d!r})"
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self._d,))
 
 
 def same_value(a: Any, b: Any) -> bool:
