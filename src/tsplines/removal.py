@@ -658,8 +658,36 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         projected = _project(surface, topo_ws, gone, name, removed, compact,
                              max_unknowns=int(completion))
         return result if projected is None else projected
-    return _fixed_point_removal(surface, ws, base_ws, gone, name, tol, cands, compact,
-                                removed)
+    key = _fixed_point_key(surface, ws, base_ws, gone, tol)
+    got = _FIXED_POINT_FAILED["results"].get(key)
+    if got is not None:  # the same edit of the same surface: the same failure
+        return replace(got, topology=name, candidates=cands)
+    res = _fixed_point_removal(surface, ws, base_ws, gone, name, tol, cands, compact, removed)
+    if not res.removable:
+        _FIXED_POINT_FAILED["results"][key] = res
+    return res
+
+
+# the failed fixed points of the last surface, by edit (ours): simplify's groups meet the
+# edits of its single checks again (e.g. a piece that takes one anchor away as a
+# single topology does), and the fixed point is deterministic in (surface, edited mesh,
+# removed anchors, tol), so its verdict is looked up instead of computed again
+_FIXED_POINT_FAILED: dict = {"surface": None, "results": {}}
+_FIXED_POINT_MAX = 1 << 12
+
+
+def _fixed_point_key(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, tol):
+    """The memo key of a fixed point: the lines the edit changed (their contents), the
+    points it touched, the removed anchors and ``tol``; the memo holds one surface (strongly, so ids stay)."""
+    memo = _FIXED_POINT_FAILED
+    if memo["surface"] is not surface or len(memo["results"]) >= _FIXED_POINT_MAX:
+        memo["surface"], memo["results"] = surface, {}
+    rows = tuple((j, r) for j in sorted(ws.mod_rows)
+                 if (r := tuple(map(tuple, ws.row(j)))) != tuple(map(tuple, base_ws.row(j))))
+    cols = tuple((i, c) for i in sorted(ws.mod_cols)
+                 if (c := tuple(map(tuple, ws.col(i)))) != tuple(map(tuple, base_ws.col(i))))
+    # the touched points matter too: they are the fixed point's start and its lost points
+    return rows, cols, frozenset(ws.modified_points), tuple(gone), tol
 
 
 def _fixed_point_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name,
