@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InternalError
 from .exactness import fit_is_exact
 from .surface import TSpline
 from .workspace import Workspace
@@ -41,6 +42,29 @@ def _values(S, T, si, ti, su, tv) -> np.ndarray:
     ns = cubic_basis(np.repeat(S[si], len(su), axis=0), np.tile(su, n_f)).reshape(n_f, len(su))
     nt = cubic_basis(np.repeat(T[ti], len(tv), axis=0), np.tile(tv, n_f)).reshape(n_f, len(tv))
     return (ns.T[:, None, :] * nt.T[None, :, :]).reshape(len(su) * len(tv), n_f)
+
+
+def _values_many(S, T, groups, su, tv) -> list[np.ndarray]:
+    """:func:`_values` of several groups of functions ``[(si, ti)]`` at once: each
+    distinct knot quintuple is evaluated once per direction (functions share them
+    along their lines), and the entries are the same floats as :func:`_values`'s."""
+    from .bspline import cubic_basis
+    sizes = [len(si) for si, _ in groups]
+    if not sum(sizes):
+        return [np.zeros((len(su) * len(tv), 0)) for _ in groups]
+    si = np.concatenate([np.asarray(g[0]).reshape(-1, 5) for g in groups])
+    ti = np.concatenate([np.asarray(g[1]).reshape(-1, 5) for g in groups])
+    us, inv_s = np.unique(si, axis=0, return_inverse=True)
+    ut, inv_t = np.unique(ti, axis=0, return_inverse=True)
+    inv_s, inv_t = inv_s.reshape(-1), inv_t.reshape(-1)
+    ns = cubic_basis(np.repeat(S[us], len(su), axis=0), np.tile(su, len(us))).reshape(len(us), -1)
+    nt = cubic_basis(np.repeat(T[ut], len(tv), axis=0), np.tile(tv, len(ut))).reshape(len(ut), -1)
+    out, start = [], 0
+    for n_f in sizes:
+        a, b = ns[inv_s[start:start + n_f]], nt[inv_t[start:start + n_f]]
+        out.append((a.T[:, None, :] * b.T[None, :, :]).reshape(len(su) * len(tv), n_f))
+        start += n_f
+    return out
 
 
 def _support_values(K, idx, x):
@@ -129,8 +153,143 @@ class Projected:
     box: tuple[int, int, int, int]
 
 
+@dataclass
+class _Plan:
+    """What a fit needs from the edited mesh: the knot indices of its unknown functions
+    and of the fixed functions that differ from their old twins (in the new mesh's
+    order), the old positions of those twins, of the unchanged twins (left out of the
+    target), of the old functions the edit touched, and how to get the new mesh."""
+
+    usi: np.ndarray
+    uti: np.ndarray
+    fsi: np.ndarray
+    fti: np.ndarray
+    fixed_old: np.ndarray  # old positions of the differing fixed functions
+    same_old: np.ndarray  # old positions of fixed functions equal to their old twins
+    touched: np.ndarray
+    box: tuple[int, int, int, int]
+    unknown_new: np.ndarray | None  # new positions (the eager plan), else found later
+    unknown_old: np.ndarray | None  # old positions (the lazy plan)
+    edited: tuple | None  # (new_mesh, splice) when already built
+
+
+def _box(usi, uti, osi, oti, touched) -> tuple[int, int, int, int]:
+    # the surface can change only on the supports of the new functions that changed and
+    # of the old functions that the edit touched
+    return (int(min(usi[:, 0].min(), osi[touched, 0].min(initial=10**9))),
+            int(max(usi[:, 4].max(), osi[touched, 4].max(initial=-1))),
+            int(min(uti[:, 0].min(), oti[touched, 0].min(initial=10**9))),
+            int(max(uti[:, 4].max(), oti[touched, 4].max(initial=-1))))
+
+
+def _eager_plan(surface: TSpline, ws: Workspace, mod, max_unknowns: int) -> _Plan | None:
+    """The plan from the edited mesh, built first (any edit; the reference)."""
+    old_mesh = surface.tmesh
+    new_mesh, splice = ws.edited()
+    unknown = new_mesh.anchors_supporting(mod)
+    if not len(unknown) or len(unknown) > max_unknowns:
+        return None  # a large local fit costs more than it is likely to win
+    nsi, nti = new_mesh.anchor_knot_indices
+    osi, oti = old_mesh.anchor_knot_indices
+    touched = old_mesh.anchors_supporting(mod)
+    box = _box(nsi[unknown], nti[unknown], osi, oti, touched)
+    # the unchanged functions of the new mesh keep their old control points; one with
+    # its old anchor and knots cancels its old counterpart exactly, so both are left out
+    # of the target (most of the box for a large edit)
+    to_old = splice.origin()  # an anchor off the edit keeps its place: never -1 here
+    fixed = np.setdiff1d(new_mesh.anchors_overlapping(box), unknown)
+    twin = to_old[fixed]
+    same = (osi[twin] == nsi[fixed]).all(axis=1) & (oti[twin] == nti[fixed]).all(axis=1)
+    fixed = fixed[~same]
+    return _Plan(nsi[unknown], nti[unknown], nsi[fixed], nti[fixed], to_old[fixed],
+                 twin[same], touched, box, unknown, None, (new_mesh, splice))
+
+
+def _removes_only(ws: Workspace, base: Workspace) -> bool:
+    """Every edge of the edited lines of ``ws`` is an edge of ``base``."""
+    for lines, get, get_base in ((ws.mod_rows, ws.row, base.row),
+                                 (ws.mod_cols, ws.col, base.col)):
+        for line in lines:
+            before = get_base(line)
+            for a, b in get(line):
+                if not any(c <= a and b <= d for c, d in before):
+                    return False
+    return True
+
+
+_MESH_MEMO: dict = {"mesh": None}  # the last old mesh's read-only workspace and float knots
+
+
+def _mesh_memo(mesh) -> dict:
+    """A workspace of ``mesh`` (only read here) and its knots as float arrays, kept for
+    the last mesh (the candidates of one simplification step share it)."""
+    if _MESH_MEMO["mesh"] is not mesh:
+        _MESH_MEMO.clear()
+        _MESH_MEMO.update(mesh=mesh, S=np.array([float(x) for x in mesh.s_knots]),
+                          T=np.array([float(x) for x in mesh.t_knots]))
+    return _MESH_MEMO
+
+
+def _base_workspace(mesh) -> Workspace:
+    memo = _mesh_memo(mesh)
+    if "ws" not in memo:
+        memo["ws"] = Workspace(mesh)
+    return memo["ws"]
+
+
+def _lazy_plan(surface: TSpline, ws: Workspace, mod, max_unknowns: int):
+    """The plan without building the edited mesh (docs/theory.md section 13.8), for an
+    edit that only removes edges and creates no anchor; ``False`` when it does not
+    apply (then :func:`_eager_plan`), ``None`` when there is nothing to fit.
+
+    Such an edit changes a function only if its old support holds a point the edit
+    touched (a ray changes only where it meets a removed edge, within the support), so
+    the functions outside ``touched`` are the old ones, and the new mesh's anchors are
+    the old ones that stay vertices, in the same order."""
+    old_mesh = surface.tmesh
+    base = _base_workspace(old_mesh)
+    if not _removes_only(ws, base):
+        return False
+    # (a valid removal edit creates none: a point off the vertices has no edge or two
+    # opposite ones, and losing edges leaves it so or dangling)
+    if any(ws.is_anchor(i, j) and not base.is_anchor(i, j) for i, j in ws.modified_points):
+        return False
+    osi, oti = old_mesh.anchor_knot_indices
+    points = old_mesh.anchor_indices
+    touched = old_mesh.anchors_supporting(mod)
+    new_knots = {}
+    for pos in touched.tolist():
+        i, j = points[pos].tolist()
+        if ws.is_anchor(i, j):
+            new_knots[pos] = ws.infer(i, j)
+    kept = np.array(sorted(new_knots), dtype=np.int64)
+    ksi = np.array([new_knots[p][0] for p in kept.tolist()], dtype=np.int64).reshape(-1, 5)
+    kti = np.array([new_knots[p][1] for p in kept.tolist()], dtype=np.int64).reshape(-1, 5)
+    mi, mj = mod[:, 0], mod[:, 1]
+    holds = ((ksi[:, :1] <= mi) & (mi <= ksi[:, 4:]) &
+             (kti[:, :1] <= mj) & (mj <= kti[:, 4:])).any(axis=1)
+    unknown = kept[holds]
+    if not len(unknown) or len(unknown) > max_unknowns:
+        return None
+    usi, uti = ksi[holds], kti[holds]
+    box = _box(usi, uti, osi, oti, touched)
+    # the new functions overlapping the box: the unchanged old ones there, and the
+    # touched ones whose new support meets it
+    i0, i1, j0, j1 = box
+    meets = ((ksi[:, 0] <= i1) & (ksi[:, 4] >= i0) & (kti[:, 0] <= j1) & (kti[:, 4] >= j0))
+    other = np.setdiff1d(old_mesh.anchors_overlapping(box), touched)
+    moved = kept[meets & ~holds]
+    differs = ((ksi[meets & ~holds] != osi[moved]).any(axis=1) |
+               (kti[meets & ~holds] != oti[moved]).any(axis=1))
+    fixed_old = moved[differs]
+    same_old = np.union1d(other, moved[~differs])
+    rows = np.searchsorted(kept, fixed_old)
+    return _Plan(usi, uti, ksi[rows], kti[rows], fixed_old, same_old, touched, box, None,
+                 unknown, None)
+
+
 def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact: bool,
-                 sparse: bool | None = None) -> Projected | None:
+                 sparse: bool | None = None, lazy: bool = True) -> Projected | None:
     """The surface on the mesh edited in ``ws`` with the changed control points fitted to
     ``surface`` (a :class:`Projected`), or ``None`` when the fit is not exact (or has more than
     ``max_unknowns`` unknowns, or a non-positive weight).
@@ -143,28 +302,25 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     index lines the edit left empty. ``sparse`` picks the linear algebra: ``None`` by
     size (sparse from ``_SPARSE_FROM`` unknowns on), ``True`` sparse matrices and
     :func:`_lstsq_sparse`, ``False`` dense matrices and ``numpy.linalg.lstsq``; the
-    acceptance test is the same.
+    acceptance test is the same. ``lazy`` (an edit that only removes edges): the fit
+    is set up from the old mesh's tables and the workspace's inference, and the
+    edited mesh is built only for an exact fit (docs/theory.md section 13.8); the same
+    matrices, so the same result, as with ``lazy=False``.
     """
     old_mesh = surface.tmesh
-    new_mesh, splice = ws.edited()
-    mod = np.array(sorted(ws.modified_points), dtype=np.int64)
-    unknown = new_mesh.anchors_supporting(mod)
-    if not len(unknown) or len(unknown) > max_unknowns:
-        return None  # a large local fit costs more than it is likely to win
+    mod = np.array(sorted(ws.modified_points), dtype=np.int64).reshape(-1, 2)
+    plan = _lazy_plan(surface, ws, mod, max_unknowns) if lazy else False
+    if plan is False:
+        plan = _eager_plan(surface, ws, mod, max_unknowns)
+    if plan is None:
+        return None
+    n_unknown = len(plan.usi)
     if sparse is None:
-        sparse = len(unknown) >= _SPARSE_FROM
-    values = _values_sparse if sparse else _values
-    nsi, nti = new_mesh.anchor_knot_indices
+        sparse = n_unknown >= _SPARSE_FROM
     osi, oti = old_mesh.anchor_knot_indices
-    # the surface can change only on the supports of the new functions that changed and
-    # of the old functions that the edit touched
-    touched = old_mesh.anchors_supporting(mod)
-    box = (int(min(nsi[unknown, 0].min(), osi[touched, 0].min(initial=10**9))),
-           int(max(nsi[unknown, 4].max(), osi[touched, 4].max(initial=-1))),
-           int(min(nti[unknown, 0].min(), oti[touched, 0].min(initial=10**9))),
-           int(max(nti[unknown, 4].max(), oti[touched, 4].max(initial=-1))))
-    S = np.array([float(x) for x in old_mesh.s_knots])
-    T = np.array([float(x) for x in old_mesh.t_knots])
+    box = plan.box
+    memo = _mesh_memo(old_mesh)
+    S, T = memo["S"], memo["T"]
     u = np.unique(S[box[0]:box[1] + 1])
     v = np.unique(T[box[2]:box[3] + 1])
     su = (u[:-1, None] + np.diff(u)[:, None] * _TAU4[None, :]).ravel()
@@ -181,18 +337,14 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
         rows[:, :-1] -= rows[:, -1:] * centre
         return rows
 
-    # the unchanged functions of the new mesh keep their old control points; one with
-    # its old anchor and knots cancels its old counterpart exactly, so both are left out
-    # of the target (most of the box for a large edit)
-    to_old = splice.origin()  # an anchor off the edit keeps its place: never -1 here
-    fixed = np.setdiff1d(new_mesh.anchors_overlapping(box), unknown)
-    twin = to_old[fixed]
-    same = (osi[twin] == nsi[fixed]).all(axis=1) & (oti[twin] == nti[fixed]).all(axis=1)
-    old_fit = np.setdiff1d(old_near, twin[same])
-    fixed = fixed[~same]
-    target = values(S, T, osi[old_fit], oti[old_fit], su, tv) @ centred(old_fit)
-    target = target - values(S, T, nsi[fixed], nti[fixed], su, tv) @ centred(to_old[fixed])
-    a_mat = values(S, T, nsi[unknown], nti[unknown], su, tv)
+    old_fit = np.setdiff1d(old_near, plan.same_old)
+    groups = [(osi[old_fit], oti[old_fit]), (plan.fsi, plan.fti), (plan.usi, plan.uti)]
+    if sparse:
+        v_old, v_fixed, a_mat = (_values_sparse(S, T, si, ti, su, tv) for si, ti in groups)
+    else:  # one evaluation per distinct quintuple; the same floats as _values
+        v_old, v_fixed, a_mat = _values_many(S, T, groups, su, tv)
+    target = v_old @ centred(old_fit)
+    target = target - v_fixed @ centred(plan.fixed_old)
     if sparse:
         sol = _lstsq_sparse(a_mat, target)
     else:
@@ -200,6 +352,13 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     residual = a_mat @ sol - target
     if not fit_is_exact(residual, h_near, centre, rel=_FIT_EXACT) or not np.all(sol[:, -1] > 0):
         return None
+    new_mesh, splice = plan.edited or ws.edited()
+    to_old = splice.origin()
+    unknown = plan.unknown_new
+    if unknown is None:
+        unknown = np.searchsorted(to_old, plan.unknown_old)
+        if not np.array_equal(to_old[np.minimum(unknown, len(to_old) - 1)], plan.unknown_old):
+            raise InternalError("the edited mesh's anchors are not the old ones in order")
     changed = np.zeros(len(to_old), dtype=bool)
     changed[unknown] = True
     # the unchanged points are copied as they are (not as w * x / w)
@@ -214,10 +373,9 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     # old - new is a bicubic per cell, known at the 4 x 4 fitted points of each cell: its
     # size is at most the Lebesgue constant (6 per direction for these points) times
     # theirs; x_new stays in the hull of the control points on the box
-    pts = np.vstack([h_near[:, :-1] / h_near[:, -1:], cp[unknown], cp[fixed]])
+    pts = np.vstack([h_near[:, :-1] / h_near[:, -1:], cp[unknown],
+                     surface.control_points[plan.fixed_old]])
     reach = float(np.linalg.norm(pts - centre, axis=1).max(initial=0.0))
     r_x = float(np.linalg.norm(residual[:, :-1], axis=1).max(initial=0.0))
     r_w = float(np.abs(residual[:, -1]).max(initial=0.0))
     return Projected(new, _LEBESGUE * (r_x + reach * r_w), _LEBESGUE * r_w, box)
-
-

@@ -678,7 +678,8 @@ _FIXED_POINT_MAX = 1 << 12
 
 def _fixed_point_key(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, tol):
     """The memo key of a fixed point: the lines the edit changed (their contents), the
-    points it touched, the removed anchors and ``tol``; the memo holds one surface (strongly, so ids stay)."""
+    points it touched, the removed anchors and ``tol``; the memo holds one surface
+    (strongly, so that ids stay unique)."""
     memo = _FIXED_POINT_FAILED
     if memo["surface"] is not surface or len(memo["results"]) >= _FIXED_POINT_MAX:
         memo["surface"], memo["results"] = surface, {}

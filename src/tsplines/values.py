@@ -30,6 +30,8 @@ class FrozenMapping(Mapping):
     equal to any mapping with the same items (a ``dict`` included)."""
 
     __slots__ = ("_d", "_hash")
+    _d: dict
+    _hash: int | None
 
     def __init__(self, items: Any = ()) -> None:
         object.__setattr__(self, "_d", dict(items))
