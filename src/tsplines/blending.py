@@ -244,10 +244,10 @@ class Combination:
         """A new combination equal to ``coef`` (a ``{k: Fraction}`` mapping or one)."""
         if isinstance(coef, Combination):
             return cls(coef.den, dict(coef.nums))
-        den = math.lcm(*(Fraction(v).denominator for v in coef.values())) if coef else 1
+        values = [v if type(v) is Fraction else Fraction(v) for v in coef.values()]
+        den = math.lcm(*(v.denominator for v in values)) if values else 1
         nums = {}
-        for k, v in coef.items():
-            v = Fraction(v)
+        for k, v in zip(coef, values):
             if v:
                 nums[k] = v.numerator * (den // v.denominator)
         return cls(den, nums)
