@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tsplines.blending import Combination, FractionTerms, Terms
+from tsplines.blending import Combination, ExactCombination, FractionTerms, Terms
 from tsplines.removal import ResidueTerm
 from tsplines.values import FrozenMapping
 
@@ -33,6 +33,7 @@ _coefs = st.dictionaries(st.integers(0, 12), _fractions.filter(bool), max_size=6
 _ops = st.lists(st.one_of(
     st.tuples(st.just("add"), _keys, _coefs, _fractions),
     st.tuples(st.just("move"), _keys, _keys, _fractions),  # pop a term, add it scaled
+    st.tuples(st.just("unit"), _keys, st.integers(0, 12)),  # add_unit: 1 x P_k
     st.tuples(st.just("refine"), _keys, st.integers(0, 1), st.integers(0, 12),
               st.booleans()),
 ), max_size=40)
@@ -53,6 +54,12 @@ def _run(ops, terms):
         if op[0] == "add":
             _, key, coef, factor = op
             terms.add(key, coef, factor)
+        elif op[0] == "unit":
+            _, key, k = op
+            if isinstance(terms, Terms):
+                terms.add_unit(key, k)
+            else:
+                terms.add(key, {k: F(1)})
         elif op[0] == "move":
             _, src, dst, factor = op
             if src in terms:
@@ -133,3 +140,23 @@ def test_residue_term_combination_is_read_only_and_hashable():
     assert t != ResidueTerm((2, 3), t.knots, {4: F(1)}, t.value)
     back = pickle.loads(pickle.dumps(t))
     assert back == t and isinstance(back.combination, FrozenMapping)
+
+
+@settings(max_examples=60, derandomize=True, deadline=None)
+@given(_coefs, _coefs)
+def test_exact_combination_value_semantics(a, b):
+    ca, cb = ExactCombination(Combination.of(a)), ExactCombination(Combination.of(b))
+    want_a = {k: v for k, v in a.items() if v}
+    assert ca == want_a and want_a == ca and ca == FrozenMapping(want_a)
+    assert hash(ca) == hash(FrozenMapping(want_a))
+    assert list(ca) == list(want_a) and len(ca) == len(want_a)
+    assert all(ca[k] == v for k, v in want_a.items())
+    assert ca.floats() == [float(v) for v in want_a.values()]
+    # an unreduced common denominator compares and hashes like the reduced one
+    scaled = ExactCombination(Combination(Combination.of(a).den * 6,
+                                          {k: n * 6 for k, n in Combination.of(a).nums.items()}))
+    assert scaled == ca and hash(scaled) == hash(ca)
+    assert (ca == cb) == ({k: v for k, v in b.items() if v} == want_a)
+    assert pickle.loads(pickle.dumps(ca)) == ca
+    with pytest.raises(TypeError):
+        ca[0] = F(1)  # type: ignore[index]

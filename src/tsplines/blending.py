@@ -286,6 +286,61 @@ class Combination:
 _REDUCE_BITS = 96  # a combination's denominator is reduced when it passes this many bits
 
 
+class ExactCombination(Mapping):
+    """A read-only snapshot of a :class:`Combination` as a mapping ``{k: Fraction}``
+    (the residue terms' ``combination``): the Fractions are made only when read;
+    ``==`` and ``hash`` by value, equal to any mapping with the same items."""
+
+    __slots__ = ("_den", "_nums", "_hash")
+
+    def __init__(self, comb: Combination):
+        self._den = comb.den
+        self._nums = dict(comb.nums)
+        self._hash: int | None = None
+
+    def __getitem__(self, k: int) -> Fraction:
+        return Fraction(self._nums[k], self._den)
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._nums)
+
+    def __len__(self) -> int:
+        return len(self._nums)
+
+    def __contains__(self, k: object) -> bool:
+        return k in self._nums
+
+    def floats(self) -> list[float]:
+        """The coefficients as floats, in order (correctly rounded: the same floats as
+        ``float(Fraction)``)."""
+        d = self._den
+        return [n / d for n in self._nums.values()]
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, ExactCombination):
+            return (self._nums.keys() == other._nums.keys() and
+                    all(n * other._den == other._nums[k] * self._den
+                        for k, n in self._nums.items()))
+        if isinstance(other, Mapping):
+            return dict(self.items()) == dict(other.items())
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        if self._hash is None:
+            self._hash = hash(frozenset(self.items()))
+        return self._hash
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({dict(self.items())!r})"
+
+    def __reduce__(self) -> tuple:
+        return (_exact_combination, (self._den, self._nums))
+
+
+def _exact_combination(den: int, nums: dict) -> ExactCombination:
+    return ExactCombination(Combination(den, nums))
+
+
 class Terms:
     """A sum of terms: ``{(si, ti): Combination}`` with addition on insert (exact
     integer arithmetic: :class:`Combination`; :class:`FractionTerms` is the reference)."""
@@ -350,6 +405,21 @@ class Terms:
             del self._d[key]
         elif own.den.bit_length() > own._limit:
             own._reduce()
+
+    def add_unit(self, key: Key, k: int) -> None:
+        """``add(key, {k: 1})`` without building the coefficient."""
+        own = self._d.get(key)
+        if own is None:
+            self._d[key] = Combination(1, {k: 1})
+            return
+        nums = own.nums
+        x = nums.get(k, 0) + own.den
+        if x:
+            nums[k] = x
+        else:
+            nums.pop(k, None)
+            if not nums:
+                del self._d[key]
 
     def pop(self, key: Key) -> Combination:
         return self._d.pop(key)

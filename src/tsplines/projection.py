@@ -217,6 +217,9 @@ def _removes_only(ws: Workspace, base: Workspace) -> bool:
     return True
 
 
+# the lazy set-up infers every touched anchor's knots on the workspace; from this many on
+# (and a sixteenth of the mesh) building the edited mesh's tables is cheaper
+_LAZY_MAX = 256
 _MESH_MEMO: dict = {"mesh": None}  # the last old mesh's read-only workspace and float knots
 
 
@@ -245,8 +248,13 @@ def _lazy_plan(surface: TSpline, ws: Workspace, mod, max_unknowns: int):
     Such an edit changes a function only if its old support holds a point the edit
     touched (a ray changes only where it meets a removed edge, within the support), so
     the functions outside ``touched`` are the old ones, and the new mesh's anchors are
-    the old ones that stay vertices, in the same order."""
+    the old ones that stay vertices, in the same order. Also ``False`` for an edit that
+    touches more than ``_LAZY_MAX`` anchors and a sixteenth of the mesh (then building
+    the edited mesh costs less than inferring them one by one)."""
     old_mesh = surface.tmesh
+    touched = old_mesh.anchors_supporting(mod)
+    if len(touched) > max(_LAZY_MAX, len(old_mesh.anchor_indices) // 16):
+        return False  # a large edit: one inference per touched anchor costs more
     base = _base_workspace(old_mesh)
     if not _removes_only(ws, base):
         return False
@@ -256,7 +264,6 @@ def _lazy_plan(surface: TSpline, ws: Workspace, mod, max_unknowns: int):
         return False
     osi, oti = old_mesh.anchor_knot_indices
     points = old_mesh.anchor_indices
-    touched = old_mesh.anchors_supporting(mod)
     new_knots = {}
     for pos in touched.tolist():
         i, j = points[pos].tolist()

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
-from fractions import Fraction
 from functools import cached_property
 from typing import Callable
 
@@ -130,7 +129,7 @@ class Refiner:
         si, ti = self.tables.quintuples(positions)
         for k, q, r in zip(positions, si.tolist(), ti.tolist()):
             self.active.add(k)
-            self.terms.add((tuple(q), tuple(r)), {k: Fraction(1)})
+            self.terms.add_unit((tuple(q), tuple(r)), k)
 
     @staticmethod
     def _missing(q, mesh_q):
@@ -623,7 +622,7 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     terms = Terms()
     for k in range(len(si)):
         key = (tuple(smap[x] for x in si[k].tolist()), tuple(tmap[x] for x in ti[k].tolist()))
-        terms.add(key, {k: Fraction(1)})
+        terms.add_unit(key, k)
     ref = Refiner(ws)  # on nm: its knots and tables
     ref.terms, ref.active = terms, set(range(len(si)))
     ref.violation1_pass()

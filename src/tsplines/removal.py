@@ -57,7 +57,7 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
-from .blending import Key, NoIdentity, reverse_1d
+from .blending import ExactCombination, Key, NoIdentity, reverse_1d
 from .errors import InternalError, RemovalError
 from .exactness import judge, judge_many
 from .extraction import build_extraction
@@ -94,12 +94,15 @@ class ResidueTerm:
     value: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "combination", FrozenMapping(self.combination))
+        if not isinstance(self.combination, (FrozenMapping, ExactCombination)):
+            object.__setattr__(self, "combination", FrozenMapping(self.combination))
         object.__setattr__(self, "value", frozen_array(self.value))
 
     def __setstate__(self, state: dict) -> None:  # an unpickled array is writable again
-        self.__dict__.update(state, value=frozen_array(state["value"]),
-                             combination=FrozenMapping(state["combination"]))
+        comb = state["combination"]
+        if not isinstance(comb, (FrozenMapping, ExactCombination)):
+            comb = FrozenMapping(comb)
+        self.__dict__.update(state, value=frozen_array(state["value"]), combination=comb)
 
 
 # == compares the surfaces too (building them), by value; hash leaves them out
@@ -523,9 +526,11 @@ class _Remover(Refiner):
 
 
 def _judge_term(term: ResidueTerm, h: np.ndarray):
-    n = len(term.combination)
-    return judge(np.fromiter(term.combination, dtype=np.int64, count=n),
-                 np.fromiter(map(float, term.combination.values()), dtype=float, count=n), h)
+    comb = term.combination
+    n = len(comb)
+    rho = comb.floats() if isinstance(comb, ExactCombination) else map(float, comb.values())
+    return judge(np.fromiter(comb, dtype=np.int64, count=n),
+                 np.fromiter(rho, dtype=float, count=n), h)
 
 
 def _local_old_floor(surface: TSpline, box) -> float:
@@ -672,6 +677,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
 # edits of its single checks again (e.g. a piece that takes one anchor away as a
 # single topology does), and the fixed point is deterministic in (surface, edited mesh,
 # removed anchors, tol), so its verdict is looked up instead of computed again
+# (docs/theory.md section 13.9)
 _FIXED_POINT_FAILED: dict = {"surface": None, "results": {}}
 _FIXED_POINT_MAX = 1 << 12
 
@@ -780,7 +786,7 @@ def _residue_terms(rem, mesh, residue_keys, h_old: np.ndarray, gone, d1: int):
         center = (key[0][2], key[1][2])
         terms.append(ResidueTerm(center, (tuple(mesh.s_knots[x] for x in key[0]),
                                           tuple(mesh.t_knots[x] for x in key[1])),
-                                 coef.fractions(), value))
+                                 ExactCombination(coef), value))
         if center in gone:
             main = main + value
     return terms, main
