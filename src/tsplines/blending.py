@@ -2,8 +2,9 @@
 
 A *term* is ``coefficient x N[S[si]](s) N[T[ti]](t)`` where ``si`` and ``ti`` are index
 quintuples (strictly increasing index lines, centre at position 2) and the coefficient is
-an exact linear combination of the original control points, ``{k: Fraction}``. Terms
-with identical quintuples are the same function; their coefficients add.
+an exact linear combination of the original control points (a :class:`Combination`:
+integer numerators over a common denominator, ``{k: Fraction}`` in value). Terms with
+identical quintuples are the same function; their coefficients add.
 
 Quintuples are ordered by index; coefficients are computed from the exact knot values
 (docs/theory.md section 9, pitfall 4), with 0/0 = 0.
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Iterator, Sequence
+from typing import Iterator, Mapping, Sequence
 
 Quint = tuple[int, int, int, int, int]
 Key = tuple[Quint, Quint]
@@ -223,8 +224,221 @@ def reverse_1d_fraction(knots: Sequence[Fraction], q: Quint, drop: int,
     return [(c, k) for c, k in pairs if c != 0]
 
 
+class Combination:
+    """An exact combination ``sum_k (nums[k] / den) P_k``: Python ints over one common
+    denominator (``den > 0``; not necessarily in lowest terms). The coefficients of
+    :class:`Terms` (ours; docs/theory.md section 9): adding two combinations scales both
+    to the least common multiple of their denominators once, then adds ints, instead of
+    one ``Fraction`` operation (a gcd each) per entry. The entries keep their insertion
+    order, as the ``{k: Fraction}`` dicts did, so float sums over them are the same."""
+
+    __slots__ = ("den", "nums", "_limit")
+
+    def __init__(self, den: int = 1, nums: dict[int, int] | None = None):
+        self.den = den
+        self.nums: dict[int, int] = {} if nums is None else nums
+        self._limit = _REDUCE_BITS
+
+    @classmethod
+    def of(cls, coef: "Mapping[int, Fraction] | Combination") -> "Combination":
+        """A new combination equal to ``coef`` (a ``{k: Fraction}`` mapping or one)."""
+        if isinstance(coef, Combination):
+            return cls(coef.den, dict(coef.nums))
+        values = [v if type(v) is Fraction else Fraction(v) for v in coef.values()]
+        den = math.lcm(*(v.denominator for v in values)) if values else 1
+        nums = {}
+        for k, v in zip(coef, values):
+            if v:
+                nums[k] = v.numerator * (den // v.denominator)
+        return cls(den, nums)
+
+    def __len__(self) -> int:
+        return len(self.nums)
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self.nums)
+
+    def items(self) -> list[tuple[int, Fraction]]:
+        """``[(k, Fraction)]`` in order (exact; for results and tests, not hot loops)."""
+        d = self.den
+        return [(k, Fraction(n, d)) for k, n in self.nums.items()]
+
+    def fractions(self) -> dict[int, Fraction]:
+        return dict(self.items())
+
+    def floats(self) -> list[tuple[int, float]]:
+        """``[(k, float)]`` in order, each the correctly rounded value (int true division
+        rounds correctly, as ``float(Fraction)`` does: the same floats)."""
+        d = self.den
+        return [(k, n / d) for k, n in self.nums.items()]
+
+    def _reduce(self) -> None:
+        """Lowest common terms once the denominator has grown past the limit (it grows
+        by products of knot differences; the gcd is then taken once, not per entry)."""
+        g = math.gcd(self.den, *self.nums.values())
+        if g > 1:
+            self.den //= g
+            for k in self.nums:
+                self.nums[k] //= g
+        self._limit = self.den.bit_length() + _REDUCE_BITS
+
+
+_REDUCE_BITS = 96  # a combination's denominator is reduced when it passes this many bits
+
+
+class ExactCombination(Mapping):
+    """A read-only snapshot of a :class:`Combination` as a mapping ``{k: Fraction}``
+    (the residue terms' ``combination``): the Fractions are made only when read;
+    ``==`` and ``hash`` by value, equal to any mapping with the same items."""
+
+    __slots__ = ("_den", "_nums", "_hash")
+
+    def __init__(self, comb: Combination):
+        self._den = comb.den
+        self._nums = dict(comb.nums)
+        self._hash: int | None = None
+
+    def __getitem__(self, k: int) -> Fraction:
+        return Fraction(self._nums[k], self._den)
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._nums)
+
+    def __len__(self) -> int:
+        return len(self._nums)
+
+    def __contains__(self, k: object) -> bool:
+        return k in self._nums
+
+    def floats(self) -> list[float]:
+        """The coefficients as floats, in order (correctly rounded: the same floats as
+        ``float(Fraction)``)."""
+        d = self._den
+        return [n / d for n in self._nums.values()]
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, ExactCombination):
+            return (self._nums.keys() == other._nums.keys() and
+                    all(n * other._den == other._nums[k] * self._den
+                        for k, n in self._nums.items()))
+        if isinstance(other, Mapping):
+            return dict(self.items()) == dict(other.items())
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        if self._hash is None:
+            self._hash = hash(frozenset(self.items()))
+        return self._hash
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({dict(self.items())!r})"
+
+    def __reduce__(self) -> tuple:
+        return (_exact_combination, (self._den, self._nums))
+
+
+def _exact_combination(den: int, nums: dict) -> ExactCombination:
+    return ExactCombination(Combination(den, nums))
+
+
 class Terms:
-    """A sum of terms: ``{(si, ti): {k: coefficient}}`` with addition on insert."""
+    """A sum of terms: ``{(si, ti): Combination}`` with addition on insert (exact
+    integer arithmetic: :class:`Combination`; :class:`FractionTerms` is the reference)."""
+
+    __slots__ = ("_d",)
+
+    def __init__(self):
+        self._d: dict[Key, Combination] = {}
+
+    def __contains__(self, key: Key) -> bool:
+        return key in self._d
+
+    def __len__(self) -> int:
+        return len(self._d)
+
+    def __iter__(self) -> Iterator[Key]:
+        return iter(list(self._d))
+
+    def get(self, key: Key) -> Combination | None:
+        return self._d.get(key)
+
+    def items(self):
+        return list(self._d.items())
+
+    def add(self, key: Key, coef: "Coef | Combination", factor: Fraction = _ONE) -> None:
+        """Add ``factor * coef`` to the term ``key`` (dropping exact zeros); ``coef`` is a
+        :class:`Combination` or a ``{k: Fraction}`` mapping, and is not changed."""
+        if not isinstance(coef, Combination):
+            coef = Combination.of(coef)
+        p, q = factor.numerator, factor.denominator
+        if not p:
+            return
+        e = coef.den * q  # the incoming entries are n * p / e
+        own = self._d.get(key)
+        if own is None:
+            if not coef.nums:
+                return
+            own = Combination(e, {k: n * p for k, n in coef.nums.items()}
+                              if p != 1 else dict(coef.nums))
+            if e.bit_length() > own._limit:
+                own._reduce()
+            self._d[key] = own
+            return
+        d = own.den
+        nums = own.nums
+        if d == e:
+            mult = p
+        else:
+            g = math.gcd(d, e)
+            scale, mult = e // g, p * (d // g)
+            if scale != 1:
+                for k in nums:
+                    nums[k] *= scale
+            own.den = d * scale
+        for k, n in coef.nums.items():
+            x = nums.get(k, 0) + n * mult
+            if x:
+                nums[k] = x
+            else:
+                nums.pop(k, None)
+        if not nums:
+            del self._d[key]
+        elif own.den.bit_length() > own._limit:
+            own._reduce()
+
+    def add_unit(self, key: Key, k: int) -> None:
+        """``add(key, {k: 1})`` without building the coefficient."""
+        own = self._d.get(key)
+        if own is None:
+            self._d[key] = Combination(1, {k: 1})
+            return
+        nums = own.nums
+        x = nums.get(k, 0) + own.den
+        if x:
+            nums[k] = x
+        else:
+            nums.pop(k, None)
+            if not nums:
+                del self._d[key]
+
+    def pop(self, key: Key) -> Combination:
+        return self._d.pop(key)
+
+    def refine(self, key: Key, axis: int, k: int, knots: Sequence[Fraction]) -> list[Key]:
+        """Replace term ``key`` by its refinement at index ``k`` along ``axis`` (0 = s)."""
+        coef = self._d.pop(key)
+        si, ti = key
+        out = []
+        for c, q in refine_1d(knots, si if axis == 0 else ti, k):
+            new = (q, ti) if axis == 0 else (si, q)
+            self.add(new, coef, c)
+            out.append(new)
+        return out
+
+
+class FractionTerms:
+    """:class:`Terms` with ``{k: Fraction}`` coefficients, one ``Fraction`` operation per
+    entry (the reference for tests)."""
 
     __slots__ = ("_d",)
 

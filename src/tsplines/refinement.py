@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
-from fractions import Fraction
 from functools import cached_property
 from typing import Callable
 
@@ -130,7 +129,7 @@ class Refiner:
         si, ti = self.tables.quintuples(positions)
         for k, q, r in zip(positions, si.tolist(), ti.tolist()):
             self.active.add(k)
-            self.terms.add((tuple(q), tuple(r)), {k: Fraction(1)})
+            self.terms.add_unit((tuple(q), tuple(r)), k)
 
     @staticmethod
     def _missing(q, mesh_q):
@@ -251,12 +250,12 @@ class Refiner:
             if coef is None:
                 if not missing_ok:
                     raise InternalError(f"violation 3: anchor {tuple(p)} has no blending function")
-                coef = {}
+                coef = None
             used.add(key)
-            for k, x in coef.items():
+            for k, x in coef.floats() if coef is not None else ():
                 r_extra.append(a + r)
                 c_extra.append(k)
-                v_extra.append(float(x))
+                v_extra.append(x)
         r_extra = np.array(r_extra, dtype=np.int64)
         c_extra = np.array(c_extra, dtype=np.int64)
         v_extra = np.array(v_extra)
@@ -623,17 +622,17 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     terms = Terms()
     for k in range(len(si)):
         key = (tuple(smap[x] for x in si[k].tolist()), tuple(tmap[x] for x in ti[k].tolist()))
-        terms.add(key, {k: Fraction(1)})
+        terms.add_unit(key, k)
     ref = Refiner(ws)  # on nm: its knots and tables
     ref.terms, ref.active = terms, set(range(len(si)))
     ref.violation1_pass()
     rows, col, val = [], [], []
     for a, (i, j) in enumerate(nm.anchor_indices.tolist()):
         coef = terms.get(ws.infer(i, j))
-        for k, x in (coef or {}).items():
+        for k, x in coef.floats() if coef is not None else ():
             rows.append(a)
             col.append(k)
-            val.append(float(x))
+            val.append(x)
     matched = {ws.infer(i, j) for i, j in nm.anchor_indices.tolist()}
     stray = [key for key in terms if key not in matched]
     if stray:

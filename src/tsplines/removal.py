@@ -53,11 +53,11 @@ import math
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
-from .blending import Key, NoIdentity, reverse_1d
+from .blending import ExactCombination, Key, NoIdentity, reverse_1d
 from .errors import InternalError, RemovalError
 from .exactness import judge, judge_many
 from .extraction import build_extraction
@@ -69,7 +69,7 @@ from . import validation
 from . import validity
 from .tmesh import TMesh
 from .validity import DOWN, L_CORNERS, LEFT, POPCOUNT, RIGHT, UP, valence
-from .values import frozen_array, value_semantics
+from .values import FrozenMapping, frozen_array, value_semantics
 from .workspace import Workspace
 
 _STEP = {LEFT: (-1, 0), RIGHT: (1, 0), DOWN: (0, -1), UP: (0, 1)}
@@ -84,19 +84,25 @@ class ResidueTerm:
 
     ``knots`` are the exact knot quintuples ``(S[si], T[ti])`` of its blending function,
     ``center`` its index point, ``combination`` the exact coefficients ``{position: rho}``
-    over the original control points, ``value`` the homogeneous vector ``R``.
+    over the original control points (a read-only mapping, equal to the ``dict`` of the
+    same items), ``value`` the homogeneous vector ``R``.
     """
 
     center: tuple[int, int]
     knots: tuple[tuple[Fraction, ...], tuple[Fraction, ...]]
-    combination: dict[int, Fraction]
+    combination: Mapping[int, Fraction]
     value: np.ndarray
 
     def __post_init__(self) -> None:
+        if not isinstance(self.combination, (FrozenMapping, ExactCombination)):
+            object.__setattr__(self, "combination", FrozenMapping(self.combination))
         object.__setattr__(self, "value", frozen_array(self.value))
 
     def __setstate__(self, state: dict) -> None:  # an unpickled array is writable again
-        self.__dict__.update(state, value=frozen_array(state["value"]))
+        comb = state["combination"]
+        if not isinstance(comb, (FrozenMapping, ExactCombination)):
+            comb = FrozenMapping(comb)
+        self.__dict__.update(state, value=frozen_array(state["value"]), combination=comb)
 
 
 # == compares the surfaces too (building them), by value; hash leaves them out
@@ -520,9 +526,11 @@ class _Remover(Refiner):
 
 
 def _judge_term(term: ResidueTerm, h: np.ndarray):
-    n = len(term.combination)
-    return judge(np.fromiter(term.combination, dtype=np.int64, count=n),
-                 np.fromiter(map(float, term.combination.values()), dtype=float, count=n), h)
+    comb = term.combination
+    n = len(comb)
+    rho = comb.floats() if isinstance(comb, ExactCombination) else map(float, comb.values())
+    return judge(np.fromiter(comb, dtype=np.int64, count=n),
+                 np.fromiter(rho, dtype=float, count=n), h)
 
 
 def _local_old_floor(surface: TSpline, box) -> float:
@@ -655,8 +663,38 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         projected = _project(surface, topo_ws, gone, name, removed, compact,
                              max_unknowns=int(completion))
         return result if projected is None else projected
-    return _fixed_point_removal(surface, ws, base_ws, gone, name, tol, cands, compact,
-                                removed)
+    key = _fixed_point_key(surface, ws, base_ws, gone, tol)
+    got = _FIXED_POINT_FAILED["results"].get(key)
+    if got is not None:  # the same edit of the same surface: the same failure
+        return replace(got, topology=name, candidates=cands)
+    res = _fixed_point_removal(surface, ws, base_ws, gone, name, tol, cands, compact, removed)
+    if not res.removable:
+        _FIXED_POINT_FAILED["results"][key] = res
+    return res
+
+
+# the failed fixed points of the last surface, by edit (ours): simplify's groups meet the
+# edits of its single checks again (e.g. a piece that takes one anchor away as a
+# single topology does), and the fixed point is deterministic in (surface, edited mesh,
+# removed anchors, tol), so its verdict is looked up instead of computed again
+# (docs/theory.md section 13.9)
+_FIXED_POINT_FAILED: dict = {"surface": None, "results": {}}
+_FIXED_POINT_MAX = 1 << 12
+
+
+def _fixed_point_key(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, tol):
+    """The memo key of a fixed point: the lines the edit changed (their contents), the
+    points it touched, the removed anchors and ``tol``; the memo holds one surface
+    (strongly, so that ids stay unique)."""
+    memo = _FIXED_POINT_FAILED
+    if memo["surface"] is not surface or len(memo["results"]) >= _FIXED_POINT_MAX:
+        memo["surface"], memo["results"] = surface, {}
+    rows = tuple((j, r) for j in sorted(ws.mod_rows)
+                 if (r := tuple(map(tuple, ws.row(j)))) != tuple(map(tuple, base_ws.row(j))))
+    cols = tuple((i, c) for i in sorted(ws.mod_cols)
+                 if (c := tuple(map(tuple, ws.col(i)))) != tuple(map(tuple, base_ws.col(i))))
+    # the touched points matter too: they are the fixed point's start and its lost points
+    return rows, cols, frozenset(ws.modified_points), tuple(gone), tol
 
 
 def _fixed_point_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, name,
@@ -744,11 +782,11 @@ def _residue_terms(rem, mesh, residue_keys, h_old: np.ndarray, gone, d1: int):
     main = np.zeros(d1)
     for key in residue_keys:
         coef = rem.terms.get(key)
-        value = sum((float(x) * h_old[k] for k, x in coef.items()), np.zeros(d1))
+        value = sum((x * h_old[k] for k, x in coef.floats()), np.zeros(d1))
         center = (key[0][2], key[1][2])
         terms.append(ResidueTerm(center, (tuple(mesh.s_knots[x] for x in key[0]),
                                           tuple(mesh.t_knots[x] for x in key[1])),
-                                 dict(coef), value))
+                                 ExactCombination(coef), value))
         if center in gone:
             main = main + value
     return terms, main
@@ -802,10 +840,10 @@ def _local_rows(rem: "_Remover", ws: Workspace, base_ws: Workspace, h_old):
     for p in sorted(pts):
         if not ws.is_anchor(*p):
             continue
-        coef = rem.terms.get(ws.infer(*p)) or {}
+        coef = rem.terms.get(ws.infer(*p))
         h = np.zeros(h_old.shape[1])
-        for k, x in coef.items():
-            h += float(x) * h_old[k]
+        for k, x in coef.floats() if coef is not None else ():
+            h += x * h_old[k]
         out.append((p, h))
     return out
 
