@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import tsplines
-from tsplines import projection, removal
+from tsplines import projection, removal, removal_steps
 from tsplines.workspace import Workspace
 
 
@@ -48,8 +48,8 @@ def _edits(surface):
     for r in map(tuple, mesh.anchor_indices.tolist()):
         if r[0] in (2, 3, mesh.M - 3, mesh.M - 2) and r[1] in (2, 3, mesh.N - 3, mesh.N - 2):
             continue  # a fixed corner anchor
-        for axis, line, a, b in removal.segment_removals(surface, r, reach=2):
-            for ws, _, _, _ in removal.repaired_unit_edits(surface, axis, line, a, b):
+        for axis, line, a, b in removal_steps.segment_removals(surface, r, reach=2):
+            for ws, _, _, _ in removal_steps.repaired_unit_edits(surface, axis, line, a, b):
                 yield ws
         for name in removal._candidates_for(mesh, r, Workspace(mesh).flags(*r)):
             yield removal._topology_edit(mesh, r, name)[1]
