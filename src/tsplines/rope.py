@@ -6,6 +6,10 @@ the array it came from and copies only the window it replaces, so an edit costs 
 window plus the number of pieces. When the pieces get too many, the rope is compacted
 into one array (an occasional full copy, amortised over many edits).
 
+A piece may be *deferred* (:class:`Deferred`): its rows are computed when first read
+and then kept, by every rope that shares the piece. The persistent tables use this for
+the knot quintuples of a large mesh, which a local query needs only near the edit.
+
 Internal: the mesh and surface keep their public arrays as plain read-only ndarrays and
 build them from ropes on first use.
 """
@@ -16,8 +20,36 @@ from bisect import bisect_left, bisect_right
 
 import numpy as np
 
+from .errors import InternalError
+
 MAX_PIECES = 256  # compaction bound: an edit copies at most this many piece references
 SMALL = 4096  # rows: a rope this short stays one piece (a copy is cheaper than pieces)
+
+
+class Deferred:
+    """A rope piece of ``n`` rows computed by ``fill()`` on first read (then kept, and
+    ``fill`` dropped). ``fill`` must give the same rows whenever it is called."""
+
+    __slots__ = ("n", "_fill", "_value")
+
+    def __init__(self, n: int, fill):
+        self.n, self._fill, self._value = n, fill, None
+
+    def __len__(self) -> int:
+        return self.n
+
+    def value(self) -> np.ndarray:
+        if self._value is None:
+            out = np.asarray(self._fill())
+            if len(out) != self.n:
+                raise InternalError(f"a deferred piece of {self.n} rows filled {len(out)}")
+            out.flags.writeable = False
+            self._value, self._fill = out, None
+        return self._value
+
+
+def _data(piece) -> np.ndarray:
+    return piece.value() if type(piece) is Deferred else piece
 
 
 class Rope:
@@ -36,7 +68,7 @@ class Rope:
         self._heads = None
         self._starts = None
         self._array = None
-        if len(self.pieces) == 1:
+        if len(self.pieces) == 1 and type(self.pieces[0]) is not Deferred:
             self._array = self.pieces[0]
 
     @classmethod
@@ -48,6 +80,18 @@ class Rope:
             a = a.copy()
             a.flags.writeable = False
         return cls((a,), a[:0])
+
+    @classmethod
+    def deferred(cls, n: int, block: int, fill, empty: np.ndarray) -> "Rope":
+        """A rope of ``n`` rows in deferred pieces of ``block`` rows: ``fill(lo, hi)`` gives
+        rows ``lo:hi`` (``empty``: a zero-row array of the rows' dtype and shape)."""
+        pieces = [Deferred(min(lo + block, n) - lo, lambda lo=lo: fill(lo, min(lo + block, n)))
+                  for lo in range(0, n, block)]
+        return cls(pieces, empty)
+
+    def n_deferred(self) -> int:
+        """Number of pieces not computed yet."""
+        return sum(type(p) is Deferred and p._value is None for p in self.pieces)
 
     def __len__(self) -> int:
         return self.starts[-1]
@@ -63,7 +107,8 @@ class Rope:
     def array(self) -> np.ndarray:
         """All rows as one read-only array (built once)."""
         if self._array is None:
-            out = np.concatenate(self.pieces) if self.pieces else self._empty.copy()
+            out = (np.concatenate([_data(p) for p in self.pieces]) if self.pieces
+                   else self._empty.copy())
             out.flags.writeable = False
             # the same rows, now in one piece (readers walking pieces see one)
             self.pieces, self.starts = ((out,) if len(out) else ()), [0, len(out)]
@@ -80,7 +125,7 @@ class Rope:
         if self._array is not None:
             return self._array[p]
         k = self._piece(p)
-        return self.pieces[k][p - self.starts[k]]
+        return _data(self.pieces[k])[p - self.starts[k]]
 
     def window(self, lo: int, hi: int) -> np.ndarray:
         """Rows ``lo:hi`` as an array (a view when they lie in one piece)."""
@@ -92,10 +137,10 @@ class Rope:
         a, b = self._piece(lo), self._piece(hi - 1)
         if a == b:
             s = self.starts[a]
-            return self.pieces[a][lo - s:hi - s]
-        parts = [self.pieces[a][lo - self.starts[a]:]]
-        parts += self.pieces[a + 1:b]
-        parts.append(self.pieces[b][:hi - self.starts[b]])
+            return _data(self.pieces[a])[lo - s:hi - s]
+        parts = [_data(self.pieces[a])[lo - self.starts[a]:]]
+        parts += [_data(p) for p in self.pieces[a + 1:b]]
+        parts.append(_data(self.pieces[b])[:hi - self.starts[b]])
         return np.concatenate(parts)
 
     def _starts_array(self) -> np.ndarray:
@@ -111,17 +156,17 @@ class Rope:
         k = self._starts_array().searchsorted(p, side="right") - 1
         first = int(k[0])
         if (k == first).all():  # the common case: one piece
-            return self.pieces[first][p - self.starts[first]]
+            return _data(self.pieces[first])[p - self.starts[first]]
         out = np.empty((len(p),) + self._empty.shape[1:], dtype=self._empty.dtype)
         for piece in np.unique(k).tolist():
             sel = k == piece
-            out[sel] = self.pieces[piece][p[sel] - self.starts[piece]]
+            out[sel] = _data(self.pieces[piece])[p[sel] - self.starts[piece]]
         return out
 
     # ------------------------------------------------------------------ sorted 1-D keys
     def _head_list(self) -> list:
         if self._heads is None:
-            self._heads = [int(p[0]) for p in self.pieces]
+            self._heads = [int(_data(p)[0]) for p in self.pieces]
         return self._heads
 
     def cursor(self, key: int, side: str = "left") -> tuple[int, int]:
@@ -133,7 +178,7 @@ class Rope:
         k = (bisect_left(heads, key) if side == "left" else bisect_right(heads, key)) - 1
         if k < 0:
             return 0, 0
-        return k, int(self.pieces[k].searchsorted(key, side=side))
+        return k, int(_data(self.pieces[k]).searchsorted(key, side=side))
 
     def search(self, key: int, side: str = "left") -> int:
         """``searchsorted`` for one key in a sorted 1-D rope."""
@@ -152,7 +197,8 @@ class Rope:
             if piece < 0:
                 continue
             sel = k == piece
-            out[sel] = self.starts[piece] + self.pieces[piece].searchsorted(q[sel], side=side)
+            out[sel] = self.starts[piece] + _data(self.pieces[piece]).searchsorted(q[sel],
+                                                                                  side=side)
         return out
 
     # ------------------------------------------------------------------ editing
@@ -169,11 +215,11 @@ class Rope:
         if lo > 0:
             a = self._piece(lo - 1)
             pieces += self.pieces[:a]
-            pieces.append(self.pieces[a][:lo - self.starts[a]])
+            pieces.append(_data(self.pieces[a])[:lo - self.starts[a]])
         pieces.append(window)
         if hi < n:
             b = self._piece(hi)
-            pieces.append(self.pieces[b][hi - self.starts[b]:])
+            pieces.append(_data(self.pieces[b])[hi - self.starts[b]:])
             pieces += self.pieces[b + 1:]
         out = Rope(pieces, self._empty)
         if out.n_pieces > MAX_PIECES or (out.n_pieces > 1 and len(out) <= SMALL):

@@ -25,11 +25,26 @@ import numpy as np
 
 from .inference import quintuples, with_sentinels
 from .rope import Rope
-from .tmesh import AnchorSplice, locate_sorted, patch_window
+from .tmesh import AnchorSplice, flag_grid, locate_sorted, patch_window, point_flags
 from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_mask, vertex_mask
 
 SHIFT = 31
 MASK = (1 << SHIFT) - 1
+# knot quintuples are inferred per block of at least this many anchors, in at most this
+# many blocks (a rope of more pieces would be compacted, i.e. inferred whole, by an edit)
+DEFERRED_BLOCK = 2048
+DEFERRED_PIECES = 128
+
+
+def _reach(col: np.ndarray, row: np.ndarray, anchor: np.ndarray, gap: int) -> tuple[int, int]:
+    """``(left, right)``: the largest index distance from an anchor (``anchor`` marks the
+    anchors among the entries of a row-major crossing table with column labels ``col``
+    and row labels ``row``, labels ``gap`` apart) to the crossing two entries before /
+    after it on its row."""
+    same = row[2:] == row[:-2]  # else the ray leaves the row: an invalid mesh
+    d = col[2:] - col[:-2]
+    left, right = d[same & anchor[2:]], d[same & anchor[:-2]]
+    return tuple(int(d.max()) // gap if len(d) else 0 for d in (left, right))
 
 
 def _labels(count: int) -> np.ndarray:
@@ -144,26 +159,59 @@ class LocalTables:
 
     # ------------------------------------------------------------------ building
     @classmethod
-    def from_mesh(cls, mesh) -> "LocalTables":
-        """The tables of ``mesh`` from its arrays (a pass over the whole mesh)."""
-        cl, rl = _labels(mesh.M + 1), _labels(mesh.N + 1)
-        vrow, hcol = mesh._crossings
-        m1, n1 = mesh.M + 1, mesh.N + 1
-        j, i = np.divmod(vrow[2:-2], m1)
-        vkeys = (rl[j] << SHIFT) | cl[i]
-        i, j = np.divmod(hcol[2:-2], n1)
-        hkeys = (cl[i] << SHIFT) | rl[j]
-        h, v = mesh._h, mesh._v
-        anc = mesh.anchor_indices
-        si, ti = mesh.anchor_knot_indices
-        return cls(cl, rl, _with_sentinels(vkeys), _with_sentinels(hkeys),
+    def from_segments(cls, m: int, n: int, h: np.ndarray, v: np.ndarray) -> "LocalTables":
+        """The tables of the mesh with index range ``[0, m] x [0, n]`` and the maximal
+        segments ``h``, ``v`` (sorted, inside the range): one vectorised pass over its
+        points (:func:`~tsplines.tmesh.point_flags`). The knot quintuples are inferred
+        per block of anchors when a query first reads them (deferred rope pieces, kept)."""
+        cl, rl = _labels(m + 1), _labels(n + 1)
+        grid = flag_grid(m, n, h, v)
+        if grid is None:  # sparse: the same tables from the sorted point list
+            keys, fl = point_flags(m, n, h, v)
+            i, j = np.divmod(keys, n + 1)
+            ckeys = (cl[i] << SHIFT) | rl[j]
+            order = np.argsort((j << SHIFT) | i)
+            rkeys, rfl = (ckeys[order] & MASK) << SHIFT | (ckeys[order] >> SHIFT), fl[order]
+        else:  # dense: the same by boolean masks of the grid, in C order
+            ckeys = (cl[:, None] << SHIFT) | rl[None, :]
+            rkeys = (rl[:, None] << SHIFT) | cl[None, :]
+            fl, rfl = grid, grid.T
+        anc = vertex_mask(fl)
+        if grid is None:
+            anc &= (i >= 2) & (i <= m - 2) & (j >= 2) & (j <= n - 2)
+        else:  # the anchor region [2, m-2] x [2, n-2]
+            anc[:2], anc[m - 1:], anc[:, :2], anc[:, n - 1:] = False, False, False, False
+        akeys = ckeys[anc]
+        akeys.flags.writeable = False
+        hcol = _with_sentinels(ckeys[(fl & (LEFT | RIGHT)) != 0])
+        onv = (rfl & (UP | DOWN)) != 0
+        vkeys = rkeys[onv]
+        vrow = _with_sentinels(vkeys)
+        # the reach: every vertex lies on a vertical edge, so an anchor's s-rays meet the
+        # entries of the row-major crossing table next to its own
+        ranc = (anc.T if grid is not None else anc[order])[onv]
+        reach = _reach(vkeys & MASK, vkeys >> SHIFT, ranc, int(cl[1]) if m else 1)
+        k = len(akeys)
+        block = max(DEFERRED_BLOCK, -(-k // DEFERRED_PIECES))
+        width = 1 << SHIFT
+
+        def fill(lo: int, hi: int, axis: str) -> np.ndarray:
+            a = akeys[lo:hi]
+            li, lj = a >> SHIFT, a & MASK
+            pts = np.stack([cl.searchsorted(li), rl.searchsorted(lj)], axis=1)  # for a message
+            if axis == "s":
+                return quintuples(vrow, (lj << SHIFT) | li, lj, width, pts, "s")
+            return quintuples(hcol, a, li, width, pts, "t")
+
+        empty = np.empty((0, 5), dtype=np.int64)
+        si = Rope.deferred(k, block, lambda lo, hi: fill(lo, hi, "s"), empty)
+        ti = Rope.deferred(k, block, lambda lo, hi: fill(lo, hi, "t"), empty)
+        return cls(cl, rl, vrow, hcol,
                    Rope.of((rl[h[:, 0]] << SHIFT) | cl[h[:, 1]], share=True),
                    Rope.of(cl[h[:, 2]], share=True),
                    Rope.of((cl[v[:, 0]] << SHIFT) | rl[v[:, 1]], share=True),
                    Rope.of(rl[v[:, 2]], share=True),
-                   Rope.of((cl[anc[:, 0]] << SHIFT) | rl[anc[:, 1]], share=True),
-                   Rope.of(cl[si], share=True), Rope.of(rl[ti], share=True),
-                   tuple(mesh._support_reach))
+                   Rope.of(akeys, share=True), si, ti, reach)
 
     @property
     def M(self) -> int:

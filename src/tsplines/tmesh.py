@@ -146,6 +146,60 @@ def unit_edges(segs: np.ndarray) -> np.ndarray:
     return np.stack([keys // (2 * _KEY) - _KEY, keys % (2 * _KEY) - _KEY], axis=1)
 
 
+DENSE = 4  # point_flags uses a dense grid when it has at most this many points per unit edge
+
+
+def flag_grid(m: int, n: int, h: np.ndarray, v: np.ndarray) -> np.ndarray | None:
+    """The edge bits of every index point as a dense (m + 1, n + 1) int8 grid ``[i, j]``
+    of the maximal segments ``h``, ``v`` (inside the range), or None when the grid would
+    have more than :data:`DENSE` points per unit edge (then sort, :func:`point_flags`)."""
+    m1, n1 = m + 1, n + 1
+    units = int((h[:, 2] - h[:, 1]).sum() + (v[:, 2] - v[:, 1]).sum())
+    if m1 * n1 > DENSE * (units + 1):
+        return None
+    grid = np.zeros((m1, n1), dtype=np.int8)
+    # maximal segments of one line neither overlap nor touch: no index repeats below
+    d = np.zeros((m1 + 1, n1), dtype=np.int8)
+    d[h[:, 1], h[:, 0]] = 1
+    d[h[:, 2], h[:, 0]] = -1
+    cover = np.cumsum(d, axis=0, dtype=np.int8)[:m]  # unit (i, j)-(i+1, j) on an edge
+    grid[:m] |= cover * np.int8(RIGHT)
+    grid[1:] |= cover * np.int8(LEFT)
+    d = np.zeros((m1, n1 + 1), dtype=np.int8)
+    d[v[:, 0], v[:, 1]] = 1
+    d[v[:, 0], v[:, 2]] = -1
+    cover = np.cumsum(d, axis=1, dtype=np.int8)[:, :n]
+    grid[:, :n] |= cover * np.int8(UP)
+    grid[:, 1:] |= cover * np.int8(DOWN)
+    return grid
+
+
+def point_flags(m: int, n: int, h: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every index point touched by an edge of the maximal segments ``h``, ``v`` (inside
+    ``[0, m] x [0, n]``) and its edge bits: sorted keys ``i * (n + 1) + j`` and bits
+    (int8). One vectorised pass: :func:`flag_grid` when it is dense enough (time and
+    memory O(edges)), else by sorting the unit edges' ends."""
+    grid = flag_grid(m, n, h, v)
+    if grid is not None:
+        flat = grid.ravel()
+        keys = np.flatnonzero(flat)
+        return keys, flat[keys]
+    n1 = n + 1
+    hu, vu = unit_edges(h), unit_edges(v)
+    # horizontal unit (j, i): RIGHT at (i, j), LEFT at (i+1, j)
+    # vertical unit (i, j): UP at (i, j), DOWN at (i, j+1)
+    keys = np.concatenate([hu[:, 1] * n1 + hu[:, 0], (hu[:, 1] + 1) * n1 + hu[:, 0],
+                           vu[:, 0] * n1 + vu[:, 1], vu[:, 0] * n1 + vu[:, 1] + 1])
+    bits = np.concatenate([np.full(len(hu), RIGHT), np.full(len(hu), LEFT),
+                           np.full(len(vu), UP), np.full(len(vu), DOWN)]).astype(np.int8)
+    if len(keys):
+        order = np.argsort(keys, kind="stable")
+        keys, bits = keys[order], bits[order]
+        first = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
+        keys, bits = keys[first], np.bitwise_or.reduceat(bits, first)
+    return keys, bits
+
+
 def _maximal(units: np.ndarray) -> np.ndarray:
     """Merge sorted unique unit segments into maximal segments ``(line, a, b)``."""
     if len(units) == 0:
@@ -398,7 +452,7 @@ class TMesh:
     @_Table
     def _hot(self):
         from .tables import LocalTables
-        return LocalTables.from_mesh(self)
+        return LocalTables.from_segments(self.M, self.N, self._h, self._v)
 
     def __getstate__(self) -> dict:
         # the segments define the mesh; every table is rebuilt on first use
@@ -553,20 +607,7 @@ class TMesh:
     @_Table
     def _flags_grid_sparse(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted point keys ``i*(N+1)+j`` of every point touched by an edge, and their bits."""
-        n1 = self.N + 1
-        h, v = unit_edges(self._h), unit_edges(self._v)
-        # horizontal unit (j, i): RIGHT at (i, j), LEFT at (i+1, j)
-        # vertical unit (i, j): UP at (i, j), DOWN at (i, j+1)
-        keys = np.concatenate([h[:, 1] * n1 + h[:, 0], (h[:, 1] + 1) * n1 + h[:, 0],
-                               v[:, 0] * n1 + v[:, 1], v[:, 0] * n1 + v[:, 1] + 1])
-        bits = np.concatenate([np.full(len(h), RIGHT), np.full(len(h), LEFT),
-                               np.full(len(v), UP), np.full(len(v), DOWN)]).astype(np.int8)
-        if len(keys) == 0:
-            return keys, bits
-        order = np.argsort(keys, kind="stable")
-        keys, bits = keys[order], bits[order]
-        first = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
-        return keys[first], np.bitwise_or.reduceat(bits, first)
+        return point_flags(self.M, self.N, self._h, self._v)
 
     def edge_flags(self, i: int, j: int) -> int:
         """Bit set of the edges meeting at index point ``(i, j)`` (LEFT/RIGHT/DOWN/UP);

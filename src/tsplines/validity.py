@@ -39,9 +39,12 @@ def is_vertex(bits: int) -> bool:
     return _VALENCE[bits] >= 3 or bits in L_CORNERS
 
 
+_IS_VERTEX = np.array([is_vertex(k) for k in range(16)], dtype=bool)
+
+
 def vertex_mask(bits: np.ndarray) -> np.ndarray:
     """:func:`is_vertex` of an array of bit sets."""
-    return (POPCOUNT[bits] >= 3) | np.isin(bits, L_CORNERS)
+    return _IS_VERTEX[bits]
 
 
 def in_anchor_region(i: int, j: int, m: int, n: int) -> bool:

@@ -1,0 +1,155 @@
+"""The persistent tables of a mesh built directly from its segments
+(:meth:`tsplines.tables.LocalTables.from_segments`: one vectorised pass, knot quintuples
+inferred per block of anchors on first read) against tables built the old way from
+brute-force topology (tests/reference.py): the crossing tables, segments, anchors, knot
+quintuples and reach, on random T-meshes (dense and sparse point passes), after random
+edits, and block by block as queries read them."""
+
+from unittest import mock
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import reference as ref
+from mesh_cases import random_edit
+from tsplines import TMesh, tmesh as tmesh_module
+from tsplines.rope import Deferred
+from tsplines.tables import LocalTables
+from tsplines.testing import random_tmesh
+from tsplines.workspace import Workspace
+
+PASSES = {"dense": 10 ** 9, "sparse": 0}  # tmesh.DENSE: always / never the dense grid
+
+
+def brute_tables(mesh: TMesh) -> dict:
+    """Everything the tables hold, in index space, by brute force (the old way: from
+    the mesh's unit edges, vertices and ray walks)."""
+    H, V, M, N = ref.mesh_topology(mesh)
+    on_v = {(i, j) for i, j in V} | {(i, j + 1) for i, j in V}
+    on_h = {(i, j) for j, i in H} | {(i + 1, j) for j, i in H}
+    anchors = sorted(ref.brute_anchors(H, V, M, N))
+    si, ti = ref.brute_knot_indices(H, V, M, N, anchors)
+    reach = ((int((si[:, 2] - si[:, 0]).max()), int((si[:, 4] - si[:, 2]).max()))
+             if len(anchors) else (0, 0))
+    return {"vrow": sorted(on_v, key=lambda p: (p[1], p[0])), "hcol": sorted(on_h),
+            "horizontal": mesh.horizontal.tolist(), "vertical": mesh.vertical.tolist(),
+            "anchors": anchors, "si": si.tolist(), "ti": ti.tolist(), "reach": reach}
+
+
+def table_view(tab: LocalTables) -> dict:
+    """The same from the tables (labels converted to indices)."""
+    def points(rope, major_first_is_col):
+        keys = rope.array()[2:-2]
+        a, b = keys >> 31, keys & ((1 << 31) - 1)
+        if major_first_is_col:
+            return list(zip(tab.cl.searchsorted(a).tolist(), tab.rl.searchsorted(b).tolist()))
+        return list(zip(tab.cl.searchsorted(b).tolist(), tab.rl.searchsorted(a).tolist()))
+    k = np.arange(len(tab))
+    si, ti = tab.quintuples(k)
+    return {"vrow": points(tab.vrow, False), "hcol": points(tab.hcol, True),
+            "horizontal": tab.segments(True).tolist(), "vertical": tab.segments(False).tolist(),
+            "anchors": [tuple(p) for p in tab.anchor_points(k).tolist()],
+            "si": si.tolist(), "ti": ti.tolist(), "reach": tuple(tab.reach)}
+
+
+def assert_matches(got: dict, want: dict, exact_reach: bool = True):
+    for name in want:
+        if name == "reach":
+            if exact_reach:
+                assert got[name] == want[name]
+            else:  # an edit keeps an upper bound
+                assert got[name][0] >= want[name][0] and got[name][1] >= want[name][1]
+        else:
+            assert [tuple(x) for x in got[name]] == [tuple(x) for x in want[name]], name
+
+
+def _mesh(seed: int) -> TMesh:
+    rng = np.random.default_rng(seed)
+    return random_tmesh(int(rng.integers(5, 11)), int(rng.integers(5, 11)), seed=seed,
+                        removals=int(rng.integers(0, 25)),
+                        multiplicities=(1, 1, 2) if seed % 3 == 0 else (1,))
+
+
+def _direct(mesh: TMesh) -> LocalTables:
+    return LocalTables.from_segments(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
+
+
+@pytest.mark.parametrize("kind", sorted(PASSES))
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10 ** 6))
+def test_tables_from_segments_equal_the_brute_force_ones(kind, seed):
+    mesh = _mesh(seed)
+    with mock.patch.object(tmesh_module, "DENSE", PASSES[kind]):
+        tab = _direct(mesh)
+        assert_matches(table_view(tab), brute_tables(mesh))
+        # the point pass behind TMesh.validate: the same flags either way
+        keys, bits = tmesh_module.point_flags(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
+    H, V, M, N = ref.mesh_topology(mesh)
+    want = {}
+    for i in range(M + 1):
+        for j in range(N + 1):
+            b = ref.edge_bits(H, V, i, j)
+            if any(b):
+                want[i * (N + 1) + j] = b[0] * 1 | b[1] * 2 | b[2] * 4 | b[3] * 8
+    assert keys.tolist() == list(want) and bits.tolist() == list(want.values())
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10 ** 6), edits=st.integers(1, 5), sessions=st.integers(1, 3))
+def test_tables_after_random_edits_equal_the_brute_force_ones(seed, edits, sessions):
+    """Edits derive the tables from the base's (LocalTables.edited), sharing its deferred
+    blocks; each result equals the brute-force tables and a direct build of its segments,
+    and the blocks still deferred are filled with the same rows afterwards."""
+    rng = np.random.default_rng(seed)
+    mesh = _mesh(seed)
+    with mock.patch("tsplines.tables.DEFERRED_BLOCK", 4):  # many blocks on a small mesh
+        for _ in range(sessions):
+            ws = Workspace(mesh)
+            for _ in range(edits):
+                random_edit(ws, rng)
+            new, _ = ws.edited()
+            if new.validate():
+                continue
+            tab = new.local_tables()
+            want = brute_tables(TMesh(new.s_knots, new.t_knots, tab.segments(True),
+                                      tab.segments(False)))
+            assert_matches(table_view(tab), want, exact_reach=False)
+            assert_matches(table_view(_direct(new)), want)
+            mesh = new
+    assert_matches(table_view(mesh.local_tables()), brute_tables(mesh), exact_reach=False)
+
+
+def test_quintuples_are_inferred_per_block_as_queries_read_them():
+    """A support query fills only the blocks of its column window; every filled block
+    equals brute force, and an edit shares the blocks it does not touch."""
+    mesh = random_tmesh(30, 30, seed=5, removals=60)
+    with mock.patch("tsplines.tables.DEFERRED_BLOCK", 16):
+        tab = _direct(mesh)
+    n_blocks = tab.si.n_pieces
+    assert n_blocks > 8 and tab.si.n_deferred() == n_blocks == tab.ti.n_deferred()
+    got = tab.supporting([(15, 15)])
+    assert 0 < tab.si.n_deferred() < n_blocks - 2  # a window, not the whole mesh
+    H, V, M, N = ref.mesh_topology(mesh)
+    anchors = ref.brute_anchors(H, V, M, N)
+    si, ti = ref.brute_knot_indices(H, V, M, N, anchors)
+    inside = [k for k in range(len(anchors))
+              if si[k, 0] <= 15 <= si[k, 4] and ti[k, 0] <= 15 <= ti[k, 4]]
+    assert got.tolist() == inside
+    filled = [k for k, p in zip(range(len(tab.si.pieces)), tab.si.pieces)
+              if not (type(p) is Deferred and p._value is None)]
+    for k in filled:
+        lo, hi = tab.si.starts[k], tab.si.starts[k + 1]
+        np.testing.assert_array_equal(tab.cl.searchsorted(tab.si.window(lo, hi)), si[lo:hi])
+    # the rest, on demand, from the same rule
+    qs, qt = tab.quintuples(np.arange(len(tab)))
+    np.testing.assert_array_equal(qs, si)
+    np.testing.assert_array_equal(qt, ti)
+    assert tab.si.n_deferred() == 0 == tab.ti.n_deferred()
+
+
+def test_a_fresh_mesh_uses_the_direct_build():
+    mesh = random_tmesh(9, 9, seed=2, removals=10)
+    tab = mesh.local_tables()
+    assert tab.si.n_deferred() == tab.si.n_pieces  # nothing inferred up front
+    assert_matches(table_view(tab), brute_tables(mesh))
