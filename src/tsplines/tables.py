@@ -13,8 +13,9 @@ that a local edit can derive from cheaply:
 
 An edit thus costs its window plus a search, independent of the mesh size (a full copy
 now and then compacts a rope). Labels are converted to indices at the boundary: every
-method here takes and returns index-space values. The mesh's public arrays are built
-from these tables, or from the parent mesh's arrays, only when they are first used.
+method here takes and returns index-space values. A mesh made from segments builds
+these tables in one vectorised pass over its points (:meth:`LocalTables.from_segments`);
+a mesh made by an edit has only these tables and builds its arrays from them on first use.
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ tables used by knot inference, :mod:`tsplines.inference`) is computed once on fi
 A mesh made by a local edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts
 from persistent label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in
 time independent of the mesh size; its arrays, the segments included, are built from
-them (or patched from the parent's arrays) when first used.
+them when first used (never from the parent's arrays).
 
 Internal interface for the other topology modules (:mod:`tsplines.tables`,
 :mod:`tsplines.workspace`, :mod:`tsplines.removal`, :mod:`tsplines.bezier`), not public
@@ -221,18 +221,6 @@ def locate_sorted(keys, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, (pos < len(keys)) & (keys.take(np.minimum(pos, len(keys) - 1)) == query)
 
 
-def _shift_sorted(keys: np.ndarray, width: int, idx: int, on_major: bool) -> np.ndarray:
-    """Sorted point keys ``major * width + minor`` after inserting index line ``idx`` in
-    the major coordinate (the width stays; a block copy and a suffix add) or in the minor
-    one (the width grows by one). Sorted keys stay sorted."""
-    if on_major:
-        out = keys.copy()
-        out[np.searchsorted(keys, idx * width):] += width
-        return out
-    major, minor = np.divmod(keys, width)
-    return keys + major + (minor >= idx)
-
-
 def patch_window(keys, upd, pos, hit, keep, *columns):
     """Edit of the sorted ``keys``: the entries ``upd`` (sorted, located by ``pos`` and
     ``hit``) are deleted, then ``upd[keep]`` are put back; each ``(old, new)`` column pair
@@ -255,22 +243,9 @@ def patch_window(keys, upd, pos, hit, keep, *columns):
     return lo, hi, out
 
 
-def _spliced(old: np.ndarray, lo: int, hi: int, window: np.ndarray) -> np.ndarray:
-    return np.concatenate([old[:lo], window, old[hi:]])
-
-
-def _patch_sorted(keys, upd, pos, hit, keep, *columns):
-    """:func:`patch_window` applied: the whole new keys and columns."""
-    lo, hi, wins = patch_window(keys, upd, pos, hit, keep, *columns)
-    out = [_spliced(keys, lo, hi, wins[0])]
-    out += [_spliced(old, lo, hi, w) for (old, _), w in zip(columns, wins[1:])]
-    return tuple(out)
-
-
 class _Table:
-    """A derived table of a mesh, built on first use: by the mesh's pending derivation
-    from its parent's tables when it has one (it fills several tables at once), else by
-    the decorated builder. Stored in the instance, so later reads are plain lookups."""
+    """A derived table of a mesh, built on first use by the decorated builder and stored
+    in the instance, so later reads are plain lookups."""
 
     def __init__(self, build):
         self.build = build
@@ -282,38 +257,26 @@ class _Table:
     def __get__(self, obj, cls=None):
         if obj is None:
             return self
-        d = obj.__dict__
-        pending = d.pop("_pending", None)
-        if pending is not None:
-            try:
-                pending(obj)
-            except BaseException:  # keep it for the next read (it fills the segments)
-                d["_pending"] = pending
-                raise
-            if self.name in d:
-                return d[self.name]
-        value = d[self.name] = self.build(obj)
+        value = obj.__dict__[self.name] = self.build(obj)
         return value
 
 
-def _splice_lines(segs: np.ndarray, lines: dict[int, list[list[int]]]) -> np.ndarray:
-    """``segs`` (sorted by line, then start) with the segments of the given lines
-    replaced by the intervals ``lines[line]`` (read-only)."""
-    if not lines:
-        return segs
-    order = sorted(lines)
-    starts = np.searchsorted(segs[:, 0], order, side="left")
-    ends = np.searchsorted(segs[:, 0], order, side="right")
-    pieces, prev = [], 0
-    for line, lo, hi in zip(order, starts.tolist(), ends.tolist()):
-        pieces.append(segs[prev:lo])
-        rows = [(line, a, b) for a, b in lines[line]]
-        pieces.append(np.array(rows, dtype=np.int64).reshape(-1, 3))
-        prev = hi
-    pieces.append(segs[prev:])
-    out = np.concatenate(pieces)
-    out.flags.writeable = False
-    return out
+class _Array(_Table):
+    """A whole-mesh array (one of :data:`_ARRAYS`). A mesh made by a local edit builds
+    them all together from its local tables when the first is read (a reader of one,
+    such as evaluation or a writer, reads the others too); a mesh made from segments
+    builds each from its segments on its own."""
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        if obj._tables_first:
+            d = obj.__dict__
+            for name in _ARRAYS:
+                if name not in d:
+                    d[name] = getattr(cls or type(obj), name).build(obj)
+            return d[self.name]
+        return super().__get__(obj, cls)
 
 
 @dataclass(frozen=True)
@@ -363,9 +326,11 @@ class AnchorSplice:
         return cls(0, 0, np.empty(0, dtype=np.int64), n)
 
 
+# the whole-mesh arrays, in an order in which each is built from earlier ones or the tables
+_ARRAYS = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_anchor_keys", "_crossings",
+           "anchor_knot_indices", "_support_reach")
 # the derived tables a mesh may hold (see TMesh.built_tables)
-_DERIVED = ("_hot", "_pending", "_h", "_v", "_flags_grid_sparse", "_vertex_keys", "vertices",
-            "anchor_indices", "_anchor_keys", "_crossings", "anchor_knot_indices", "_support_reach")
+_DERIVED = ("_hot", "_h", "_v", "vertices") + _ARRAYS
 
 
 class TMesh:
@@ -385,11 +350,12 @@ class TMesh:
     topological defects. Use :meth:`from_grid` for a full tensor grid.
     """
 
-    # Which representation the mesh's derived data come from, fixed when it is made: a
-    # mesh made from segments derives everything from its arrays (its LocalTables, when
-    # an edit asks for them, are built from those); a mesh made by a local edit
-    # (_derived with tables) from its LocalTables, its arrays being built or patched on
-    # first use. Never changes, so no answer depends on which caches exist.
+    # Where the mesh's derived data come from, fixed when it is made: a mesh made from
+    # segments builds its arrays from them (one point pass each, point_flags) and its
+    # LocalTables, when a local query first asks, from them too (from_segments, the same
+    # pass); a mesh made by a local edit (_derived) has only LocalTables, derived from its
+    # parent's, and builds its segments and arrays from them on first use. Never
+    # changes, so no answer depends on which caches exist.
     _tables_first = False
 
     def __init__(self, s_knots: KnotVector, t_knots: KnotVector, horizontal: Segments,
@@ -427,18 +393,14 @@ class TMesh:
         return self
 
     @classmethod
-    def _derived(cls, s_knots, t_knots, tables, pending=None) -> "TMesh":
-        """Internal: a mesh known by its :class:`~tsplines.tables.LocalTables` (``None``:
-        built from the segments) and a pending derivation of its arrays (or ``None``:
-        built from the tables)."""
+    def _derived(cls, s_knots, t_knots, tables: "LocalTables") -> "TMesh":
+        """Internal: a mesh known by its :class:`~tsplines.tables.LocalTables` (made by a
+        local edit); its segments and arrays are built from them on first use."""
         self = cls.__new__(cls)
         self._s, self._t = tuple(s_knots), tuple(t_knots)
         self._out_of_range = ((), ())
-        if tables is not None:
-            self.__dict__["_hot"] = tables
-            self._tables_first = True
-        if pending is not None:
-            self.__dict__["_pending"] = pending
+        self.__dict__["_hot"] = tables
+        self._tables_first = True
         return self
 
     @_Table
@@ -604,7 +566,7 @@ class TMesh:
         return self
 
     # ------------------------------------------------------------------ topology
-    @_Table
+    @_Array
     def _flags_grid_sparse(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted point keys ``i*(N+1)+j`` of every point touched by an edge, and their bits."""
         return point_flags(self.M, self.N, self._h, self._v)
@@ -619,7 +581,7 @@ class TMesh:
         p = np.searchsorted(keys, k)
         return int(fl[p]) if p < len(keys) and keys[p] == k else 0
 
-    @_Table
+    @_Array
     def _vertex_keys(self) -> tuple[np.ndarray, np.ndarray]:
         keys, fl = self._flags_grid_sparse
         is_vertex = vertex_mask(fl)
@@ -633,7 +595,7 @@ class TMesh:
         out.flags.writeable = False
         return out
 
-    @_Table
+    @_Array
     def anchor_indices(self) -> np.ndarray:
         """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only
         (:attr:`tsplines.TSpline.anchors` is the tuple of :class:`~tsplines.Anchor`)."""
@@ -655,7 +617,7 @@ class TMesh:
                       "tuple of Anchor)", DeprecationWarning, stacklevel=2)
         return self.anchor_indices
 
-    @_Table
+    @_Array
     def _anchor_keys(self) -> np.ndarray:
         """Sorted keys ``i * (N + 1) + j`` of the anchors."""
         anc = self.anchor_indices
@@ -672,7 +634,7 @@ class TMesh:
         ``(i0, i1, j0, j1)`` (:meth:`tsplines.tables.LocalTables.overlapping`)."""
         return self._hot.overlapping(box)
 
-    @_Table
+    @_Array
     def _support_reach(self) -> tuple[int, int]:
         """Largest index distance from an anchor to the left/right end of its support
         (an upper bound after local edits)."""
@@ -702,96 +664,14 @@ class TMesh:
         every modified line. Returns the new mesh and the anchor splice to it.
 
         The new mesh's local tables are derived from this mesh's (time independent of
-        the mesh size); its arrays are patched from this mesh's on first use when this
-        mesh has them (block copies), else built from its tables.
+        the mesh size); everything else of it is built from them on first use, so a
+        chain of edits never keeps its ancestors' arrays alive.
         """
         tables, splice = self._hot.edited(points, bits, rows, cols)
-        d = self.__dict__
-        bulk = "_flags_grid_sparse" in d
-
-        def patch(new, base=self):
-            nd = new.__dict__
-            nd["_h"] = _splice_lines(base._h, rows)
-            nd["_v"] = _splice_lines(base._v, cols)
-            if bulk:
-                base._derive_edited(new, points, bits)
-        # without our segments the new mesh's come from its tables: a chain of edits
-        # never keeps its ancestors alive
-        return TMesh._derived(self._s, self._t, tables, patch if "_h" in d else None), splice
-
-    def _derive_edited(self, new: "TMesh", points, bits) -> "AnchorSplice":
-        """Seed the tables of ``new`` -- this mesh with the edges at index ``points``
-        (sorted, distinct) changed so that their edge flags are ``bits`` -- by patching
-        this mesh's tables at those points.
-
-        Everything costs array copies of the mesh size plus O(len(points) log n) searches;
-        only the knot indices of the anchors whose support contains an edited point are
-        recomputed (an edge added or removed elsewhere is not met by their rays). Returns
-        the :class:`AnchorSplice` from this mesh's anchors to those of ``new``.
-        """
-        n1 = self.N + 1
-        pts = np.asarray(points, dtype=np.int64).reshape(-1, 2)
-        mod = pts[:, 0] * n1 + pts[:, 1]  # sorted: points are (i, j)-lexicographic
-        nbits = np.asarray(bits, dtype=np.int8).reshape(-1)
-        keys, fl = self._flags_grid_sparse
-        pos, hit = locate_sorted(keys, mod)
-        obits = np.where(hit, fl[np.minimum(pos, len(fl) - 1)] if len(fl) else 0, 0).astype(np.int8)
-        d = new.__dict__
-        d["_flags_grid_sparse"] = _patch_sorted(keys, mod, pos, hit, nbits != 0, (fl, nbits))
-
-        old_vx, new_vx = vertex_mask(obits), vertex_mask(nbits)
-        vkeys, vfl = self._vertex_keys
-        vpos, vhit = locate_sorted(vkeys, mod)
-        d["_vertex_keys"] = _patch_sorted(vkeys, mod, vpos, vhit, new_vx, (vfl, nbits))
-
-        region = anchor_region_mask(pts, self.M, self.N)
-        akeys = self._anchor_keys
-        amod = mod[region]
-        apos, ahit = locate_sorted(akeys, amod)
-        fresh = region & new_vx & ~old_vx
-        origin_mod = np.where(ahit, apos, -1)
-        lo, hi, (wkeys, worigin) = patch_window(akeys, amod, apos, ahit, new_vx[region],
-                                                 (None, origin_mod))
-        new_akeys = _spliced(akeys, lo, hi, wkeys)
-        splice = AnchorSplice(lo, hi, worigin, len(akeys))
-        anchors = _spliced(self.anchor_indices, lo, hi, np.stack([wkeys // n1, wkeys % n1], axis=1))
-        anchors.flags.writeable = False
-        d["_anchor_keys"], d["anchor_indices"] = new_akeys, anchors
-
-        if "_crossings" in self.__dict__:
-            vrow, hcol = self._crossings
-            m1 = self.M + 1
-            rkeys = pts[:, 1] * m1 + pts[:, 0]
-            order = np.argsort(rkeys)
-            onv = (nbits & (UP | DOWN)) != 0
-            onh = (nbits & (LEFT | RIGHT)) != 0
-            p_v, h_v = locate_sorted(vrow, rkeys[order])
-            p_h, h_h = locate_sorted(hcol, mod)
-            d["_crossings"] = (_patch_sorted(vrow, rkeys[order], p_v, h_v, onv[order])[0],
-                               _patch_sorted(hcol, mod, p_h, h_h, onh)[0])
-
-        if "anchor_knot_indices" in self.__dict__:
-            si_b, ti_b = self.anchor_knot_indices
-            z = np.zeros((len(amod), 5), dtype=np.int64)
-            _, si, ti = _patch_sorted(akeys, amod, apos, ahit, new_vx[region], (si_b, z), (ti_b, z))
-            touched = akeys[self.anchors_supporting(pts)]
-            t_pos, t_hit = locate_sorted(new_akeys, touched)
-            f_pos, _ = locate_sorted(new_akeys, mod[fresh])
-            redo = np.union1d(t_pos[t_hit], f_pos)
-            if len(redo):
-                si[redo], ti[redo] = new.knot_indices(anchors[redo])
-            si.flags.writeable = False
-            ti.flags.writeable = False
-            d["anchor_knot_indices"] = (si, ti)
-            left, right = self._support_reach
-            if len(redo):
-                left = max(left, int((si[redo, 2] - si[redo, 0]).max()))
-                right = max(right, int((si[redo, 4] - si[redo, 2]).max()))
-            d["_support_reach"] = (left, right)  # an upper bound serves as a search window
-        return splice
+        return TMesh._derived(self._s, self._t, tables), splice
 
     # ------------------------------------------------------------------ knot inference
-    @_Table
+    @_Array
     def _crossings(self) -> tuple[np.ndarray, np.ndarray]:
         """Sorted keys of the points on vertical edges (row-major ``j*(M+1)+i``) and on
         horizontal edges (column-major ``i*(N+1)+j``), padded with sentinels."""
@@ -848,7 +728,7 @@ class TMesh:
         ti = quintuples(hcol, i * n1 + j, i, n1, pts, "t")
         return si, ti
 
-    @_Table
+    @_Array
     def anchor_knot_indices(self) -> tuple[np.ndarray, np.ndarray]:
         """``knot_indices()`` of every anchor, computed once (read-only arrays)."""
         if self._tables_first:
@@ -1010,16 +890,9 @@ class TMesh:
         new = knots[:idx] + (val,) + knots[idx:]
         s, t = (new, self._t) if axis == 0 else (self._s, new)
         tables = self._hot.with_line(axis, idx)
-        d = self.__dict__
         if tables is None:  # no label gap left: the new mesh builds its tables anew
-            self._h  # noqa: B018 -- its segments come from these
-        bulk = "_flags_grid_sparse" in d
-
-        def shift(out, base=self):
-            out.__dict__["_h"], out.__dict__["_v"] = base._shifted_segments(axis, idx)
-            if bulk:
-                base._shift_caches(out, axis, idx)
-        return TMesh._derived(s, t, tables, shift if "_h" in d else None), idx
+            return TMesh._trusted(s, t, *self._shifted_segments(axis, idx)), idx
+        return TMesh._derived(s, t, tables), idx
 
     def _shifted_segments(self, axis: int, idx: int) -> tuple[np.ndarray, np.ndarray]:
         """The segments after inserting the empty index line ``idx`` (``axis`` 0: a
@@ -1036,57 +909,3 @@ class TMesh:
         h.flags.writeable = False
         v.flags.writeable = False
         return h, v
-
-    def _shift_caches(self, out: "TMesh", axis: int, idx: int) -> None:
-        """Derive ``out``'s tables from ours after inserting the empty line ``idx``.
-
-        The new line has no edge of its own: old points move by one index, and the
-        points where edges cross the new line (straight through) are added. Vertices
-        and anchors only move (those crossings are no vertices).
-        """
-        # the tables are built here once (and kept on this mesh) even if they were not
-        # yet: every insertion on the new mesh needs them, and shifting is cheaper
-        keys, fl = self._flags_grid_sparse
-        n1, m1 = self.N + 1, self.M + 1
-        n1n, m1n = out.N + 1, out.M + 1
-        col_major = axis == 0  # column-major keys i * (N + 1) + j have i as major part
-        if axis == 0:
-            segs = out._h  # rows crossing the new column: (j, a, b) with a < idx < b
-            cross = segs[(segs[:, 1] < idx) & (segs[:, 2] > idx)]
-            add_i, add_j = np.full(len(cross), idx), cross[:, 0]
-            add_bits = LEFT | RIGHT
-        else:
-            segs = out._v
-            cross = segs[(segs[:, 1] < idx) & (segs[:, 2] > idx)]
-            add_i, add_j = cross[:, 0], np.full(len(cross), idx)
-            add_bits = DOWN | UP
-        k_old = _shift_sorted(keys, n1, idx, col_major)
-        k_add = add_i * n1n + add_j  # sorted
-        at = np.searchsorted(k_old, k_add)
-        d = out.__dict__
-        d["_flags_grid_sparse"] = (np.insert(k_old, at, k_add),
-                                   np.insert(fl, at, np.full(len(k_add), add_bits, dtype=fl.dtype)))
-        vkeys, vfl = self._vertex_keys
-        d["_vertex_keys"] = (_shift_sorted(vkeys, n1, idx, col_major), vfl)
-        akeys = _shift_sorted(self._anchor_keys, n1, idx, col_major)
-        anchors = self.anchor_indices.copy()
-        anchors[:, axis] += anchors[:, axis] >= idx
-        anchors.flags.writeable = False
-        d["_anchor_keys"], d["anchor_indices"] = akeys, anchors
-        vrow, hcol = self._crossings
-        v_in = _shift_sorted(vrow[2:-2], m1, idx, not col_major)  # row-major: j is major
-        h_in = _shift_sorted(hcol[2:-2], n1, idx, col_major)
-        if axis == 0:  # the new column is crossed by horizontal edges only
-            h_in = np.insert(h_in, np.searchsorted(h_in, k_add), k_add)
-        else:
-            r_add = np.sort(add_j * m1n + add_i)
-            v_in = np.insert(v_in, np.searchsorted(v_in, r_add), r_add)
-        d["_crossings"] = (np.concatenate([vrow[:2], v_in, vrow[-2:]]),
-                           np.concatenate([hcol[:2], h_in, hcol[-2:]]))
-        si, ti = self.anchor_knot_indices
-        q = (si if axis == 0 else ti).copy()
-        q += q >= idx
-        q.flags.writeable = False
-        d["anchor_knot_indices"] = (q, ti) if axis == 0 else (si, q)
-        left, right = self._support_reach
-        d["_support_reach"] = (left + 1, right + 1)  # upper bounds
