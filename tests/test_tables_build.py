@@ -153,3 +153,29 @@ def test_a_fresh_mesh_uses_the_direct_build():
     tab = mesh.local_tables()
     assert tab.si.n_deferred() == tab.si.n_pieces  # nothing inferred up front
     assert_matches(table_view(tab), brute_tables(mesh))
+
+
+def test_homogeneous_rows_equal_the_array_rows():
+    """The rows a removal decision reads (TSpline.homogeneous_rows) are the rows of
+    homogeneous_control_points, bit for bit: on a surface with arrays (rational or not),
+    before and after the array is built, and on a surface made by a local edit (ropes)."""
+    import tsplines
+    from tsplines.testing import random_tspline
+    for rational in (False, True):
+        surf = random_tspline(8, 8, 3, seed=7, rational=rational, removals=6)
+        fresh = tsplines.TSpline(surf.tmesh, surf.control_points,
+                                 surf.weights if rational else None)
+        rows = fresh.homogeneous_rows()
+        keys = np.array([[0, 3], [len(fresh) - 1, 1]])
+        got = [rows[k] for k in range(len(fresh))] + [rows[keys]]
+        want = fresh.homogeneous_control_points
+        assert rows.shape == want.shape
+        np.testing.assert_array_equal(np.array(got[:-1]), want)
+        np.testing.assert_array_equal(got[-1], want[keys])
+        np.testing.assert_array_equal(fresh.homogeneous_rows()[keys], want[keys])
+        m = surf.tmesh
+        new = tsplines.insert(surf, m.s_knots[5], (m.t_knots[5] + m.t_knots[6]) / 2).surface
+        rows = new.homogeneous_rows()
+        got = np.array([rows[k] for k in range(len(new))])
+        np.testing.assert_array_equal(rows[keys], new.homogeneous_control_points[keys])
+        np.testing.assert_array_equal(got, new.homogeneous_control_points)

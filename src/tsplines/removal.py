@@ -672,7 +672,7 @@ def _fixed_point_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, go
     except _NoIdentity as exc:
         return Removal(False, None, np.zeros(d1), (), math.inf, (), name, cands,
                        f"a blending function cannot lose a knot of the edit ({exc})", removed)
-    h_old = surface.homogeneous_control_points
+    h_old = surface.homogeneous_rows()  # the rows the decision reads, not the whole array
     residue_keys = [k for k in rem.terms if rem.is_residue(k)]
     terms, main = _residue_terms(rem, mesh, residue_keys, h_old, gone, d1)
     added = tuple(Anchor(p, (mesh.s_knots[p[0]], mesh.t_knots[p[1]]))

@@ -339,6 +339,12 @@ class TSpline:
         h.flags.writeable = False
         return h
 
+    def homogeneous_rows(self) -> "HomogeneousRows":
+        """Internal: rows of :attr:`homogeneous_control_points` on demand (``rows[k]``,
+        ``rows[keys]``, ``rows.shape``), equal to the array's rows, without building the
+        (n, dim + 1) array: a local decision (:func:`tsplines.remove`) reads a few."""
+        return HomogeneousRows(self)
+
     @cached_property
     def anchors(self) -> tuple[Anchor, ...]:
         """The anchors, in control point order."""
@@ -560,3 +566,29 @@ class _FromRopes:
 # after the dataclass is made: its __init__ keeps the default of weights (None)
 TSpline.control_points = _FromRopes("control_points")
 TSpline.weights = _FromRopes("weights")
+
+
+class HomogeneousRows:
+    """Rows of a surface's ``homogeneous_control_points`` computed when indexed (an int
+    or an int array): from the array when it is built, from the ropes of a surface made
+    by a local edit, else from the rows of the control points and weights (the same
+    products, so the same values). See :meth:`TSpline.homogeneous_rows`."""
+
+    __slots__ = ("_surface", "shape")
+
+    def __init__(self, surface: TSpline):
+        self._surface = surface
+        self.shape = (len(surface), surface.dim + 1)
+
+    def __getitem__(self, k):
+        s = self._surface
+        d = s.__dict__
+        if "homogeneous_control_points" in d:
+            return d["homogeneous_control_points"][k]
+        ropes = d.get("_ropes")
+        if ropes is not None:
+            idx = np.asarray(k, dtype=np.int64)
+            rows = ropes["homogeneous_control_points"].take(idx.reshape(-1))
+            return rows.reshape(idx.shape + rows.shape[1:])
+        cp, w = s.control_points[k], s.weights[k]
+        return np.concatenate([cp * np.asarray(w)[..., None], np.asarray(w)[..., None]], axis=-1)

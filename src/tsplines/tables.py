@@ -37,15 +37,18 @@ DEFERRED_BLOCK = 2048
 DEFERRED_PIECES = 128
 
 
-def _reach(col: np.ndarray, row: np.ndarray, anchor: np.ndarray, gap: int) -> tuple[int, int]:
+def _reach(col: np.ndarray, starts: np.ndarray, anchor: np.ndarray, gap: int) -> tuple[int, int]:
     """``(left, right)``: the largest index distance from an anchor (``anchor`` marks the
-    anchors among the entries of a row-major crossing table with column labels ``col``
-    and row labels ``row``, labels ``gap`` apart) to the crossing two entries before /
-    after it on its row."""
-    same = row[2:] == row[:-2]  # else the ray leaves the row: an invalid mesh
+    anchors among the entries of a row-major crossing table with column labels ``col``,
+    labels ``gap`` apart, whose rows start at the positions ``starts``) to the crossing
+    two entries before / after it on its row."""
+    if len(col) < 3:
+        return 0, 0
     d = col[2:] - col[:-2]
-    left, right = d[same & anchor[2:]], d[same & anchor[:-2]]
-    return tuple(int(d.max()) // gap if len(d) else 0 for d in (left, right))
+    # pairs across a row start leave the row (only on an invalid mesh; inference says so)
+    for k in (starts - 2, starts - 1):
+        d[k[(k >= 0) & (k < len(d))]] = 0
+    return tuple(int(np.max(d, where=a, initial=0)) // gap for a in (anchor[2:], anchor[:-2]))
 
 
 def _labels(count: int) -> np.ndarray:
@@ -191,7 +194,12 @@ class LocalTables:
         # the reach: every vertex lies on a vertical edge, so an anchor's s-rays meet the
         # entries of the row-major crossing table next to its own
         ranc = (anc.T if grid is not None else anc[order])[onv]
-        reach = _reach(vkeys & MASK, vkeys >> SHIFT, ranc, int(cl[1]) if m else 1)
+        if grid is None:
+            rows = vkeys >> SHIFT
+            starts = np.flatnonzero(rows[1:] != rows[:-1]) + 1
+        else:  # row by row: the counts of the grid's rows
+            starts = np.cumsum(np.count_nonzero(onv, axis=1))[:-1]
+        reach = _reach(vkeys & MASK, starts, ranc, int(cl[1]) if m else 1)
         k = len(akeys)
         block = max(DEFERRED_BLOCK, -(-k // DEFERRED_PIECES))
         width = 1 << SHIFT
