@@ -179,3 +179,26 @@ def test_homogeneous_rows_equal_the_array_rows():
         got = np.array([rows[k] for k in range(len(new))])
         np.testing.assert_array_equal(rows[keys], new.homogeneous_control_points[keys])
         np.testing.assert_array_equal(got, new.homogeneous_control_points)
+
+
+def test_point_flags_of_touching_or_overlapping_segments():
+    """Segments of one line that touch or overlap (not maximal) give the flags of their
+    union, like the maximal ones (the dense pass steps aside for them)."""
+    mesh = random_tmesh(7, 7, seed=3, removals=8)
+    want = tmesh_module.point_flags(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
+
+    def split(segs):
+        out = []
+        for line, a, b in segs.tolist():
+            if b - a >= 2:
+                c = (a + b) // 2
+                out += [(line, a, c), (line, c - (line % 2), b)]  # touching or overlapping
+            else:
+                out.append((line, a, b))
+        return np.array(sorted(out), dtype=np.int64)
+    for kind in sorted(PASSES):
+        with mock.patch.object(tmesh_module, "DENSE", PASSES[kind]):
+            got = tmesh_module.point_flags(mesh.M, mesh.N, split(mesh.horizontal),
+                                           split(mesh.vertical))
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])

@@ -151,14 +151,18 @@ DENSE = 4  # point_flags uses a dense grid when it has at most this many points 
 
 def flag_grid(m: int, n: int, h: np.ndarray, v: np.ndarray) -> np.ndarray | None:
     """The edge bits of every index point as a dense (m + 1, n + 1) int8 grid ``[i, j]``
-    of the maximal segments ``h``, ``v`` (inside the range), or None when the grid would
-    have more than :data:`DENSE` points per unit edge (then sort, :func:`point_flags`)."""
+    of the segments ``h``, ``v`` (sorted, inside the range), or None when the grid would
+    have more than :data:`DENSE` points per unit edge or segments of one line overlap or
+    touch (then sort, :func:`point_flags`)."""
     m1, n1 = m + 1, n + 1
     units = int((h[:, 2] - h[:, 1]).sum() + (v[:, 2] - v[:, 1]).sum())
     if m1 * n1 > DENSE * (units + 1):
         return None
+    for segs in (h, v):  # the coverage below needs segments that neither overlap nor touch
+        if ((segs[1:, 0] == segs[:-1, 0]) & (segs[1:, 1] <= segs[:-1, 2])).any():
+            return None
     grid = np.zeros((m1, n1), dtype=np.int8)
-    # maximal segments of one line neither overlap nor touch: no index repeats below
+    # no index repeats below: segments of one line neither overlap nor touch
     d = np.zeros((m1 + 1, n1), dtype=np.int8)
     d[h[:, 1], h[:, 0]] = 1
     d[h[:, 2], h[:, 0]] = -1
