@@ -72,6 +72,16 @@ class Rope:
             self._array = self.pieces[0]
 
     @classmethod
+    def _assembled(cls, pieces: tuple, starts: list, empty: np.ndarray) -> "Rope":
+        """A rope of non-empty ``pieces`` whose bounds ``starts`` are known (a splice)."""
+        self = cls.__new__(cls)
+        self.pieces, self.starts, self._empty = pieces, starts, empty
+        self._heads = self._starts = self._array = None
+        if len(pieces) == 1 and type(pieces[0]) is not Deferred:
+            self._array = pieces[0]
+        return self
+
+    @classmethod
     def of(cls, array, *, share: bool = False) -> "Rope":
         """A one-piece rope; ``share=True`` adopts ``array`` without a copy (the caller
         never writes to it again)."""
@@ -211,17 +221,24 @@ class Rope:
         n = len(self)
         if not 0 <= lo <= hi <= n:
             raise IndexError(f"splice {lo}:{hi} outside a rope of length {n}")
-        pieces = []
+        # the kept pieces' bounds come from ours: no piece is measured again
+        pieces: list = []
+        starts = [0]
         if lo > 0:
             a = self._piece(lo - 1)
             pieces += self.pieces[:a]
             pieces.append(_data(self.pieces[a])[:lo - self.starts[a]])
-        pieces.append(window)
+            starts = self.starts[:a + 1] + [lo]
+        if len(window):
+            pieces.append(window)
+            starts.append(starts[-1] + len(window))
         if hi < n:
             b = self._piece(hi)
+            shift = starts[-1] - hi
             pieces.append(_data(self.pieces[b])[hi - self.starts[b]:])
             pieces += self.pieces[b + 1:]
-        out = Rope(pieces, self._empty)
+            starts += [x + shift for x in self.starts[b + 1:]]
+        out = Rope._assembled(tuple(pieces), starts, self._empty)
         if out.n_pieces > MAX_PIECES or (out.n_pieces > 1 and len(out) <= SMALL):
             return Rope.of(out.array(), share=True)
         return out
