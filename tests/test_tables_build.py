@@ -202,3 +202,21 @@ def test_point_flags_of_touching_or_overlapping_segments():
                                            split(mesh.vertical))
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
+
+
+def test_anchor_point_is_the_row_of_anchor_indices():
+    """TMesh.anchor_point (read from the tables on a mesh made by an edit) gives the rows
+    of anchor_indices, negative positions included; out of range is an IndexError."""
+    import tsplines
+    from tsplines.testing import random_tspline
+    surf = random_tspline(8, 8, 3, seed=7, removals=6)
+    m = surf.tmesh
+    new = tsplines.insert(surf, m.s_knots[5], (m.t_knots[5] + m.t_knots[6]) / 2).surface.tmesh
+    for mesh in (m, new):
+        n = len(mesh.local_tables())
+        got = [mesh.anchor_point(k) for k in range(-n, n)]
+        want = [tuple(p) for p in mesh.anchor_indices.tolist()]
+        assert got == want + want
+        for bad in (n, -n - 1):
+            with pytest.raises(IndexError):
+                mesh.anchor_point(bad)

@@ -385,7 +385,7 @@ def removal_candidates(surface: TSpline, anchor: AnchorRef) -> tuple[str, ...]:
     """Names of the candidate topologies that give a valid T-mesh without ``anchor``
     (with the cascade of :func:`remove`)."""
     pos = surface.position(anchor)
-    r = tuple(surface.tmesh.anchor_indices[pos].tolist())
+    r = surface.tmesh.anchor_point(pos)
     _check_removable_anchor(surface.tmesh, r)
     out = []
     for name in _candidates_for(surface.tmesh, r, Workspace(surface.tmesh).flags(*r)):
@@ -942,7 +942,7 @@ def _reinsertion_preimage(surface: TSpline, r, got: TSpline) -> TSpline | None:
 
 def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
     pos = surface.position(anchor)
-    r = tuple(surface.tmesh.anchor_indices[pos].tolist())
+    r = surface.tmesh.anchor_point(pos)
     _check_removable_anchor(surface.tmesh, r)
     return r
 
@@ -1503,7 +1503,7 @@ def segment_removals(surface: TSpline, anchor, *, reach: int = 4):
     positions ``a`` and ``b`` (vertices of that line). These undo the insertion of an
     edge (paper section 4: several points inserted together are removed together).
     """
-    r = tuple(surface.tmesh.anchor_indices[surface.position(anchor)].tolist())
+    r = surface.tmesh.anchor_point(surface.position(anchor))
     ws = Workspace(surface.tmesh)
     out = []
     for axis in (0, 1):

@@ -353,7 +353,7 @@ class TSpline:
 
     def anchor(self, position: int) -> Anchor:
         """The :class:`Anchor` of control point ``position`` (without building all of them)."""
-        i, j = self.tmesh.anchor_indices[position].tolist()
+        i, j = self.tmesh.anchor_point(position)
         return Anchor((i, j), (self.tmesh.s_knots[i], self.tmesh.t_knots[j]))
 
     def anchor_at(self, s: KnotValue, t: KnotValue) -> Anchor:

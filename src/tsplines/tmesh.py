@@ -649,6 +649,20 @@ class TMesh:
             return 0, 0
         return int((si[:, 2] - si[:, 0]).max()), int((si[:, 4] - si[:, 2]).max())
 
+    def anchor_point(self, position: int) -> tuple[int, int]:
+        """Index point ``(i, j)`` of anchor ``position`` (``anchor_indices[position]``; a
+        negative position counts from the end), without building the whole array on a
+        mesh made by a local edit (from its tables)."""
+        if not self._tables_first:
+            i, j = self.anchor_indices[position].tolist()
+            return i, j
+        n = len(self._hot)
+        p = int(position) + n if int(position) < 0 else int(position)
+        if not 0 <= p < n:
+            raise IndexError(f"index {position} is out of bounds for axis 0 with size {n}")
+        i, j = self._hot.anchor_points([p])[0].tolist()
+        return i, j
+
     def anchor_position(self, i: int, j: int) -> int | None:
         """Position of anchor ``(i, j)`` in :attr:`anchor_indices`, or ``None`` if it is no anchor
         (also for a point outside the index range)."""
