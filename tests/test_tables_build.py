@@ -155,30 +155,31 @@ def test_a_fresh_mesh_uses_the_direct_build():
     assert_matches(table_view(tab), brute_tables(mesh))
 
 
-def test_homogeneous_rows_equal_the_array_rows():
-    """The rows a removal decision reads (TSpline.homogeneous_rows) are the rows of
-    homogeneous_control_points, bit for bit: on a surface with arrays (rational or not),
-    before and after the array is built, and on a surface made by a local edit (ropes)."""
+@pytest.mark.parametrize("rational", [False, True])
+def test_homogeneous_rows_equal_the_array_rows(rational):
+    """The rows a removal decision reads (TSpline.homogeneous_rows, here always the row
+    view) are the rows of homogeneous_control_points, bit for bit: on a surface with
+    arrays, before and after the array is built, and on one made by a local edit."""
     import tsplines
+    from tsplines.surface import HomogeneousRows
     from tsplines.testing import random_tspline
-    for rational in (False, True):
-        surf = random_tspline(8, 8, 3, seed=7, rational=rational, removals=6)
-        fresh = tsplines.TSpline(surf.tmesh, surf.control_points,
-                                 surf.weights if rational else None)
-        rows = fresh.homogeneous_rows()
-        keys = np.array([[0, 3], [len(fresh) - 1, 1]])
-        got = [rows[k] for k in range(len(fresh))] + [rows[keys]]
-        want = fresh.homogeneous_control_points
-        assert rows.shape == want.shape
-        np.testing.assert_array_equal(np.array(got[:-1]), want)
-        np.testing.assert_array_equal(got[-1], want[keys])
-        np.testing.assert_array_equal(fresh.homogeneous_rows()[keys], want[keys])
-        m = surf.tmesh
-        new = tsplines.insert(surf, m.s_knots[5], (m.t_knots[5] + m.t_knots[6]) / 2).surface
-        rows = new.homogeneous_rows()
-        got = np.array([rows[k] for k in range(len(new))])
-        np.testing.assert_array_equal(rows[keys], new.homogeneous_control_points[keys])
-        np.testing.assert_array_equal(got, new.homogeneous_control_points)
+    surf = random_tspline(8, 8, 3, seed=7, rational=rational, removals=6)
+    m = surf.tmesh
+    edited = tsplines.insert(surf, m.s_knots[5], (m.t_knots[5] + m.t_knots[6]) / 2).surface
+    with mock.patch.object(HomogeneousRows, "ARRAY_UP_TO", 0):
+        for s in (tsplines.TSpline(surf.tmesh, surf.control_points,
+                                   surf.weights if rational else None), edited):
+            rows = s.homogeneous_rows()
+            assert isinstance(rows, HomogeneousRows)
+            n = len(s)
+            keys = np.array([[0, 3], [n - 1, -2]])
+            got = np.array([rows[k] for k in range(-n, n)])
+            picked = rows[keys]
+            want = s.homogeneous_control_points  # built only now
+            assert rows.shape == want.shape
+            np.testing.assert_array_equal(got, np.concatenate([want, want]))
+            np.testing.assert_array_equal(picked, want[keys])
+            assert s.homogeneous_rows() is want  # once built, the array itself
 
 
 def test_point_flags_of_touching_or_overlapping_segments():

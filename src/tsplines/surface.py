@@ -339,10 +339,14 @@ class TSpline:
         h.flags.writeable = False
         return h
 
-    def homogeneous_rows(self) -> "HomogeneousRows":
-        """Internal: rows of :attr:`homogeneous_control_points` on demand (``rows[k]``,
-        ``rows[keys]``, ``rows.shape``), equal to the array's rows, without building the
-        (n, dim + 1) array: a local decision (:func:`tsplines.remove`) reads a few."""
+    def homogeneous_rows(self) -> "np.ndarray | HomogeneousRows":
+        """Internal: rows of :attr:`homogeneous_control_points` (``rows[k]``,
+        ``rows[keys]``, ``rows.shape``) for a local decision (:func:`tsplines.remove`),
+        which reads a few: the array itself when it is built or the surface has at most
+        ``HomogeneousRows.ARRAY_UP_TO`` points, else rows on demand (the same values)."""
+        if ("homogeneous_control_points" in self.__dict__
+                or len(self) <= HomogeneousRows.ARRAY_UP_TO):
+            return self.homogeneous_control_points
         return HomogeneousRows(self)
 
     @cached_property
@@ -569,26 +573,37 @@ TSpline.weights = _FromRopes("weights")
 
 
 class HomogeneousRows:
-    """Rows of a surface's ``homogeneous_control_points`` computed when indexed (an int
-    or an int array): from the array when it is built, from the ropes of a surface made
-    by a local edit, else from the rows of the control points and weights (the same
+    """Rows of a large surface's ``homogeneous_control_points`` computed when indexed (an
+    int or an int array), without the (n, dim + 1) array: from the ropes of a surface
+    made by a local edit, else from the rows of the control points and weights (the same
     products, so the same values). See :meth:`TSpline.homogeneous_rows`."""
 
-    __slots__ = ("_surface", "shape")
+    ARRAY_UP_TO = 1 << 16  # below this many points the array is cheaper than row reads
+
+    __slots__ = ("_surface", "_rope", "_rows", "shape")
 
     def __init__(self, surface: TSpline):
         self._surface = surface
+        ropes = surface.__dict__.get("_ropes")
+        self._rope = None if ropes is None else ropes["homogeneous_control_points"]
+        self._rows: dict[int, np.ndarray] = {}
         self.shape = (len(surface), surface.dim + 1)
 
     def __getitem__(self, k):
-        s = self._surface
-        d = s.__dict__
-        if "homogeneous_control_points" in d:
-            return d["homogeneous_control_points"][k]
-        ropes = d.get("_ropes")
-        if ropes is not None:
+        if isinstance(k, (int, np.integer)):
+            row = self._rows.get(int(k))
+            if row is None:
+                row = self._rows[int(k)] = self._get(int(k))
+            return row
+        return self._get(k)
+
+    def _get(self, k):
+        if self._rope is not None:
+            if isinstance(k, int):
+                return self._rope.at(k if k >= 0 else k + self.shape[0])
             idx = np.asarray(k, dtype=np.int64)
-            rows = ropes["homogeneous_control_points"].take(idx.reshape(-1))
+            rows = self._rope.take(np.where(idx < 0, idx + self.shape[0], idx).reshape(-1))
             return rows.reshape(idx.shape + rows.shape[1:])
-        cp, w = s.control_points[k], s.weights[k]
-        return np.concatenate([cp * np.asarray(w)[..., None], np.asarray(w)[..., None]], axis=-1)
+        s = self._surface
+        cp, w = s.control_points[k], np.asarray(s.weights[k])
+        return np.concatenate([cp * w[..., None], w[..., None]], axis=-1)
