@@ -26,7 +26,8 @@ import numpy as np
 
 from .inference import quintuples, with_sentinels
 from .rope import Rope
-from .tmesh import AnchorSplice, flag_grid, locate_sorted, patch_window, point_flags
+from . import tmesh as tmesh_module
+from .tmesh import AnchorSplice, locate_sorted, patch_window, point_flags
 from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_mask, vertex_mask
 
 SHIFT = 31
@@ -163,15 +164,21 @@ class LocalTables:
 
     # ------------------------------------------------------------------ building
     @classmethod
-    def from_segments(cls, m: int, n: int, h: np.ndarray, v: np.ndarray) -> "LocalTables":
+    def from_segments(cls, m: int, n: int, h: np.ndarray, v: np.ndarray,
+                      flags: tuple[np.ndarray, np.ndarray] | None = None) -> "LocalTables":
         """The tables of the mesh with index range ``[0, m] x [0, n]`` and the maximal
         segments ``h``, ``v`` (sorted, inside the range): one vectorised pass over its
-        points (:func:`~tsplines.tmesh.point_flags`). The knot quintuples are inferred
-        per block of anchors when a query first reads them (deferred rope pieces, kept)."""
+        points, whose edge bits ``flags`` (:func:`~tsplines.tmesh.point_flags` of the
+        segments) are computed when not given. The knot quintuples are inferred per
+        block of anchors when a query first reads them (deferred rope pieces, kept)."""
         cl, rl = _labels(m + 1), _labels(n + 1)
-        grid = flag_grid(m, n, h, v)
+        keys, fl = point_flags(m, n, h, v) if flags is None else flags
+        grid = None
+        if (m + 1) * (n + 1) <= tmesh_module.DENSE * (len(keys) + 1):
+            grid = np.zeros((m + 1) * (n + 1), dtype=np.int8)
+            grid[keys] = fl
+            grid = grid.reshape(m + 1, n + 1)
         if grid is None:  # sparse: the same tables from the sorted point list
-            keys, fl = point_flags(m, n, h, v)
             i, j = np.divmod(keys, n + 1)
             ckeys = (cl[i] << SHIFT) | rl[j]
             order = np.argsort((j << SHIFT) | i)

@@ -418,7 +418,8 @@ class TMesh:
     @_Table
     def _hot(self):
         from .tables import LocalTables
-        return LocalTables.from_segments(self.M, self.N, self._h, self._v)
+        return LocalTables.from_segments(self.M, self.N, self._h, self._v,
+                                         self._flags_grid_sparse)  # the point pass, once
 
     def __getstate__(self) -> dict:
         # the segments define the mesh; every table is rebuilt on first use
