@@ -1,8 +1,7 @@
 """Local edits derive the new mesh's tables from the old mesh's instead of rebuilding
 them: its local tables (:mod:`tsplines.tables`, labels and ropes) at once, its arrays on
-first use by patching the old mesh's (``TMesh._derive_edited``, ``_shift_caches``) or
-from the local tables. All must equal what a fresh mesh with the same segments
-computes, after every insertion and removal."""
+first use from those local tables. All must equal what a fresh mesh with the same
+segments computes, after every insertion and removal."""
 
 from fractions import Fraction as F
 from unittest import mock
