@@ -391,7 +391,7 @@ def removal_candidates(surface: TSpline, anchor: AnchorRef) -> tuple[str, ...]:
     """Names of the candidate topologies that give a valid T-mesh without ``anchor``
     (with the cascade of :func:`remove`)."""
     pos = surface.position(anchor)
-    r = tuple(surface.tmesh.anchor_indices[pos].tolist())
+    r = surface.tmesh.anchor_point(pos)
     _check_removable_anchor(surface.tmesh, r)
     out = []
     for name in _candidates_for(surface.tmesh, r, Workspace(surface.tmesh).flags(*r)):
@@ -710,7 +710,7 @@ def _fixed_point_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, go
     except _NoIdentity as exc:
         return Removal(False, None, np.zeros(d1), (), math.inf, (), name, cands,
                        f"a blending function cannot lose a knot of the edit ({exc})", removed)
-    h_old = surface.homogeneous_control_points
+    h_old = surface.homogeneous_rows()  # the rows the decision reads, not the whole array
     residue_keys = [k for k in rem.terms if rem.is_residue(k)]
     terms, main = _residue_terms(rem, mesh, residue_keys, h_old, gone, d1)
     added = tuple(Anchor(p, (mesh.s_knots[p[0]], mesh.t_knots[p[1]]))
@@ -980,7 +980,7 @@ def _reinsertion_preimage(surface: TSpline, r, got: TSpline) -> TSpline | None:
 
 def _resolve(surface: TSpline, anchor) -> tuple[int, int]:
     pos = surface.position(anchor)
-    r = tuple(surface.tmesh.anchor_indices[pos].tolist())
+    r = surface.tmesh.anchor_point(pos)
     _check_removable_anchor(surface.tmesh, r)
     return r
 

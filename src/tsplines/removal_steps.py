@@ -62,7 +62,7 @@ def segment_removals(surface: TSpline, anchor, *, reach: int = 4):
     positions ``a`` and ``b`` (vertices of that line). These undo the insertion of an
     edge (paper section 4: several points inserted together are removed together).
     """
-    r = tuple(surface.tmesh.anchor_indices[surface.position(anchor)].tolist())
+    r = surface.tmesh.anchor_point(surface.position(anchor))
     ws = Workspace(surface.tmesh)
     out = []
     for axis in (0, 1):
