@@ -13,13 +13,13 @@ from hypothesis import given, settings, strategies as st
 
 import reference as ref
 from mesh_cases import random_edit
-from tsplines import TMesh, tmesh as tmesh_module
+from tsplines import TMesh, mesh_arrays
 from tsplines.rope import Deferred
 from tsplines.tables import LocalTables
 from tsplines.testing import random_tmesh
 from tsplines.workspace import Workspace
 
-PASSES = {"dense": 10 ** 9, "sparse": 0}  # tmesh.DENSE: always / never the dense grid
+PASSES = {"dense": 10 ** 9, "sparse": 0}  # mesh_arrays.DENSE: always / never the dense grid
 
 
 def brute_tables(mesh: TMesh) -> dict:
@@ -80,11 +80,11 @@ def _direct(mesh: TMesh) -> LocalTables:
 @given(seed=st.integers(0, 10 ** 6))
 def test_tables_from_segments_equal_the_brute_force_ones(kind, seed):
     mesh = _mesh(seed)
-    with mock.patch.object(tmesh_module, "DENSE", PASSES[kind]):
+    with mock.patch.object(mesh_arrays, "DENSE", PASSES[kind]):
         tab = _direct(mesh)
         assert_matches(table_view(tab), brute_tables(mesh))
         # the point pass behind TMesh.validate: the same flags either way
-        keys, bits = tmesh_module.point_flags(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
+        keys, bits = mesh_arrays.point_flags(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
     H, V, M, N = ref.mesh_topology(mesh)
     want = {}
     for i in range(M + 1):
@@ -186,7 +186,7 @@ def test_point_flags_of_touching_or_overlapping_segments():
     """Segments of one line that touch or overlap (not maximal) give the flags of their
     union, like the maximal ones (the dense pass steps aside for them)."""
     mesh = random_tmesh(7, 7, seed=3, removals=8)
-    want = tmesh_module.point_flags(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
+    want = mesh_arrays.point_flags(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
 
     def split(segs):
         out = []
@@ -198,8 +198,8 @@ def test_point_flags_of_touching_or_overlapping_segments():
                 out.append((line, a, b))
         return np.array(sorted(out), dtype=np.int64)
     for kind in sorted(PASSES):
-        with mock.patch.object(tmesh_module, "DENSE", PASSES[kind]):
-            got = tmesh_module.point_flags(mesh.M, mesh.N, split(mesh.horizontal),
+        with mock.patch.object(mesh_arrays, "DENSE", PASSES[kind]):
+            got = mesh_arrays.point_flags(mesh.M, mesh.N, split(mesh.horizontal),
                                            split(mesh.vertical))
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])

@@ -51,7 +51,8 @@ from scipy.sparse.csgraph import connected_components
 
 from .bspline import refine
 from .errors import DomainError, GeometryError, InternalError, TMeshError
-from .tmesh import TMesh, unit_edges
+from .mesh_arrays import unit_edges
+from .tmesh import TMesh
 
 __all__ = [
     "BezierElement", "BezierExtraction", "bernstein", "bezier_extraction", "extended_tmesh",

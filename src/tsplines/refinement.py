@@ -38,7 +38,8 @@ from .errors import InternalError, RefinementError
 from .hints import KnotValue
 from .knots import knot_vector_defects, to_knot
 from .surface import Anchor, TSpline
-from .tmesh import AnchorSplice, TMesh
+from .mesh_arrays import AnchorSplice
+from .tmesh import TMesh
 from .workspace import Workspace
 
 _MAX_STEPS = 200_000

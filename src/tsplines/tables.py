@@ -26,8 +26,8 @@ import numpy as np
 
 from .inference import quintuples, with_sentinels
 from .rope import Rope
-from . import tmesh as tmesh_module
-from .tmesh import AnchorSplice, locate_sorted, patch_window, point_flags
+from . import mesh_arrays
+from .mesh_arrays import AnchorSplice, locate_sorted, patch_window, point_flags
 from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_mask, vertex_mask
 
 SHIFT = 31
@@ -168,13 +168,13 @@ class LocalTables:
                       flags: tuple[np.ndarray, np.ndarray] | None = None) -> "LocalTables":
         """The tables of the mesh with index range ``[0, m] x [0, n]`` and the maximal
         segments ``h``, ``v`` (sorted, inside the range): one vectorised pass over its
-        points, whose edge bits ``flags`` (:func:`~tsplines.tmesh.point_flags` of the
+        points, whose edge bits ``flags`` (:func:`~tsplines.mesh_arrays.point_flags` of the
         segments) are computed when not given. The knot quintuples are inferred per
         block of anchors when a query first reads them (deferred rope pieces, kept)."""
         cl, rl = _labels(m + 1), _labels(n + 1)
         keys, fl = point_flags(m, n, h, v) if flags is None else flags
         grid = None
-        if (m + 1) * (n + 1) <= tmesh_module.DENSE * (len(keys) + 1):
+        if (m + 1) * (n + 1) <= mesh_arrays.DENSE * (len(keys) + 1):
             grid = np.zeros((m + 1) * (n + 1), dtype=np.int8)
             grid[keys] = fl
             grid = grid.reshape(m + 1, n + 1)

@@ -20,7 +20,8 @@ from bisect import bisect_left, bisect_right, insort
 from .errors import InternalError
 from .inference import walk
 from .tables import SHIFT
-from .tmesh import AnchorSplice, TMesh
+from .mesh_arrays import AnchorSplice
+from .tmesh import TMesh
 from .validity import DOWN, LEFT, RIGHT, UP, across_strip, in_anchor_region, is_vertex
 
 
@@ -312,7 +313,7 @@ class Workspace:
         return self.edited()[0]
 
     def edited(self) -> tuple[TMesh, AnchorSplice]:
-        """The edited mesh and the :class:`~tsplines.tmesh.AnchorSplice` that maps the
+        """The edited mesh and the :class:`~tsplines.mesh_arrays.AnchorSplice` that maps the
         base mesh's anchors to its anchors (:meth:`TMesh._edited`: the base's local
         tables patched at the edited points; the arrays follow on first use)."""
         pts = sorted(self.modified_points)
