@@ -221,3 +221,21 @@ def test_anchor_point_is_the_row_of_anchor_indices():
         for bad in (n, -n - 1):
             with pytest.raises(IndexError):
                 mesh.anchor_point(bad)
+
+
+@settings(max_examples=200, derandomize=True, deadline=None)
+@given(st.lists(st.tuples(st.integers(-5, 5), st.integers(-8, 8), st.integers(-8, 8)),
+                max_size=30))
+def test_maximal_segments_merge_like_unit_edges(raw):
+    """``mesh_arrays.maximal_segments`` (sort and merge) gives the segments that merging
+    the unit edges gives, overlapping, touching, empty and reversed segments included."""
+    segs = np.array(raw, dtype=np.int64).reshape(-1, 3)
+    got = mesh_arrays.maximal_segments(segs)
+    units = mesh_arrays.unit_edges(segs[segs[:, 1] < segs[:, 2]])
+    want = []
+    for line, pos in units.tolist():
+        if want and want[-1][0] == line and want[-1][2] == pos:
+            want[-1][2] = pos + 1
+        else:
+            want.append([line, pos, pos + 1])
+    np.testing.assert_array_equal(got, np.array(want, dtype=np.int64).reshape(-1, 3))

@@ -30,6 +30,27 @@ def unit_edges(segs: np.ndarray) -> np.ndarray:
     return np.stack([keys // (2 * _KEY) - _KEY, keys % (2 * _KEY) - _KEY], axis=1)
 
 
+def maximal_segments(segs: np.ndarray) -> np.ndarray:
+    """The maximal segments ``(line, a, b)``, sorted, covering the same unit edges as the
+    segments ``segs`` (k, 3), indices in ``(-2**30, 2**30)``: overlapping and touching
+    segments of a line are merged, and those with ``a >= b`` (no unit edge) dropped.
+    Equal to merging :func:`unit_edges`, in time O(k log k) instead of O(unit edges)."""
+    segs = np.asarray(segs, dtype=np.int64).reshape(-1, 3)
+    segs = segs[segs[:, 1] < segs[:, 2]]
+    if len(segs) == 0:
+        return np.empty((0, 3), dtype=np.int64)
+    segs = segs[np.lexsort((segs[:, 1], segs[:, 0]))]
+    line, a, b = segs[:, 0], segs[:, 1], segs[:, 2]
+    # the largest end so far within each line: the lines are sorted, so one running
+    # maximum of (line, end) packed into a key gives it
+    base = (line + _KEY) * (2 * _KEY) + _KEY
+    reach = np.maximum.accumulate(base + b) - base
+    start = np.ones(len(segs), dtype=bool)
+    start[1:] = (line[1:] != line[:-1]) | (a[1:] > reach[:-1])
+    first = np.flatnonzero(start)
+    return np.stack([line[first], a[first], np.maximum.reduceat(b, first)], axis=1)
+
+
 DENSE = 4  # point_flags uses a dense grid when it has at most this many points per unit edge
 
 

@@ -114,7 +114,12 @@ def control_point_defect(points: np.ndarray, weights: np.ndarray):
         k = int(np.flatnonzero(weights < WEIGHT_MIN)[0])
         return "weight", k, (f"is too small: {float(weights[k])!r} < 2**-969 (about 4.0e-292), "
                              "evaluation would lose precision; scale all weights up")
+    if not points.size:
+        return None
     with np.errstate(over="ignore"):
+        # enough when it holds: rounding is monotone, so no row's |w x| rounds above it
+        if max(float(points.max()), -float(points.min())) * float(weights.max()) <= limit:
+            return None
         homogeneous = np.abs(points * weights[:, None])
         if not homogeneous.max(initial=0.0) <= limit:
             size = homogeneous.max(axis=1)

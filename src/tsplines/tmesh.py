@@ -53,7 +53,7 @@ from .errors import TMeshError
 from .hints import ArrayLike, KnotValue, KnotVector, Segments
 from .inference import quintuples, with_sentinels
 from .knots import knot_vector_defect_list, to_knot_vector
-from .mesh_arrays import AnchorSplice, point_flags, unit_edges
+from .mesh_arrays import AnchorSplice, maximal_segments, point_flags, unit_edges
 from .validity import (CORNER, DANGLING, DOWN, LEFT, POPCOUNT, RIGHT, STRIP, UP,
                        anchor_region_mask, frame_lines, is_complete_line, may_have_defect,
                        point_defect, vertex_mask)
@@ -217,8 +217,8 @@ class TMesh:
         # segments outside the index range are kept aside for validate() to report; they
         # are never expanded into unit edges (a huge index must not exhaust memory)
         h, v, self._out_of_range = self._split_range(h, v, ((), ()))
-        self._h = _maximal(unit_edges(h))
-        self._v = _maximal(unit_edges(v))
+        self._h = maximal_segments(h)
+        self._v = maximal_segments(v)
         self._h.flags.writeable = False
         self._v.flags.writeable = False
 
@@ -723,8 +723,8 @@ class TMesh:
         h, v, aside = self._split_range(_as_segments(horizontal, name="horizontal").reshape(-1, 3),
                                         _as_segments(vertical, name="vertical").reshape(-1, 3),
                                         self._out_of_range)
-        mesh = TMesh._trusted(self._s, self._t, _maximal(unit_edges(np.concatenate([self._h, h]))),
-                              _maximal(unit_edges(np.concatenate([self._v, v]))))
+        mesh = TMesh._trusted(self._s, self._t, maximal_segments(np.concatenate([self._h, h])),
+                              maximal_segments(np.concatenate([self._v, v])))
         mesh._out_of_range = aside
         return mesh
 
@@ -769,8 +769,7 @@ class TMesh:
         # an endpoint on a dropped line cannot happen on a valid mesh (it would dangle)
         s = tuple(x for x, u in zip(self._s, used_cols) if u)
         t = tuple(x for x, u in zip(self._t, used_rows) if u)
-        return TMesh._trusted(s, t, _maximal(unit_edges(h[keep_h])),
-                              _maximal(unit_edges(v[keep_v])))
+        return TMesh._trusted(s, t, maximal_segments(h[keep_h]), maximal_segments(v[keep_v]))
 
     def with_s_line(self, value: KnotValue) -> tuple["TMesh", int]:
         """Insert an empty vertical index line for knot ``value`` (after equal values).
