@@ -139,3 +139,28 @@ def single_blas_thread():
     yield
     if lib is not None:
         put(old)
+
+
+# ---------------------------------------------------------------------- seeded refined B-splines
+def refined_bspline(seed: int, perturb: bool, *, salt: int) -> tsplines.TSpline:
+    """A bicubic 8 x 8 B-spline on integer knots with 8 random insertions (seeded by
+    ``[seed, salt]``), its control points perturbed by 1e-2 when ``perturb`` (then little
+    is removable): for tests that compare two paths of simplify or the projection on the
+    same random inputs (not a frozen case)."""
+    rng = np.random.default_rng([seed, salt])
+    knots = [0, 0, 0] + list(range(6)) + [5] * 3
+    s = tsplines.TSpline.from_bspline(knots, knots, rng.normal(size=(8, 8, 3)))
+    done = 0
+    while done < 8:
+        axis = int(rng.integers(2))
+        x = F(int(rng.integers(1, 5)))
+        y = F(int(rng.integers(1, 32)), 32) * 5
+        try:
+            s = tsplines.insert(s, *((x, y) if axis == 0 else (y, x))).surface
+        except tsplines.TSplineError:
+            continue
+        done += 1
+    if perturb:
+        s = tsplines.TSpline(s.tmesh, s.control_points
+                             + rng.normal(scale=1e-2, size=s.control_points.shape))
+    return s

@@ -6,7 +6,6 @@ the bundled t_junctions example, and on translated (+1e6) and rescaled (x1e-6) c
 
 from __future__ import annotations
 
-from fractions import Fraction
 from importlib.resources import files
 
 import numpy as np
@@ -15,27 +14,9 @@ import pytest
 import tsplines
 from tsplines import removal
 
-from removal_cases import single_blas_thread
+from removal_cases import refined_bspline, single_blas_thread
 
 
-def _refined(seed: int, perturb: bool) -> tsplines.TSpline:
-    rng = np.random.default_rng([seed, 13])
-    knots = [0, 0, 0] + list(range(6)) + [5] * 3
-    s = tsplines.TSpline.from_bspline(knots, knots, rng.normal(size=(8, 8, 3)))
-    done = 0
-    while done < 8:
-        axis = int(rng.integers(2))
-        x = Fraction(int(rng.integers(1, 5)))
-        y = Fraction(int(rng.integers(1, 32)), 32) * 5
-        try:
-            s = tsplines.insert(s, *((x, y) if axis == 0 else (y, x))).surface
-        except tsplines.TSplineError:
-            continue
-        done += 1
-    if perturb:
-        s = tsplines.TSpline(s.tmesh, s.control_points
-                             + rng.normal(scale=1e-2, size=s.control_points.shape))
-    return s
 
 
 def _copies(s: tsplines.TSpline):
@@ -56,27 +37,9 @@ def _same(a, b):
     assert np.array_equal(a[2], b[2]) and np.array_equal(a[3], b[3])
 
 
-@pytest.mark.parametrize("seed, perturb", [(1, False), (2, True)])
-def test_memo_keeps_simplify_results(seed, perturb, monkeypatch):
-    for s in _copies(_refined(seed, perturb)):
-        hits = []
-        key_of = removal._fixed_point_key
-
-        def counted(*args):
-            key = key_of(*args)
-            hits.append(key in removal._FIXED_POINT_FAILED["results"])
-            return key
-        monkeypatch.setattr(removal, "_fixed_point_key", counted)
-        with_memo = _outcome(s)
-        monkeypatch.setattr(removal, "_FIXED_POINT_MAX", 0)  # every lookup misses
-        without = _outcome(s)
-        monkeypatch.undo()
-        _same(with_memo, without)
-        assert hits  # the memo was consulted
-
-
-def test_memo_keeps_t_junctions(monkeypatch):
-    s = tsplines.read(str(files("tsplines") / "examples" / "t_junctions.json"))
+def _same_with_and_without_memo(s, monkeypatch) -> list[bool]:
+    """simplify ``s`` with the memo and with every lookup missing; the results must be
+    the same. Returns, per lookup of the first run, whether it found a failure."""
     hits = []
     key_of = removal._fixed_point_key
 
@@ -86,8 +49,22 @@ def test_memo_keeps_t_junctions(monkeypatch):
         return key
     monkeypatch.setattr(removal, "_fixed_point_key", counted)
     with_memo = _outcome(s)
-    monkeypatch.setattr(removal, "_FIXED_POINT_MAX", 0)
+    monkeypatch.setattr(removal, "_FIXED_POINT_MAX", 0)  # every lookup misses
     without = _outcome(s)
     _same(with_memo, without)
+    return hits
+
+
+@pytest.mark.parametrize("seed, perturb", [(1, False), (2, True)])
+def test_memo_keeps_simplify_results(seed, perturb, monkeypatch):
+    for s in _copies(refined_bspline(seed, perturb, salt=13)):
+        hits = _same_with_and_without_memo(s, monkeypatch)
+        monkeypatch.undo()
+        assert hits  # the memo was consulted
+
+
+def test_memo_keeps_t_junctions(monkeypatch):
+    s = tsplines.read(str(files("tsplines") / "examples" / "t_junctions.json"))
+    hits = _same_with_and_without_memo(s, monkeypatch)
     assert any(hits)  # t_junctions' groups repeat single checks' edits (56 in 281)
 

@@ -7,7 +7,6 @@ translated (+1e6) and rescaled (x1e-6) copies."""
 
 from __future__ import annotations
 
-from fractions import Fraction
 from importlib.resources import files
 
 import numpy as np
@@ -17,28 +16,12 @@ import tsplines
 from tsplines import projection, removal, removal_steps
 from tsplines.workspace import Workspace
 
+from removal_cases import refined_bspline
+
 
 LIMIT = 60  # edits per surface (the first anchors' groups and singles)
 
 
-def _refined(seed: int, perturb: bool) -> tsplines.TSpline:
-    rng = np.random.default_rng([seed, 17])
-    knots = [0, 0, 0] + list(range(6)) + [5] * 3
-    s = tsplines.TSpline.from_bspline(knots, knots, rng.normal(size=(8, 8, 3)))
-    done = 0
-    while done < 8:
-        axis = int(rng.integers(2))
-        x = Fraction(int(rng.integers(1, 5)))
-        y = Fraction(int(rng.integers(1, 32)), 32) * 5
-        try:
-            s = tsplines.insert(s, *((x, y) if axis == 0 else (y, x))).surface
-        except tsplines.TSplineError:
-            continue
-        done += 1
-    if perturb:
-        s = tsplines.TSpline(s.tmesh, s.control_points
-                             + rng.normal(scale=1e-2, size=s.control_points.shape))
-    return s
 
 
 def _edits(surface):
@@ -98,7 +81,7 @@ def _check(surface, limit=None):
 
 @pytest.mark.parametrize("seed, perturb", [(1, False), (2, True)])
 def test_lazy_plan_matches_eager(seed, perturb):
-    s = _refined(seed, perturb)
+    s = refined_bspline(seed, perturb, salt=17)
     total = [0, 0, 0]
     for c in (s, tsplines.TSpline(s.tmesh, s.control_points + 1e6, s.weights),
               tsplines.TSpline(s.tmesh, s.control_points * 1e-6, s.weights)):

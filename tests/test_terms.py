@@ -14,9 +14,30 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tsplines.blending import Combination, ExactCombination, FractionTerms, Terms
+from tsplines.blending import Combination, ExactCombination, Terms
 from tsplines.removal import ResidueTerm
 from tsplines.values import FrozenMapping
+
+class FractionTerms(Terms):
+    """The reference: :class:`Terms` with ``{k: Fraction}`` coefficients, one ``Fraction``
+    operation per entry (its refinement is Terms', which only calls ``add``)."""
+
+    __slots__ = ()
+
+    def add(self, key, coef, factor=F(1)) -> None:
+        own = self._d.setdefault(key, {})
+        for k, v in coef.items():
+            x = own.get(k, 0) + factor * v
+            if x:
+                own[k] = x
+            else:
+                own.pop(k, None)
+        if not own:
+            del self._d[key]
+
+    def add_unit(self, key, k: int) -> None:
+        self.add(key, {k: F(1)})
+
 
 KNOTS = tuple(F(x) for x in (0, 0, 0, 0, 1, 2, 2, 3, 5, 8, 8, 8, 8))  # repeated values too
 KNOTS_ODD = tuple(F(k, 10 ** 17) + F(k * k, 3) for k in range(13))  # non-dyadic, decimal

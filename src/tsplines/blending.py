@@ -343,7 +343,8 @@ def _exact_combination(den: int, nums: dict) -> ExactCombination:
 
 class Terms:
     """A sum of terms: ``{(si, ti): Combination}`` with addition on insert (exact
-    integer arithmetic: :class:`Combination`; :class:`FractionTerms` is the reference)."""
+    integer arithmetic: :class:`Combination`; tests/test_terms.py holds a ``Fraction``
+    reference)."""
 
     __slots__ = ("_d",)
 
@@ -435,56 +436,3 @@ class Terms:
             out.append(new)
         return out
 
-
-class FractionTerms:
-    """:class:`Terms` with ``{k: Fraction}`` coefficients, one ``Fraction`` operation per
-    entry (the reference for tests)."""
-
-    __slots__ = ("_d",)
-
-    def __init__(self):
-        self._d: dict[Key, Coef] = {}
-
-    def __contains__(self, key: Key) -> bool:
-        return key in self._d
-
-    def __len__(self) -> int:
-        return len(self._d)
-
-    def __iter__(self) -> Iterator[Key]:
-        return iter(list(self._d))
-
-    def get(self, key: Key) -> Coef | None:
-        return self._d.get(key)
-
-    def items(self):
-        return list(self._d.items())
-
-    def add(self, key: Key, coef: Coef, factor: Fraction = _ONE) -> None:
-        """Add ``factor * coef`` to the term ``key`` (dropping exact zeros)."""
-        own = self._d.setdefault(key, {})
-        one = factor == 1  # the common case: no Fraction product
-        for k, v in coef.items():
-            y = v if one else factor * v
-            old = own.get(k)
-            x = y if old is None else old + y
-            if x:
-                own[k] = x
-            else:
-                own.pop(k, None)
-        if not own:
-            del self._d[key]
-
-    def pop(self, key: Key) -> Coef:
-        return self._d.pop(key)
-
-    def refine(self, key: Key, axis: int, k: int, knots: Sequence[Fraction]) -> list[Key]:
-        """Replace term ``key`` by its refinement at index ``k`` along ``axis`` (0 = s)."""
-        coef = self._d.pop(key)
-        si, ti = key
-        out = []
-        for c, q in refine_1d(knots, si if axis == 0 else ti, k):
-            new = (q, ti) if axis == 0 else (si, q)
-            self.add(new, coef, c)
-            out.append(new)
-        return out
