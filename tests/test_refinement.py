@@ -255,3 +255,32 @@ def test_insertion_result_pickles_with_its_matrix():
     back = pickle.loads(pickle.dumps(res))
     assert (back.matrix != res.matrix).nnz == 0
     assert back.surface.tmesh == res.surface.tmesh and back.added == res.added
+
+
+def test_refinement_matrix_where_splitting_in_s_first_leaves_a_stray_piece():
+    """Seed 6 of the random insertion sequences (found by hypothesis): on this mesh, not
+    analysis-suitable, an old function split in s first leaves a piece no anchor of the
+    refined mesh carries, split in t first it does not. ``refinement_matrix`` then refines
+    each old function in the order that works: the insertion's own exact matrix, which
+    maps the control points exactly, also for moved and rescaled copies."""
+    rng = np.random.default_rng(6)
+    surf = random_tspline(7, 7, 3, seed=6, removals=int(rng.integers(0, 6)), rational=False)
+    steps = []
+    for _ in range(3):
+        s, t = _random_edge_point(surf, rng)
+        try:
+            res = insert(surf, s, t)
+        except tsplines.RefinementError:
+            continue
+        steps.append((surf, res))
+        surf = res.surface
+    old, res = steps[-1]
+    assert not old.tmesh.is_analysis_suitable()
+    mat = refinement_matrix(old, res.surface)
+    np.testing.assert_array_equal(mat.toarray(), res.matrix.toarray())
+    for shift, scale in ((0.0, 1.0), (1e6, 1.0), (0.0, 1e-6), (1e9, 1e6)):
+        a = tsplines.TSpline(old.tmesh, old.control_points * scale + shift)
+        b = tsplines.TSpline(res.surface.tmesh, res.surface.control_points * scale + shift)
+        got = mat @ a.homogeneous_control_points
+        spread = np.ptp(b.control_points, axis=0).max()
+        assert np.abs(got - b.homogeneous_control_points)[:, :-1].max() <= 1e-12 * spread + 64 * np.spacing(abs(shift) + spread)

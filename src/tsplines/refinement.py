@@ -105,6 +105,9 @@ class Refiner:
         self.terms = Terms()
         self.active: set[int] = set()
         self.tables = ws._tables  # the base mesh's local tables
+        # which knot a term missing both is given first: s (insertion), or t (the other
+        # order, which refinement_matrix tries when s first leaves a stray term)
+        self.t_first = False
         self.steps = 0
         # terms that lack no dictated knot, valid while the mesh has ws.edits edits: a
         # rescan after a pass that only changed terms checks the new ones alone
@@ -146,22 +149,23 @@ class Refiner:
             self._complete_at = self.ws.edits
             self._complete.clear()
         complete = self._complete
+        first, second = (1, 0) if self.t_first else (0, 1)
+        knots = (self.S, self.T)
         queue = list(self.terms)
         while queue:
             key = queue.pop()
             if key in complete or key not in self.terms:
                 continue
-            si, ti = key
-            msi, mti = self.ws.infer(si[2], ti[2])
-            k = self._missing(si, msi)
+            dictated = self.ws.infer(key[0][2], key[1][2])
+            k = self._missing(key[first], dictated[first])
             if k is not None:
-                queue += self.terms.refine(key, 0, k, self.S)
+                queue += self.terms.refine(key, first, k, knots[first])
                 changed = True
                 self._tick()
                 continue
-            k = self._missing(ti, mti)
+            k = self._missing(key[second], dictated[second])
             if k is not None:
-                queue += self.terms.refine(key, 1, k, self.T)
+                queue += self.terms.refine(key, second, k, knots[second])
                 changed = True
                 self._tick()
                 continue
@@ -602,6 +606,20 @@ def _index_map(old_knots, new_knots) -> list[int]:
     return out
 
 
+def _refined_onto(ws: Workspace, keys, which, matched, *, t_first: bool):
+    """The old functions ``keys[k]`` (``k`` in ``which``, unit coefficients) refined onto
+    the mesh of ``ws`` (violation 1 only), and the keys of the terms that are no blending
+    function of it (``matched``: those that are)."""
+    terms = Terms()
+    for k in which:
+        terms.add_unit(keys[k], k)
+    ref = Refiner(ws)  # on the new mesh: its knots and tables
+    ref.t_first = t_first
+    ref.terms, ref.active = terms, set(which)
+    ref.violation1_pass()
+    return terms, [key for key in terms if key not in matched]
+
+
 def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_array:
     """Sparse matrix ``M`` with ``new_homogeneous = M @ old_homogeneous``.
 
@@ -620,13 +638,27 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
     tmap = _index_map(om.t_knots, nm.t_knots)
     si, ti = om.anchor_knot_indices
     ws = Workspace(nm)
-    terms = Terms()
-    for k in range(len(si)):
-        key = (tuple(smap[x] for x in si[k].tolist()), tuple(tmap[x] for x in ti[k].tolist()))
-        terms.add_unit(key, k)
-    ref = Refiner(ws)  # on nm: its knots and tables
-    ref.terms, ref.active = terms, set(range(len(si)))
-    ref.violation1_pass()
+    keys = [(tuple(smap[x] for x in si[k].tolist()), tuple(tmap[x] for x in ti[k].tolist()))
+            for k in range(len(si))]
+    matched = {ws.infer(i, j) for i, j in nm.anchor_indices.tolist()}
+    terms, stray = _refined_onto(ws, keys, range(len(si)), matched, t_first=False)
+    if stray:
+        # refinement is not confluent on a mesh that is not analysis-suitable: a
+        # function split in s first may leave a piece that no anchor of new carries,
+        # while split in t first it does not (the same function either way). Each old
+        # function is then refined on its own, in the order that works.
+        terms = Terms()
+        for k in range(len(si)):
+            for t_first in (False, True):
+                part, stray = _refined_onto(ws, keys, (k,), matched, t_first=t_first)
+                if not stray:
+                    break
+            if stray:
+                raise RefinementError(f"new is not a refinement of old: the function "
+                                      f"{stray[0]} of the refined old surface is not a "
+                                      "blending function of new")
+            for key, coef in part.items():
+                terms.add(key, coef)
     rows, col, val = [], [], []
     for a, (i, j) in enumerate(nm.anchor_indices.tolist()):
         coef = terms.get(ws.infer(i, j))
@@ -634,9 +666,4 @@ def refinement_matrix(old: TSpline | TMesh, new: TSpline | TMesh) -> sp.csr_arra
             rows.append(a)
             col.append(k)
             val.append(x)
-    matched = {ws.infer(i, j) for i, j in nm.anchor_indices.tolist()}
-    stray = [key for key in terms if key not in matched]
-    if stray:
-        raise RefinementError(f"new is not a refinement of old: the function {stray[0]} of the "
-                              "refined old surface is not a blending function of new")
     return sp.csr_array((val, (rows, col)), shape=(len(nm.anchor_indices), len(si)))
