@@ -13,6 +13,7 @@ from hypothesis import given, settings, strategies as st
 
 import reference as ref
 from mesh_cases import random_edit
+import tsplines
 from tsplines import TMesh, mesh_arrays
 from tsplines.rope import Deferred
 from tsplines.tables import LocalTables
@@ -239,3 +240,27 @@ def test_maximal_segments_merge_like_unit_edges(raw):
         else:
             want.append([line, pos, pos + 1])
     np.testing.assert_array_equal(got, np.array(want, dtype=np.int64).reshape(-1, 3))
+
+
+@settings(max_examples=40, derandomize=True, deadline=None)
+@given(st.integers(0, 10_000))
+def test_anchor_count_without_the_anchor_array(seed):
+    """``TMesh.anchor_count`` (from the vertex keys) is ``len(anchor_indices)``, on meshes
+    from segments and on meshes made by an edit, and a surface's constructor reads it
+    instead of building the anchor array."""
+    from tsplines.testing import random_tmesh
+    mesh = random_tmesh(6, 7, seed=seed, removals=seed % 5)
+    fresh = TMesh(mesh.s_knots, mesh.t_knots, mesh.horizontal, mesh.vertical)
+    n = fresh.anchor_count
+    surf = tsplines.TSpline(fresh, np.zeros((n, 2)))
+    assert "anchor_indices" not in surf.tmesh.built_tables()
+    assert n == len(fresh.anchor_indices) == len(mesh.anchor_indices)
+    s, t = surf.tmesh.s_knots, surf.tmesh.t_knots
+    for i in range(3, surf.tmesh.M - 2):
+        try:
+            res = tsplines.insert(surf, s[i], (t[4] + t[5]) / 2)
+        except tsplines.RefinementError:
+            continue
+        edited = res.surface.tmesh
+        assert edited.anchor_count == len(edited.anchor_indices) == len(res.surface)
+        break

@@ -192,7 +192,7 @@ class TSpline:
         if not isinstance(self.tmesh, TMesh):
             raise TMeshError(f"tmesh must be a TMesh, not {type(self.tmesh).__name__}")
         self.tmesh.check()
-        n = len(self.tmesh.anchor_indices)
+        n = self.tmesh.anchor_count
         cp = _float_array(self.control_points, name="control_points")
         if cp.ndim != 2 or cp.shape[1] < 1:
             raise GeometryError(f"control_points must have shape (n, dim), got {cp.shape}")

@@ -55,7 +55,8 @@ from .inference import quintuples, with_sentinels
 from .knots import knot_vector_defect_list, to_knot_vector
 from .mesh_arrays import AnchorSplice, maximal_segments, point_flags, unit_edges
 from .validity import (CORNER, DANGLING, DOWN, LEFT, POPCOUNT, RIGHT, STRIP, UP,
-                       anchor_region_mask, frame_lines, is_complete_line, may_have_defect,
+                       anchor_region_ij, anchor_region_mask, frame_lines, is_complete_line,
+                       may_have_defect,
                        point_defect, vertex_mask)
 
 if TYPE_CHECKING:
@@ -462,6 +463,15 @@ class TMesh:
         out = np.ascontiguousarray(vx[anchor_region_mask(vx, self.M, self.N)])
         out.flags.writeable = False
         return out
+
+    @cached_property
+    def anchor_count(self) -> int:
+        """The number of anchors (``len(anchor_indices)``), without building the array."""
+        if self._tables_first:
+            return len(self._hot)
+        keys, _ = self._vertex_keys
+        i, j = np.divmod(keys, self.N + 1)
+        return int(np.count_nonzero(anchor_region_ij(i, j, self.M, self.N)))
 
     @property
     def anchors(self) -> np.ndarray:

@@ -54,7 +54,12 @@ def in_anchor_region(i: int, j: int, m: int, n: int) -> bool:
 
 def anchor_region_mask(pts: np.ndarray, m: int, n: int) -> np.ndarray:
     """:func:`in_anchor_region` of index points, shape (k, 2)."""
-    return (pts[:, 0] >= 2) & (pts[:, 0] <= m - 2) & (pts[:, 1] >= 2) & (pts[:, 1] <= n - 2)
+    return anchor_region_ij(pts[:, 0], pts[:, 1], m, n)
+
+
+def anchor_region_ij(i: np.ndarray, j: np.ndarray, m: int, n: int) -> np.ndarray:
+    """:func:`in_anchor_region` of index points given as two arrays ``i``, ``j``."""
+    return (i >= 2) & (i <= m - 2) & (j >= 2) & (j <= n - 2)
 
 
 def is_fixed_corner(i: int, j: int, m: int, n: int) -> bool:
