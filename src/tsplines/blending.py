@@ -99,14 +99,9 @@ def refine_1d(knots: Sequence[Fraction], q: Quint, k: int) -> list[tuple[Fractio
     if got is not None:
         return list(got)
     K = sc.ints
-    m = sorted(q + (k,))
     c = _q(K[k] - K[s0], K[s3] - K[s0]) if k < s3 else _ONE
     d = _q(K[s4] - K[k], K[s4] - K[s1]) if k > s1 else _ONE
-    out = []
-    if c != 0:
-        out.append((c, tuple(m[:5])))
-    if d != 0:
-        out.append((d, tuple(m[1:])))
+    out = _refined_pair(q, k, c, d)
     if len(sc.memo) >= _MEMO_MAX:
         sc.memo.clear()
     sc.memo[memo_key] = tuple(out)
@@ -124,9 +119,15 @@ def refine_1d_fraction(knots: Sequence[Fraction], q: Quint, k: int) -> list[tupl
     s0, s1, _, s3, s4 = q
     if not (s0 < k < s4) or k in q:
         raise ValueError(f"refine_1d: index {k} is not strictly inside {q} or already in it")
-    m = sorted(q + (k,))
     c = ratio(knots[k] - knots[s0], knots[s3] - knots[s0]) if k < s3 else _ONE
     d = ratio(knots[s4] - knots[k], knots[s4] - knots[s1]) if k > s1 else _ONE
+    return _refined_pair(q, k, c, d)
+
+
+def _refined_pair(q: Quint, k: int, c: Fraction, d: Fraction) -> list[tuple[Fraction, Quint]]:
+    """``[(c, first), (d, second)]`` of the refinement of ``q`` at ``k``: the first and
+    the last five of the six indices, zero coefficients dropped."""
+    m = sorted(q + (k,))
     out = []
     if c != 0:
         out.append((c, tuple(m[:5])))
