@@ -356,7 +356,7 @@ class TSpline:
         ``rows[keys]``, ``rows.shape``) for a local decision (:func:`tsplines.remove`),
         which reads a few: the array itself when it is built or the surface has at most
         ``HomogeneousRows.ARRAY_UP_TO`` points, else rows on demand (the same values)."""
-        if ("homogeneous_control_points" in self.__dict__
+        if ("homogeneous_control_points" in self.built_arrays()
                 or len(self) <= HomogeneousRows.ARRAY_UP_TO):
             return self.homogeneous_control_points
         return HomogeneousRows(self)
