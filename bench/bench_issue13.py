@@ -450,14 +450,23 @@ def part_eval(run: Runner, args, commit, tmp, targets) -> None:
           f"of {_mb(run.max_bytes)}, --max-gb)")
 
 
+def _write_input(run: Runner, args, path, what: str, **params) -> dict | None:
+    """Write one input file with the base version's writer (``child_write``); its record,
+    or None (said on stdout) when the writing failed."""
+    w = run.run("write", "base", {**params, "seed": args.seed, "path": str(path)},
+                args.limit_write)
+    if w.get("status") != "ok":
+        print(f"# {what}: writing the input failed: {w}", flush=True)
+        return None
+    return w
+
+
 def part_info(run: Runner, args, commit, tmp, targets) -> None:
     rows = []
     for n in args.info_sizes:
         path = tmp / f"bspline_{n}.json"
-        w = run.run("write", "base", {"kind": "bspline", "n_cp": n, "seed": args.seed,
-                                      "path": str(path)}, args.limit_write)
-        if w.get("status") != "ok":
-            print(f"# info {n} x {n}: writing the file failed: {w}", flush=True)
+        w = _write_input(run, args, path, f"info {n} x {n}", kind="bspline", n_cp=n)
+        if w is None:
             continue
         res = {v: run.run("info", v, {"path": str(path)}, args.limit_info) for v in VERSIONS}
         same = (res["base"].get("summary") == res["new"].get("summary")
@@ -490,10 +499,8 @@ def part_remove(run: Runner, args, commit, tmp, targets) -> None:
     rows = []
     for side in args.remove_sides:
         path = tmp / f"local_{side}.json"
-        w = run.run("write", "base", {"kind": "local", "side": side, "seed": args.seed,
-                                      "path": str(path)}, args.limit_write)
-        if w.get("status") != "ok":
-            print(f"# remove, side {side}: writing the file failed: {w}", flush=True)
+        w = _write_input(run, args, path, f"remove, side {side}", kind="local", side=side)
+        if w is None:
             continue
         order = VERSIONS if side % 2 else VERSIONS[::-1]
         res = {v: run.run("remove", v, {"path": str(path), "removable": w["removable"],
@@ -557,10 +564,8 @@ def _simplify_rows(run: Runner, args, commit, tmp, cases, limit) -> list:
     for name, params in cases:
         if "kind" in params:
             path = tmp / f"{name.replace(' ', '_').replace('^', '')}.json"
-            w = run.run("write", "base", {**params, "seed": args.seed, "path": str(path)},
-                        args.limit_write)
-            if w.get("status") != "ok":
-                print(f"# simplify {name}: writing the input failed: {w}", flush=True)
+            w = _write_input(run, args, path, f"simplify {name}", **params)
+            if w is None:
                 continue
             src = {"path": str(path)}
             print(f"# simplify {name}: input of {w['anchors']} anchors built in "
