@@ -36,18 +36,20 @@ def cubic_basis(knots: np.ndarray, x: np.ndarray, *, derivative: bool = False):
     values : ndarray, shape (m,)
     deriv : ndarray, shape (m,), only with ``derivative=True``
     """
-    k = np.asarray(knots, dtype=float)
-    x = np.asarray(x, dtype=float)[:, None]
-    n = ((k[:, :-1] <= x) & (x < k[:, 1:])).astype(float)  # degree 0, shape (m, 4)
+    # one contiguous row per knot position (5, m): the same operations on each element
+    # as on columns of the (m, 5) array, but numpy's loops run over m, not over 4 entries
+    k = np.ascontiguousarray(np.asarray(knots, dtype=float).T)
+    x = np.asarray(x, dtype=float)
+    n = [((k[a] <= x) & (x < k[a + 1])).astype(float) for a in range(4)]  # degree 0
     for p in (1, 2):
-        left = _div(x - k[:, :-p - 1], k[:, p:-1] - k[:, :-p - 1]) * n[:, :-1]
-        right = _div(k[:, p + 1:] - x, k[:, p + 1:] - k[:, 1:-p]) * n[:, 1:]
-        n = left + right  # degree p, shape (m, 4 - p)
-    a = _div(x[:, 0] - k[:, 0], k[:, 3] - k[:, 0]) * n[:, 0]
-    b = _div(k[:, 4] - x[:, 0], k[:, 4] - k[:, 1]) * n[:, 1]
+        n = [_div(x - k[a], k[a + p] - k[a]) * n[a]
+             + _div(k[a + p + 1] - x, k[a + p + 1] - k[a + 1]) * n[a + 1]
+             for a in range(4 - p)]  # degree p
+    a = _div(x - k[0], k[3] - k[0]) * n[0]
+    b = _div(k[4] - x, k[4] - k[1]) * n[1]
     if not derivative:
         return a + b
-    d = 3 * (_div(n[:, 0], k[:, 3] - k[:, 0]) - _div(n[:, 1], k[:, 4] - k[:, 1]))
+    d = 3 * (_div(n[0], k[3] - k[0]) - _div(n[1], k[4] - k[1]))
     return a + b, d
 
 

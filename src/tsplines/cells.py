@@ -68,7 +68,8 @@ def surface_cells(tmesh, points, weights) -> "BlockCells":
     """The evaluation data of a surface (``TSpline._cells``): direct evaluation when the
     coefficients of all cells exceed the cache; a full tensor grid's mesh then gives its
     quintuples per line (O(M + N) set-up, no knot inference of every anchor)."""
-    cells = BlockCells(tmesh.s_knots, tmesh.t_knots, None, None, points, weights, direct=None)
+    s_f, t_f = tmesh.knot_floats()  # float(knot) of every knot, kept by the mesh
+    cells = BlockCells(s_f, t_f, None, None, points, weights, direct=None)
     grid = tmesh.grid_knot_indices() if cells.direct else None
     if grid is not None:
         cells._grid = grid
@@ -84,7 +85,8 @@ class BlockCells:
 
     Parameters
     ----------
-    s_knots, t_knots : sequences of exact knots (the T-mesh's ``S`` and ``T``)
+    s_knots, t_knots : sequences of exact knots (the T-mesh's ``S`` and ``T``), or
+        float64 arrays of their floats (``TMesh.knot_floats``)
     si, ti : ndarray, shape (n, 5)
         Index quintuples of the anchors (``TMesh.anchor_knot_indices``).
     points : ndarray, shape (n, dim)
@@ -114,8 +116,7 @@ class BlockCells:
 
     def __init__(self, s_knots, t_knots, si, ti, points, weights, *, block: int = BLOCK,
                  budget: int | None = None, direct: bool | None = False, grid=None):
-        self.s_f = np.array([float(x) for x in s_knots])
-        self.t_f = np.array([float(x) for x in t_knots])
+        self.s_f, self.t_f = _as_floats(s_knots), _as_floats(t_knots)
         self.u = np.unique(self.s_f)  # small: one value per knot line
         self.v = np.unique(self.t_f)
         self.si, self.ti = si, ti  # dropped once the rows are built
@@ -511,6 +512,13 @@ class BlockCells:
             table = self.block_table(bid)
             best = min(best, float(table.reshape(-1, 4, 4, k)[..., -1].min(initial=np.inf)))
         return best
+
+
+def _as_floats(knots) -> np.ndarray:
+    """``float`` of every knot; a float64 array is taken as it is (already those)."""
+    if isinstance(knots, np.ndarray) and knots.dtype == np.float64:
+        return knots
+    return np.array([float(x) for x in knots])
 
 
 def _cover(first, count, offset, coef, lo, hi):

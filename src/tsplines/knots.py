@@ -25,6 +25,8 @@ import numbers
 from fractions import Fraction
 from typing import Iterable
 
+import numpy as np
+
 from .errors import KnotError
 
 DEGREE = 3
@@ -97,7 +99,51 @@ def to_knot_vector(values: Iterable, *, name: str) -> tuple[Fraction, ...]:
     return tuple(to_knot(v, where=f"{name}[{k}]") for k, v in enumerate(items))
 
 
-def knot_vector_defects(knots: tuple[Fraction, ...], *, name: str) -> list[str]:
+def knot_vector_floats(values, *, name: str) -> tuple[tuple[Fraction, ...], np.ndarray | None]:
+    """:func:`to_knot_vector` of ``values`` and, when ``values`` is a float or integer
+    ndarray, the knots as floats (``float(knot)`` of each, a new read-only array), else
+    ``None``.
+
+    A 1D ndarray of finite floats (or of integers) is converted per distinct value,
+    each as :func:`to_knot` would (a float from its shortest repr): the same knots.
+    Anything else, a non-finite float included, goes through :func:`to_knot_vector`
+    (and its messages).
+    """
+    arr = values if isinstance(values, np.ndarray) else None
+    if (arr is None or arr.ndim != 1 or arr.dtype.kind not in "iuf"
+            or arr.dtype.itemsize > 8):
+        return to_knot_vector(values, name=name), None
+    if arr.dtype.kind == "f":
+        floats = arr.astype(np.float64)  # float(value) of each entry, as to_knot reads it
+        if not np.isfinite(floats).all():
+            return to_knot_vector(values, name=name), None
+        convert = _float_knot
+    else:
+        # to_knot takes int(value); the floats of those Fractions are rounded below
+        floats = None
+        convert = Fraction
+    distinct, inverse = np.unique(arr, return_inverse=True)
+    table = [convert(x) for x in distinct.tolist()]
+    knots = tuple(table[k] for k in inverse.tolist())
+    if floats is None:
+        floats = np.array([_as_float(x) for x in table])[inverse]
+    floats.flags.writeable = False
+    return knots, floats
+
+
+def _float_knot(x: float) -> Fraction:
+    """``Fraction(repr(x))`` of a finite float (:func:`to_knot`), from the digits of the
+    repr without Fraction's string parser (about twice as fast)."""
+    text = repr(x)
+    mantissa, _, exponent = text.partition("e")
+    whole, _, frac = mantissa.partition(".")
+    digits = int(whole + frac)
+    shift = (int(exponent) if exponent else 0) - len(frac)
+    return Fraction(digits * 10 ** shift) if shift >= 0 else Fraction(digits, 10 ** -shift)
+
+
+def knot_vector_defects(knots: tuple[Fraction, ...], *, name: str,
+                        floats: np.ndarray | None = None) -> list[str]:
     """Return a message for every defect of a clamped cubic knot vector.
 
     A knot vector ``K[0..M]`` is valid when it is non-decreasing, has at least 8 entries,
@@ -105,20 +151,23 @@ def knot_vector_defects(knots: tuple[Fraction, ...], *, name: str) -> list[str]:
     and no interior value is repeated more than 3 times (multiplicity 4 inside would
     make the surface discontinuous). An interior run longer than 3 is reported once.
     """
-    return [msg for msg, _ in knot_vector_defect_list(knots, name=name)]
+    return [msg for msg, _ in knot_vector_defect_list(knots, name=name, floats=floats)]
 
 
-def knot_vector_defect_list(knots: tuple[Fraction, ...], *,
-                            name: str) -> list[tuple[str, int | None]]:
+def knot_vector_defect_list(knots: tuple[Fraction, ...], *, name: str,
+                            floats: np.ndarray | None = None) -> list[tuple[str, int | None]]:
     """Like :func:`knot_vector_defects`, with the index each defect concerns.
 
     Returns ``(message, index)`` pairs; ``index`` is the first offending position in the
     knot vector, or ``None`` for a knot vector that is too short. The checks run in order
     and a failing stage stops the later ones (they would only repeat its findings).
+    ``floats``, if given, must be ``float(knot)`` of every knot (it saves computing them).
     """
     if len(knots) < 2 * (DEGREE + 1):
         return [(f"{name} has {len(knots)} values; a clamped cubic knot vector needs at "
                  "least 8", None)]
+    if _surely_valid(knots, floats):
+        return []
     for stage in (_decreasing, _too_large, _merged_as_floats):
         out = stage(knots, name)
         if out:
@@ -127,6 +176,33 @@ def knot_vector_defect_list(knots: tuple[Fraction, ...], *,
 
 
 _Defects = list[tuple[str, int | None]]
+
+
+def knot_floats(knots) -> np.ndarray:
+    """``float(knot)`` of every knot (``inf`` beyond the float range), a read-only array."""
+    out = np.array([_as_float(v) for v in knots], dtype=np.float64)
+    out.flags.writeable = False
+    return out
+
+
+def _surely_valid(knots, floats) -> bool:
+    """A quick accept of :func:`knot_vector_defect_list` (8 or more knots): True only
+    when every stage below finds nothing; False sends the vector through them.
+
+    Rounding to floats is monotone, so ``floats[k] < floats[k + 1]`` implies ``knots[k]
+    < knots[k + 1]``; only neighbours with equal floats are compared exactly, and once
+    those are equal exactly, equality of any two knots is equality of their floats."""
+    f = knot_floats(knots) if floats is None else floats
+    n = len(f)
+    d = f[1:] - f[:-1]
+    if not (d >= 0).all() or not (np.abs(f) <= _KNOT_MAX_FLOAT).all():
+        return False
+    if any(knots[k] != knots[k + 1] for k in np.flatnonzero(d == 0).tolist()):
+        return False  # decreasing, or distinct knots merged as floats
+    if not (f[0] == f[3] and f[4] != f[3] and f[n - 4] == f[n - 1] and f[n - 5] != f[n - 4]):
+        return False  # clamping
+    # an interior run of 4: knots[k - 3] == knots[k] for some k in 7 .. n - 5
+    return not (f[7:n - 4] == f[4:n - 7]).any()
 
 
 def _decreasing(knots, name: str) -> _Defects:

@@ -24,7 +24,7 @@ from .errors import (AnchorError, DomainError, GeometryError, KnotError, Paramet
 from .cells import BlockCells, surface_cells
 from .extraction import CellExtraction, build_extraction
 from .hints import AnchorRef, ArrayLike, KnotValue, KnotVector, Params
-from .knots import knot_vector_defects, to_knot, to_knot_vector
+from .knots import knot_vector_defects, knot_vector_floats, to_knot
 from .rope import Rope
 from .tmesh import TMesh
 
@@ -40,8 +40,9 @@ class Anchor(NamedTuple):
 
 
 def _float_array(value, *, name: str) -> np.ndarray:
-    """``value`` as a new float64 array; only real numbers are accepted (a complex, string,
-    boolean or other object entry is a :class:`GeometryError`, never a silent cast)."""
+    """``value`` as a new float64 array (never sharing memory with ``value``); only real
+    numbers are accepted (a complex, string, boolean or other object entry is a
+    :class:`GeometryError`, never a silent cast)."""
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError):  # ragged nesting
@@ -57,9 +58,11 @@ def _float_array(value, *, name: str) -> np.ndarray:
                 "S": "byte strings", "M": "dates",
                 "m": "time differences"}.get(kind, str(arr.dtype))
         raise GeometryError(f"{name} must hold real numbers, got {what} (dtype {arr.dtype})")
+    # nested lists or tuples: np.asarray made a new array, no second copy of it is needed
+    copy = None if isinstance(value, (list, tuple)) else True
     try:
         with np.errstate(over="ignore"):
-            return np.array(arr, dtype=np.float64)
+            return np.array(arr, dtype=np.float64, copy=copy)
     except OverflowError:  # an exact integer or Fraction beyond the float range
         raise GeometryError(f"{name} holds a number too large for a float") from None
     except (TypeError, ValueError):
@@ -98,6 +101,8 @@ def control_point_defect(points: np.ndarray, weights: np.ndarray):
     message)`` with ``what`` ``"point"`` or ``"weight"``, ``k`` the row and a message
     saying why (not finite, not positive, too large for float evaluation, too small).
     """
+    if _within_limits(points, weights):
+        return None
     # whole-array tests first: a reduction along the short axis is slow in numpy
     limit = evaluation_limit(len(weights))
     if not np.isfinite(points).all():
@@ -127,6 +132,22 @@ def control_point_defect(points: np.ndarray, weights: np.ndarray):
             return "point", k, (f"is too large: |w x| = {size[k]:.3e} > {limit:.3e} (float max "
                                 f"/ (2 n), n = {len(weights)}), evaluation could overflow")
     return None
+
+
+def _within_limits(points: np.ndarray, weights: np.ndarray) -> bool:
+    """A quick accept of :func:`control_point_defect` by four reductions: True only when
+    it finds nothing (every value finite, every weight in ``[2**-969, limit]`` and
+    ``max |x| max w <= limit``, which bounds every ``|w_k x_k|``); False sends the
+    arrays through its tests."""
+    if not (len(weights) and points.size):
+        return False
+    limit = evaluation_limit(len(weights))
+    hi, lo = float(points.max()), float(points.min())  # NaN propagates through max, min
+    w_hi, w_lo = float(weights.max()), float(weights.min())
+    if not all(np.isfinite((hi, lo, w_hi, w_lo))):
+        return False
+    with np.errstate(over="ignore"):
+        return WEIGHT_MIN <= w_lo and w_hi <= limit and max(hi, -lo) * w_hi <= limit
 
 
 def _renamed_keywords(**renames: str) -> Callable[[Callable[P, R]], Callable[P, R]]:
@@ -189,20 +210,35 @@ class TSpline:
     weights: np.ndarray | None = None
 
     def __post_init__(self):
+        self._set_arrays(self.control_points, self.weights, private=False)
+
+    @classmethod
+    def _from_private(cls, tmesh: TMesh, control_points: np.ndarray,
+                      weights: np.ndarray | None) -> "TSpline":
+        """Internal: the constructor's checks on float64 arrays made by the caller for
+        this surface (shared with nothing else), which are adopted instead of copied."""
+        self = cls.__new__(cls)
+        object.__setattr__(self, "tmesh", tmesh)
+        self._set_arrays(control_points, weights, private=True)
+        return self
+
+    def _set_arrays(self, control_points, weights, *, private: bool) -> None:
+        """Check the mesh and the arrays (the constructor's rules, in its order) and
+        store them read-only; ``private``: float64 arrays no one else holds."""
         if not isinstance(self.tmesh, TMesh):
             raise TMeshError(f"tmesh must be a TMesh, not {type(self.tmesh).__name__}")
         self.tmesh.check()
         n = self.tmesh.anchor_count
-        cp = _float_array(self.control_points, name="control_points")
+        cp = control_points if private else _float_array(control_points, name="control_points")
         if cp.ndim != 2 or cp.shape[1] < 1:
             raise GeometryError(f"control_points must have shape (n, dim), got {cp.shape}")
         if cp.shape[0] != n:
             raise GeometryError(f"got {cp.shape[0]} control points for the {n} anchors of "
                                 "the T-mesh")
-        if self.weights is None:
+        if weights is None:
             w = np.ones(n)
         else:
-            w = _float_array(self.weights, name="weights")
+            w = weights if private else _float_array(weights, name="weights")
             if w.shape != (n,):
                 raise GeometryError(f"weights must have shape ({n},), got {w.shape}")
         problem = control_point_defect(cp, w)
@@ -296,10 +332,10 @@ class TSpline:
         Raises :class:`KnotError` (naming ``knots_s`` / ``knots_t``) for a knot vector that
         is not clamped cubic, before the shapes are checked (:class:`GeometryError`).
         """
-        su = to_knot_vector(knots_s, name="knots_s")
-        sv = to_knot_vector(knots_t, name="knots_t")
-        for name, knots in (("knots_s", su), ("knots_t", sv)):
-            problems = knot_vector_defects(knots, name=name)
+        su, fu = knot_vector_floats(knots_s, name="knots_s")
+        sv, fv = knot_vector_floats(knots_t, name="knots_t")
+        for name, knots, floats in (("knots_s", su, fu), ("knots_t", sv, fv)):
+            problems = knot_vector_defects(knots, name=name, floats=floats)
             if problems:
                 raise KnotError("; ".join(problems))
         cp = _float_array(control_points, name="control_points")
@@ -314,8 +350,9 @@ class TSpline:
             if w.shape != cp.shape[:2]:
                 raise GeometryError(f"weights must have shape {cp.shape[:2]}, got {w.shape}")
             w = w.reshape(-1)
-        tmesh = TMesh.from_grid(su, sv)
-        return cls(tmesh, cp.reshape(-1, cp.shape[2]), w)
+        tmesh = TMesh._grid(su, sv, None if fu is None or fv is None else (fu, fv))
+        # cp and w are this call's own arrays (_float_array copies): adopted, not copied
+        return cls._from_private(tmesh, cp.reshape(-1, cp.shape[2]), w)
 
     # ------------------------------------------------------------------ data access
     def __len__(self) -> int:

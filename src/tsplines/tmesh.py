@@ -52,7 +52,7 @@ import numpy as np
 from .errors import TMeshError
 from .hints import ArrayLike, KnotValue, KnotVector, Segments
 from .inference import quintuples, with_sentinels
-from .knots import knot_vector_defect_list, to_knot_vector
+from .knots import knot_floats, knot_vector_defect_list, knot_vector_floats, to_knot_vector
 from .mesh_arrays import AnchorSplice, maximal_segments, point_flags, unit_edges
 from .validity import (CORNER, DANGLING, DOWN, LEFT, POPCOUNT, RIGHT, STRIP, UP,
                        anchor_region_ij, anchor_region_mask, frame_lines, is_complete_line,
@@ -104,6 +104,9 @@ class Extension(NamedTuple):
 
 def _as_segments(segments, *, name: str) -> np.ndarray:
     """Check and orient a sequence of ``(line, a, b)`` triples; returns an (k, 3) int array."""
+    quick = _segment_array(segments)
+    if quick is not None:
+        return quick
     try:
         items = list(segments)
     except TypeError:
@@ -126,6 +129,26 @@ def _as_segments(segments, *, name: str) -> np.ndarray:
         if a == b:
             raise TMeshError(f"{name} segment #{k} = {seg!r} has zero length")
         out[k] = (line, min(a, b), max(a, b))
+    return out
+
+
+def _segment_array(segments) -> np.ndarray | None:
+    """:func:`_as_segments` of an integer ndarray (k, 3) that it accepts, in array
+    operations (a new array); ``None`` for anything else, which then takes the checks
+    one by one (and their messages)."""
+    if not (isinstance(segments, np.ndarray) and segments.dtype.kind in "iu"
+            and segments.ndim == 2 and segments.shape[1] == 3):
+        return None
+    limit = 1 << 30  # the loop's bound on |index|, tested before any cast can wrap
+    if len(segments) and (int(segments.max()) >= limit or int(segments.min()) <= -limit):
+        return None
+    seg = segments.astype(np.int64)
+    if (seg[:, 1] == seg[:, 2]).any():
+        return None
+    out = np.empty_like(seg)
+    out[:, 0] = seg[:, 0]
+    np.minimum(seg[:, 1], seg[:, 2], out=out[:, 1])
+    np.maximum(seg[:, 1], seg[:, 2], out=out[:, 2])
     return out
 
 
@@ -211,8 +234,10 @@ class TMesh:
 
     def __init__(self, s_knots: KnotVector, t_knots: KnotVector, horizontal: Segments,
                  vertical: Segments) -> None:
-        self._s = to_knot_vector(s_knots, name="S")
-        self._t = to_knot_vector(t_knots, name="T")
+        self._s, sf = knot_vector_floats(s_knots, name="S")
+        self._t, tf = knot_vector_floats(t_knots, name="T")
+        if sf is not None and tf is not None:
+            self.__dict__["_knot_floats"] = (sf, tf)
         h = _as_segments(horizontal, name="horizontal")
         v = _as_segments(vertical, name="vertical")
         # segments outside the index range are kept aside for validate() to report; they
@@ -233,14 +258,20 @@ class TMesh:
         return h[h_ok], v[v_ok], out
 
     @classmethod
-    def _trusted(cls, s_knots, t_knots, h: np.ndarray, v: np.ndarray) -> "TMesh":
-        """Internal fast path: knots already Fractions, segments already maximal arrays."""
+    def _trusted(cls, s_knots, t_knots, h: np.ndarray, v: np.ndarray, *,
+                 floats: tuple[np.ndarray, np.ndarray] | None = None) -> "TMesh":
+        """Internal fast path: knots already Fractions, segments already maximal arrays
+        inside the index range; ``floats``, if given, ``float`` of every knot of ``S``
+        and of ``T`` (read-only arrays). Nothing is checked here: :meth:`check` does
+        the same work on this mesh as on one made by the constructor."""
         self = cls.__new__(cls)
         self._s, self._t = tuple(s_knots), tuple(t_knots)
         self._h, self._v = h, v
         self._out_of_range = ((), ())
         self._h.flags.writeable = False
         self._v.flags.writeable = False
+        if floats is not None:
+            self.__dict__["_knot_floats"] = floats
         return self
 
     @classmethod
@@ -276,14 +307,24 @@ class TMesh:
     @classmethod
     def from_grid(cls, s_knots: KnotVector, t_knots: KnotVector) -> "TMesh":
         """The full tensor grid on knot vectors ``S`` and ``T`` (a B-spline's T-mesh)."""
-        s = to_knot_vector(s_knots, name="S")
-        t = to_knot_vector(t_knots, name="T")
+        s, sf = knot_vector_floats(s_knots, name="S")
+        t, tf = knot_vector_floats(t_knots, name="T")
+        return cls._grid(s, t, None if sf is None or tf is None else (sf, tf))
+
+    @classmethod
+    def _grid(cls, s: tuple[Fraction, ...], t: tuple[Fraction, ...],
+              floats: tuple[np.ndarray, np.ndarray] | None = None) -> "TMesh":
+        """Internal: :meth:`from_grid` of knots already converted (tuples of Fractions;
+        ``floats`` as for :meth:`_trusted`)."""
         m, n = len(s) - 1, len(t) - 1
         if m < 1 or n < 1:
             raise TMeshError("a grid needs at least two knots in each direction")
-        h = [(j, 0, m) for j in range(n + 1)]
-        v = [(i, 0, n) for i in range(m + 1)]
-        return cls(s, t, h, v)
+        # the constructor's segments, already maximal, sorted and inside the range
+        h = np.stack([np.arange(n + 1), np.zeros(n + 1, dtype=np.int64),
+                      np.full(n + 1, m)], axis=1).astype(np.int64)
+        v = np.stack([np.arange(m + 1), np.zeros(m + 1, dtype=np.int64),
+                      np.full(m + 1, n)], axis=1).astype(np.int64)
+        return cls._trusted(s, t, h, v, floats=floats)
 
     # ------------------------------------------------------------------ basic data
     @property
@@ -305,6 +346,27 @@ class TMesh:
     def N(self) -> int:
         """Index of the last horizontal line."""
         return len(self._t) - 1
+
+    def knot_floats(self) -> tuple[np.ndarray, np.ndarray]:
+        """Internal: ``float`` of every knot of ``S`` and of ``T`` (``inf`` beyond the
+        float range), read-only arrays, computed once (or taken from the float input)."""
+        floats = self.__dict__.get("_knot_floats")
+        if floats is None:
+            floats = self.__dict__["_knot_floats"] = (knot_floats(self._s), knot_floats(self._t))
+        return floats
+
+    def _is_full_grid(self) -> bool:
+        """Every index line is one segment over the whole index range (as
+        :meth:`from_grid` makes), found from the maximal segments in O(M + N)."""
+        if self._tables_first or self._out_of_range != ((), ()):
+            return False
+        m, n = self.M, self.N
+        h, v = self._h, self._v
+        return bool(len(h) == n + 1 and len(v) == m + 1 and m >= 1 and n >= 1
+                    and (h[:, 1] == 0).all() and (h[:, 2] == m).all()
+                    and (v[:, 1] == 0).all() and (v[:, 2] == n).all()
+                    and (h[:, 0] == np.arange(n + 1)).all()
+                    and (v[:, 0] == np.arange(m + 1)).all())
 
     @property
     def horizontal(self) -> np.ndarray:
@@ -367,10 +429,11 @@ class TMesh:
     # ------------------------------------------------------------------ validity
     def validate(self) -> list[Defect]:
         """Every defect of the mesh, each with its location; empty when valid."""
+        sf, tf = self.knot_floats()
         defects = [Defect("knots", msg, ("S", k))
-                   for msg, k in knot_vector_defect_list(self._s, name="S")]
+                   for msg, k in knot_vector_defect_list(self._s, name="S", floats=sf)]
         defects += [Defect("knots", msg, ("T", k))
-                    for msg, k in knot_vector_defect_list(self._t, name="T")]
+                    for msg, k in knot_vector_defect_list(self._t, name="T", floats=tf)]
         m, n = self.M, self.N
         for name, segs in zip(("horizontal", "vertical"), self._out_of_range):
             for line, a, b in segs:
@@ -379,6 +442,10 @@ class TMesh:
                     "range", f"{name} segment on {what} {line} from {a} to {b} lies outside "
                     f"the index range (rows 0..{n}, columns 0..{m})", (name, line, a, b)))
         if any(d.kind == "range" for d in defects) or m < 7 or n < 7:
+            return defects
+        if self._is_full_grid():
+            # complete frame lines; every point has valence 4, or 3 on the border of the
+            # index range missing its outward edge, or is a corner of it: no point defect
             return defects
         keys, fl = self._flags_grid_sparse
         for line in frame_lines(m):
@@ -469,6 +536,8 @@ class TMesh:
         """The number of anchors (``len(anchor_indices)``), without building the array."""
         if self._tables_first:
             return len(self._hot)
+        if self._is_full_grid():  # every point of [2, M-2] x [2, N-2] is a vertex
+            return max(self.M - 3, 0) * max(self.N - 3, 0)
         keys, _ = self._vertex_keys
         i, j = np.divmod(keys, self.N + 1)
         return int(np.count_nonzero(anchor_region_ij(i, j, self.M, self.N)))
@@ -630,16 +699,8 @@ class TMesh:
         ray-casting rule (:func:`~tsplines.inference.quintuples`) on the crossings of one
         row and of one column, O(M + N), without the whole mesh's tables.
         """
-        if self._tables_first or self._out_of_range != ((), ()):
-            return None
         m, n = self.M, self.N
-        h, v = self._h, self._v
-        if m < 4 or n < 4 or len(h) != n + 1 or len(v) != m + 1:
-            return None
-        # maximal segments: one full segment per line means every line is whole
-        if not ((h[:, 1] == 0).all() and (h[:, 2] == m).all() and (v[:, 1] == 0).all()
-                and (v[:, 2] == n).all() and (h[:, 0] == np.arange(n + 1)).all()
-                and (v[:, 0] == np.arange(m + 1)).all()):
+        if m < 4 or n < 4 or not self._is_full_grid():
             return None
         m1, n1 = m + 1, n + 1
         i = np.arange(2, m - 1, dtype=np.int64)
