@@ -373,3 +373,53 @@ def test_surface_values_still_match_scipy():
     ref = np.array([BSpline(k, BSpline(k, cp[:, :, 0].T, 3)(b), 3)(a) for a, b in zip(u, v)])
     got = surf.evaluate(np.stack([u, v], axis=1))[:, 0]
     assert np.abs(got - ref).max() <= 1e-12 * np.ptp(cp)
+
+
+# ---------------------------------------------------------------- tables and vertices
+def test_vertex_mask_is_the_scalar_rule_on_every_bit_set():
+    from tsplines.validity import is_vertex, vertex_mask
+    bits = np.arange(16, dtype=np.int8)
+    assert vertex_mask(bits).tolist() == [is_vertex(int(b)) for b in bits]
+
+
+def _tables_view(tab):
+    return {"vrow": tab.vrow.array().tolist(), "hcol": tab.hcol.array().tolist(),
+            "akeys": tab.akeys.array().tolist(), "reach": tuple(tab.reach),
+            "si": tab.si.array().tolist(), "ti": tab.ti.array().tolist(),
+            "segments": [r.array().tolist() for r in (tab.hseg, tab.hend, tab.vseg, tab.vend)]}
+
+
+@pytest.mark.parametrize("case", ["grid", "cut grid", "sparse lines", "local"])
+def test_dense_tables_equal_the_sorted_ones(case):
+    """The dense pass (a grid of bits; every point touched, or not) and the sparse one
+    (sorted points) give the same tables."""
+    from unittest import mock
+    from tsplines import mesh_arrays
+    from tsplines.tables import LocalTables
+    s = [0] * 4 + list(range(1, 12)) + [12] * 4
+    if case == "local":
+        import sys
+        from pathlib import Path
+        sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+        from bench_insert import local_mesh_arrays
+        S, T, h, v, _ = local_mesh_arrays(11)
+        mesh = TMesh(S, T, h, v)
+    else:
+        mesh = TMesh.from_grid(s, s)
+        if case == "cut grid":
+            mesh = mesh.without_segments(horizontal=[(7, 5, 9)])
+        elif case == "sparse lines":
+            mesh = mesh.without_segments(vertical=[(6, 4, 12)], horizontal=[(6, 4, 12)])
+    mesh.check()
+    views = []
+    for dense in (10 ** 9, 0):
+        with mock.patch.object(mesh_arrays, "DENSE", dense):
+            views.append(_tables_view(LocalTables.from_segments(
+                mesh.M, mesh.N, mesh.horizontal, mesh.vertical)))
+    assert views[0] == views[1]
+    flags = mesh_arrays.point_flags(mesh.M, mesh.N, mesh.horizontal, mesh.vertical)
+    every_point = len(flags[0]) == (mesh.M + 1) * (mesh.N + 1)
+    if case in ("grid", "cut grid"):  # the dense pass takes the bits as the grid
+        assert every_point
+    if case == "sparse lines":  # the dense pass scatters the bits into a zero grid
+        assert not every_point

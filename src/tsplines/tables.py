@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .inference import quintuples, with_sentinels
+from .inference import SENTINEL, quintuples, with_sentinels
 from .rope import Rope
 from . import mesh_arrays
 from .mesh_arrays import AnchorSplice, locate_sorted, patch_window, point_flags
@@ -49,7 +49,11 @@ def _reach(col: np.ndarray, starts: np.ndarray, anchor: np.ndarray, gap: int) ->
     # pairs across a row start leave the row (only on an invalid mesh; inference says so)
     for k in (starts - 2, starts - 1):
         d[k[(k >= 0) & (k < len(d))]] = 0
-    return tuple(int(np.max(d, where=a, initial=0)) // gap for a in (anchor[2:], anchor[:-2]))
+    # d >= 0 (labels increase along a row): the largest d * [anchor] is the largest d at
+    # an anchor (0 if none), and a product is several times faster than a masked max
+    out = np.empty_like(d)
+    return tuple(int(np.multiply(d, a, out=out).max(initial=0)) // gap
+                 for a in (anchor[2:], anchor[:-2]))
 
 
 def _labels(count: int) -> np.ndarray:
@@ -64,6 +68,35 @@ def _with_sentinels(keys: np.ndarray) -> Rope:
     table = with_sentinels(keys)
     table.flags.writeable = False
     return Rope.of(table, share=True)
+
+
+def _sentinel_grids(major: np.ndarray, minor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The keys ``major[a] << SHIFT | minor[b]`` of a grid in C order with two sentinels
+    at each end, and a boolean selection of the same length whose four ends are True
+    (its inner part, ``[2:-2]``, to be filled): ``table[select]`` is a crossing table."""
+    size = len(major) * len(minor)
+    table = np.empty(size + 4, dtype=np.int64)
+    table[:2], table[-2:] = -SENTINEL, SENTINEL
+    np.bitwise_or((major << SHIFT)[:, None], minor[None, :],
+                  out=table[2:-2].reshape(len(major), len(minor)))
+    select = np.empty(size + 4, dtype=bool)
+    select[:2] = select[-2:] = True
+    return table, select
+
+
+def _anchor_mask(grid: np.ndarray, m: int, n: int) -> np.ndarray:
+    """The anchors of a dense grid of edge bits ``[i, j]`` (``i <= m``, ``j <= n``): its
+    vertices in the anchor region ``[2, m-2] x [2, n-2]``."""
+    anc = vertex_mask(grid)
+    anc[:2], anc[m - 1:], anc[:, :2], anc[:, n - 1:] = False, False, False, False
+    return anc
+
+
+def _selected(table: np.ndarray, select: np.ndarray) -> Rope:
+    """``table[select]`` as a read-only one-piece rope (see :func:`_sentinel_grids`)."""
+    out = table[select]
+    out.flags.writeable = False
+    return Rope.of(out, share=True)
 
 
 def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
@@ -173,40 +206,53 @@ class LocalTables:
         block of anchors when a query first reads them (deferred rope pieces, kept)."""
         cl, rl = _labels(m + 1), _labels(n + 1)
         keys, fl = point_flags(m, n, h, v) if flags is None else flags
+        m1, n1 = m + 1, n + 1
         grid = None
-        if (m + 1) * (n + 1) <= mesh_arrays.DENSE * (len(keys) + 1):
-            grid = np.zeros((m + 1) * (n + 1), dtype=np.int8)
-            grid[keys] = fl
-            grid = grid.reshape(m + 1, n + 1)
-        if grid is None:  # sparse: the same tables from the sorted point list
-            i, j = np.divmod(keys, n + 1)
+        if m1 * n1 > mesh_arrays.DENSE * (len(keys) + 1):  # sparse: from the sorted points
+            i, j = np.divmod(keys, n1)
             ckeys = (cl[i] << SHIFT) | rl[j]
             order = np.argsort((j << SHIFT) | i)
             rkeys, rfl = (ckeys[order] & MASK) << SHIFT | (ckeys[order] >> SHIFT), fl[order]
-        else:  # dense: the same by boolean masks of the grid, in C order
-            ckeys = (cl[:, None] << SHIFT) | rl[None, :]
-            rkeys = (rl[:, None] << SHIFT) | cl[None, :]
-            fl, rfl = grid, grid.T
-        anc = vertex_mask(fl)
-        if grid is None:
-            anc &= (i >= 2) & (i <= m - 2) & (j >= 2) & (j <= n - 2)
-        else:  # the anchor region [2, m-2] x [2, n-2]
-            anc[:2], anc[m - 1:], anc[:, :2], anc[:, n - 1:] = False, False, False, False
-        akeys = ckeys[anc]
-        akeys.flags.writeable = False
-        hcol = _with_sentinels(ckeys[(fl & (LEFT | RIGHT)) != 0])
-        onv = (rfl & (UP | DOWN)) != 0
-        vkeys = rkeys[onv]
-        vrow = _with_sentinels(vkeys)
-        # the reach: every vertex lies on a vertical edge, so an anchor's s-rays meet the
-        # entries of the row-major crossing table next to its own
-        ranc = (anc.T if grid is not None else anc[order])[onv]
-        if grid is None:
+            anc = vertex_mask(fl) & (i >= 2) & (i <= m - 2) & (j >= 2) & (j <= n - 2)
+            akeys = ckeys[anc]
+            hcol = _with_sentinels(ckeys[(fl & (LEFT | RIGHT)) != 0])
+            onv = (rfl & (UP | DOWN)) != 0
+            vkeys = rkeys[onv]
+            vrow = _with_sentinels(vkeys)
+            ranc = anc[order][onv]
             rows = vkeys >> SHIFT
             starts = np.flatnonzero(rows[1:] != rows[:-1]) + 1
-        else:  # row by row: the counts of the grid's rows
+        else:  # dense: the same by boolean masks of the grid [i, j] and its transpose [j, i]
+            if len(keys) == m1 * n1:  # every point has an edge: the bits are the grid
+                grid = fl.reshape(m1, n1)
+            else:
+                grid = np.zeros(m1 * n1, dtype=np.int8)
+                grid[keys] = fl
+                grid = grid.reshape(m1, n1)
+            anc = _anchor_mask(grid, m, n)
+            # each table is one boolean selection from a key grid with the sentinels at
+            # its ends (fewer and smaller temporaries: a fresh process pays for new pages)
+            table, select = _sentinel_grids(cl, rl)
+            np.not_equal(grid & (LEFT | RIGHT), 0, out=select[2:-2].reshape(m1, n1))
+            akeys = table[2:-2][anc.reshape(-1)]
+            hcol = _selected(table, select)
+            gt = np.ascontiguousarray(grid.T)  # row-major
+            table, select = _sentinel_grids(rl, cl)
+            onv = select[2:-2].reshape(n1, m1)
+            np.not_equal(gt & (UP | DOWN), 0, out=onv)
+            vrow = _selected(table, select)
+            del table
+            ranc = _anchor_mask(gt, n, m)[onv]  # anc.T, without a strided copy
             starts = np.cumsum(np.count_nonzero(onv, axis=1))[:-1]
-        reach = _reach(vkeys & MASK, starts, ranc, int(cl[1]) if m else 1)
+            # the reach in index units: the column of every row-major vertical crossing
+            cols = np.broadcast_to(np.arange(m1, dtype=np.int32), (n1, m1))[onv]
+        akeys.flags.writeable = False
+        # the reach: every vertex lies on a vertical edge, so an anchor's s-rays meet the
+        # entries of the row-major crossing table next to its own
+        if grid is None:
+            reach = _reach(vkeys & MASK, starts, ranc, int(cl[1]) if m else 1)
+        else:
+            reach = _reach(cols, starts, ranc, 1)
         k = len(akeys)
         block = max(DEFERRED_BLOCK, -(-k // DEFERRED_PIECES))
         width = 1 << SHIFT
