@@ -423,3 +423,46 @@ def test_dense_tables_equal_the_sorted_ones(case):
         assert every_point
     if case == "sparse lines":  # the dense pass scatters the bits into a zero grid
         assert not every_point
+
+
+@pytest.mark.parametrize("m, n", [(7, 7), (8, 11), (12, 9)])
+def test_defect_mask_is_the_scalar_rule_at_every_point_and_bit_set(m, n):
+    from tsplines.validity import defect_mask, point_defect
+    i, j, bits = (a.reshape(-1) for a in np.meshgrid(np.arange(m + 1), np.arange(n + 1),
+                                                     np.arange(16, dtype=np.int8),
+                                                     indexing="ij"))
+    want = [point_defect(a, b, int(c), m, n) is not None
+            for a, b, c in zip(i.tolist(), j.tolist(), bits.tolist())]
+    assert defect_mask(i, j, bits, m, n).tolist() == want
+    assert any(want) and not all(want)
+
+
+def test_validate_of_a_t_mesh_lists_the_same_defects_as_the_point_by_point_rule():
+    """Random damage to a T-mesh (bench_insert's local mesh): ``validate`` with the
+    vectorised rule equals the scalar rule on every candidate point."""
+    import sys
+    from pathlib import Path
+    from tsplines.validity import may_have_defect, point_defect
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+    from bench_insert import local_mesh_arrays
+    S, T, h, v, _ = local_mesh_arrays(11)
+    rng = np.random.default_rng(5)
+    damaged = 0
+    for trial in range(20):
+        mesh = TMesh(S, T, h, v)
+        hs = mesh.horizontal[rng.choice(len(mesh.horizontal), 3, replace=False)]
+        vs = mesh.vertical[rng.choice(len(mesh.vertical), 3, replace=False)]
+        cut = [(line, a, a + 1) for line, a, b in hs.tolist()]
+        cutv = [(line, a, a + 1) for line, a, b in vs.tolist()]
+        bad = mesh.without_segments(horizontal=cut, vertical=cutv)
+        keys, fl = bad._flags_grid_sparse
+        n1 = bad.N + 1
+        points = [(divmod(k, n1), b) for k, b in zip(keys.tolist(), fl.tolist())
+                  if may_have_defect(np.array([b], dtype=np.int8))[0]]
+        want = [(kind, p) for p, b in points
+                if (kind := point_defect(p[0], p[1], b, bad.M, bad.N)) is not None]
+        got = [(d.kind, d.location) for d in bad.validate()
+               if d.kind in ("dangling", "corner", "strip")]
+        assert sorted(got) == sorted(want)
+        damaged += bool(got)
+    assert damaged >= 10  # most cuts leave a defect to find

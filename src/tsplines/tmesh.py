@@ -55,8 +55,8 @@ from .inference import quintuples, with_sentinels
 from .knots import knot_floats, knot_vector_defect_list, knot_vector_floats, to_knot_vector
 from .mesh_arrays import AnchorSplice, maximal_segments, point_flags, unit_edges
 from .validity import (CORNER, DANGLING, DOWN, LEFT, POPCOUNT, RIGHT, STRIP, UP,
-                       anchor_region_ij, anchor_region_mask, frame_lines, is_complete_line,
-                       may_have_defect,
+                       anchor_region_ij, anchor_region_mask, defect_mask, frame_lines,
+                       is_complete_line, may_have_defect,
                        point_defect, vertex_mask)
 
 if TYPE_CHECKING:
@@ -457,7 +457,10 @@ class TMesh:
                 defects.append(Defect("frame", f"frame row {line} must be a complete "
                                       f"horizontal line from column 0 to {m}", ("row", line)))
         found: dict[str, list[tuple[int, int]]] = {DANGLING: [], STRIP: [], CORNER: []}
-        for key, bits in zip(*(a[may_have_defect(fl)].tolist() for a in (keys, fl))):
+        keys, fl = (a[may_have_defect(fl)] for a in (keys, fl))
+        i, j = np.divmod(keys, n + 1)
+        bad = defect_mask(i, j, fl, m, n)  # the scalar rule below only where one applies
+        for key, bits in zip(keys[bad].tolist(), fl[bad].tolist()):
             p = divmod(key, n + 1)
             kind = point_defect(p[0], p[1], bits, m, n)
             if kind is not None:

@@ -108,6 +108,21 @@ def may_have_defect(bits: np.ndarray) -> np.ndarray:
     return (val == 1) | (val == 3) | np.isin(bits, L_CORNERS)
 
 
+def defect_mask(i: np.ndarray, j: np.ndarray, bits: np.ndarray, m: int, n: int) -> np.ndarray:
+    """Where :func:`point_defect` is not None, for arrays of points ``i``, ``j`` and their
+    bit sets (the same rules, vectorised; a whole-mesh check runs the scalar rule only on
+    these points, for the kind and the message)."""
+    bits = np.asarray(bits)
+    val = POPCOUNT[bits]
+    corner = np.isin(bits, L_CORNERS) & ~(((i == 0) | (i == m)) & ((j == 0) | (j == n)))
+    missing = 15 & ~bits
+    strip = (val == 3) & (((missing == LEFT) & ((i == 3) | (i == m - 2)))
+                          | ((missing == RIGHT) & ((i == m - 3) | (i == 2)))
+                          | ((missing == DOWN) & ((j == 3) | (j == n - 2)))
+                          | ((missing == UP) & ((j == n - 3) | (j == 2))))
+    return (val == 1) | corner | strip
+
+
 def frame_lines(last: int) -> list[int]:
     """The frame lines ``0, 1, 2, 3, last-3, last-2, last-1, last`` (sorted, distinct),
     which must be complete lines."""
