@@ -62,7 +62,8 @@ def test_knots_per_distinct_value_equal_the_conversion_one_by_one(seed, size, sh
     assert all(isinstance(k, Fraction) for k in quick)
     assert floats is not None and not floats.flags.writeable
     assert not np.shares_memory(floats, values)
-    np.testing.assert_array_equal(floats, [float(k) for k in quick])
+    want = np.array([float(k) for k in quick])
+    assert np.array_equal(floats, want) and not np.signbit(floats[want == 0]).any()
     np.testing.assert_array_equal(values, before)  # the input is not changed
 
 

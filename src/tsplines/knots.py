@@ -115,6 +115,7 @@ def knot_vector_floats(values, *, name: str) -> tuple[tuple[Fraction, ...], np.n
         return to_knot_vector(values, name=name), None
     if arr.dtype.kind == "f":
         floats = arr.astype(np.float64)  # float(value) of each entry, as to_knot reads it
+        floats += 0.0  # -0.0 becomes 0.0, the float of the knot Fraction(0)
         if not np.isfinite(floats).all():
             return to_knot_vector(values, name=name), None
         convert = _float_knot

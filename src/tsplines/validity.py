@@ -41,7 +41,7 @@ def is_vertex(bits: int) -> bool:
 
 def vertex_mask(bits: np.ndarray) -> np.ndarray:
     """:func:`is_vertex` of an array of bit sets: a point with a horizontal and a vertical
-    edge (valence 3 or 4, or an L), in two bit tests (a table lookup is ten times slower)."""
+    edge (valence 3 or 4, or an L), in two bit tests (faster than a table lookup)."""
     b = np.asarray(bits)
     return ((b & (LEFT | RIGHT)) != 0) & ((b & (DOWN | UP)) != 0)
 
