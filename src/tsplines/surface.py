@@ -350,7 +350,7 @@ class TSpline:
             if w.shape != cp.shape[:2]:
                 raise GeometryError(f"weights must have shape {cp.shape[:2]}, got {w.shape}")
             w = w.reshape(-1)
-        tmesh = TMesh._grid(su, sv, None if fu is None or fv is None else (fu, fv))
+        tmesh = TMesh.from_grid_knots(su, sv, None if fu is None or fv is None else (fu, fv))
         # cp and w are this call's own arrays (_float_array copies): adopted, not copied
         return cls._from_private(tmesh, cp.reshape(-1, cp.shape[2]), w)
 

@@ -52,7 +52,7 @@ import numpy as np
 from .errors import TMeshError
 from .hints import ArrayLike, KnotValue, KnotVector, Segments
 from .inference import quintuples, with_sentinels
-from .knots import knot_floats, knot_vector_defect_list, knot_vector_floats, to_knot_vector
+from .knots import knot_floats, knot_vector_defect_list, knot_vector_floats
 from .mesh_arrays import AnchorSplice, maximal_segments, point_flags, unit_edges
 from .validity import (CORNER, DANGLING, DOWN, LEFT, POPCOUNT, RIGHT, STRIP, UP,
                        anchor_region_ij, anchor_region_mask, defect_mask, frame_lines,
@@ -309,11 +309,11 @@ class TMesh:
         """The full tensor grid on knot vectors ``S`` and ``T`` (a B-spline's T-mesh)."""
         s, sf = knot_vector_floats(s_knots, name="S")
         t, tf = knot_vector_floats(t_knots, name="T")
-        return cls._grid(s, t, None if sf is None or tf is None else (sf, tf))
+        return cls.from_grid_knots(s, t, None if sf is None or tf is None else (sf, tf))
 
     @classmethod
-    def _grid(cls, s: tuple[Fraction, ...], t: tuple[Fraction, ...],
-              floats: tuple[np.ndarray, np.ndarray] | None = None) -> "TMesh":
+    def from_grid_knots(cls, s: tuple[Fraction, ...], t: tuple[Fraction, ...],
+                        floats: tuple[np.ndarray, np.ndarray] | None = None) -> "TMesh":
         """Internal: :meth:`from_grid` of knots already converted (tuples of Fractions;
         ``floats`` as for :meth:`_trusted`)."""
         m, n = len(s) - 1, len(t) - 1
