@@ -25,35 +25,24 @@ import numpy as np
 
 KEY = '"control_points": ['
 _INDENT = "\n    "
-_CHUNK = 1 << 22  # bytes of text per vectorised pass: bounds the temporaries (~30x)
+_CHUNK = 1 << 20  # bytes of text per vectorised pass: the per-byte arrays stay in cache
 _MAX_TOKEN = 1000  # longer numbers go the careful way (json limits integer digits)
+_WEIGHT, _WEIGHT_MARK = b'"weight": ', b'"w#ight": '  # see control_point_table
 
-def _classify(chunk: bytes):
-    """Per character: whether it belongs to a number (digits, '-', '+', '.', and 'e' or
-    'E' after a digit: the 'e' of "weight" is no number character), whether it breaks
-    the JSON number grammar -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)? locally (a
-    sign not after '[', ' ' or an exponent letter, a '+' not after one, a '.' not
-    between digits, an exponent letter not followed by a digit or sign, a sign not
-    followed by a digit, a number not ending with a digit; leading zeros are checked per
-    number), and whether it is a number's '.' or exponent letter. Element-wise
-    operations on shifted views (no table lookups: they cost more here)."""
-    x = np.frombuffer(b"\n\n" + chunk + b"\n", dtype=np.uint8)
-    n = len(chunk)
-    dig = (x - np.uint8(48)) < 10
-    exp1 = ((x[1:] | np.uint8(32)) == 101) & dig[:-1]  # exp1[k - 1]: an exponent letter at k
-    minus, plus, dot = x == 45, x == 43, x == 46
-    num1 = dig[1:] | exp1 | minus[1:] | plus[1:] | dot[1:]  # num1[k - 1]: number char at k
-    cur, prev, nxt = slice(2, n + 2), slice(1, n + 1), slice(3, n + 3)
-    mask, mask_next = num1[1:n + 1], num1[2:n + 2]
-    e_cur, e_prev = exp1[1:n + 1], exp1[0:n]
-    x_prev, x_next, d_prev, d_next = x[prev], x[nxt], dig[prev], dig[nxt]
-    bad = minus[cur] & ~((x_prev == 91) | (x_prev == 32) | e_prev)
-    bad |= (minus[cur] | plus[cur] | dot[cur]) & ~d_next
-    bad |= plus[cur] & ~e_prev
-    bad |= dot[cur] & ~d_prev
-    bad |= e_cur & ~(d_next | (x_next == 43) | (x_next == 45))
-    bad |= mask & ~mask_next & ~dig[cur]
-    return mask, bad, e_cur | dot[cur]
+# the class of each character, one code byte per character by ``bytes.translate``
+_S, _D, _M, _P, _O, _E = range(6)  # skeleton, digit, '-', '+', '.', 'e' or 'E'
+_NUMCHARS = b"0123456789-+.eE"
+_CODE = bytes(_D if 48 <= b <= 57 else _M if b == 45 else _P if b == 43 else _O if b == 46
+              else _E if b in (101, 69) else _S for b in range(256))
+# the neighbouring pairs of classes (``prev << 3 | next``) that the JSON number grammar
+# -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)? allows: a number starts with a digit or
+# '-', ends with a digit, a sign follows an exponent letter (or starts the number), '.'
+# and the exponent letter follow a digit, '.' and a sign are followed by a digit. What
+# pairs cannot say (leading zeros, at most one '.' and one exponent, in that order) is
+# checked per number.
+_ALLOWED = bytes(a << 3 | b for a, b in (
+    (_S, _S), (_S, _D), (_S, _M), (_D, _S), (_D, _D), (_D, _O), (_D, _E), (_M, _D),
+    (_P, _D), (_O, _D), (_E, _D), (_E, _M), (_E, _P)))
 
 
 def split_control_points(data):
@@ -88,83 +77,27 @@ def split_control_points(data):
     return data[:start] + data[e:], body
 
 
-def _layout(dim: int, rational: bool) -> tuple[list[str], int]:
-    """The literal pieces of one line (a number between consecutive pieces) and the
-    number of numbers per line."""
+def _layout(dim: int, rational: bool) -> tuple[list[bytes], int]:
+    """The literal pieces of one line (a number between consecutive pieces; the weight's
+    key spelled with the mark, see :func:`control_point_table`) and the number of
+    numbers per line."""
     pieces = [_INDENT + '{"anchor": [', ", ", '], "point": [']
     pieces += [", "] * (dim - 1)
-    pieces += ['], "weight": ', "},"] if rational else ["]},"]
-    return pieces, 2 + dim + int(rational)
+    pieces += ["], " + _WEIGHT_MARK.decode(), "},"] if rational else ["]},"]
+    return [p.encode() for p in pieces], 2 + dim + int(rational)
 
 
-def _skeleton(pieces: list[str], lines: int, last: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Expected skeleton bytes of ``lines`` lines (the last without its comma when
-    ``last``) and whether a number comes right before each skeleton byte."""
-    line = "".join(pieces).encode()
-    slot = np.zeros(len(line), dtype=bool)
-    at = 0
-    for piece in pieces:
-        slot[at] = at > 0
-        at += len(piece)
-    sk = np.frombuffer(line * lines, dtype=np.uint8)
-    sl = np.tile(slot, lines)
-    if last:
-        sk, sl = sk[:-1], sl[:-1]
-    return sk, sl
+class _Layout:
+    """What every line of the layout must be: its skeleton (the pieces without numbers)
+    and the length of the text between consecutive numbers."""
 
-
-def _shift(x: np.ndarray, fill=False) -> np.ndarray:
-    """``x`` moved one place to the right (``out[k] = x[k - 1]``)."""
-    out = np.empty_like(x)
-    out[0] = fill
-    out[1:] = x[:-1]
-    return out
-
-
-def _next(x: np.ndarray, fill=False) -> np.ndarray:
-    """``x`` moved one place to the left (``out[k] = x[k + 1]``)."""
-    out = np.empty_like(x)
-    out[-1] = fill
-    out[:-1] = x[1:]
-    return out
-
-
-def _numbers(chunk: bytes, pieces: list[str], lines: int, last: bool, width: int):
-    """The numbers of ``lines`` whole lines, shape (lines, width); ``None`` unless the
-    text is exactly the layout with valid JSON numbers."""
-    a = np.frombuffer(chunk, dtype=np.uint8)
-    mask, bad, sep_at = _classify(chunk)
-    # everything else is the skeleton, which must be the layout's, with a number
-    # exactly before the layout's slots
-    skel_pos = np.flatnonzero(~mask)
-    sk, slot = _skeleton(pieces, lines, last)
-    if len(skel_pos) != len(sk) or skel_pos[-1] != len(a) - 1:
-        return None
-    if not np.array_equal(a[skel_pos], sk):
-        return None
-    if skel_pos[0] != 0 or not np.array_equal((skel_pos[1:] - skel_pos[:-1]) > 1, slot[1:]):
-        return None
-    # each number -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)?: the window rules, and
-    # at most one '.' and one exponent per number, the '.' first
-    if bad.any():
-        return None
-    starts = skel_pos[:-1][slot[1:]] + 1
-    ends = skel_pos[slot]
-    if (ends - starts).max(initial=0) > _MAX_TOKEN:
-        return None
-    first = starts + (a[starts] == 45)  # the first digit: no leading zero before a digit
-    if ((a[first] == 48) & (first + 1 < ends) & (a[np.minimum(first + 1, len(a) - 1)] - np.uint8(48)
-                                                 < 10)).any():
-        return None
-    sep = np.flatnonzero(sep_at)
-    run = np.searchsorted(starts, sep, side="right") - 1
-    same = run[1:] == run[:-1]
-    if same.any() and not ((a[sep[:-1]][same] == 46) & (a[sep[1:]][same] != 46)).all():
-        return None
-    if len(starts) != lines * width:
-        return None
-    values = _decimal_values(a, chunk, starts, ends, sep, run)
-    return values.reshape(lines, width)
+    def __init__(self, dim: int, rational: bool):
+        pieces, self.width = _layout(dim, rational)
+        self.line = b"".join(pieces)
+        self.first, self.last = len(pieces[0]), len(pieces[-1])
+        # between the numbers of a line, then from a line's last number to the next's first
+        self.inner = np.array([len(p) for p in pieces[1:-1]], dtype=np.int64)
+        self.between = self.last + self.first
 
 
 # 10**k exact in the 64-bit significand of x87 extended precision for k <= 27
@@ -173,64 +106,144 @@ if np.finfo(np.longdouble).nmant == 63 and np.dtype(np.longdouble).itemsize == 1
     _POW10 = np.ones(28, dtype=np.longdouble)
     for _k in range(1, 28):
         _POW10[_k] = _POW10[_k - 1] * np.longdouble(10)
-# _LOW[k]: a uint64 of 8 digit bytes with the first k (the low bytes) cleared
+# _LOW[k]: a uint64 of 8 text bytes with the first k (the low bytes) cleared
 _LOW = np.array([(0xFFFFFFFFFFFFFFFF << (8 * k)) & 0xFFFFFFFFFFFFFFFF for k in range(9)],
                 dtype=np.uint64)
-
-
 _U10 = np.array([10 ** k for k in range(20)], dtype=np.uint64)
-_ZEROS = np.uint64(0x3030303030303030)
+# _DOT[f]: what a '.' with f digits after it adds to the digits' value (its low nibble, 14,
+# in place f), modulo 2**64; _DOT[24]: no '.'
+_DOT = np.array([(14 * 10 ** f) % 2 ** 64 for f in range(24)] + [0], dtype=np.uint64)
+_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
+_WORD_AT = np.array([[0], [8], [16]], dtype=np.int64)
+# _KEEP[k]: the nibbles of the last k of 24 bytes, as three words
+_KEEP = _LOW[np.clip(24 - np.arange(25)[:, None] - _WORD_AT[:, 0], 0, 8)] & _NIBBLES
 
 
-def _digits_value(padded: np.ndarray, end: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """The integer of the ``count[r] <= 19`` ASCII digits ending before ``end[r]``,
-    exact in uint64 (``padded`` is the text after 24 zero bytes): 24-byte windows as
-    three words of 8 digits, the bytes before the digits cleared, each word converted by
-    the SWAR reduction (pairs, then fours, then eights)."""
-    w = np.lib.stride_tricks.sliding_window_view(padded, 24)[end].view("<u8")
-    keep = _LOW[np.clip(24 - count[:, None] - np.array([0, 8, 16]), 0, 8)]
-    w = (w & keep) - (_ZEROS & keep)  # digits only in the kept bytes: no borrow
-    w = (w * 10 + (w >> 8)) & 0x00FF00FF00FF00FF
-    w = (w * 100 + (w >> 16)) & 0x0000FFFF0000FFFF
-    w = (w * 10000 + (w >> 32)) & 0x00000000FFFFFFFF
-    return w[:, 0] * 10 ** 16 + w[:, 1] * 10 ** 8 + w[:, 2]
+def _words(padded: np.ndarray) -> np.ndarray:
+    """Every 8 bytes of ``padded`` as a little-endian uint64, one per byte offset (a view)."""
+    return np.ndarray((len(padded) - 7,), dtype="<u8", buffer=padded, strides=(1,))
 
 
-def _decimal_values(a, chunk, starts, ends, sep, run) -> np.ndarray:
-    """float(token) of every number (runs ``starts:ends`` of ``a``), bit for bit as json
-    reads them (an integer token through int, so ``-0`` is +0.0).
+def _swar(w: np.ndarray) -> np.ndarray:
+    """Each uint64 of 8 nibbles (one per byte, the first byte most significant) as the
+    decimal value sum(b_k * 10**(7 - k)), in place: pairs, then fours, then eights by one
+    multiplication each. Exact for bytes up to 14 (a '.' is 14): no lane overflows."""
+    w *= np.uint64(10 << 8 | 1)
+    w >>= np.uint64(8)
+    w &= np.uint64(0x00FF00FF00FF00FF)
+    w *= np.uint64(100 << 16 | 1)
+    w >>= np.uint64(16)
+    w &= np.uint64(0x0000FFFF0000FFFF)
+    w *= np.uint64(10000 << 32 | 1)
+    w >>= np.uint64(32)
+    return w
 
-    Correctly rounded without a per-token parse: a token of at most 19 digits is
-    ``m * 10**q`` with ``m`` exact in uint64; ``m * 10**q`` (or ``m / 10**-q``) for
-    ``|q| <= 27`` is one correctly rounded operation in the 64-bit significand of
-    extended precision, and rounding that to double gives the correctly rounded double
-    unless its 11 extra bits lie within one unit of the halfway pattern; those tokens,
-    and all others, go through ``float``.
-    """
-    n = len(starts)
-    neg = a[starts] == 45
-    is_dot = a[sep] == 46
-    dot = np.full(n, -1, dtype=np.int64)
+
+def _numbers(chunk: bytes, lay: _Layout, last: bool):
+    """The numbers of the whole lines of ``chunk``, shape (lines, width); ``None`` unless
+    the text is exactly the layout with valid JSON numbers."""
+    c = np.frombuffer(chunk.translate(_CODE), dtype=np.uint8)
+    n = len(c)
+    if n < 2 or c[0] != _S or c[-1] != _S:
+        return None
+    # every neighbouring pair of characters one the grammar allows
+    if (c[:-1] * np.uint8(8) | c[1:]).tobytes().translate(None, _ALLOWED):
+        return None
+    nz = c != _S
+    edge = np.flatnonzero(nz[1:] != nz[:-1]) + 1  # a number's start, its end, the next start..
+    width = lay.width
+    if len(edge) % (2 * width):
+        return None
+    lines = len(edge) // (2 * width)
+    # the text outside the numbers is the layout's skeleton, line by line, and each run of
+    # it has its piece's length: so each run is its piece
+    line_text = lay.line * lines
+    if chunk.translate(None, _NUMCHARS) != (line_text[:-1] if last else line_text):
+        return None
+    starts, ends = edge[0::2], edge[1::2]
+    st, en = starts.reshape(lines, width), ends.reshape(lines, width)
+    if (st[0, 0] != lay.first or n - en[-1, -1] != lay.last - last
+            or not np.array_equal(st[:, 1:] - en[:, :-1], np.broadcast_to(lay.inner,
+                                                                          (lines, width - 1)))
+            or (st[1:, 0] - en[:-1, -1] != lay.between).any()):
+        return None
+    if (ends - starts).max(initial=0) > _MAX_TOKEN:
+        return None
+    neg = c[starts] == _M
+    first = starts + neg  # the first digit: no leading zero before a digit
+    a = np.frombuffer(chunk, dtype=np.uint8)
+    zero = a[first] == 48
+    if (zero & (c[first + 1] == _D)).any():
+        return None
+    # at most one '.' and one exponent letter per number, the '.' first
+    sep = np.flatnonzero(c >= _O)
+    run = np.searchsorted(starts, sep, side="right") - 1
+    is_dot = c[sep] == _O
+    same = run[1:] == run[:-1]
+    if same.any() and not (is_dot[:-1][same] & ~is_dot[1:][same]).all():
+        return None
+    dot = np.full(len(starts), -1, dtype=np.int64)
     dot[run[is_dot]] = sep[is_dot]
     mend = ends.copy()  # end of the mantissa: the exponent letter or the end
     mend[run[~is_dot]] = sep[~is_dot]
-    has_dot, has_exp = dot >= 0, mend < ends
-    count = mend - starts - neg - has_dot
+    words = _words(np.concatenate([np.zeros(24, dtype=np.uint8), a]))
+    out = np.empty((width, lines))  # by column: each column's tokens contiguous
+    # the anchors' columns: small integers, as one word each when all are plain digits
+    for col, small in ((slice(0, 2), True), (slice(2, None), False)):
+        part = [x.reshape(lines, width).T[col].ravel() for x in (starts, ends, mend, dot, neg,
+                                                                 zero)]
+        s_, e_ = part[0], part[1]
+        if small and ((e_ - s_).max() <= 8 and (part[2] == e_).all() and (part[3] < 0).all()
+                      and not part[4].any()):
+            w = words[e_ + 16] & _LOW[8 - (e_ - s_)] & _NIBBLES
+            out[col] = _swar(w).astype(np.float64).reshape(-1, lines)
+        else:
+            out[col] = _decimal_values(a, chunk, words, *part).reshape(-1, lines)
+    return out.T
+
+
+def _decimal_values(a, chunk, words, starts, ends, mend, dot, neg, zero) -> np.ndarray:
+    """float(token) of every number (runs ``starts:ends`` of ``a``; ``mend`` the end of
+    its mantissa, ``dot`` its '.' or -1, ``neg`` a '-' first, ``zero`` its first digit 0;
+    ``words`` the text's words at every byte offset after 24 zero bytes), bit for bit as
+    json reads them (an integer token through int, so ``-0`` is +0.0).
+
+    Correctly rounded without a per-token parse: the mantissa's digits (with its '.' at
+    most 19 characters, or at most 19 digits after "0.") are an exact uint64 ``m`` read
+    from the text as three words of 8 bytes (the '.' read as a digit 14 and taken out
+    again), so the token is ``m * 10**q``; for
+    ``|q| <= 27`` that is one correctly rounded multiplication or division in the 64-bit
+    significand of extended precision, and rounding it to double gives the correctly
+    rounded double unless its 11 extra bits lie within one unit of the halfway pattern;
+    those tokens, and all others, go through ``float``.
+    """
+    n = len(starts)
+    has_dot = dot >= 0
+    places = mend - starts - neg  # the mantissa's characters, '.' included
     frac = np.where(has_dot, mend - dot - 1, 0)
-    slow = count > 19
-    padded = np.concatenate([np.zeros(24, dtype=np.uint8), a])
-    # integer part and fraction as two integers (no copy of the digits)
-    ipart = np.where(has_dot, dot, mend)
-    fcount = np.where(has_dot, frac, 0)
-    m = _digits_value(padded, ipart, np.minimum(ipart - starts - neg, 19))
+    # the digits (the '.' a digit 14) below 10**19, or after "0." the fraction below 10**19
+    slow = ~((places <= 19) | (zero & (dot == starts + neg + 1) & (places <= 21)))
+    # the 24 bytes before the mantissa's end as three words, only the mantissa kept
+    w = words[mend[:, None] + _WORD_AT[:, 0]]
+    w &= _KEEP[np.minimum(places, 24)]
+    w = _swar(w)
+    v = w[:, 0] * np.uint64(10 ** 16) + w[:, 1] * np.uint64(10 ** 8) + w[:, 2]
+    m = v
     if has_dot.any():
-        m = m * _U10[np.minimum(fcount, 19)] + _digits_value(padded, mend, np.minimum(fcount, 19))
+        v -= _DOT[np.where(has_dot, np.minimum(frac, 23), 24)]
+        # v = ipart * 10**(frac + 1) + fraction; m = ipart * 10**frac + fraction
+        up = frac + 1
+        ipart = v // _U10[np.minimum(up, 19)]
+        ipart[(up > 19) | ~has_dot] = 0  # more places: ipart is 0 (the "0." case)
+        m = v - np.uint64(9) * ipart * _U10[np.minimum(frac, 19)]
     q = -frac
+    has_exp = mend < ends
     if has_exp.any():
         xs = np.flatnonzero(has_exp)
         xsign = a[mend[xs] + 1]
         xcount = ends[xs] - mend[xs] - 1 - ((xsign == 45) | (xsign == 43))
-        xval = _digits_value(padded, ends[xs], np.minimum(xcount, 4)).astype(np.int64)
+        xw = words[ends[xs] + 16] & _LOW[8 - np.minimum(xcount, 4)] & _NIBBLES
+        xval = _swar(xw).astype(np.int64)
         q[xs] += np.where(xsign == 45, -xval, xval)
         slow[xs] |= xcount > 4
     slow |= (np.abs(q) > 27) & (m != 0)
@@ -241,11 +254,14 @@ def _decimal_values(a, chunk, starts, ends, sep, run) -> np.ndarray:
     else:
         qq = np.clip(q, -27, 27)
         ld = m.astype(np.longdouble)
-        ld = np.where(qq >= 0, ld * _POW10[np.maximum(qq, 0)], ld / _POW10[np.maximum(-qq, 0)])
+        if (qq < 0).any():
+            ld /= _POW10[np.maximum(-qq, 0)]  # / 1 is exact
+        if (qq > 0).any():
+            ld *= _POW10[np.maximum(qq, 0)]
         low = ld.view(np.uint64).reshape(n, -1)[:, 0] & np.uint64(0x7FF)
         slow |= (low >= 0x3FF) & (low <= 0x401)
-        out[:] = ld.astype(np.float64)
-        out[neg] = -out[neg]
+        out[:] = ld
+        np.negative(out, out=out, where=neg)
         out[is_int & (m == 0)] = 0.0  # json: the integer 0 (also "-0"), float +0.0
     for k in np.flatnonzero(slow).tolist():
         tok = chunk[starts[k]:ends[k]]
@@ -260,17 +276,23 @@ def control_point_table(body: bytes, dim: int, rational: bool):
     """The numbers of the control point lines in ``body`` (the text of the
     ``control_points`` array), shape (n, 2 + dim (+ 1 if rational)): anchor i, anchor j,
     the coordinates, the weight; ``None`` unless ``body`` is exactly the writer's layout
-    of that shape with valid JSON numbers (then the careful reader decides)."""
+    of that shape with valid JSON numbers (then the careful reader decides).
+
+    The 'e' of ``"weight"`` would read as an exponent letter: a rational text without
+    '#' has the key spelled ``"w#ight"`` first (one-to-one, so exactness is kept)."""
     if dim < 1:
         return None
-    pieces, width = _layout(dim, rational)
+    if rational:
+        if b"#" in body:
+            return None
+        body = body.replace(_WEIGHT, _WEIGHT_MARK)
+    lay = _Layout(dim, rational)
     out = []
     pos = 0
     while pos < len(body):
         end = body.find(b"\n", pos + _CHUNK)
         end = len(body) if end < 0 else end
-        chunk = body[pos:end]
-        got = _numbers(chunk, pieces, chunk.count(b"\n"), end == len(body), width)
+        got = _numbers(body[pos:end], lay, end == len(body))
         if got is None:
             return None
         out.append(got)
