@@ -4,20 +4,53 @@ Main objects: :class:`TMesh` (index-space topology with exact knots) and
 :class:`TSpline` (a T-mesh plus rational control points). See the README for a tour.
 """
 
-from .errors import (AnchorError, DomainError, GeometryError, InternalError, KnotError,
-                     ParameterError, ReadError, RefinementError, RemovalError, TMeshError,
-                     TSplineError, UnsupportedModelError, WriteError)
+from typing import TYPE_CHECKING
+
+from .errors import (AnchorError, DomainError, FitError, GeometryError, InternalError,
+                     KnotError, ParameterError, ReadError, RefinementError, RemovalError,
+                     TMeshError, TSplineError, UnsupportedModelError, WriteError)
 from .surface import Anchor, TSpline
 from .tmesh import Defect, Extension, TMesh
 from .io import read, write
-from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
-from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
-                      remove_many)
-from .deviation import DeviationBound, deviation_bound
-from .knot_lines import remove_knot_line
-from .simplification import Progress, Round, Simplification, simplify
-from .errors import FitError
-from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
+
+# The operations are imported on first use (PEP 562), so that reading a file, e.g.
+# `tsplines info`, does not pay for refinement, removal, simplification and fitting.
+_LAZY = {
+    "refinement": ("Insertion", "insert", "insert_knot_line", "refinement_matrix"),
+    "removal": ("Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove",
+                "remove_many"),
+    "deviation": ("DeviationBound", "deviation_bound"),
+    "knot_lines": ("remove_knot_line",),
+    "simplification": ("Progress", "Round", "Simplification", "simplify"),
+    "fitting": ("Fit", "FitRound", "Refit", "fit", "interpolate_grid", "refit"),
+    "plotting": ("plot",),  # matplotlib is imported only when plot() runs
+}
+_LAZY_NAMES = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str):
+    module = _LAZY_NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers
+    from .deviation import DeviationBound, deviation_bound
+    from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
+    from .knot_lines import remove_knot_line
+    from .plotting import plot
+    from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
+    from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
+                          remove_many)
+    from .simplification import Progress, Round, Simplification, simplify
 
 __version__ = "0.1.0"
 
@@ -34,4 +67,3 @@ __all__ = [
     "Progress", "Round", "Simplification", "simplify", "plot",
     "FitError", "Fit", "FitRound", "Refit", "fit", "interpolate_grid", "refit",
 ]
-from .plotting import plot  # noqa: E402  (matplotlib is imported only when plot() runs)

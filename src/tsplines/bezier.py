@@ -47,7 +47,6 @@ from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from .bspline import refine
 from .errors import DomainError, GeometryError, InternalError, TMeshError
@@ -346,6 +345,7 @@ def _faces(mesh: TMesh) -> np.ndarray:
     jb = ~hpres[1:n, :].T  # (m, n-1): join (a, b)-(a, b+1) when horizontal (b+1, a) absent
     rows = np.concatenate([cell[:-1, :][ja], cell[:, :-1][jb]])
     cols = np.concatenate([cell[1:, :][ja], cell[:, 1:][jb]])
+    from scipy.sparse.csgraph import connected_components  # loads scipy.sparse.linalg
     graph = sp.coo_array((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(m * n, m * n))
     ncomp, label = connected_components(graph, directed=False)
     a = np.repeat(np.arange(m), n)
@@ -405,6 +405,66 @@ def _positive_faces(tmesh: TMesh, extended: TMesh, rs: np.ndarray, rt: np.ndarra
     return faces[keep], fr[keep]
 
 
+def _sorted_ranks(knots) -> np.ndarray | None:
+    """:func:`_value_ranks` of a nondecreasing knot vector by neighbour comparisons (no
+    set of Fractions); ``None`` if it is not nondecreasing."""
+    steps = []
+    for a, b in zip(knots, knots[1:]):
+        if b < a:
+            return None
+        steps.append(a < b)
+    return np.concatenate([[0], np.cumsum(steps, dtype=np.int64)])
+
+
+def _edge_grid(segs: np.ndarray, lines: int, length: int) -> np.ndarray:
+    """Whether each unit edge ``(line, pos)`` (from ``pos`` to ``pos + 1``) is covered by a
+    segment: bool (lines, length), by a difference array per line."""
+    d = np.zeros((lines, length + 1), dtype=np.int32)
+    if len(segs):
+        np.add.at(d, (segs[:, 0], segs[:, 1]), 1)
+        np.add.at(d, (segs[:, 0], segs[:, 2]), -1)
+    return np.cumsum(d[:, :length], axis=1) > 0
+
+
+def _rectangle_faces(mesh: TMesh) -> np.ndarray | None:
+    """:func:`_faces` (in another order) without a graph, or ``None`` unless every face is
+    a rectangle (then :func:`_faces` decides and reports).
+
+    Each cell gets the box from the nearest edge on its left, right, below and above it
+    (in its row and column). If every two neighbouring cells without an edge between
+    them have the same box, each face is its cells' box: from any cell its row up to
+    those edges and then each column up to its own (equal) box's edges are joined to it.
+    Each face is then given by its lower-left cell."""
+    m, n = mesh.M, mesh.N
+    if m < 1 or n < 1:
+        return None
+    vert = _edge_grid(mesh.vertical, m + 1, n)  # (i, j)..(i, j+1)
+    horz = _edge_grid(mesh.horizontal, n + 1, m)  # (i, j)..(i+1, j), indexed [j, i]
+    vert[0], vert[m], horz[0], horz[n] = True, True, True, True  # no cell outside
+    col = np.arange(m + 1, dtype=np.int32)[:, None]
+    row = np.arange(n + 1, dtype=np.int32)[:, None]
+    left = np.maximum.accumulate(np.where(vert, col, -1), axis=0)[:m]  # (m, n)
+    right = np.minimum.accumulate(np.where(vert, col, m + 1)[::-1], axis=0)[::-1][1:]
+    below = np.maximum.accumulate(np.where(horz, row, -1), axis=0)[:n].T  # (m, n)
+    above = np.minimum.accumulate(np.where(horz, row, n + 1)[::-1], axis=0)[::-1][1:].T
+    box = (left, right, below, above)
+    joined_s = ~vert[1:m]  # cells (a, b) and (a + 1, b)
+    joined_t = ~horz[1:n].T  # cells (a, b) and (a, b + 1)
+    for x in box:
+        if ((x[1:] != x[:-1]) & joined_s).any() or ((x[:, 1:] != x[:, :-1]) & joined_t).any():
+            return None
+    i0, j0 = np.nonzero((left == col[:m]) & (below == row[:n].T))
+    return np.stack([i0, right[i0, j0], j0, above[i0, j0]], axis=1).astype(np.int64)
+
+
+def _positive_face_count(extended: TMesh, rs: np.ndarray, rt: np.ndarray) -> int:
+    """``len(_positive_faces(...)[0])``."""
+    faces = _rectangle_faces(extended)
+    if faces is None:
+        faces = _faces(extended)
+    return int(((rs[faces[:, 1]] > rs[faces[:, 0]]) & (rt[faces[:, 3]] > rt[faces[:, 2]])).sum())
+
+
 def element_count(obj) -> int:
     """``len(bezier_extraction(obj))`` without the extraction: on an analysis-suitable
     T-mesh no face is split (docs/theory.md section 8), so the elements are the faces of
@@ -420,6 +480,10 @@ def element_count(obj) -> int:
     if hit is not None:
         return len(hit)
     tmesh.check()
+    if tmesh.is_analysis_suitable():
+        rs, rt = _sorted_ranks(tmesh.s_knots), _sorted_ranks(tmesh.t_knots)
+        if rs is not None and rt is not None:
+            return _positive_face_count(extended_tmesh(tmesh), rs, rt)
     rs, rt = _value_ranks(tmesh.s_knots), _value_ranks(tmesh.t_knots)
     faces, fr = _positive_faces(tmesh, extended_tmesh(tmesh), rs, rt)
     if tmesh.is_analysis_suitable():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ..errors import ReadError
+from ..errors import ReadError, TMeshError
 from ..validity import DOWN, LEFT, RIGHT, UP
 from ._common import (EXIT_USAGE, CliError, emit_json, invalid_mesh_defects, json_option, load,
                       one_line)
@@ -20,7 +20,11 @@ def _report(doc) -> dict:
     tj = mesh.t_junctions()
     ext = mesh.extensions()
     crossings = mesh.crossing_extensions()
-    defects = mesh.validate()
+    try:
+        mesh.check()  # remembered: the reader checked it
+        defects = []
+    except TMeshError:
+        defects = mesh.validate()
     elements = element_count(surface)  # counted, not extracted
     by_dir = {name: sum(1 for _, bit in tj if bit == b) for b, name in _MISSING.items()}
     return {
