@@ -119,9 +119,12 @@ _WORD_AT = np.array([[0], [8], [16]], dtype=np.int64)
 _KEEP = _LOW[np.clip(24 - np.arange(25)[:, None] - _WORD_AT[:, 0], 0, 8)] & _NIBBLES
 
 
-def _words(padded: np.ndarray) -> np.ndarray:
-    """Every 8 bytes of ``padded`` as a little-endian uint64, one per byte offset (a view)."""
-    return np.ndarray((len(padded) - 7,), dtype="<u8", buffer=padded, strides=(1,))
+def _words(padded: np.ndarray, size: int = 8) -> np.ndarray:
+    """Every ``size`` bytes of ``padded``, one item per byte offset (a view); read by
+    indexing and ``.view("<u8")``: a 24-byte item is three words (one gather, no
+    per-word indexing)."""
+    return np.ndarray((len(padded) - size + 1,), dtype=np.dtype((np.void, size)),
+                      buffer=padded, strides=(1,))
 
 
 def _swar(w: np.ndarray) -> np.ndarray:
@@ -186,7 +189,8 @@ def _numbers(chunk: bytes, lay: _Layout, last: bool):
     dot[run[is_dot]] = sep[is_dot]
     mend = ends.copy()  # end of the mantissa: the exponent letter or the end
     mend[run[~is_dot]] = sep[~is_dot]
-    words = _words(np.concatenate([np.zeros(24, dtype=np.uint8), a]))
+    padded = np.concatenate([np.zeros(24, dtype=np.uint8), a])
+    words, windows = _words(padded).view("<u8"), _words(padded, 24)
     out = np.empty((width, lines))  # by column: each column's tokens contiguous
     # the anchors' columns: small integers, as one word each when all are plain digits
     for col, small in ((slice(0, 2), True), (slice(2, None), False)):
@@ -195,17 +199,18 @@ def _numbers(chunk: bytes, lay: _Layout, last: bool):
         s_, e_ = part[0], part[1]
         if small and ((e_ - s_).max() <= 8 and (part[2] == e_).all() and (part[3] < 0).all()
                       and not part[4].any()):
-            w = words[e_ + 16] & _LOW[8 - (e_ - s_)] & _NIBBLES
+            w = words[e_ + 16] & _LOW.take(8 - (e_ - s_)) & _NIBBLES
             out[col] = _swar(w).astype(np.float64).reshape(-1, lines)
         else:
-            out[col] = _decimal_values(a, chunk, words, *part).reshape(-1, lines)
+            out[col] = _decimal_values(a, chunk, windows, words, *part).reshape(-1, lines)
     return out.T
 
 
-def _decimal_values(a, chunk, words, starts, ends, mend, dot, neg, zero) -> np.ndarray:
+def _decimal_values(a, chunk, windows, words, starts, ends, mend, dot, neg, zero) -> np.ndarray:
     """float(token) of every number (runs ``starts:ends`` of ``a``; ``mend`` the end of
     its mantissa, ``dot`` its '.' or -1, ``neg`` a '-' first, ``zero`` its first digit 0;
-    ``words`` the text's words at every byte offset after 24 zero bytes), bit for bit as
+    ``windows``, ``words`` its 24 and 8 bytes at every byte offset after 24 zero bytes,
+    see :func:`_words`), bit for bit as
     json reads them (an integer token through int, so ``-0`` is +0.0).
 
     Correctly rounded without a per-token parse: the mantissa's digits (with its '.' at
@@ -224,25 +229,25 @@ def _decimal_values(a, chunk, words, starts, ends, mend, dot, neg, zero) -> np.n
     # the digits (the '.' a digit 14) below 10**19, or after "0." the fraction below 10**19
     slow = ~((places <= 19) | (zero & (dot == starts + neg + 1) & (places <= 21)))
     # the 24 bytes before the mantissa's end as three words, only the mantissa kept
-    w = words[mend[:, None] + _WORD_AT[:, 0]]
-    w &= _KEEP[np.minimum(places, 24)]
+    w = windows[mend].view("<u8").reshape(n, 3)
+    w &= _KEEP.take(np.minimum(places, 24), axis=0)
     w = _swar(w)
     v = w[:, 0] * np.uint64(10 ** 16) + w[:, 1] * np.uint64(10 ** 8) + w[:, 2]
     m = v
     if has_dot.any():
-        v -= _DOT[np.where(has_dot, np.minimum(frac, 23), 24)]
+        v -= _DOT.take(np.where(has_dot, np.minimum(frac, 23), 24))
         # v = ipart * 10**(frac + 1) + fraction; m = ipart * 10**frac + fraction
         up = frac + 1
-        ipart = v // _U10[np.minimum(up, 19)]
+        ipart = v // _U10.take(np.minimum(up, 19))
         ipart[(up > 19) | ~has_dot] = 0  # more places: ipart is 0 (the "0." case)
-        m = v - np.uint64(9) * ipart * _U10[np.minimum(frac, 19)]
+        m = v - np.uint64(9) * ipart * _U10.take(np.minimum(frac, 19))
     q = -frac
     has_exp = mend < ends
     if has_exp.any():
         xs = np.flatnonzero(has_exp)
         xsign = a[mend[xs] + 1]
         xcount = ends[xs] - mend[xs] - 1 - ((xsign == 45) | (xsign == 43))
-        xw = words[ends[xs] + 16] & _LOW[8 - np.minimum(xcount, 4)] & _NIBBLES
+        xw = words[ends[xs] + 16] & _LOW.take(8 - np.minimum(xcount, 4)) & _NIBBLES
         xval = _swar(xw).astype(np.int64)
         q[xs] += np.where(xsign == 45, -xval, xval)
         slow[xs] |= xcount > 4
@@ -255,9 +260,9 @@ def _decimal_values(a, chunk, words, starts, ends, mend, dot, neg, zero) -> np.n
         qq = np.clip(q, -27, 27)
         ld = m.astype(np.longdouble)
         if (qq < 0).any():
-            ld /= _POW10[np.maximum(-qq, 0)]  # / 1 is exact
+            ld /= _POW10.take(np.maximum(-qq, 0))  # / 1 is exact
         if (qq > 0).any():
-            ld *= _POW10[np.maximum(qq, 0)]
+            ld *= _POW10.take(np.maximum(qq, 0))
         low = ld.view(np.uint64).reshape(n, -1)[:, 0] & np.uint64(0x7FF)
         slow |= (low >= 0x3FF) & (low <= 0x401)
         out[:] = ld
