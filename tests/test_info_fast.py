@@ -128,9 +128,12 @@ CASES = _cases()
 @pytest.mark.parametrize("k", range(len(CASES)))
 def test_faces_from_cell_boxes_equal_graph_components(k):
     for mesh in (CASES[k].tmesh, bezier.extended_tmesh(CASES[k].tmesh)):
-        got = bezier._rectangle_faces(mesh)
-        assert got is not None
-        assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, bezier._faces(mesh).tolist()))
+        grids = bezier._rectangle_faces(mesh)
+        assert grids is not None
+        corner, right, above = grids
+        a, b = np.nonzero(corner)
+        got = zip(a.tolist(), right[a, b].tolist(), b.tolist(), above[a, b].tolist())
+        assert sorted(got) == sorted(map(tuple, bezier._faces(mesh).tolist()))
 
 
 @pytest.mark.parametrize("k", range(len(CASES)))

@@ -426,9 +426,11 @@ def _edge_grid(segs: np.ndarray, lines: int, length: int) -> np.ndarray:
     return np.cumsum(d[:, :length], axis=1) > 0
 
 
-def _rectangle_faces(mesh: TMesh) -> np.ndarray | None:
-    """:func:`_faces` (in another order) without a graph, or ``None`` unless every face is
-    a rectangle (then :func:`_faces` decides and reports).
+def _rectangle_faces(mesh: TMesh):
+    """:func:`_faces` without a graph, as grids over the cells ``(a, b)``: ``(corner,
+    right, above)``, the faces being ``(a, right[a, b], b, above[a, b])`` for the cells
+    with ``corner[a, b]``; ``None`` unless every face is a rectangle (then :func:`_faces`
+    decides and reports).
 
     Each cell gets the box from the nearest edge on its left, right, below and above it
     (in its row and column). If every two neighbouring cells without an edge between
@@ -453,16 +455,20 @@ def _rectangle_faces(mesh: TMesh) -> np.ndarray | None:
     for x in box:
         if ((x[1:] != x[:-1]) & joined_s).any() or ((x[:, 1:] != x[:, :-1]) & joined_t).any():
             return None
-    i0, j0 = np.nonzero((left == col[:m]) & (below == row[:n].T))
-    return np.stack([i0, right[i0, j0], j0, above[i0, j0]], axis=1).astype(np.int64)
+    corner = (left == col[:m]) & (below == row[:n].T)
+    return corner, right, above
 
 
 def _positive_face_count(extended: TMesh, rs: np.ndarray, rt: np.ndarray) -> int:
     """``len(_positive_faces(...)[0])``."""
-    faces = _rectangle_faces(extended)
-    if faces is None:
+    grids = _rectangle_faces(extended)
+    if grids is None:
         faces = _faces(extended)
-    return int(((rs[faces[:, 1]] > rs[faces[:, 0]]) & (rt[faces[:, 3]] > rt[faces[:, 2]])).sum())
+        return int(((rs[faces[:, 1]] > rs[faces[:, 0]])
+                    & (rt[faces[:, 3]] > rt[faces[:, 2]])).sum())
+    corner, right, above = grids
+    m, n = corner.shape
+    return int((corner & (rs.take(right) > rs[:m, None]) & (rt.take(above) > rt[None, :n])).sum())
 
 
 def element_count(obj) -> int:
