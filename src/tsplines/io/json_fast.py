@@ -48,7 +48,8 @@ _ALLOWED = bytes(a << 3 | b for a, b in (
 def split_control_points(data):
     """``(head, body)`` of a document (``str`` or ``bytes``) whose last top-level field is
     ``"control_points": [ ... ]``: ``head`` is the document with that array emptied,
-    ``body`` the array's text (ASCII bytes); ``None`` when the text does not end so.
+    ``body`` the array's text (ASCII bytes, or a memoryview of ``data``'s bytes);
+    ``None`` when the text does not end so.
 
     The caller parses ``head`` as JSON; when that succeeds with ``control_points`` equal
     to ``[]``, the array emptied here was the top-level field (after the closing ``]``
@@ -67,12 +68,14 @@ def split_control_points(data):
     stop = e
     while stop > start and data[stop - 1:stop] in (" ", "\n", b" ", b"\n"):
         stop -= 1
-    body = data[start:stop]
-    if isinstance(body, str):
+    if isinstance(data, str):
+        body = data[start:stop]
         if not body.isascii():
             return None
         body = body.encode("ascii")
-    if not body.startswith(_INDENT.encode()):
+    else:
+        body = memoryview(data)[start:stop]  # no copy of the largest part of the file
+    if bytes(body[:len(_INDENT)]) != _INDENT.encode():
         return None
     return data[:start] + data[e:], body
 
@@ -277,9 +280,9 @@ def _decimal_values(a, chunk, windows, words, starts, ends, mend, dot, neg, zero
     return out
 
 
-def control_point_table(body: bytes, dim: int, rational: bool):
+def control_point_table(body, dim: int, rational: bool):
     """The numbers of the control point lines in ``body`` (the text of the
-    ``control_points`` array), shape (n, 2 + dim (+ 1 if rational)): anchor i, anchor j,
+    ``control_points`` array, ``bytes`` or a memoryview), shape (n, 2 + dim (+ 1 if rational)): anchor i, anchor j,
     the coordinates, the weight; ``None`` unless ``body`` is exactly the writer's layout
     of that shape with valid JSON numbers (then the careful reader decides).
 
@@ -288,6 +291,7 @@ def control_point_table(body: bytes, dim: int, rational: bool):
     if dim < 1:
         return None
     if rational:
+        body = bytes(body)
         if b"#" in body:
             return None
         body = body.replace(_WEIGHT, _WEIGHT_MARK)
@@ -298,13 +302,20 @@ def control_point_table(body: bytes, dim: int, rational: bool):
     _untouched = np.empty(_CHUNK * 16, dtype=np.uint8)
     del _untouched
     out = []
-    pos = 0
-    while pos < len(body):
-        end = body.find(b"\n", pos + _CHUNK)
-        end = len(body) if end < 0 else end
-        got = _numbers(body[pos:end], lay, end == len(body))
+    pos, size = 0, len(body)
+    while pos < size:
+        # whole lines: up to the last line break in the next _CHUNK bytes (or more)
+        window = _CHUNK
+        while True:
+            chunk = bytes(body[pos:pos + window])
+            last = pos + len(chunk) == size
+            cut = len(chunk) if last else chunk.rfind(b"\n")
+            if cut > 0:
+                break
+            window *= 2
+        got = _numbers(chunk if last else chunk[:cut], lay, last)
         if got is None:
             return None
         out.append(got)
-        pos = end
+        pos += cut
     return np.concatenate(out) if out else None

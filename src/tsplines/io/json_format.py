@@ -380,8 +380,7 @@ def _fast_document(data: bytes | str, source: str) -> JsonDocument | None:
         name = r.string(doc["name"], "name") if "name" in doc else None
         description = (r.string(doc["description"], "description") if "description" in doc
                        else None)
-        end = body.find(b"\n", 1)
-        first = json.loads(body[:len(body) if end < 0 else end].strip().rstrip(b","))
+        first = _first_line(body)
         if not (isinstance(first, dict) and list(first) in (["anchor", "point"],
                                                            ["anchor", "point", "weight"])
                 and isinstance(first["point"], list)):
@@ -401,6 +400,18 @@ def _fast_document(data: bytes | str, source: str) -> JsonDocument | None:
     except (GeometryError, TMeshError):
         return None
     return JsonDocument(surface, name, description)
+
+
+def _first_line(body):
+    """The first control point of ``body`` (bytes or a memoryview) as json reads it."""
+    size = 1 << 12
+    while True:
+        text = bytes(body[:size])
+        end = text.find(b"\n", 1)
+        if end > 0 or len(text) < size:
+            break
+        size *= 4
+    return json.loads(text[:len(text) if end < 0 else end].strip().rstrip(b","))
 
 
 def _fast_points(table: np.ndarray, mesh: TMesh, dim: int, rational: bool):
