@@ -15,6 +15,15 @@ return ``None``, and the caller reads the document with the careful per-item rea
 gives the exact error message. So the fast path changes the speed and nothing else; the
 tests compare both paths on random and damaged documents.
 
+Per chunk of about 1 MB of whole lines: ``bytes.translate`` gives each character its class
+(skeleton, digit, '-', '+', '.', exponent letter); every neighbouring pair of classes must
+be one the number grammar allows; the text with the number characters deleted must be the
+layout's skeleton, line by line, and each run between numbers must have its piece's
+length (so each run is its piece). The numbers' bounds are where the class changes
+between skeleton and number. Each mantissa is read as one 24-byte window, three words of
+8 digits by SWAR, and converted exactly (:func:`_decimal_values`); the anchors' columns,
+small integers, as one word each.
+
 Internal interface of :mod:`tsplines.io.json_format`: :func:`split_control_points` and
 :func:`control_point_table`.
 """
@@ -299,7 +308,7 @@ def control_point_table(body, dim: int, rational: bool):
     # an untouched allocation freed at once raises glibc's dynamic mmap (and trim)
     # threshold, so the chunks' temporaries reuse heap pages instead of faulting in fresh
     # ones (a third of the time at 10^6 points); elsewhere it costs nothing
-    _untouched = np.empty(_CHUNK * 16, dtype=np.uint8)
+    _untouched = np.empty(1 << 24, dtype=np.uint8)
     del _untouched
     out = []
     pos, size = 0, len(body)
