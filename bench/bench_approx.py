@@ -89,6 +89,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _util import add_common_options, begin, emit, print_json  # noqa: E402
 
 import tsplines  # noqa: E402
+import tsplines.fitting  # noqa: E402,F401  (loaded on first use otherwise: not in the timings)
 from tsplines import TSpline  # noqa: E402
 
 DATA = ("peaks", "franke", "terrain")

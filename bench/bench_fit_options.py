@@ -20,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_approx import height_grid  # noqa: E402
 
 import tsplines  # noqa: E402
+import tsplines.fitting  # noqa: E402,F401  (loaded on first use otherwise: not in the timings)
 
 DEFAULT = [f"{d}:{n}:{t}" for n in (30, 60, 100) for d in ("peaks", "franke")
            for t in ("1e-2", "1e-3")]

@@ -20,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_approx import DATA, height_grid  # noqa: E402
 
 import tsplines  # noqa: E402
+import tsplines.fitting  # noqa: E402,F401  (loaded on first use otherwise: not in the timings)
 
 
 def main() -> None:

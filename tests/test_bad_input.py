@@ -522,10 +522,10 @@ class TestTolerance:
 
     def test_one_validator(self):
         """simplify and remove share removal.check_tolerance (one place for the rule)."""
-        import importlib
         import inspect
+        import sys
         from tsplines import removal
-        simplify_module = importlib.import_module("tsplines.simplification")  # loaded lazily
+        simplify_module = sys.modules["tsplines.simplification"]
         assert simplify_module.check_tolerance is removal.check_tolerance
         assert "check_tolerance(tol)" in inspect.getsource(simplify_module.simplify)
 

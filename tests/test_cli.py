@@ -872,8 +872,8 @@ def test_internal_error_is_one_line(capsys, monkeypatch, tmp_path, refined):
 
 
 def test_interrupt_writes_nothing(capsys, monkeypatch, tmp_path, line5):
-    import importlib
-    simplify_module = importlib.import_module("tsplines.simplification")  # loaded lazily
+    import sys
+    simplify_module = sys.modules["tsplines.simplification"]
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

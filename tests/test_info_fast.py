@@ -7,7 +7,7 @@
 * the element count from each cell's box against the graph components and against
   ``len(bezier_extraction)``;
 * the report against ``validate()`` and ``bezier_extraction``;
-* ``import tsplines`` without the operations, which are still there on first use.
+* ``import tsplines`` without fitting and plotting, which are still there on first use.
 """
 
 from __future__ import annotations
@@ -160,10 +160,9 @@ def test_an_l_shaped_face_is_left_to_the_graph():
     assert bezier._sorted_ranks([0, 1, 1, 0]) is None
 
 
-def test_import_leaves_the_operations_for_later():
-    code = ("import sys, tsplines; heavy = [m for m in ('tsplines.simplification', "
-            "'tsplines.fitting', 'tsplines.removal', 'tsplines.refinement', "
-            "'scipy.sparse.linalg') if m in sys.modules]; print(heavy); "
+def test_import_leaves_fitting_for_later():
+    code = ("import sys, tsplines; heavy = [m for m in ('tsplines.fitting', 'tsplines.plotting', "
+            "'scipy.sparse.linalg', 'scipy.linalg') if m in sys.modules]; print(heavy); "
             "print(tsplines.simplify.__module__, tsplines.removal.__name__, "
             "tsplines.fit.__module__, len(set(tsplines.__all__) - set(dir(tsplines))))")
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,

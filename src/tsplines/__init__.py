@@ -12,16 +12,17 @@ from .errors import (AnchorError, DomainError, FitError, GeometryError, Internal
 from .surface import Anchor, TSpline
 from .tmesh import Defect, Extension, TMesh
 from .io import read, write
+from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
+from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
+                      remove_many)
+from .deviation import DeviationBound, deviation_bound
+from .knot_lines import remove_knot_line
+from .simplification import Progress, Round, Simplification, simplify
 
-# The operations are imported on first use (PEP 562), so that reading a file, e.g.
-# `tsplines info`, does not pay for refinement, removal, simplification and fitting.
+# Fitting (with scipy.sparse.linalg and scipy.linalg, a fifth of a second) and plotting
+# are imported on first use (PEP 562), so that reading a file, e.g. `tsplines info`,
+# does not pay for them.
 _LAZY = {
-    "refinement": ("Insertion", "insert", "insert_knot_line", "refinement_matrix"),
-    "removal": ("Removal", "ResidueTerm", "is_removable", "removal_candidates", "remove",
-                "remove_many"),
-    "deviation": ("DeviationBound", "deviation_bound"),
-    "knot_lines": ("remove_knot_line",),
-    "simplification": ("Progress", "Round", "Simplification", "simplify"),
     "fitting": ("Fit", "FitRound", "Refit", "fit", "interpolate_grid", "refit"),
     "plotting": ("plot",),  # matplotlib is imported only when plot() runs
 }
@@ -47,14 +48,8 @@ def __dir__():
 
 
 if TYPE_CHECKING:  # what the lazy names are, for type checkers
-    from .deviation import DeviationBound, deviation_bound
     from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
-    from .knot_lines import remove_knot_line
     from .plotting import plot
-    from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
-    from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
-                          remove_many)
-    from .simplification import Progress, Round, Simplification, simplify
 
 __version__ = "0.1.0"
 
