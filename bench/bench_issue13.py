@@ -320,6 +320,7 @@ class Runner:
         cmd = [sys.executable, str(Path(__file__).resolve()), "--child", task,
                json.dumps(params), str(result)]
         t0 = time.perf_counter()
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         try:
             proc = subprocess.run(cmd, env=env, capture_output=True, text=True,
                                   timeout=timeout)
@@ -335,6 +336,8 @@ class Runner:
         out = json.loads(result.read_text())
         out.setdefault("status", "ok")
         out["command_s"] = dt
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)  # the child's CPU, user + system
+        out["command_cpu_s"] = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
         return out
 
 
@@ -474,8 +477,9 @@ def part_info(run: Runner, args, commit, tmp, targets) -> None:
         for v, r in res.items():
             emit({"bench": "issue13", "record": "info", "base_rev": commit, "n_cp": n,
                   "version": v, "file_bytes": w["bytes"], **r, "same_report": same})
-        print(f"# info {n} x {n}: base {_t(res['base'], 'command_s')}, "
-              f"new {_t(res['new'], 'command_s')}", flush=True)
+        print(f"# info {n} x {n}: base {_t(res['base'], 'command_s')} "
+              f"(CPU {_t(res['base'], 'command_cpu_s')}), new {_t(res['new'], 'command_s')} "
+              f"(CPU {_t(res['new'], 'command_cpu_s')})", flush=True)
         rows.append((n, w, res, same))
         if n >= 1000:
             targets.append(("`tsplines info` (whole command)", f"{n} x {n}",
@@ -484,13 +488,14 @@ def part_info(run: Runner, args, commit, tmp, targets) -> None:
     print(f"`python -m tsplines info --json FILE`, whole command (start-up included), limit "
           f"{args.limit_info:.0f} s:")
     print()
-    print(f"| control points | file | base {commit} | new | base / new | peak RSS base, new "
-          "| same report |")
-    print("|---|---:|---:|---:|---:|---:|---|")
+    print(f"| control points | file | base {commit} | new | base / new | CPU base, new "
+          "| peak RSS base, new | same report |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
     for n, w, res, same in rows:
         dif = "yes" if same else "-" if same is None else "NO"
         print(f"| {n} x {n} | {_mb(w['bytes'])} | {_t(res['base'], 'command_s')} "
               f"| {_t(res['new'], 'command_s')} | {_ratio(res['base'], res['new'], 'command_s')} "
+              f"| {_t(res['base'], 'command_cpu_s')}, {_t(res['new'], 'command_cpu_s')} "
               f"| {_mb(res['base'].get('peak_rss_bytes'))}, {_mb(res['new'].get('peak_rss_bytes'))}"
               f" | {dif} |")
 

@@ -265,20 +265,21 @@ def _decimal_values(a, chunk, windows, words, starts, ends, mend, dot, neg, zero
         slow[xs] |= xcount > 4
     slow |= (np.abs(q) > 27) & (m != 0)
     is_int = ~has_dot & ~has_exp
-    out = np.empty(n)
     if _POW10 is None:
+        out = np.empty(n)
         slow[:] = True
     else:
-        qq = np.clip(q, -27, 27)
         ld = m.astype(np.longdouble)
-        if (qq < 0).any():
-            ld /= _POW10.take(np.maximum(-qq, 0))  # / 1 is exact
-        if (qq > 0).any():
-            ld *= _POW10.take(np.maximum(qq, 0))
+        div_k = np.minimum(np.maximum(-q, 0), 27)  # beyond 27: slow, see above
+        if div_k.any():
+            ld /= _POW10.take(div_k)  # / 1 is exact
+        mul_k = np.minimum(np.maximum(q, 0), 27)
+        if mul_k.any():
+            ld *= _POW10.take(mul_k)
         low = ld.view(np.uint64).reshape(n, -1)[:, 0] & np.uint64(0x7FF)
         slow |= (low >= 0x3FF) & (low <= 0x401)
-        out[:] = ld
-        np.negative(out, out=out, where=neg)
+        out = ld.astype(np.float64)
+        out.view(np.uint64)[:] |= neg.astype(np.uint64) << np.uint64(63)  # the sign bit
         out[is_int & (m == 0)] = 0.0  # json: the integer 0 (also "-0"), float +0.0
     for k in np.flatnonzero(slow).tolist():
         tok = chunk[starts[k]:ends[k]]
