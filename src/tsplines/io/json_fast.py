@@ -155,8 +155,8 @@ def _swar(w: np.ndarray) -> np.ndarray:
 
 
 def _numbers(chunk: bytes, lay: _Layout, last: bool):
-    """The numbers of the whole lines of ``chunk``, shape (lines, width); ``None`` unless
-    the text is exactly the layout with valid JSON numbers."""
+    """The numbers of the whole lines of ``chunk`` by column, shape (width, lines);
+    ``None`` unless the text is exactly the layout with valid JSON numbers."""
     c = np.frombuffer(chunk.translate(_CODE), dtype=np.uint8)
     n = len(c)
     if n < 2 or c[0] != _S or c[-1] != _S:
@@ -215,7 +215,7 @@ def _numbers(chunk: bytes, lay: _Layout, last: bool):
             out[col] = _swar(w).astype(np.float64).reshape(-1, lines)
         else:
             out[col] = _decimal_values(a, chunk, windows, words, *part).reshape(-1, lines)
-    return out.T
+    return out
 
 
 def _decimal_values(a, chunk, windows, words, starts, ends, mend, dot, neg, zero) -> np.ndarray:
@@ -294,7 +294,8 @@ def control_point_table(body, dim: int, rational: bool):
     """The numbers of the control point lines in ``body`` (the text of the
     ``control_points`` array, ``bytes`` or a memoryview), shape (n, 2 + dim (+ 1 if rational)): anchor i, anchor j,
     the coordinates, the weight; ``None`` unless ``body`` is exactly the writer's layout
-    of that shape with valid JSON numbers (then the careful reader decides).
+    of that shape with valid JSON numbers (then the careful reader decides). The array
+    is the transpose of a C-ordered one: each column is contiguous.
 
     The 'e' of ``"weight"`` would read as an exponent letter: a rational text without
     '#' has the key spelled ``"w#ight"`` first (one-to-one, so exactness is kept)."""
@@ -328,4 +329,4 @@ def control_point_table(body, dim: int, rational: bool):
             return None
         out.append(got)
         pos += cut
-    return np.concatenate(out) if out else None
+    return np.concatenate(out, axis=1).T if out else None  # columns contiguous
