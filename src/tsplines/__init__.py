@@ -29,7 +29,19 @@ _LAZY = {
 _LAZY_NAMES = {name: module for module, names in _LAZY.items() for name in names}
 
 
-def __getattr__(name: str):
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers
+    from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
+    from .plotting import plot
+else:  # hidden from type checkers, which see the imports above
+    def __getattr__(name: str):
+        return _lazy(name)
+
+
+def _lazy(name: str) -> object:
     import importlib
     import importlib.util
     module = _LAZY_NAMES.get(name)
@@ -42,14 +54,6 @@ def __getattr__(name: str):
     globals()[name] = value
     return value
 
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
-
-
-if TYPE_CHECKING:  # what the lazy names are, for type checkers
-    from .fitting import Fit, FitRound, Refit, fit, interpolate_grid, refit
-    from .plotting import plot
 
 __version__ = "0.1.0"
 

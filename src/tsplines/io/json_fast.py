@@ -292,10 +292,11 @@ def _decimal_values(a, chunk, windows, words, starts, ends, mend, dot, neg, zero
 
 def control_point_table(body, dim: int, rational: bool):
     """The numbers of the control point lines in ``body`` (the text of the
-    ``control_points`` array, ``bytes`` or a memoryview), shape (n, 2 + dim (+ 1 if rational)): anchor i, anchor j,
-    the coordinates, the weight; ``None`` unless ``body`` is exactly the writer's layout
-    of that shape with valid JSON numbers (then the careful reader decides). The array
-    is the transpose of a C-ordered one: each column is contiguous.
+    ``control_points`` array, ``bytes`` or a memoryview), shape (n, 2 + dim (+ 1 if
+    rational)): anchor i, anchor j, the coordinates, the weight; ``None`` unless ``body``
+    is exactly the writer's layout of that shape with valid JSON numbers (then the
+    careful reader decides). The array is the transpose of a C-ordered one: each column
+    is contiguous.
 
     The 'e' of ``"weight"`` would read as an exponent letter: a rational text without
     '#' has the key spelled ``"w#ight"`` first (one-to-one, so exactness is kept)."""
