@@ -172,3 +172,23 @@ def test_import_leaves_fitting_for_later():
     with pytest.raises(AttributeError):
         tsplines.no_such_name  # noqa: B018
     assert isinstance(tsplines.TSpline, type) and TSpline is tsplines.TSpline
+
+
+def test_small_chunks_same_table_and_outcomes(monkeypatch):
+    """Whole lines per chunk at any chunk size (windows that end inside a line, lines
+    longer than the window), and damaged texts cut into many chunks: the same table, or
+    the same error, as in one chunk."""
+    import test_json_fast as tj
+    s = random_tspline(9, 8, 3, seed=7, removals=10, rational=True)
+    s = s.with_control_points(s.control_points * 1e-7)  # longer numbers
+    text = json_format.dumps(s)
+    body = json_fast.split_control_points(text.encode())[1]
+    whole = json_fast.control_point_table(body, 3, True)
+    assert whole is not None
+    rng = random.Random(11)
+    for chunk in (1, 7, 50, 64, 100, 333):
+        monkeypatch.setattr(json_fast, "_CHUNK", chunk)
+        got = json_fast.control_point_table(body, 3, True)
+        assert got is not None and np.array_equal(bits(got), bits(whole)), chunk
+        for _ in range(25):
+            tj.assert_same_outcome(tj._damaged(rng))
