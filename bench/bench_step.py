@@ -19,6 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import tsplines  # noqa: E402
 from tsplines.export.step import write_step  # noqa: E402
+import scipy.sparse.csgraph  # noqa: E402,F401  (bezier loads it on first use: not in the timings)
 from test_step import diagonal, face_error, read_back  # noqa: E402
 
 
