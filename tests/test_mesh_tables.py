@@ -16,7 +16,7 @@ from tsplines import rope as rope_module
 from tsplines.testing import random_tspline
 
 # tables seeded by local edits; _support_reach may be an upper bound (a search window)
-EXACT = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_anchor_keys", "_crossings",
+EXACT = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_crossings",
          "anchor_knot_indices")
 
 
@@ -130,7 +130,12 @@ def test_a_new_knot_line_shifts_every_table():
         new, _ = mesh.with_s_line(value) if axis == 0 else mesh.with_t_line(value)
         assert not set(EXACT) & new.built_tables()  # nothing the size of the mesh yet
         assert_tables_match(new)
-        assert set(EXACT) <= new.built_tables()
+        # each array is built on its own, by the one builder every mesh uses: reading
+        # anchor_indices builds the point-pass arrays it needs, not the knot quintuples
+        assert {"_flags_grid_sparse", "_vertex_keys", "anchor_indices"} <= new.built_tables()
+        assert not {"_crossings", "anchor_knot_indices"} & new.built_tables()
+        new.crossing_tables(), new.anchor_knot_indices  # the rest, compared below
+        assert set(EXACT) <= set(assert_tables_match(new))
 
 
 def test_edits_patch_the_tables_and_report_where_anchors_went():
@@ -222,9 +227,10 @@ def test_workspace_flags_agree_with_edge_queries_and_the_mesh():
 
 
 def test_answers_do_not_depend_on_which_tables_exist():
-    """A mesh answers from the representation it was made with (TMesh._tables_first):
-    building its local tables later changes no answer, and a mesh made by an edit
-    answers like the same mesh built afresh."""
+    """Every mesh answers through one builder per table (knot inference and anchor
+    queries from its LocalTables, the point-pass arrays from its segments): the order in
+    which its tables are built changes no answer, and a mesh made by an edit answers
+    like the same mesh built afresh."""
     surf = random_tspline(9, 9, 3, seed=5, removals=10)
     mesh = surf.tmesh
     pts = [(i, j) for i in range(2, mesh.M - 1) for j in range(2, mesh.N - 1)]
@@ -235,9 +241,12 @@ def test_answers_do_not_depend_on_which_tables_exist():
                 m.anchor_indices.tolist(), m.without_empty_lines() == m)
 
     before = answers(mesh)
-    assert not mesh.has_local_tables()
+    assert mesh.has_local_tables()  # the knot and anchor queries read them, on every mesh
     mesh.local_tables()
     assert mesh.has_local_tables() and answers(mesh) == before
+    arrays_first = _fresh(mesh)  # whole-mesh arrays read before the tables exist
+    arrays_first.anchor_indices, arrays_first.crossing_tables()
+    assert answers(arrays_first) == before == answers(_from_local_tables(mesh))
     new = tsplines.insert(surf, *_first_insertable(surf)).surface.tmesh
     assert new.has_local_tables() and not {"anchor_indices", "_crossings"} & new.built_tables()
     assert answers(new) == answers(_fresh(new))

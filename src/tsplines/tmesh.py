@@ -160,25 +160,15 @@ class _Table:
 
 
 class _Array(_Table):
-    """A whole-mesh array (one of :data:`_ARRAYS`). A mesh made by a local edit builds
-    them all together from its local tables when the first is read (a reader of one,
-    such as evaluation or a writer, reads the others too); a mesh made from segments
-    builds each from its segments on its own."""
-
-    def __get__(self, obj, cls=None):
-        if obj is None:
-            return self
-        if obj._tables_first:
-            d = obj.__dict__
-            for name in _ARRAYS:
-                if name not in d:
-                    d[name] = getattr(cls or type(obj), name).build(obj)
-            return d[self.name]
-        return super().__get__(obj, cls)
+    """A whole-mesh array (one of :data:`_ARRAYS`): one builder, the same for every mesh,
+    run on its own when the array is first read. The point-pass arrays come from the
+    segments (:func:`~tsplines.mesh_arrays.point_flags`), the knot quintuples and the
+    reach from the :class:`~tsplines.tables.LocalTables` (docs/design.md, "One state
+    per mesh")."""
 
 
-# the whole-mesh arrays, in an order in which each is built from earlier ones or the tables
-_ARRAYS = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_anchor_keys", "_crossings",
+# the whole-mesh arrays, each built from earlier ones, the segments or the tables
+_ARRAYS = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_crossings",
            "anchor_knot_indices", "_support_reach")
 # the derived tables a mesh may hold (see TMesh.built_tables)
 _DERIVED = ("_hot", "_h", "_v", "vertices") + _ARRAYS
@@ -201,13 +191,12 @@ class TMesh:
     topological defects. Use :meth:`from_grid` for a full tensor grid.
     """
 
-    # Where the mesh's derived data come from, fixed when it is made: a mesh made from
-    # segments builds its arrays from them (one point pass each, point_flags) and its
-    # LocalTables, when a local query first asks, from them too (from_segments, the same
-    # pass); a mesh made by a local edit (_derived) has only LocalTables, derived from its
-    # parent's, and builds its segments and arrays from them on first use. Never
-    # changes, so no answer depends on which caches exist.
-    _tables_first = False
+    # A mesh is given by its segments (the constructor, _trusted) or by its LocalTables
+    # (_derived, made by a local edit); the other one is built from it on first use
+    # (LocalTables.from_segments / LocalTables.segments). Every other derived table has
+    # one builder for every mesh: the point-pass arrays from the segments, knot
+    # inference and the anchor queries from the tables. No method asks how the mesh was
+    # made or which tables exist.
 
     def __init__(self, s_knots: KnotVector, t_knots: KnotVector, horizontal: Segments,
                  vertical: Segments) -> None:
@@ -251,9 +240,9 @@ class TMesh:
         self._s, self._t = tuple(s_knots), tuple(t_knots)
         self._out_of_range = ((), ())
         self.__dict__["_hot"] = tables
-        self._tables_first = True
         return self
 
+    # the two given forms of a mesh: each is built from the other when not given
     @_Table
     def _h(self) -> np.ndarray:
         return self._hot.segments(True)
@@ -351,7 +340,7 @@ class TMesh:
 
     def local_tables(self) -> "LocalTables":
         """Internal: the persistent :class:`~tsplines.tables.LocalTables` of this mesh
-        (built from its arrays on first use)."""
+        (derived by the edit that made it, or built from its segments on first use)."""
         return self._hot
 
     def has_local_tables(self) -> bool:
@@ -454,11 +443,6 @@ class TMesh:
     def anchor_indices(self) -> np.ndarray:
         """Index points of the anchors, shape (n, 2), ``(i, j)`` lexicographic, read-only
         (:attr:`tsplines.TSpline.anchors` is the tuple of :class:`~tsplines.Anchor`)."""
-        if self._tables_first:
-            hot = self._hot
-            out = hot.anchor_points(np.arange(len(hot)))
-            out.flags.writeable = False
-            return out
         vx = self.vertices
         out = np.ascontiguousarray(vx[anchor_region_mask(vx, self.M, self.N)])
         out.flags.writeable = False
@@ -467,8 +451,6 @@ class TMesh:
     @cached_property
     def anchor_count(self) -> int:
         """The number of anchors (``len(anchor_indices)``), without building the array."""
-        if self._tables_first:
-            return len(self._hot)
         keys, _ = self._vertex_keys
         i, j = np.divmod(keys, self.N + 1)
         return int(np.count_nonzero(anchor_region_ij(i, j, self.M, self.N)))
@@ -480,12 +462,6 @@ class TMesh:
         warnings.warn("TMesh.anchors is renamed TMesh.anchor_indices (TSpline.anchors is the "
                       "tuple of Anchor)", DeprecationWarning, stacklevel=2)
         return self.anchor_indices
-
-    @_Array
-    def _anchor_keys(self) -> np.ndarray:
-        """Sorted keys ``i * (N + 1) + j`` of the anchors."""
-        anc = self.anchor_indices
-        return anc[:, 0] * (self.N + 1) + anc[:, 1]
 
     def anchors_supporting(self, points: ArrayLike) -> np.ndarray:
         """Positions of the anchors whose closed support box (in index space) contains
@@ -501,21 +477,12 @@ class TMesh:
     @_Array
     def _support_reach(self) -> tuple[int, int]:
         """Largest index distance from an anchor to the left/right end of its support
-        (an upper bound after local edits)."""
-        if self._tables_first:
-            return self._hot.reach
-        si, _ = self.anchor_knot_indices
-        if not len(si):
-            return 0, 0
-        return int((si[:, 2] - si[:, 0]).max()), int((si[:, 4] - si[:, 2]).max())
+        (an upper bound after local edits: the tables' search window)."""
+        return self._hot.reach
 
     def anchor_point(self, position: int) -> tuple[int, int]:
         """Index point ``(i, j)`` of anchor ``position`` (``anchor_indices[position]``; a
-        negative position counts from the end), without building the whole array on a
-        mesh made by a local edit (from its tables)."""
-        if not self._tables_first:
-            i, j = self.anchor_indices[position].tolist()
-            return i, j
+        negative position counts from the end), from the tables, without the whole array."""
         n = len(self._hot)
         p = int(position) + n if int(position) < 0 else int(position)
         if not 0 <= p < n:
@@ -528,12 +495,7 @@ class TMesh:
         (also for a point outside the index range)."""
         if not (0 <= i <= self.M and 0 <= j <= self.N):
             return None
-        if self._tables_first:
-            return self._hot.position(i, j)
-        key = np.int64(i) * (self.N + 1) + j
-        akeys = self._anchor_keys
-        p = int(np.searchsorted(akeys, key))
-        return p if p < len(akeys) and akeys[p] == key else None
+        return self._hot.position(i, j)
 
     # ------------------------------------------------------------------ local edits
     def _edited(self, points, bits, rows: dict, cols: dict) -> tuple["TMesh", "AnchorSplice"]:
@@ -554,13 +516,6 @@ class TMesh:
         """Sorted keys of the points on vertical edges (row-major ``j*(M+1)+i``) and on
         horizontal edges (column-major ``i*(N+1)+j``), padded with sentinels."""
         n1, m1 = self.N + 1, self.M + 1
-        if self._tables_first:
-            from .tables import MASK, SHIFT
-            hot = self._hot
-            v, h = hot.vrow.array()[2:-2], hot.hcol.array()[2:-2]
-            vrow = hot.rl.searchsorted(v >> SHIFT) * m1 + hot.cl.searchsorted(v & MASK)
-            hcol = hot.cl.searchsorted(h >> SHIFT) * n1 + hot.rl.searchsorted(h & MASK)
-            return with_sentinels(vrow), with_sentinels(hcol)
         keys, fl = self._flags_grid_sparse
         ii, jj = keys // n1, keys % n1
         onv = (fl & (UP | DOWN)) != 0
@@ -598,22 +553,14 @@ class TMesh:
         if len(out):
             raise TMeshError(f"knot inference at index point {tuple(pts[out[0]].tolist())}: "
                              f"outside the index range [0, {self.M}] x [0, {self.N}]")
-        if self._tables_first:
-            return self._hot.knot_indices(pts)
-        vrow, hcol = self._crossings
-        m1, n1 = self.M + 1, self.N + 1
-        si = quintuples(vrow, j * m1 + i, j, m1, pts, "s")
-        ti = quintuples(hcol, i * n1 + j, i, n1, pts, "t")
-        return si, ti
+        return self._hot.knot_indices(pts)
 
     @_Array
     def anchor_knot_indices(self) -> tuple[np.ndarray, np.ndarray]:
-        """``knot_indices()`` of every anchor, computed once (read-only arrays)."""
-        if self._tables_first:
-            hot = self._hot
-            si, ti = hot.cl.searchsorted(hot.si.array()), hot.rl.searchsorted(hot.ti.array())
-        else:
-            si, ti = self.knot_indices()
+        """``knot_indices()`` of every anchor, computed once (read-only arrays): the
+        tables' quintuples, inferred per block of anchors (kept by the tables)."""
+        hot = self._hot
+        si, ti = hot.cl.searchsorted(hot.si.array()), hot.rl.searchsorted(hot.ti.array())
         si.flags.writeable = False
         ti.flags.writeable = False
         return si, ti
@@ -630,7 +577,7 @@ class TMesh:
         ray-casting rule (:func:`~tsplines.inference.quintuples`) on the crossings of one
         row and of one column, O(M + N), without the whole mesh's tables.
         """
-        if self._tables_first or self._out_of_range != ((), ()):
+        if self._out_of_range != ((), ()):
             return None
         m, n = self.M, self.N
         h, v = self._h, self._v
@@ -759,13 +706,7 @@ class TMesh:
         Such a line meets no ray and no anchor, so the blending functions are unchanged;
         anchor order is preserved (indices above a dropped line shift down).
         """
-        if self._tables_first:  # a search per line, no array of the mesh's size
-            used_cols, used_rows = self._hot.used_lines()
-        else:
-            used_cols = np.zeros(self.M + 1, dtype=bool)
-            used_rows = np.zeros(self.N + 1, dtype=bool)
-            used_cols[self._v[:, 0]] = True
-            used_rows[self._h[:, 0]] = True
+        used_cols, used_rows = self._hot.used_lines()  # a search per line
         # a horizontal segment passing a column does not make the column used
         if used_cols.all() and used_rows.all():
             return self
