@@ -2,7 +2,9 @@
 ``LocalTables.from_segments`` (one vectorised point pass, no knot inference up front),
 against what that build used to cost -- the whole-mesh arrays it was built from (the
 point flags, crossings, anchors and the knot inference of every anchor). Also the
-inference of all the deferred blocks afterwards (what a whole-mesh reader pays once).
+inference of all the deferred blocks afterwards (what a whole-mesh reader pays once),
+and the point pass alone (``point_flags``: what ``TMesh.validate`` reads; the tables
+include it).
 
 Meshes: ``bench_insert.py``'s T-junction meshes (``local_mesh_arrays``; sides 338 and
 1069 are about 10^5 and 10^6 anchors). Each timing builds from a fresh ``TMesh`` of the
@@ -32,17 +34,21 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     t_start = begin("tables_build", args)
     import tsplines
+    from tsplines.mesh_arrays import point_flags
     from bench_insert import local_mesh_arrays
     print()
-    print("| anchors | M x N | tables (from_segments) | old build: arrays + inference of all "
-          "anchors | then all deferred blocks |")
-    print("|---:|---|---:|---:|---:|")
+    print("| anchors | M x N | point pass | tables (from_segments) | old build: arrays + "
+          "inference of all anchors | then all deferred blocks |")
+    print("|---:|---|---:|---:|---:|---:|")
     for side in args.sides:
         S, T, h, v, _ = local_mesh_arrays(side)
         base = tsplines.TMesh(S, T, h, v)
         args_mesh = (base.s_knots, base.t_knots, base.horizontal, base.vertical)
-        times = {"tables": [], "old": [], "blocks": []}
+        times = {"pass": [], "tables": [], "old": [], "blocks": []}
         for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            point_flags(base.M, base.N, base.horizontal, base.vertical)
+            times["pass"].append(time.perf_counter() - t0)
             m = tsplines.TMesh(*args_mesh)
             t0 = time.perf_counter()
             tab = m.local_tables()
@@ -60,7 +66,8 @@ def main(argv=None) -> None:
         n = len(base.anchor_indices)
         emit({"bench": "tables_build", "side": side, "anchors": n, "M": base.M, "N": base.N,
               **{f"{k}_s": x for k, x in med.items()}, "all": times})
-        print(f"| {n} | {base.M} x {base.N} | {fmt_s(med['tables'])} | {fmt_s(med['old'])} "
+        print(f"| {n} | {base.M} x {base.N} | {fmt_s(med['pass'])} | {fmt_s(med['tables'])} "
+              f"| {fmt_s(med['old'])} "
               f"| {fmt_s(med['blocks'])} |", flush=True)
     print_json("tables_build")
     print(f"\n(bench_tables_build finished in {time.perf_counter() - t_start:.1f} s)")

@@ -13,9 +13,11 @@ that a local edit can derive from cheaply:
 
 An edit thus costs its window plus a search, independent of the mesh size (a full copy
 now and then compacts a rope). Labels are converted to indices at the boundary: every
-method here takes and returns index-space values. A mesh made from segments builds
-these tables in one vectorised pass over its points (:meth:`LocalTables.from_segments`);
-a mesh made by an edit has only these tables and builds its arrays from them on first use.
+method here takes and returns index-space values. Every mesh answers knot inference
+and its anchor and support queries from these tables: a mesh made from segments builds
+them in one vectorised pass over its points on first use
+(:meth:`LocalTables.from_segments`), a mesh made by an edit starts from them
+(:meth:`LocalTables.edited`) and builds its segments from them (:meth:`LocalTables.segments`).
 """
 
 from __future__ import annotations

@@ -26,12 +26,15 @@ A grid point is a *vertex* when edges meet there other than straight through. Th
 and ``2 <= j <= N-2``, in ``(i, j)`` lexicographic order; control point ``k`` of a
 :class:`~tsplines.surface.TSpline` belongs to anchor ``k``.
 
-The mesh is an immutable value object. Derived topology (vertices, the sorted crossing
-tables used by knot inference, :mod:`tsplines.inference`) is computed once on first use.
-A mesh made by a local edit (:mod:`tsplines.refinement`, :mod:`tsplines.removal`) starts
-from persistent label-keyed tables (:mod:`tsplines.tables`) derived from its parent's in
-time independent of the mesh size; its arrays, the segments included, are built from
-them when first used (never from the parent's arrays).
+The mesh is an immutable value object. Derived topology is computed once on first use,
+each table by one builder for every mesh: the point-pass arrays (edge flags, vertices,
+anchors, the index-keyed crossing tables) from the segments, knot inference
+(:mod:`tsplines.inference`) and the anchor and support queries from the persistent
+label-keyed tables (:mod:`tsplines.tables`). A mesh made from segments builds those
+tables from them on first use; a mesh made by a local edit (:mod:`tsplines.refinement`,
+:mod:`tsplines.removal`) starts from tables derived from its parent's in time
+independent of the mesh size, and builds its segments from them when first used (never
+from the parent's arrays).
 
 The array primitives it shares with its tables (unit edges, the point pass, sorted-key
 windows, the anchor splice) are in :mod:`tsplines.mesh_arrays`; the edge-flag bits and
@@ -142,8 +145,10 @@ def _maximal(units: np.ndarray) -> np.ndarray:
 
 
 class _Table:
-    """A derived table of a mesh, built on first use by the decorated builder and stored
-    in the instance, so later reads are plain lookups."""
+    """A derived table of a mesh, built on first use by the decorated builder (the one
+    way to build it, whatever made the mesh) and stored in the instance, so later reads
+    are plain lookups. The segments and the local tables are tables too: a mesh is
+    given one of them and builds the other on first use."""
 
     def __init__(self, build):
         self.build = build
