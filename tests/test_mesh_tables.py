@@ -8,7 +8,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 import tsplines
 from tsplines import TMesh
@@ -250,3 +250,37 @@ def test_answers_do_not_depend_on_which_tables_exist():
     new = tsplines.insert(surf, *_first_insertable(surf)).surface.tmesh
     assert new.has_local_tables() and not {"anchor_indices", "_crossings"} & new.built_tables()
     assert answers(new) == answers(_fresh(new))
+
+
+@settings(max_examples=30, derandomize=True, deadline=None)
+@given(count=st.integers(1, 300), halvings=st.lists(st.integers(0, 10_000), max_size=40),
+       data=st.randoms(use_true_random=False))
+def test_label_lookup_is_searchsorted(count, halvings, data):
+    """The label -> index conversion of the tables (a lookup table while the labels are
+    spread evenly enough, else a search) equals ``searchsorted`` in the labels, for
+    fresh labels and after new lines halve gaps again and again (as with_line does)."""
+    from tsplines.tables import LabelIndex, _labels, label_lookup
+    labels = _labels(count)
+    for h in halvings:  # a new line in the middle of a gap, while there is one
+        k = h % max(len(labels) - 1, 1)
+        if len(labels) > 1 and labels[k + 1] - labels[k] >= 2:
+            labels = np.insert(labels, k + 1, (labels[k] + labels[k + 1]) // 2)
+    q = np.array([data.choice(labels.tolist()) for _ in range(50)], dtype=np.int64)
+    index = LabelIndex(labels, labels[:1])
+    np.testing.assert_array_equal(index.indices(0, q), labels.searchsorted(q))
+    np.testing.assert_array_equal(index.indices(0, q.reshape(10, 5)),
+                                  labels.searchsorted(q).reshape(10, 5))
+    got = label_lookup(labels)
+    if got is not None:  # exact on every label
+        shift, table = got
+        np.testing.assert_array_equal(table[labels >> shift], np.arange(len(labels)))
+    if not halvings:  # fresh labels always take the table
+        assert got is not None
+
+
+def test_label_lookup_falls_back_to_a_search_for_uneven_labels():
+    from tsplines.tables import LabelIndex, label_lookup
+    labels = np.array([0, 1, 3, 1 << 29], dtype=np.int64)  # smallest gap 1, largest 2**29
+    assert label_lookup(labels) is None
+    index = LabelIndex(labels, labels)
+    np.testing.assert_array_equal(index.indices(1, labels[::-1]), [3, 2, 1, 0])

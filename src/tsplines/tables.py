@@ -38,6 +38,8 @@ MASK = (1 << SHIFT) - 1
 # many blocks (a rope of more pieces would be compacted, i.e. inferred whole, by an edit)
 DEFERRED_BLOCK = 2048
 DEFERRED_PIECES = 128
+# label -> index by a lookup table while it has at most this many entries per label
+LOOKUP_FACTOR = 16
 
 
 def _reach(col: np.ndarray, starts: np.ndarray, anchor: np.ndarray, gap: int) -> tuple[int, int]:
@@ -100,15 +102,50 @@ def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.n
     return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
 
 
+def label_lookup(labels: np.ndarray) -> tuple[int, np.ndarray] | None:
+    """``(shift, table)`` with ``table[label >> shift]`` the index of each of the sorted
+    distinct ``labels``, or None when the smallest gap between two labels would make the
+    table longer than :data:`LOOKUP_FACTOR` entries per label (then search).
+
+    With ``2**shift`` at most the smallest gap, ``label >> shift`` differs for any two
+    labels, so the table is exact for every value that is a label."""
+    n = len(labels)
+    gap = int(np.diff(labels).min()) if n > 1 else 1
+    shift = gap.bit_length() - 1
+    size = (int(labels[-1]) >> shift) + 1 if n else 1
+    if size > LOOKUP_FACTOR * (n + 1):
+        return None
+    table = np.zeros(size, dtype=np.int64)
+    table[labels >> shift] = np.arange(n, dtype=np.int64)
+    table.flags.writeable = False
+    return shift, table
+
+
 class LabelIndex:
     """A named cache of :class:`LocalTables`: the column and row labels as Python lists
-    and label -> index dicts (the scalar rays of an edit session read them), built on
-    first use and shared by all tables with the same labels."""
+    and label -> index dicts (the scalar rays of an edit session read them), and the
+    label -> index lookups of the row-wise conversions, built on first use and shared by
+    all tables with the same labels."""
 
-    __slots__ = ("_cl", "_rl", "_built")
+    __slots__ = ("_cl", "_rl", "_built", "_lookups")
 
     def __init__(self, cl: np.ndarray, rl: np.ndarray, built=None):
         self._cl, self._rl, self._built = cl, rl, built
+        self._lookups: list = [False, False]  # False: not built yet
+
+    def indices(self, axis: int, labels) -> np.ndarray:
+        """The index of each of ``labels`` (an array of column labels for ``axis`` 0, of
+        row labels for 1; every value must be one): ``searchsorted`` in the labels, by
+        a lookup table when they are spread evenly enough (the same answer)."""
+        own = self._cl if axis == 0 else self._rl
+        lookup = self._lookups[axis]
+        if lookup is False:
+            lookup = self._lookups[axis] = label_lookup(own)
+        q = np.asarray(labels, dtype=np.int64)
+        if lookup is None:
+            return own.searchsorted(q)
+        shift, table = lookup
+        return table[q >> shift]
 
     def get(self) -> tuple[list[int], list[int], dict[int, int], dict[int, int]]:
         if self._built is None:
@@ -246,13 +283,24 @@ class LocalTables:
     def anchor_points(self, positions) -> np.ndarray:
         """Index points of the anchors at ``positions``, shape (k, 2)."""
         keys = self.akeys.take(positions)
-        return np.stack([self.cl.searchsorted(keys >> SHIFT),
-                         self.rl.searchsorted(keys & MASK)], axis=1)
+        return np.stack([self.columns(keys >> SHIFT), self.rows(keys & MASK)], axis=1)
 
     def quintuples(self, positions) -> tuple[np.ndarray, np.ndarray]:
         """Index quintuples ``(si, ti)`` of the anchors at ``positions``, each (k, 5)."""
-        return (self.cl.searchsorted(self.si.take(positions)),
-                self.rl.searchsorted(self.ti.take(positions)))
+        return self.columns(self.si.take(positions)), self.rows(self.ti.take(positions))
+
+    def all_quintuples(self) -> tuple[np.ndarray, np.ndarray]:
+        """Index quintuples ``(si, ti)`` of every anchor, in anchor order, each (n, 5)
+        (every deferred block inferred and kept)."""
+        return self.columns(self.si.array()), self.rows(self.ti.array())
+
+    def columns(self, labels) -> np.ndarray:
+        """Column index of each column label in ``labels`` (any shape)."""
+        return self._label_index.indices(0, labels)
+
+    def rows(self, labels) -> np.ndarray:
+        """Row index of each row label in ``labels`` (any shape)."""
+        return self._label_index.indices(1, labels)
 
     def position(self, i: int, j: int) -> int | None:
         """Anchor position of index point ``(i, j)`` (inside the index range), or None."""
@@ -287,7 +335,7 @@ class LocalTables:
         sel = np.flatnonzero(box)
         if len(pts) == 1 or not len(sel):
             return a + sel
-        si, ti = self.cl.searchsorted(si[sel]), self.rl.searchsorted(ti[sel])
+        si, ti = self.columns(si[sel]), self.rows(ti[sel])
         return a + sel[supports_containing(si, ti, pts)]
 
     def overlapping(self, box) -> np.ndarray:
@@ -308,8 +356,8 @@ class LocalTables:
         i, j = pts[:, 0], pts[:, 1]
         li, lj = self.cl[i], self.rl[j]
         width = 1 << SHIFT
-        si = self.cl.searchsorted(quintuples(self.vrow, (lj << SHIFT) | li, lj, width, pts, "s"))
-        ti = self.rl.searchsorted(quintuples(self.hcol, (li << SHIFT) | lj, li, width, pts, "t"))
+        si = self.columns(quintuples(self.vrow, (lj << SHIFT) | li, lj, width, pts, "s"))
+        ti = self.rows(quintuples(self.hcol, (li << SHIFT) | lj, li, width, pts, "t"))
         return si, ti
 
     # ------------------------------------------------------------------ segments
@@ -347,11 +395,11 @@ class LocalTables:
 
     def segments(self, horizontal: bool) -> np.ndarray:
         """All maximal segments ``(line, a, b)`` in index space, sorted (read-only)."""
-        segs, ends, own, other = ((self.hseg, self.hend, self.rl, self.cl) if horizontal
-                                  else (self.vseg, self.vend, self.cl, self.rl))
+        segs, ends, own, other = ((self.hseg, self.hend, self.rows, self.columns) if horizontal
+                                  else (self.vseg, self.vend, self.columns, self.rows))
         keys = segs.array()
-        out = np.stack([own.searchsorted(keys >> SHIFT), other.searchsorted(keys & MASK),
-                        other.searchsorted(ends.array())], axis=1).astype(np.int64)
+        out = np.stack([own(keys >> SHIFT), other(keys & MASK), other(ends.array())],
+                       axis=1).astype(np.int64)
         out.flags.writeable = False
         return out
 

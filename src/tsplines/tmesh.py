@@ -564,8 +564,7 @@ class TMesh:
     def anchor_knot_indices(self) -> tuple[np.ndarray, np.ndarray]:
         """``knot_indices()`` of every anchor, computed once (read-only arrays): the
         tables' quintuples, inferred per block of anchors (kept by the tables)."""
-        hot = self._hot
-        si, ti = hot.cl.searchsorted(hot.si.array()), hot.rl.searchsorted(hot.ti.array())
+        si, ti = self._hot.all_quintuples()
         si.flags.writeable = False
         ti.flags.writeable = False
         return si, ti
