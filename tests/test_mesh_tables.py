@@ -273,9 +273,10 @@ def test_label_lookup_is_searchsorted(count, halvings, data):
     got = label_lookup(labels)
     if got is not None:  # exact on every label
         shift, table = got
-        np.testing.assert_array_equal(table[labels >> shift], np.arange(len(labels)))
-    if not halvings:  # fresh labels always take the table
-        assert got is not None
+        index = labels >> shift if table is None else table[labels >> shift]
+        np.testing.assert_array_equal(index, np.arange(len(labels)))
+    if not halvings:  # fresh labels: the index is the shifted label
+        assert got is not None and got[1] is None
 
 
 def test_label_lookup_falls_back_to_a_search_for_uneven_labels():
@@ -284,3 +285,8 @@ def test_label_lookup_falls_back_to_a_search_for_uneven_labels():
     assert label_lookup(labels) is None
     index = LabelIndex(labels, labels)
     np.testing.assert_array_equal(index.indices(1, labels[::-1]), [3, 2, 1, 0])
+    labels = np.array([0, 4, 6, 8], dtype=np.int64)  # a halved gap: a table, not the shift
+    shift, table = label_lookup(labels)
+    assert shift == 1 and table is not None
+    np.testing.assert_array_equal(LabelIndex(labels, labels).indices(0, [8, 0, 6, 4]),
+                                  [3, 0, 2, 1])

@@ -102,10 +102,12 @@ def supports_containing(si: np.ndarray, ti: np.ndarray, pts: np.ndarray) -> np.n
     return (grid[i1, j1] - grid[i0, j1] - grid[i1, j0] + grid[i0, j0]) > 0
 
 
-def label_lookup(labels: np.ndarray) -> tuple[int, np.ndarray] | None:
+def label_lookup(labels: np.ndarray) -> tuple[int, np.ndarray | None] | None:
     """``(shift, table)`` with ``table[label >> shift]`` the index of each of the sorted
-    distinct ``labels``, or None when the smallest gap between two labels would make the
-    table longer than :data:`LOOKUP_FACTOR` entries per label (then search).
+    distinct ``labels`` (``table`` None when ``label >> shift`` is the index itself, as
+    for the evenly spread labels of a table built from segments), or None when the
+    smallest gap between two labels would make the table longer than
+    :data:`LOOKUP_FACTOR` entries per label (then search).
 
     With ``2**shift`` at most the smallest gap, ``label >> shift`` differs for any two
     labels, so the table is exact for every value that is a label."""
@@ -115,6 +117,8 @@ def label_lookup(labels: np.ndarray) -> tuple[int, np.ndarray] | None:
     size = (int(labels[-1]) >> shift) + 1 if n else 1
     if size > LOOKUP_FACTOR * (n + 1):
         return None
+    if size == n and (labels == np.arange(n, dtype=np.int64) << shift).all():
+        return shift, None
     table = np.zeros(size, dtype=np.int64)
     table[labels >> shift] = np.arange(n, dtype=np.int64)
     table.flags.writeable = False
@@ -145,7 +149,7 @@ class LabelIndex:
         if lookup is None:
             return own.searchsorted(q)
         shift, table = lookup
-        return table[q >> shift]
+        return q >> shift if table is None else table[q >> shift]
 
     def get(self) -> tuple[list[int], list[int], dict[int, int], dict[int, int]]:
         if self._built is None:
