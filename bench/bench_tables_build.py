@@ -4,7 +4,10 @@ against what that build used to cost -- the whole-mesh arrays it was built from 
 point flags, crossings, anchors and the knot inference of every anchor). Also the
 inference of all the deferred blocks afterwards (what a whole-mesh reader pays once),
 and the point pass alone (``point_flags``: what ``TMesh.validate`` reads; the tables
-include it).
+include it). Since "one state per mesh" (docs/design.md) ``anchor_knot_indices`` reads
+the tables' blocks on every mesh, so the "old build" column is then the crossing tables
+plus the tables plus every block: no longer a path of the library (``bench_one_state.py``
+compares the real paths of a base revision and the working tree).
 
 Meshes: ``bench_insert.py``'s T-junction meshes (``local_mesh_arrays``; sides 338 and
 1069 are about 10^5 and 10^6 anchors). Each timing builds from a fresh ``TMesh`` of the
