@@ -290,3 +290,21 @@ def test_label_lookup_falls_back_to_a_search_for_uneven_labels():
     assert shift == 1 and table is not None
     np.testing.assert_array_equal(LabelIndex(labels, labels).indices(0, [8, 0, 6, 4]),
                                   [3, 0, 2, 1])
+
+
+def test_a_mesh_given_by_its_tables_answers_like_one_given_by_its_segments():
+    """One builder per table: a full grid known only by its LocalTables (as an edit
+    makes) gives the same grid quintuples, anchors, flags and knot answers."""
+    knots = [0, 0, 0, 0, 1, 2, 3, 4, 5, 5, 5, 5]
+    grid = TMesh.from_grid(knots, knots[:-1] + [6])
+    tabled = _from_local_tables(grid)
+    assert not {"_h", "_v"} & tabled.built_tables()
+    for a, b in zip(tabled.grid_knot_indices(), grid.grid_knot_indices()):
+        np.testing.assert_array_equal(a, b)
+    assert tabled == grid and tabled.anchor_count == grid.anchor_count
+    for name in EXACT:
+        got, want = getattr(tabled, name), getattr(grid, name)
+        for g, w in zip(got if isinstance(got, tuple) else (got,),
+                        want if isinstance(want, tuple) else (want,)):
+            np.testing.assert_array_equal(g, w, err_msg=name)
+    assert tabled.t_junctions() == grid.t_junctions() == []
