@@ -8,7 +8,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 import tsplines
 from tsplines import TMesh
@@ -16,7 +16,7 @@ from tsplines import rope as rope_module
 from tsplines.testing import random_tspline
 
 # tables seeded by local edits; _support_reach may be an upper bound (a search window)
-EXACT = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_anchor_keys", "_crossings",
+EXACT = ("_flags_grid_sparse", "_vertex_keys", "anchor_indices", "_crossings",
          "anchor_knot_indices")
 
 
@@ -130,7 +130,12 @@ def test_a_new_knot_line_shifts_every_table():
         new, _ = mesh.with_s_line(value) if axis == 0 else mesh.with_t_line(value)
         assert not set(EXACT) & new.built_tables()  # nothing the size of the mesh yet
         assert_tables_match(new)
-        assert set(EXACT) <= new.built_tables()
+        # each array is built on its own, by the one builder every mesh uses: reading
+        # anchor_indices builds the point-pass arrays it needs, not the knot quintuples
+        assert {"_flags_grid_sparse", "_vertex_keys", "anchor_indices"} <= new.built_tables()
+        assert not {"_crossings", "anchor_knot_indices"} & new.built_tables()
+        new.crossing_tables(), new.anchor_knot_indices  # the rest, compared below
+        assert set(EXACT) <= set(assert_tables_match(new))
 
 
 def test_edits_patch_the_tables_and_report_where_anchors_went():
@@ -222,9 +227,10 @@ def test_workspace_flags_agree_with_edge_queries_and_the_mesh():
 
 
 def test_answers_do_not_depend_on_which_tables_exist():
-    """A mesh answers from the representation it was made with (TMesh._tables_first):
-    building its local tables later changes no answer, and a mesh made by an edit
-    answers like the same mesh built afresh."""
+    """Every mesh answers through one builder per table (knot inference and anchor
+    queries from its LocalTables, the point-pass arrays from its segments): the order in
+    which its tables are built changes no answer, and a mesh made by an edit answers
+    like the same mesh built afresh."""
     surf = random_tspline(9, 9, 3, seed=5, removals=10)
     mesh = surf.tmesh
     pts = [(i, j) for i in range(2, mesh.M - 1) for j in range(2, mesh.N - 1)]
@@ -235,9 +241,70 @@ def test_answers_do_not_depend_on_which_tables_exist():
                 m.anchor_indices.tolist(), m.without_empty_lines() == m)
 
     before = answers(mesh)
-    assert not mesh.has_local_tables()
+    assert mesh.has_local_tables()  # the knot and anchor queries read them, on every mesh
     mesh.local_tables()
     assert mesh.has_local_tables() and answers(mesh) == before
+    arrays_first = _fresh(mesh)  # whole-mesh arrays read before the tables exist
+    arrays_first.anchor_indices, arrays_first.crossing_tables()
+    assert answers(arrays_first) == before == answers(_from_local_tables(mesh))
     new = tsplines.insert(surf, *_first_insertable(surf)).surface.tmesh
     assert new.has_local_tables() and not {"anchor_indices", "_crossings"} & new.built_tables()
     assert answers(new) == answers(_fresh(new))
+
+
+@settings(max_examples=30, derandomize=True, deadline=None)
+@given(count=st.integers(1, 300), halvings=st.lists(st.integers(0, 10_000), max_size=40),
+       data=st.randoms(use_true_random=False))
+def test_label_lookup_is_searchsorted(count, halvings, data):
+    """The label -> index conversion of the tables (a lookup table while the labels are
+    spread evenly enough, else a search) equals ``searchsorted`` in the labels, for
+    fresh labels and after new lines halve gaps again and again (as with_line does)."""
+    from tsplines.tables import LabelIndex, _labels, label_lookup
+    labels = _labels(count)
+    for h in halvings:  # a new line in the middle of a gap, while there is one
+        k = h % max(len(labels) - 1, 1)
+        if len(labels) > 1 and labels[k + 1] - labels[k] >= 2:
+            labels = np.insert(labels, k + 1, (labels[k] + labels[k + 1]) // 2)
+    q = np.array([data.choice(labels.tolist()) for _ in range(50)], dtype=np.int64)
+    index = LabelIndex(labels, labels[:1])
+    np.testing.assert_array_equal(index.indices(0, q), labels.searchsorted(q))
+    np.testing.assert_array_equal(index.indices(0, q.reshape(10, 5)),
+                                  labels.searchsorted(q).reshape(10, 5))
+    got = label_lookup(labels)
+    if got is not None:  # exact on every label
+        shift, table = got
+        index = labels >> shift if table is None else table[labels >> shift]
+        np.testing.assert_array_equal(index, np.arange(len(labels)))
+    if not halvings:  # fresh labels: the index is the shifted label
+        assert got is not None and got[1] is None
+
+
+def test_label_lookup_falls_back_to_a_search_for_uneven_labels():
+    from tsplines.tables import LabelIndex, label_lookup
+    labels = np.array([0, 1, 3, 1 << 29], dtype=np.int64)  # smallest gap 1, largest 2**29
+    assert label_lookup(labels) is None
+    index = LabelIndex(labels, labels)
+    np.testing.assert_array_equal(index.indices(1, labels[::-1]), [3, 2, 1, 0])
+    labels = np.array([0, 4, 6, 8], dtype=np.int64)  # a halved gap: a table, not the shift
+    shift, table = label_lookup(labels)
+    assert shift == 1 and table is not None
+    np.testing.assert_array_equal(LabelIndex(labels, labels).indices(0, [8, 0, 6, 4]),
+                                  [3, 0, 2, 1])
+
+
+def test_a_mesh_given_by_its_tables_answers_like_one_given_by_its_segments():
+    """One builder per table: a full grid known only by its LocalTables (as an edit
+    makes) gives the same grid quintuples, anchors, flags and knot answers."""
+    knots = [0, 0, 0, 0, 1, 2, 3, 4, 5, 5, 5, 5]
+    grid = TMesh.from_grid(knots, knots[:-1] + [6])
+    tabled = _from_local_tables(grid)
+    assert not {"_h", "_v"} & tabled.built_tables()
+    for a, b in zip(tabled.grid_knot_indices(), grid.grid_knot_indices()):
+        np.testing.assert_array_equal(a, b)
+    assert tabled == grid and tabled.anchor_count == grid.anchor_count
+    for name in EXACT:
+        got, want = getattr(tabled, name), getattr(grid, name)
+        for g, w in zip(got if isinstance(got, tuple) else (got,),
+                        want if isinstance(want, tuple) else (want,)):
+            np.testing.assert_array_equal(g, w, err_msg=name)
+    assert tabled.t_junctions() == grid.t_junctions() == []
