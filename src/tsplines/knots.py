@@ -195,8 +195,10 @@ def _surely_valid(knots, floats) -> bool:
     those are equal exactly, equality of any two knots is equality of their floats."""
     f = knot_floats(knots) if floats is None else floats
     n = len(f)
+    if not (np.abs(f) <= _KNOT_MAX_FLOAT).all():  # first: no inf - inf below
+        return False
     d = f[1:] - f[:-1]
-    if not (d >= 0).all() or not (np.abs(f) <= _KNOT_MAX_FLOAT).all():
+    if not (d >= 0).all():
         return False
     if any(knots[k] != knots[k + 1] for k in np.flatnonzero(d == 0).tolist()):
         return False  # decreasing, or distinct knots merged as floats
