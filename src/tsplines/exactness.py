@@ -128,6 +128,21 @@ def _middle(ordered: np.ndarray, m: int, *, axis: int) -> np.ndarray:
     return lo if m % 2 else 0.5 * (lo + np.take(ordered, m // 2, axis=axis))
 
 
+def fit_allowance(h: np.ndarray, centre: np.ndarray, *, rel: float) -> np.ndarray:
+    """The largest residual per column that :func:`fit_is_exact` accepts: ``rel`` times the
+    local spread (the weight column: ``rel`` times the largest weight) plus the
+    coordinates' resolution."""
+    w = h[:, -1]
+    x = h[:, :-1] / w[:, None]
+    d = x - centre
+    w_max = float(w.max(initial=0.0))
+    spread = float(np.sqrt((d * d).sum(axis=1)).max(initial=0.0)) * w_max
+    base = np.append(np.full(x.shape[1], rel * spread), rel * w_max)
+    resolution = RESOLUTION * np.append((w[:, None] * np.spacing(np.abs(x))).max(axis=0),
+                                        float(np.spacing(w).max()))
+    return base + resolution
+
+
 def fit_is_exact(residual: np.ndarray, h: np.ndarray, centre: np.ndarray, *,
                  rel: float) -> bool:
     """Whether the residual of a fit to values ``sum_k B_k h_k`` is zero, the values having
@@ -137,14 +152,8 @@ def fit_is_exact(residual: np.ndarray, h: np.ndarray, centre: np.ndarray, *,
     term while that term exceeds :data:`UNDECIDABLE` of the spread."""
     w = h[:, -1]
     x = h[:, :-1] / w[:, None]
-    d = x - centre
-    w_max = float(w.max(initial=0.0))
-    spread = float(np.sqrt((d * d).sum(axis=1)).max(initial=0.0)) * w_max
-    base = np.append(np.full(x.shape[1], rel * spread), rel * w_max)
-    resolution = RESOLUTION * np.append((w[:, None] * np.spacing(np.abs(x))).max(axis=0),
-                                        float(np.spacing(w).max()))
     err = np.abs(residual).max(axis=0, initial=0.0)
-    allowance = base + resolution
+    allowance = fit_allowance(h, centre, rel=rel)
     if not np.all(err <= allowance):
         return False
     typical = float(_typical_spread(x, w))

@@ -8,7 +8,9 @@ ones; their control points are fitted to the old surface by least squares at 4 x
 interior points of every cell where the surface can change, and the edit is accepted
 when the fit is exact to round-off (16 points determine a bicubic piece, so the surface
 is then kept everywhere). Small fits are dense (``numpy.linalg.lstsq``), large ones
-sparse (normal equations with iterative refinement).
+sparse (normal equations with iterative refinement). A window screen (the same fit on the
+cells next to an edited point) first rejects the fits that cannot be exact, most of those
+a simplification tries, without changing any verdict (docs/theory.md section 13.10).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InternalError
-from .exactness import fit_is_exact
+from .exactness import fit_allowance, fit_is_exact
 from .surface import TSpline
 from .workspace import Workspace
 
@@ -140,6 +142,90 @@ def _lstsq_sparse(a, b: np.ndarray) -> np.ndarray:
             break  # at round-off (or stalled: then the fit is rejected anyway)
         err = new_err
     return x
+
+
+# the window screen of project_edit (docs/theory.md section 13.10): the same fit on the
+# cells within _WINDOW cells of an edited point (at most _WINDOWS points); it rejects
+# when the target's distance from the window's span is above _SCREEN_MARGIN times what an
+# exact fit leaves there plus _SCREEN_SLACK of the target, and decides nothing when the
+# window's columns are worse conditioned than 1 / _SCREEN_COND (rounding could then move
+# that distance by more than the slack)
+_WINDOW = 1
+_WINDOWS = 3
+_SCREEN_MARGIN = 1e3
+_SCREEN_SLACK = 1e-6
+_SCREEN_COND = 1e-6
+# True: the screen decides first; False: the full fit only; "check": both, and an
+# InternalError when the screen rejects a fit that is exact (for the tests)
+WINDOW_SCREEN: bool | str = True
+
+
+def _window_rejects(S, T, groups, rows_old, rows_fixed, su, tv, u, v, point,
+                    allowance) -> bool:
+    """Whether the fit restricted to the cells around ``point`` shows that the whole fit
+    cannot be exact (docs/theory.md section 13.10). ``groups``: the knot indices of the
+    old, the fixed and the unknown functions of the fit; ``rows_old``, ``rows_fixed``: the
+    centred homogeneous points of the first two; ``su``, ``tv``: the fit's samples (4
+    per cell of the grids ``u``, ``v``); ``allowance``: what the fit accepts per column."""
+    i = int(np.searchsorted(u, S[point[0]]))
+    j = int(np.searchsorted(v, T[point[1]]))
+    c0, c1 = max(i - _WINDOW, 0), min(i + _WINDOW, len(u) - 1)
+    d0, d1 = max(j - _WINDOW, 0), min(j + _WINDOW, len(v) - 1)
+    if c1 <= c0 or d1 <= d0:
+        return False
+    lo_s, hi_s, lo_t, hi_t = u[c0], u[c1], v[d0], v[d1]
+    near, keeps = [], []
+    for si, ti in groups:  # the functions that are not zero on the window
+        si, ti = np.asarray(si).reshape(-1, 5), np.asarray(ti).reshape(-1, 5)
+        keep = (S[si[:, 0]] < hi_s) & (S[si[:, 4]] > lo_s) & \
+            (T[ti[:, 0]] < hi_t) & (T[ti[:, 4]] > lo_t)
+        near.append((si[keep], ti[keep]))
+        keeps.append(keep)
+    if not sum(len(si) for si, _ in near):
+        return False  # every function there keeps its point: nothing to decide
+    v_old, v_fixed, a_mat = _window_values(S, T, near, su[4 * c0:4 * c1], tv[4 * d0:4 * d1])
+    target = v_old @ rows_old[keeps[0]] - v_fixed @ rows_fixed[keeps[1]]
+    scale = np.sqrt((target * target).sum(axis=0))
+    if a_mat.shape[1]:
+        # unit columns (the same span), an orthonormal basis of it by Householder QR;
+        # cond <= |R|_F |R^-1|_F bounds the conditioning
+        a_mat = a_mat / np.sqrt((a_mat * a_mat).sum(axis=0))
+        if a_mat.shape[1] > a_mat.shape[0]:
+            return False  # more functions than samples: dependent
+        q, r = np.linalg.qr(a_mat)
+        if not np.all(np.abs(np.diag(r)) > 0):
+            return False
+        cond = np.linalg.norm(r) * np.linalg.norm(np.linalg.inv(r))
+        if not cond * _SCREEN_COND < 1.0:
+            return False  # nearly dependent columns: no decision
+        target = target - q @ (q.T @ target)
+    dist = np.sqrt((target * target).sum(axis=0))
+    limit = _SCREEN_MARGIN * np.sqrt(len(target)) * allowance + _SCREEN_SLACK * scale
+    return bool(np.any(dist > limit))
+
+
+def _window_values(S, T, groups, su, tv) -> list[np.ndarray]:
+    """:func:`_values` of a few groups of functions on a small grid, in one 1D evaluation
+    per direction (no search for shared quintuples: there are few functions)."""
+    from .bspline import cubic_basis
+    sizes = [len(si) for si, _ in groups]
+    si = np.concatenate([g[0] for g in groups])
+    ti = np.concatenate([g[1] for g in groups])
+    n_f, n_s = len(si), len(si) * len(su)
+    both = cubic_basis(np.concatenate([np.repeat(S[si], len(su), axis=0),
+                                       np.repeat(T[ti], len(tv), axis=0)]),
+                       np.concatenate([np.tile(su, n_f), np.tile(tv, n_f)]))
+    ns, nt = both[:n_s].reshape(n_f, -1), both[n_s:].reshape(n_f, -1)
+    full = (ns.T[:, None, :] * nt.T[None, :, :]).reshape(len(su) * len(tv), n_f)
+    return np.split(full, np.cumsum(sizes)[:-1], axis=1)
+
+
+def _screen_points(mod: np.ndarray) -> np.ndarray:
+    """Up to ``_WINDOWS`` edited points spread over ``mod`` (sorted), the middle one first."""
+    n = len(mod)
+    picks = [n // 2] + [k * n // (_WINDOWS + 1) for k in range(1, _WINDOWS + 1)
+                        if k * n // (_WINDOWS + 1) != n // 2]
+    return mod[list(dict.fromkeys(picks))[:_WINDOWS]]
 
 
 @dataclass(frozen=True)
@@ -312,7 +398,9 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     acceptance test is the same. ``lazy`` (an edit that only removes edges): the fit
     is set up from the old mesh's tables and the workspace's inference, and the
     edited mesh is built only for an exact fit (docs/theory.md section 13.8); the same
-    matrices, so the same result, as with ``lazy=False``.
+    matrices, so the same result, as with ``lazy=False``. With :data:`WINDOW_SCREEN`
+    the fit on a window of cells around an edited point decides first when it shows that
+    the fit cannot be exact (docs/theory.md section 13.10; never an exact one).
     """
     old_mesh = surface.tmesh
     mod = np.array(sorted(ws.modified_points), dtype=np.int64).reshape(-1, 2)
@@ -346,6 +434,14 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
 
     old_fit = np.setdiff1d(old_near, plan.same_old)
     groups = [(osi[old_fit], oti[old_fit]), (plan.fsi, plan.fti), (plan.usi, plan.uti)]
+    screened = False
+    if WINDOW_SCREEN:  # a cheap window first: most fits of a simplification are not exact
+        rows_old, rows_fixed = centred(old_fit), centred(plan.fixed_old)
+        allowance = fit_allowance(h_near, centre, rel=_FIT_EXACT)
+        screened = any(_window_rejects(S, T, groups, rows_old, rows_fixed, su, tv, u, v, p,
+                                       allowance) for p in _screen_points(mod))
+        if screened and WINDOW_SCREEN != "check":
+            return None
     if sparse:
         v_old, v_fixed, a_mat = (_values_sparse(S, T, si, ti, su, tv) for si, ti in groups)
     else:  # one evaluation per distinct quintuple; the same floats as _values
@@ -359,6 +455,8 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     residual = a_mat @ sol - target
     if not fit_is_exact(residual, h_near, centre, rel=_FIT_EXACT) or not np.all(sol[:, -1] > 0):
         return None
+    if screened:
+        raise InternalError("the window screen rejected an exact projection")
     new_mesh, splice = plan.edited or ws.edited()
     to_old = splice.origin()
     unknown = plan.unknown_new

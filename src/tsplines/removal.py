@@ -660,7 +660,9 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
         result = _finish_removal(surface, ws, base_ws, gone, name, tol, cands, compact, False)
         if result.removable or tol is not None:
             return result
-        projected = _project(surface, topo_ws, gone, name, removed, compact,
+        # a fixed point that added no edge left the pure edit, with its rays inferred
+        same = ws if ws.edits == topo_ws.edits else topo_ws
+        projected = _project(surface, same, gone, name, removed, compact,
                              max_unknowns=int(completion))
         return result if projected is None else projected
     key = _fixed_point_key(surface, ws, base_ws, gone, tol)
