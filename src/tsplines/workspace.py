@@ -94,6 +94,8 @@ class Workspace:
         self._memo: dict[tuple[int, int], tuple] = {}
         self._memo_cols: dict[int, set[int]] = {}
         self._memo_rows: dict[int, set[int]] = {}
+        # is_anchor answers while the edges are unchanged (cleared on every edit)
+        self._anchors: dict[tuple[int, int], bool] = {}
         self._base = _base_memo(tables)
         # edits made so far: a caller's answers that depend only on the mesh stay valid
         # while this count is unchanged
@@ -178,13 +180,17 @@ class Workspace:
         return in_anchor_region(i, j, self.M, self.N)
 
     def is_anchor(self, i: int, j: int) -> bool:
-        return self.in_anchor_region(i, j) and self.is_vertex(i, j)
+        got = self._anchors.get((i, j))
+        if got is None:
+            got = self._anchors[(i, j)] = self.in_anchor_region(i, j) and self.is_vertex(i, j)
+        return got
 
     # ------------------------------------------------------------------ edits
     def _touch(self, horizontal: bool, line: int, a: int, b: int):
         # a horizontal edge on [a, b] changes only the vertical rays of columns a..b (and
         # a vertical one only the horizontal rays of rows a..b): forget those inferences
         self.edits += 1
+        self._anchors.clear()
         memo = self._memo
         index = self._memo_cols if horizontal else self._memo_rows
         for x in range(a, b + 1):
