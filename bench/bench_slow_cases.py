@@ -20,7 +20,9 @@ time per anchor, and a digest of the result (removed anchors and control points)
 two revisions can be compared (``bench_compare.py REV --simplify`` runs these cases and the
 scale benchmark's meshes against a base revision in one process).
 
-Run: ``.venv/bin/python bench/bench_slow_cases.py`` (``--quick``: the small cases only).
+Run: ``.venv/bin/python bench/bench_slow_cases.py`` (``--quick``: the small cases only;
+``--only NAME ...``: those cases; ``--screen``: also count the local projections and how
+many the window screen rejected, docs/theory.md section 13.10).
 """
 
 from __future__ import annotations
@@ -124,25 +126,78 @@ def run_case(lib, surface, limit: float | None) -> dict:
     return out
 
 
+class ScreenCount:
+    """Counts the local projections of a run and what the window screen decided about
+    them (``tsplines.projection``, docs/theory.md section 13.10): projections, rejected
+    by a window, exact. Patches the library's functions while active."""
+
+    def __init__(self, lib):
+        from importlib import import_module
+        self.projection = import_module(f"{lib.__name__}.projection")
+        self.removal = import_module(f"{lib.__name__}.removal")
+        self.calls = self.rejected = self.exact = 0
+        self._windows: list[bool] = []
+
+    def __enter__(self):
+        proj, rem = self.projection, self.removal
+        self._saved = proj._window_rejects, proj.project_edit, rem.project_edit
+        rejects, project = self._saved[0], self._saved[1]
+
+        def counted_rejects(*a):
+            got = rejects(*a)
+            self._windows.append(got)
+            return got
+
+        def counted_project(*a, **k):
+            start = len(self._windows)
+            got = project(*a, **k)
+            self.calls += 1
+            self.rejected += any(self._windows[start:])
+            self.exact += got is not None
+            return got
+        proj._window_rejects, proj.project_edit = counted_rejects, counted_project
+        rem.project_edit = counted_project
+        return self
+
+    def __exit__(self, *exc):
+        self.projection._window_rejects, self.projection.project_edit, \
+            self.removal.project_edit = self._saved
+
+
 def main(argv=None) -> None:
     import tsplines
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--limit", type=float, default=120.0)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--peaks", type=int, nargs="*", default=[30, 100])
+    ap.add_argument("--only", nargs="*", default=None, help="only these cases (names as printed)")
+    ap.add_argument("--screen", action="store_true",
+                    help="also count the local projections and the window screen's rejections")
     add_common_options(ap)
     args = ap.parse_args(argv)
     t_start = begin("slow_cases", args)
     print("| case | anchors | cpu | wall | checks | removed | cpu per anchor | digest |")
     print("|---|---:|---:|---:|---:|---:|---:|---|")
     for name, make in cases(args.quick, tuple(args.peaks)):
+        if args.only is not None and name not in args.only:
+            continue
         surface = make(tsplines, args.seed)
-        r = run_case(tsplines, surface, args.limit)
+        if args.screen:
+            with ScreenCount(tsplines) as count:
+                r = run_case(tsplines, surface, args.limit)
+            r["screen"] = {"projections": count.calls, "rejected": count.rejected,
+                           "exact": count.exact}
+        else:
+            r = run_case(tsplines, surface, args.limit)
         emit({"bench": "slow_cases", "record": "case", "case": name, **r})
         print(f"| {name} | {r['anchors']} | {fmt_s(r['cpu_s'])} | {fmt_s(r['wall_s'])}"
               + ("" if r["finished"] else " (cut off)")
               + f" | {r['checked']} | {r.get('removed', '-')} | {fmt_s(r['per_anchor_s'])} "
               f"| {r.get('digest', '-')} |", flush=True)
+        if r.get("screen"):
+            c = r["screen"]
+            print(f"#   local projections: {c['projections']}, rejected by the window screen "
+                  f"{c['rejected']}, exact {c['exact']}")
         if r.get("rounds"):
             print("#   rounds (name, checks, removed, s): "
                   + ", ".join(f"{n} {c} {k} {t}" for n, c, k, t in r["rounds"]))
