@@ -128,14 +128,15 @@ def run_case(lib, surface, limit: float | None) -> dict:
 
 class ScreenCount:
     """Counts the local projections of a run and what the window screen decided about
-    them (``tsplines.projection``, docs/theory.md section 13.10): projections, rejected
-    by a window, exact. Patches the library's functions while active."""
+    them (``tsplines.projection``, docs/theory.md section 13.10): projections, those that
+    reached a fit (the others have no unknown or more than the cap), rejected by a
+    window, exact. Patches the library's functions while active."""
 
     def __init__(self, lib):
         from importlib import import_module
         self.projection = import_module(f"{lib.__name__}.projection")
         self.removal = import_module(f"{lib.__name__}.removal")
-        self.calls = self.rejected = self.exact = 0
+        self.calls = self.screened = self.rejected = self.exact = 0
         self._windows: list[bool] = []
 
     def __enter__(self):
@@ -152,6 +153,7 @@ class ScreenCount:
             start = len(self._windows)
             got = project(*a, **k)
             self.calls += 1
+            self.screened += len(self._windows) > start  # it reached the fit
             self.rejected += any(self._windows[start:])
             self.exact += got is not None
             return got
@@ -185,8 +187,8 @@ def main(argv=None) -> None:
         if args.screen:
             with ScreenCount(tsplines) as count:
                 r = run_case(tsplines, surface, args.limit)
-            r["screen"] = {"projections": count.calls, "rejected": count.rejected,
-                           "exact": count.exact}
+            r["screen"] = {"projections": count.calls, "fitted": count.screened,
+                           "rejected": count.rejected, "exact": count.exact}
         else:
             r = run_case(tsplines, surface, args.limit)
         emit({"bench": "slow_cases", "record": "case", "case": name, **r})
@@ -196,8 +198,8 @@ def main(argv=None) -> None:
               f"| {r.get('digest', '-')} |", flush=True)
         if r.get("screen"):
             c = r["screen"]
-            print(f"#   local projections: {c['projections']}, rejected by the window screen "
-                  f"{c['rejected']}, exact {c['exact']}")
+            print(f"#   local projections: {c['projections']}, reaching a fit {c['fitted']}, "
+                  f"rejected by the window screen {c['rejected']}, exact {c['exact']}")
         if r.get("rounds"):
             print("#   rounds (name, checks, removed, s): "
                   + ", ".join(f"{n} {c} {k} {t}" for n, c, k, t in r["rounds"]))

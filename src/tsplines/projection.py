@@ -145,7 +145,8 @@ def _lstsq_sparse(a, b: np.ndarray) -> np.ndarray:
 
 
 # the window screen of project_edit (docs/theory.md section 13.10): the same fit on the
-# cells within _WINDOW cells of an edited point (at most _WINDOWS points); it rejects
+# cells within _WINDOW cells of an edited point (at most _WINDOWS points, then one wider
+# window at the middle one); it rejects
 # when the target's distance from the window's span is above _SCREEN_MARGIN times what an
 # exact fit leaves there plus _SCREEN_SLACK of the target, and decides nothing when the
 # window's columns are worse conditioned than 1 / _SCREEN_COND (rounding could then move
@@ -161,16 +162,17 @@ WINDOW_SCREEN: bool | str = True
 
 
 def _window_rejects(S, T, groups, rows_old, rows_fixed, su, tv, u, v, point,
-                    allowance) -> bool:
+                    allowance, width: int = 1) -> bool:
     """Whether the fit restricted to the cells around ``point`` shows that the whole fit
     cannot be exact (docs/theory.md section 13.10). ``groups``: the knot indices of the
     old, the fixed and the unknown functions of the fit; ``rows_old``, ``rows_fixed``: the
     centred homogeneous points of the first two; ``su``, ``tv``: the fit's samples (4
-    per cell of the grids ``u``, ``v``); ``allowance``: what the fit accepts per column."""
+    per cell of the grids ``u``, ``v``); ``allowance``: what the fit accepts per column;
+    ``width``: the window's cells on each side of the point."""
     i = int(np.searchsorted(u, S[point[0]]))
     j = int(np.searchsorted(v, T[point[1]]))
-    c0, c1 = max(i - _WINDOW, 0), min(i + _WINDOW, len(u) - 1)
-    d0, d1 = max(j - _WINDOW, 0), min(j + _WINDOW, len(v) - 1)
+    c0, c1 = max(i - width, 0), min(i + width, len(u) - 1)
+    d0, d1 = max(j - width, 0), min(j + width, len(v) - 1)
     if c1 <= c0 or d1 <= d0:
         return False
     lo_s, hi_s, lo_t, hi_t = u[c0], u[c1], v[d0], v[d1]
@@ -220,12 +222,15 @@ def _window_values(S, T, groups, su, tv) -> list[np.ndarray]:
     return np.split(full, np.cumsum(sizes)[:-1], axis=1)
 
 
-def _screen_points(mod: np.ndarray) -> np.ndarray:
-    """Up to ``_WINDOWS`` edited points spread over ``mod`` (sorted), the middle one first."""
+def _screen_windows(mod: np.ndarray) -> list:
+    """The windows to try, ``(point, width)``: up to ``_WINDOWS`` edited points spread over
+    ``mod`` (sorted), the middle one first, ``_WINDOW`` cells each side; then the middle
+    point's wider window (``_WINDOW + 1``)."""
     n = len(mod)
     picks = [n // 2] + [k * n // (_WINDOWS + 1) for k in range(1, _WINDOWS + 1)
                         if k * n // (_WINDOWS + 1) != n // 2]
-    return mod[list(dict.fromkeys(picks))[:_WINDOWS]]
+    out = [(mod[k], _WINDOW) for k in list(dict.fromkeys(picks))[:_WINDOWS]]
+    return out + [(mod[n // 2], _WINDOW + 1)] if n else out
 
 
 @dataclass(frozen=True)
@@ -439,7 +444,7 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
         rows_old, rows_fixed = centred(old_fit), centred(plan.fixed_old)
         allowance = fit_allowance(h_near, centre, rel=_FIT_EXACT)
         screened = any(_window_rejects(S, T, groups, rows_old, rows_fixed, su, tv, u, v, p,
-                                       allowance) for p in _screen_points(mod))
+                                       allowance, width) for p, width in _screen_windows(mod))
         if screened and WINDOW_SCREEN != "check":
             return None
     if sparse:
