@@ -32,7 +32,7 @@ sys.path.insert(0, str(HERE))
 
 def _child(case: str, seed: int) -> None:
     import tsplines
-    from bench_slow_cases import cases, digest, run_case
+    from bench_slow_cases import cases, run_case
     if case.startswith("scale "):
         from bench_scale import build
         surface = build(int(case.split()[1]), seed)[1]

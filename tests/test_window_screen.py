@@ -134,7 +134,7 @@ def _group_edits(surface, limit):
 
 @pytest.mark.parametrize("perturb", [False, True])
 def test_project_edit_same_with_and_without_screen(perturb, monkeypatch):
-    rejected = exact = 0
+    exact = 0
     for s in _copies(refined_bspline(4, perturb, salt=31)):
         for ws in _group_edits(s, 40):
             monkeypatch.setattr(projection, "WINDOW_SCREEN", False)
