@@ -157,6 +157,9 @@ class Refiner:
             if key in complete or key not in self.terms:
                 continue
             dictated = self.ws.infer(key[0][2], key[1][2])
+            if key == dictated:  # the usual case: nothing can be missing
+                complete.add(key)
+                continue
             k = self._missing(key[first], dictated[first])
             if k is not None:
                 queue += self.terms.refine(key, first, k, knots[first])
@@ -189,6 +192,8 @@ class Refiner:
                 self._tick()
                 return True
             msi, mti = ws.infer(*c)
+            if si == msi and ti == mti:
+                continue  # no extra knot on either axis
             for axis, q, mq in ((0, si, msi), (1, ti, mti)):
                 extra = [k for k in q if k not in mq]
                 if extra:

@@ -485,6 +485,8 @@ class _Remover(Refiner):
             c = (si[2], ti[2])
             msi, mti = self.ws.infer(*c)
             for axis, q, mq in ((0, si, msi), (1, ti, mti)):
+                if q == mq:
+                    continue  # every knot of q is in mq: no position below applies
                 for pos in (0, 1, 3, 4):
                     k = q[pos]
                     if k in mq or not self._lost_crossing(axis, k, c):

@@ -53,22 +53,23 @@ def _subtract(intervals: Intervals, a: int, b: int) -> Intervals:
     return tuple(out)
 
 
-# the base mesh's rays, shared by all workspaces on the same tables (a simplification
-# tries many edits of one mesh). Held by weak reference, for the last few meshes and up
-# to a bounded number of points each, so that the memo never keeps a mesh alive nor
-# grows with the mesh's size
-_BASE_MEMO: dict[int, tuple[weakref.ref, dict]] = {}
+# the base mesh's rays, and its points' edge bits and anchor status, shared by all
+# workspaces on the same tables (a simplification tries many edits of one mesh). Held by
+# weak reference, for the last few meshes and up to a bounded number of points each, so
+# that the memo never keeps a mesh alive nor grows with the mesh's size
+_BASE_MEMO: dict[int, tuple[weakref.ref, dict, dict, dict]] = {}
 _BASE_MEMO_MESHES = 2
 _BASE_MEMO_POINTS = 1 << 16
 
 
-def _base_memo(tables) -> dict:
+def _base_memo(tables) -> tuple[dict, dict, dict]:
+    """``(rays, flags, anchors)`` of the base mesh with these tables, by point."""
     got = _BASE_MEMO.get(id(tables))
     if got is None or got[0]() is not tables:
         if len(_BASE_MEMO) >= _BASE_MEMO_MESHES:
             _BASE_MEMO.clear()
-        got = _BASE_MEMO[id(tables)] = (weakref.ref(tables), {})
-    return got[1]
+        got = _BASE_MEMO[id(tables)] = (weakref.ref(tables), {}, {}, {})
+    return got[1:]
 
 
 class Workspace:
@@ -94,9 +95,11 @@ class Workspace:
         self._memo: dict[tuple[int, int], tuple] = {}
         self._memo_cols: dict[int, set[int]] = {}
         self._memo_rows: dict[int, set[int]] = {}
-        # is_anchor answers while the edges are unchanged (cleared on every edit)
+        # is_anchor answers at modified points while the edges are unchanged (cleared on
+        # every edit); a point off modified_points has the base mesh's edges there, so its
+        # bits and anchor status are the base's, shared by the base's workspaces
         self._anchors: dict[tuple[int, int], bool] = {}
-        self._base = _base_memo(tables)
+        self._base, self._base_flags, self._base_anchors = _base_memo(tables)
         # edits made so far: a caller's answers that depend only on the mesh stay valid
         # while this count is unchanged
         self.edits = 0
@@ -134,9 +137,15 @@ class Workspace:
     def _interval_end(self, horizontal: bool, line: int, x: int) -> int:
         """End of the interval on ``line`` starting at or before ``x`` (-1 if none)."""
         if horizontal:
-            ivs, starts = self.row(line), self._row_starts[line]
+            ivs = self._rows.get(line)
+            if ivs is None:
+                ivs = self.row(line)
+            starts = self._row_starts[line]
         else:
-            ivs, starts = self.col(line), self._col_starts[line]
+            ivs = self._cols.get(line)
+            if ivs is None:
+                ivs = self.col(line)
+            starts = self._col_starts[line]
         k = bisect_right(starts, x) - 1
         return ivs[k][1] if k >= 0 else -1
 
@@ -156,16 +165,34 @@ class Workspace:
         return self._interval_end(True, j, i) >= i
 
     def flags(self, i: int, j: int) -> int:
-        """Bit set of the edges meeting at ``(i, j)``; one bisection per direction (the
+        """Bit set of the edges meeting at ``(i, j)``. An edit changes the unit edges of
+        its range only, and every end of those is in ``modified_points``: elsewhere the
+        bits are the base mesh's (remembered for all its workspaces)."""
+        if (i, j) in self.modified_points:
+            return self._flags_now(i, j)
+        memo = self._base_flags
+        got = memo.get((i, j))
+        if got is None:
+            if len(memo) >= _BASE_MEMO_POINTS:
+                memo.clear()
+            got = memo[(i, j)] = self._flags_now(i, j)
+        return got
+
+    def _flags_now(self, i: int, j: int) -> int:
+        """:meth:`flags` from the current intervals: one bisection per direction (the
         intervals of a line are disjoint and never touch)."""
         f = 0
-        ivs = self.row(j)
+        ivs = self._rows.get(j)  # the loaded line, or load it (row() without the call)
+        if ivs is None:
+            ivs = self.row(j)
         k = bisect_right(self._row_starts[j], i) - 1
         if k >= 0:
             a, b = ivs[k]
             if i <= b:
                 f |= (LEFT if a < i else 0) | (RIGHT if i < b else 0)
-        ivs = self.col(i)
+        ivs = self._cols.get(i)
+        if ivs is None:
+            ivs = self.col(i)
         k = bisect_right(self._col_starts[i], j) - 1
         if k >= 0:
             a, b = ivs[k]
@@ -180,9 +207,13 @@ class Workspace:
         return in_anchor_region(i, j, self.M, self.N)
 
     def is_anchor(self, i: int, j: int) -> bool:
-        got = self._anchors.get((i, j))
+        memo = self._anchors if (i, j) in self.modified_points else self._base_anchors
+        got = memo.get((i, j))
         if got is None:
-            got = self._anchors[(i, j)] = self.in_anchor_region(i, j) and self.is_vertex(i, j)
+            if len(memo) >= _BASE_MEMO_POINTS:
+                memo.clear()
+            got = memo[(i, j)] = (2 <= i <= self.M - 2 and 2 <= j <= self.N - 2
+                                  and is_vertex(self.flags(i, j)))
         return got
 
     # ------------------------------------------------------------------ edits
