@@ -41,7 +41,8 @@ Internal interface (names without an underscore but not public API, not in
 composes) :func:`remove_one`, :func:`edit_key`, :func:`bound_parts`,
 :func:`check_as_input`, :func:`check_tolerance`, :data:`PROJECT_MAX` and the edit-session
 helpers :func:`finish_removal`, :func:`project_removal`, :func:`topology_defect`,
-:func:`repairs`, :func:`drop_frame_stubs`, :func:`lost_anchors`, :func:`take_lines_away`;
+:func:`repairs`, :func:`drop_frame_stubs`, :func:`lost_anchors`, :func:`take_lines_away`,
+:func:`anchors_at`;
 for :mod:`tsplines.knot_lines`, :func:`remove_index_line`, :func:`residues_are_roundoff`.
 No other module uses this module's underscore names.
 """
@@ -333,6 +334,16 @@ def _topology_edit(mesh: TMesh, r, name: str, *, drop_stubs: bool = True):
     stubs = drop_stubs and name != "drop-boundary" and _drop_bare_stubs(ws, base_ws)
     gone = tuple(sorted(set(_lost_anchors(ws, base_ws)) | set(_gone(mesh, r))))
     return base_ws, ws, gone, stubs
+
+
+def anchors_at(surface: TSpline, points) -> tuple[Anchor, ...]:
+    """The :class:`Anchor` of each index point of ``points`` that is an anchor of
+    ``surface`` (the same values as ``surface.anchor(position)``, without looking the
+    point up again from its position)."""
+    mesh = surface.tmesh
+    s, t = mesh.s_knots, mesh.t_knots
+    return tuple(Anchor((int(i), int(j)), (s[int(i)], t[int(j)])) for i, j in points
+                 if mesh.anchor_position(i, j) is not None)
 
 
 def _topology_defect(ws: Workspace, base_ws: Workspace, gone, skip=frozenset()) -> str | None:
@@ -642,9 +653,7 @@ def _finish_removal(surface: TSpline, ws: Workspace, base_ws: Workspace, gone, n
     about quadratically in the group's size (a full rescan after every violation-2 fix)
     while one sparse projection decides the pure edit; the fixed point then runs only
     when the projection is not exact (docs/performance.md, "Slow simplify cases")."""
-    mesh = surface.tmesh
-    removed = tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone
-                    if mesh.anchor_position(*g) is not None)
+    removed = anchors_at(surface, gone)
     defect = _topology_defect(ws, base_ws, gone)
     d1 = surface.dim + 1
     if defect is not None:

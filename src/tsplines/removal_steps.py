@@ -20,9 +20,10 @@ from fractions import Fraction
 
 import numpy as np
 
-from .removal import (PROJECT_MAX, Removal, bound_parts, check_as_input, check_tolerance,
-                      drop_frame_stubs, edit_key, finish_removal, lost_anchors, project_removal,
-                      remove_one, repairs, take_lines_away, topology_defect)
+from .removal import (PROJECT_MAX, Removal, anchors_at, bound_parts, check_as_input,
+                      check_tolerance, drop_frame_stubs, edit_key, finish_removal,
+                      lost_anchors, project_removal, remove_one, repairs, take_lines_away,
+                      topology_defect)
 from .surface import TSpline
 from .tmesh import TMesh
 from .workspace import Workspace
@@ -213,7 +214,7 @@ def remove_lines(surface: TSpline, lines, tol_v, *, compact: bool = True,
         gone = lost_anchors(done, base_ws)
         if not gone or topology_defect(done, base_ws, gone) is not None:
             continue
-        removed = tuple(surface.anchor(mesh.anchor_position(*g)) for g in gone)
+        removed = anchors_at(surface, gone)  # lost anchors: every one is an anchor
         if tol_v is not None:
             return finish_removal(surface, done, base_ws, gone, name, tol_v, (), compact)
         projected = None

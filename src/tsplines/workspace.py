@@ -95,9 +95,11 @@ class Workspace:
         self._memo: dict[tuple[int, int], tuple] = {}
         self._memo_cols: dict[int, set[int]] = {}
         self._memo_rows: dict[int, set[int]] = {}
-        # is_anchor answers at modified points while the edges are unchanged (cleared on
-        # every edit); a point off modified_points has the base mesh's edges there, so its
-        # bits and anchor status are the base's, shared by the base's workspaces
+        # edge bits and is_anchor answers at modified points (an edit forgets those of
+        # the points it touches); a point off modified_points has the base mesh's edges
+        # there, so its bits and anchor status are the base's, shared by the base's
+        # workspaces
+        self._flags: dict[tuple[int, int], int] = {}
         self._anchors: dict[tuple[int, int], bool] = {}
         self._base, self._base_flags, self._base_anchors = _base_memo(tables)
         # edits made so far: a caller's answers that depend only on the mesh stay valid
@@ -115,6 +117,7 @@ class Workspace:
         out._mod_rows_sorted = list(self._mod_rows_sorted)
         out._mod_cols_sorted = list(self._mod_cols_sorted)
         out.modified_points = set(self.modified_points)
+        out._flags, out._anchors = dict(self._flags), dict(self._anchors)  # same edges
         out.edits = self.edits
         return out
 
@@ -168,9 +171,7 @@ class Workspace:
         """Bit set of the edges meeting at ``(i, j)``. An edit changes the unit edges of
         its range only, and every end of those is in ``modified_points``: elsewhere the
         bits are the base mesh's (remembered for all its workspaces)."""
-        if (i, j) in self.modified_points:
-            return self._flags_now(i, j)
-        memo = self._base_flags
+        memo = self._flags if (i, j) in self.modified_points else self._base_flags
         got = memo.get((i, j))
         if got is None:
             if len(memo) >= _BASE_MEMO_POINTS:
@@ -221,7 +222,12 @@ class Workspace:
         # a horizontal edge on [a, b] changes only the vertical rays of columns a..b (and
         # a vertical one only the horizontal rays of rows a..b): forget those inferences
         self.edits += 1
-        self._anchors.clear()
+        # the unit edges of [a, b] on the line changed, so the bits of its points there
+        flags, anchors = self._flags, self._anchors
+        for x in range(a, b + 1):
+            p = (x, line) if horizontal else (line, x)
+            flags.pop(p, None)
+            anchors.pop(p, None)
         memo = self._memo
         index = self._memo_cols if horizontal else self._memo_rows
         for x in range(a, b + 1):
