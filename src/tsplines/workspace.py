@@ -100,6 +100,11 @@ class Workspace:
         # there, so its bits and anchor status are the base's, shared by the base's
         # workspaces
         self._flags: dict[tuple[int, int], int] = {}
+        # the touched points by line of the other direction: per row, the sorted columns
+        # where a vertical edit touched it (per column, the rows of horizontal edits);
+        # only there can a ray along that row (column) meet other crossings than the base's
+        self._vpts: dict[int, list[int]] = {}
+        self._hpts: dict[int, list[int]] = {}
         self._anchors: dict[tuple[int, int], bool] = {}
         self._base, self._base_flags, self._base_anchors = _base_memo(tables)
         # edits made so far: a caller's answers that depend only on the mesh stay valid
@@ -118,6 +123,8 @@ class Workspace:
         out._mod_cols_sorted = list(self._mod_cols_sorted)
         out.modified_points = set(self.modified_points)
         out._flags, out._anchors = dict(self._flags), dict(self._anchors)  # same edges
+        out._vpts = {k: list(v) for k, v in self._vpts.items()}
+        out._hpts = {k: list(v) for k, v in self._hpts.items()}
         out.edits = self.edits
         return out
 
@@ -238,8 +245,16 @@ class Workspace:
         if line not in mods:
             mods.add(line)
             insort(ordered, line)
+        by_line = self._hpts if horizontal else self._vpts
         for x in range(a, b + 1):
             self.modified_points.add((x, line) if horizontal else (line, x))
+            got = by_line.get(x)
+            if got is None:
+                by_line[x] = [line]
+            else:
+                k = bisect_left(got, line)
+                if k == len(got) or got[k] != line:
+                    got.insert(k, line)
 
     def _set_row(self, j: int, ivs: Intervals):
         self._rows[j], self._row_starts[j] = ivs, [a for a, _ in ivs]
@@ -314,16 +329,18 @@ class Workspace:
         return got
 
     def _infer(self, i: int, j: int):
-        # each ray of the base mesh holds when no touched line lies between the start and
-        # its second crossing (vertical lines for the s rays, horizontal ones for the t
-        # rays): the first two crossings change only by such a line
+        # each ray of the base mesh holds when no vertical edit (for the s rays; horizontal
+        # for the t rays) touched the ray's line between the start and its second
+        # crossing: whether (c, j) lies on a vertical edge changes only where an edit on
+        # column c touched (c, j), and the first two crossings change only by such a change
         left, right, down, up = self._base_rays(i, j)
-        cols, rows = self._mod_cols_sorted, self._mod_rows_sorted
+        cols = self._vpts.get(j)
         if cols:
             if len(left) < 2 or bisect_left(cols, left[1]) != bisect_left(cols, i):
                 left = self.ray_s(i, j, -1)
             if len(right) < 2 or bisect_right(cols, i) != bisect_right(cols, right[1]):
                 right = self.ray_s(i, j, 1)
+        rows = self._hpts.get(i)
         if rows:
             if len(down) < 2 or bisect_left(rows, down[1]) != bisect_left(rows, j):
                 down = self.ray_t(i, j, -1)
