@@ -568,15 +568,18 @@ def tensor_contract(tensor, points, weights, a, x, hu, b, y, hv, order: int) -> 
     ptr = np.arange(0, ws * wt * m + 1, ws * wt, dtype=cols.dtype)
     shape = (m, len(points))
     dim = points.shape[1]
-    ones = np.ones(ws * wt)
+    ones = np.ones(max(ws * wt, 4))
 
     def product(u, v):
-        data = (u[:, :, None] * v[:, None, :]).reshape(m, ws * wt)
+        # einsum's outer product: about twice as fast as broadcasting on these short axes
+        data = np.einsum("mi,mj->mij", u, v).reshape(m, ws * wt)
+        res = np.empty((m, dim + 1))
         if w is not None:
             data *= w
-        res = np.empty((m, dim + 1))
+            np.matmul(data, ones[:ws * wt], out=res[:, dim])
+        else:  # sum_ij u_i v_j = (sum_i u_i)(sum_j v_j): two short sums, not 16 per point
+            np.multiply(u @ ones[:ws], v @ ones[:wt], out=res[:, dim])
         res[:, :dim] = sp.csr_array((data.reshape(-1), cols, ptr), shape=shape) @ points
-        np.matmul(data, ones, out=res[:, dim])
         return res
     out = [product(Bs, Bt)]
     if order:

@@ -150,6 +150,27 @@ def _within_limits(points: np.ndarray, weights: np.ndarray) -> bool:
         return WEIGHT_MIN <= w_lo and w_hi <= limit and max(hi, -lo) * w_hi <= limit
 
 
+def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """True when every parameter of ``p`` (n, 2) is finite and inside ``[lo, hi]``, by the
+    minimum and maximum of each column (NaN propagates through them; a reduction per
+    column is several times faster than the masks of the per-parameter tests); False
+    sends ``p`` through those tests, which name the first bad parameter."""
+    s, t = p[:, 0], p[:, 1]
+    ends = np.array([s.min(), t.min(), s.max(), t.max()])
+    return bool(np.isfinite(ends).all() and (ends[:2] >= lo).all() and (ends[2:] <= hi).all())
+
+
+def _put(out: np.ndarray, rows, values: np.ndarray) -> None:
+    """``out[rows] = values`` for a slice or an index array ``rows``; with an index array,
+    column by column when there are few columns (a 1D scatter per column is about three
+    times faster than numpy's 2D one)."""
+    if isinstance(rows, slice) or out.shape[1] > 8:
+        out[rows] = values
+        return
+    for c in range(out.shape[1]):
+        out[:, c][rows] = values[:, c]
+
+
 def _renamed_keywords(**renames: str) -> Callable[[Callable[P, R]], Callable[P, R]]:
     """Accept the old keyword names ``renames`` (old -> new) with a DeprecationWarning."""
     def decorate(func: Callable[P, R]) -> Callable[P, R]:
@@ -492,6 +513,8 @@ class TSpline:
                 return f"#{k}"
             return f"#{k} (params{[int(x) for x in np.unravel_index(k, lead)]})"
 
+        if len(p) and _inside(p, lo, hi):  # the usual case: four reductions, no masks
+            return p, lead
         bad = np.flatnonzero(~np.isfinite(p).all(axis=1))
         if len(bad):
             k = int(bad[0])
@@ -520,7 +543,7 @@ class TSpline:
 
         def finish(rows, res):  # points part by part: no (n, dim + 1) homogeneous array
             h = res[0]
-            out[rows] = h[:, :-1] / h[:, -1:]
+            _put(out, rows, h[:, :-1] / h[:, -1:])
         self._cells.contract(p, 0, finish)
         return out.reshape(lead + (self.dim,))
 
@@ -538,8 +561,8 @@ class TSpline:
             h, hs, ht = res
             w = h[:, -1:]
             x = h[:, :-1] / w
-            ds[rows] = (hs[:, :-1] - x * hs[:, -1:]) / w
-            dt[rows] = (ht[:, :-1] - x * ht[:, -1:]) / w
+            _put(ds, rows, (hs[:, :-1] - x * hs[:, -1:]) / w)
+            _put(dt, rows, (ht[:, :-1] - x * ht[:, -1:]) / w)
         self._cells.contract(p, 1, finish)
         shape = lead + (self.dim,)
         return ds.reshape(shape), dt.reshape(shape)
