@@ -198,3 +198,27 @@ def test_grid_mode_equals_per_anchor_set_up(seed):
                 assert np.array_equal(g, e)
         assert c.min_weight_coefficient() == full.min_weight_coefficient()
     assert_close_to_reference(surface, c, p)
+
+
+@pytest.mark.parametrize("copy", COPIES)
+@pytest.mark.parametrize("seed", range(2))
+def test_window_table_path_matches_the_reference_and_the_16_column_kernel(seed, copy,
+                                                                         monkeypatch):
+    """A whole tensor grid evaluates through its window table (4 k contiguous floats per
+    grid row, tsplines.cells.window_contract); with the table refused (WINDOW_BYTES 0)
+    through the 16-column kernel: both match the naive reference, values and partials,
+    rational included, on translated and rescaled copies, and their values each other up
+    to a few ulp of the coordinates."""
+    shift, scale = copy
+    base = random_bspline(10, 9, 3, seed=seed, rational=seed % 2 == 1)
+    surface = copy_of(base, shift, scale)
+    p = sample_params(surface, 150, seed=seed)
+    windowed = cells_of(surface, budget=0, direct=True)
+    assert windowed.window_table(windowed.whole_tensor()) is not None
+    got = assert_close_to_reference(surface, windowed, p)
+    monkeypatch.setattr(tsplines.cells, "WINDOW_BYTES", 0)
+    plain = cells_of(surface, budget=0, direct=True)
+    assert plain.window_table(plain.whole_tensor()) is None
+    other = assert_close_to_reference(surface, plain, p)
+    size = 64 * EPS * float(np.abs(surface.homogeneous_control_points).max())
+    assert np.abs(got[0] - other[0]).max() <= size  # values: a few ulp of the coordinates

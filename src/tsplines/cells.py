@@ -22,7 +22,12 @@ rows and a set of t rows (a local tensor grid; a B-spline is one), a point is su
 straight from the 1D basis values and the control points, ``sum_ij Bs_i(s) Bt_j(t)
 (w P, w)_ij`` (:func:`tensor_contract`), with no per-cell coefficients at all; other
 blocks take the Bézier path. It equals the Bézier path up to rounding (a few ulp of the
-coefficients' size, tests/test_direct_eval.py), not bit for bit.
+coefficients' size, tests/test_direct_eval.py), not bit for bit. A whole tensor grid whose
+rows covering a cell are consecutive (a B-spline) keeps its homogeneous control points
+by windows of 4 grid rows (:meth:`BlockCells.window_table`, ``4 (dim + 1)`` floats per
+anchor, up to ``WINDOW_BYTES``), so that a point reads 4 contiguous runs instead of 16
+scattered control points (:func:`window_contract`; about 1.5x faster at 300 x 300,
+docs/performance.md "Evaluation once set up, session 7").
 
 Values of the Bézier path do not depend on the blocking: a block's coefficients are the
 rows of the whole-grid extraction for its cells (same 1D rows, the same anchors summed in
@@ -46,6 +51,10 @@ FEW = 8
 #: a surface whose coefficients (16 (dim + 1) floats per cell) exceed it rebuilds the
 #: blocks it does not keep on every large evaluation (docs/performance.md, "Lean set-up")
 CACHE_BYTES = 1 << 25
+#: largest window table (:meth:`BlockCells.window_table`, ``4 k`` floats per anchor of a
+#: whole tensor grid, 128 MB for a 1000 x 1000 surface in 3D) that direct evaluation
+#: builds; a larger grid takes the slower 16-column kernel of :func:`tensor_contract`
+WINDOW_BYTES = 1 << 28
 
 
 def anchor_quintuples(tmesh, chunk: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
@@ -135,6 +144,7 @@ class BlockCells:
         self._rows_cache = None
         self.direct = self.table_bytes > self.budget if direct is None else bool(direct)
         self._tensors: dict[int, tuple | None] = {}
+        self._windows: np.ndarray | None | bool = False  # not built yet
         self._whole = False  # not looked for yet
         # a full tensor grid's T-mesh: the quintuples per anchor column and row
         # (TMesh.grid_knot_indices) instead of per anchor; per-anchor rows only on demand
@@ -484,9 +494,37 @@ class BlockCells:
         reads stay in cache."""
         n = len(p)
         perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
+        windows = self.window_table(whole)
         for sel, a, b, x, hu, y, hv in self._parts(p, perm, ca, cb):
-            finish(sel, tensor_contract(whole, self.points, self._hom_weights,
-                                        a, x, hu, b, y, hv, order))
+            if windows is not None:
+                finish(sel, window_contract(whole, windows, a, x, hu, b, y, hv, order))
+            else:
+                finish(sel, tensor_contract(whole, self.points, self._hom_weights,
+                                            a, x, hu, b, y, hv, order))
+
+    def window_table(self, whole):
+        """The homogeneous control points of a whole tensor grid (:meth:`whole_tensor`)
+        by windows of ``wt`` consecutive grid rows in t: ``W[g, j] = (w P, w)`` of grid
+        position ``g + j`` (zero past the end), shape (I J, wt, k), or None when the rows
+        covering a cell are not consecutive or the table would exceed ``WINDOW_BYTES``.
+
+        With it a point reads ``ws`` rows of ``wt k`` contiguous floats instead of
+        ``ws wt`` scattered control points (:func:`window_contract`); built once, kept."""
+        if self._windows is False:
+            grid, s_index, _, t_index, _ = whole
+            size, wt, k = grid.shape[0] * grid.shape[1], t_index.shape[1], self.k
+            self._windows = None
+            if grid.s_base is not None and size * wt * k * 8 <= WINDOW_BYTES:
+                K = None if grid.identity else grid.flat.astype(np.int64)
+                pts = self.points if K is None else self.points.take(K, axis=0)
+                w = self.weights if K is None else self.weights.take(K)
+                table = np.zeros((size, wt, k))
+                for j in range(wt):
+                    np.multiply(pts[j:], w[j:, None], out=table[:size - j, j, :-1])
+                    table[:size - j, j, -1] = w[j:]
+                table.flags.writeable = False
+                self._windows = table
+        return self._windows
 
     def _parts(self, p, idx, ca, cb):
         """The parameters ``p[idx]`` in parts of at most ``CHUNK``: ``(sel, a, b, x, hu,
@@ -588,6 +626,41 @@ def tensor_contract(tensor, points, weights, a, x, hu, b, y, hv, order: int) -> 
     return out
 
 
+def window_contract(tensor, windows, a, x, hu, b, y, hv, order: int) -> list[np.ndarray]:
+    """:func:`tensor_contract` through the window table of a tensor grid whose rows are
+    consecutive (:meth:`BlockCells.window_table`): ``R_j = sum_i Bs_i W[base + i J, j]``
+    (scipy's CSR-times-dense loop, ``ws`` entries per point, each reading ``wt k``
+    contiguous floats), then ``sum_j Bt_j R_j``; the partial in t reuses ``R``. Equal
+    to :func:`tensor_contract` up to rounding (the same products, summed in another
+    order)."""
+    grid, _, s_coef, _, t_coef = tensor
+    if order:
+        bu, dbu = bernstein(x, derivative=True)
+        bv, dbv = bernstein(y, derivative=True)
+    else:
+        bu, bv = bernstein(x), bernstein(y)
+    cs = s_coef.take(a, axis=0)
+    Bs, Bt = _dot4(cs, bu), _dot4(t_coef.take(b, axis=0), bv)
+    m, ws = len(a), Bs.shape[1]
+    n_rows, wt, k = windows.shape
+    base = grid.s_base.take(a)
+    base += grid.t_base.take(b)
+    cols = (base[:, None] + grid.s_offsets).reshape(-1)
+    ptr = np.arange(0, ws * m + 1, ws, dtype=cols.dtype)
+    flat = windows.reshape(n_rows, wt * k)
+
+    def rows(u):
+        mat = sp.csr_array((u.reshape(-1), cols, ptr), shape=(m, n_rows))
+        return (mat @ flat).reshape(m, wt, k)
+    R = rows(Bs)
+    out = [np.einsum("mj,mjc->mc", Bt, R)]
+    if order:
+        out.append(np.einsum("mj,mjc->mc", Bt, rows(_dot4(cs, dbu))) / hu[:, None])
+        out.append(np.einsum("mj,mjc->mc", _dot4(t_coef.take(b, axis=0), dbv), R)
+                   / hv[:, None])
+    return out
+
+
 class _Grid:
     """The anchors of a tensor grid (I, J), and the anchor numbers ``cols(...)`` of the
     pairs of rows ``s_index[a]`` and ``t_index[b]``, (m * ws * wt,) s-major: by
@@ -614,6 +687,7 @@ class _Grid:
             self.t_base = t_index[:, 0].astype(itype)
             ws, wt = s_index.shape[1], t_index.shape[1]
             self.offsets = (np.arange(ws)[:, None] * J + np.arange(wt)).reshape(-1).astype(itype)
+            self.s_offsets = (np.arange(ws) * J).astype(itype)  # window rows of a cell
         else:
             self.s_base = None
 
