@@ -494,7 +494,11 @@ class BlockCells:
         reads stay in cache."""
         n = len(p)
         perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
-        windows = self.window_table(whole)
+        size = whole[0].shape[0] * whole[0].shape[1]
+        # the table costs O(grid): built by the first call with points for a quarter of it
+        # (a few points on a fresh surface take the 16-column kernel), then kept
+        windows = self.window_table(whole) if self._windows is not False or 4 * n >= size \
+            else None
         for sel, a, b, x, hu, y, hv in self._parts(p, perm, ca, cb):
             if windows is not None:
                 finish(sel, window_contract(whole, windows, a, x, hu, b, y, hv, order))
