@@ -204,8 +204,8 @@ def test_grid_mode_equals_per_anchor_set_up(seed):
 @pytest.mark.parametrize("seed", range(2))
 def test_window_table_path_matches_the_reference_and_the_16_column_kernel(seed, copy,
                                                                          monkeypatch):
-    """A whole tensor grid evaluates through its window table (4 k contiguous floats per
-    grid row, tsplines.cells.window_contract); with the table refused (WINDOW_BYTES 0)
+    """A whole tensor grid evaluates through its window table (the grid contracted in t,
+    tsplines.cells.window_contract); with the table refused (WINDOW_BYTES 0)
     through the 16-column kernel: both match the naive reference, values and partials,
     rational included, on translated and rescaled copies, and their values each other up
     to a few ulp of the coordinates."""

@@ -22,12 +22,13 @@ rows and a set of t rows (a local tensor grid; a B-spline is one), a point is su
 straight from the 1D basis values and the control points, ``sum_ij Bs_i(s) Bt_j(t)
 (w P, w)_ij`` (:func:`tensor_contract`), with no per-cell coefficients at all; other
 blocks take the Bézier path. It equals the Bézier path up to rounding (a few ulp of the
-coefficients' size, tests/test_direct_eval.py), not bit for bit. A whole tensor grid whose
-rows covering a cell are consecutive (a B-spline) keeps its homogeneous control points
-by windows of 4 grid rows (:meth:`BlockCells.window_table`, ``4 (dim + 1)`` floats per
-anchor, up to ``WINDOW_BYTES``), so that a point reads 4 contiguous runs instead of 16
-scattered control points (:func:`window_contract`; about 1.5x faster at 300 x 300,
-docs/performance.md "Evaluation once set up, session 7").
+coefficients' size, tests/test_direct_eval.py), not bit for bit. A whole tensor grid (a
+B-spline) evaluated at many points keeps its homogeneous control points contracted in t
+(:meth:`BlockCells.window_table`: per grid row in s and cell in t, 4 Bernstein
+coefficients of ``dim + 1`` floats, about 4 (dim + 1) floats per anchor, up to
+``WINDOW_BYTES``), so that a point reads 4 contiguous runs instead of 16 scattered
+control points (:func:`window_contract`; docs/performance.md "Evaluation once set up,
+session 7").
 
 Values of the Bézier path do not depend on the blocking: a block's coefficients are the
 rows of the whole-grid extraction for its cells (same 1D rows, the same anchors summed in
@@ -51,9 +52,9 @@ FEW = 8
 #: a surface whose coefficients (16 (dim + 1) floats per cell) exceed it rebuilds the
 #: blocks it does not keep on every large evaluation (docs/performance.md, "Lean set-up")
 CACHE_BYTES = 1 << 25
-#: largest window table (:meth:`BlockCells.window_table`, ``4 k`` floats per anchor of a
-#: whole tensor grid, 128 MB for a 1000 x 1000 surface in 3D) that direct evaluation
-#: builds; a larger grid takes the slower 16-column kernel of :func:`tensor_contract`
+#: largest window table (:meth:`BlockCells.window_table`, ``4 k`` floats per grid row and
+#: cell in t of a whole tensor grid, 128 MB for a 1000 x 1000 surface in 3D) that direct
+#: evaluation builds; a larger grid takes the slower 16-column kernel (:func:`tensor_contract`)
 WINDOW_BYTES = 1 << 28
 
 
@@ -507,25 +508,30 @@ class BlockCells:
                                             a, x, hu, b, y, hv, order))
 
     def window_table(self, whole):
-        """The homogeneous control points of a whole tensor grid (:meth:`whole_tensor`)
-        by windows of ``wt`` consecutive grid rows in t: ``W[g, j] = (w P, w)`` of grid
-        position ``g + j`` (zero past the end), shape (I J, wt, k), or None when the rows
-        covering a cell are not consecutive or the table would exceed ``WINDOW_BYTES``.
+        """The whole tensor grid (:meth:`whole_tensor`) contracted in t: per grid row
+        ``r`` in s and cell ``b`` in t, the Bernstein coefficients of
+        ``sum_j Bt_j (w P, w)_rj`` on that cell (``T[r n_v + b, q] = sum_j t_coef[b, j, q]
+        (w P, w)[r, t_index[b, j]]``), shape (I n_v, 4, k); None when it would exceed
+        ``WINDOW_BYTES``.
 
-        With it a point reads ``ws`` rows of ``wt k`` contiguous floats instead of
-        ``ws wt`` scattered control points (:func:`window_contract`); built once, kept."""
+        With it a point reads the ``ws`` rows of its cell, ``4 k`` contiguous floats each
+        (:func:`window_contract`), instead of ``ws wt`` scattered control points; built
+        once (a block of grid rows at a time), kept."""
         if self._windows is False:
-            grid, s_index, _, t_index, _ = whole
-            size, wt, k = grid.shape[0] * grid.shape[1], t_index.shape[1], self.k
+            grid, _, _, t_index, t_coef = whole
+            (I, J), n_v, k = grid.shape, len(t_index), self.k
             self._windows = None
-            if grid.s_base is not None and size * wt * k * 8 <= WINDOW_BYTES:
-                K = None if grid.identity else grid.flat.astype(np.int64)
-                pts = self.points if K is None else self.points.take(K, axis=0)
-                w = self.weights if K is None else self.weights.take(K)
-                table = np.zeros((size, wt, k))
-                for j in range(wt):
-                    np.multiply(pts[j:], w[j:, None], out=table[:size - j, j, :-1])
-                    table[:size - j, j, -1] = w[j:]
+            if I * n_v * 4 * k * 8 <= WINDOW_BYTES:
+                table = np.empty((I, n_v, 4, k))
+                for r0 in range(0, I, 64):
+                    r1 = min(r0 + 64, I)
+                    K = (np.arange(r0 * J, r1 * J) if grid.identity
+                         else grid.flat[r0 * J:r1 * J].astype(np.int64))
+                    hom = self.homogeneous(K).reshape(r1 - r0, J, k)
+                    # (rows, b, j, k) gathered rows, then the coefficients in t
+                    table[r0:r1] = np.einsum("bjq,rbjc->rbqc", t_coef,
+                                             hom.take(t_index, axis=1))
+                table = table.reshape(I * n_v, 4, k)
                 table.flags.writeable = False
                 self._windows = table
         return self._windows
@@ -631,37 +637,38 @@ def tensor_contract(tensor, points, weights, a, x, hu, b, y, hv, order: int) -> 
 
 
 def window_contract(tensor, windows, a, x, hu, b, y, hv, order: int) -> list[np.ndarray]:
-    """:func:`tensor_contract` through the window table of a tensor grid whose rows are
-    consecutive (:meth:`BlockCells.window_table`): ``R_j = sum_i Bs_i W[base + i J, j]``
-    (scipy's CSR-times-dense loop, ``ws`` entries per point, each reading ``wt k``
-    contiguous floats), then ``sum_j Bt_j R_j``; the partial in t reuses ``R``. Equal
-    to :func:`tensor_contract` up to rounding (the same products, summed in another
-    order)."""
-    grid, _, s_coef, _, t_coef = tensor
+    """:func:`tensor_contract` through the grid contracted in t
+    (:meth:`BlockCells.window_table`): ``R_q = sum_i Bs_i T[s_index[a, i] n_v + b, q]``
+    (scipy's CSR-times-dense loop, ``ws`` entries per point, each reading ``4 k``
+    contiguous floats), then ``sum_q b_q(y) R_q``; the partial in t reuses ``R``. Equal
+    to :func:`tensor_contract` up to rounding (the same sums, in another order)."""
+    _, s_index, s_coef, t_index, _ = tensor
     if order:
         bu, dbu = bernstein(x, derivative=True)
         bv, dbv = bernstein(y, derivative=True)
     else:
         bu, bv = bernstein(x), bernstein(y)
     cs = s_coef.take(a, axis=0)
-    Bs, Bt = _dot4(cs, bu), _dot4(t_coef.take(b, axis=0), bv)
+    Bs = _dot4(cs, bu)
     m, ws = len(a), Bs.shape[1]
-    n_rows, wt, k = windows.shape
-    base = grid.s_base.take(a)
-    base += grid.t_base.take(b)
-    cols = (base[:, None] + grid.s_offsets).reshape(-1)
-    ptr = np.arange(0, ws * m + 1, ws, dtype=cols.dtype)
-    flat = windows.reshape(n_rows, wt * k)
+    n_rows, _, k = windows.shape
+    n_v = len(t_index)
+    it = np.int32 if n_rows < 2 ** 31 - 1 else np.int64
+    cols = s_index.take(a, axis=0).astype(it)
+    cols *= n_v
+    cols += b.astype(it)[:, None]
+    cols = cols.reshape(-1)
+    ptr = np.arange(0, ws * m + 1, ws, dtype=it)
+    flat = windows.reshape(n_rows, 4 * k)
 
     def rows(u):
         mat = sp.csr_array((u.reshape(-1), cols, ptr), shape=(m, n_rows))
-        return (mat @ flat).reshape(m, wt, k)
+        return (mat @ flat).reshape(m, 4, k)
     R = rows(Bs)
-    out = [np.einsum("mj,mjc->mc", Bt, R)]
+    out = [np.einsum("mq,mqc->mc", bv, R)]
     if order:
-        out.append(np.einsum("mj,mjc->mc", Bt, rows(_dot4(cs, dbu))) / hu[:, None])
-        out.append(np.einsum("mj,mjc->mc", _dot4(t_coef.take(b, axis=0), dbv), R)
-                   / hv[:, None])
+        out.append(np.einsum("mq,mqc->mc", bv, rows(_dot4(cs, dbu))) / hu[:, None])
+        out.append(np.einsum("mq,mqc->mc", dbv, R) / hv[:, None])
     return out
 
 
@@ -691,7 +698,6 @@ class _Grid:
             self.t_base = t_index[:, 0].astype(itype)
             ws, wt = s_index.shape[1], t_index.shape[1]
             self.offsets = (np.arange(ws)[:, None] * J + np.arange(wt)).reshape(-1).astype(itype)
-            self.s_offsets = (np.arange(ws) * J).astype(itype)  # window rows of a cell
         else:
             self.s_base = None
 
