@@ -519,19 +519,19 @@ class BlockCells:
         once (a block of grid rows at a time), kept."""
         if self._windows is False:
             grid, _, _, t_index, t_coef = whole
-            (I, J), n_v, k = grid.shape, len(t_index), self.k
+            (n_s, J), n_v, k = grid.shape, len(t_index), self.k
             self._windows = None
-            if I * n_v * 4 * k * 8 <= WINDOW_BYTES:
-                table = np.empty((I, n_v, 4, k))
-                for r0 in range(0, I, 64):
-                    r1 = min(r0 + 64, I)
+            if n_s * n_v * 4 * k * 8 <= WINDOW_BYTES:
+                table = np.empty((n_s, n_v, 4, k))
+                for r0 in range(0, n_s, 64):
+                    r1 = min(r0 + 64, n_s)
                     K = (np.arange(r0 * J, r1 * J) if grid.identity
                          else grid.flat[r0 * J:r1 * J].astype(np.int64))
                     hom = self.homogeneous(K).reshape(r1 - r0, J, k)
                     # (rows, b, j, k) gathered rows, then the coefficients in t
                     table[r0:r1] = np.einsum("bjq,rbjc->rbqc", t_coef,
                                              hom.take(t_index, axis=1))
-                table = table.reshape(I * n_v, 4, k)
+                table = table.reshape(n_s * n_v, 4, k)
                 table.flags.writeable = False
                 self._windows = table
         return self._windows
