@@ -523,14 +523,15 @@ class BlockCells:
             self._windows = None
             if n_s * n_v * 4 * k * 8 <= WINDOW_BYTES:
                 table = np.empty((n_s, n_v, 4, k))
+                coef = np.ascontiguousarray(t_coef.transpose(0, 2, 1))  # (b, q, j)
                 for r0 in range(0, n_s, 64):
                     r1 = min(r0 + 64, n_s)
                     K = (np.arange(r0 * J, r1 * J) if grid.identity
                          else grid.flat[r0 * J:r1 * J].astype(np.int64))
                     hom = self.homogeneous(K).reshape(r1 - r0, J, k)
-                    # (rows, b, j, k) gathered rows, then the coefficients in t
-                    table[r0:r1] = np.einsum("bjq,rbjc->rbqc", t_coef,
-                                             hom.take(t_index, axis=1))
+                    # (rows, b, j, k) gathered rows times the coefficients in t (a
+                    # batched matmul: twice as fast as the einsum here)
+                    np.matmul(coef, hom.take(t_index, axis=1), out=table[r0:r1])
                 table = table.reshape(n_s * n_v, 4, k)
                 table.flags.writeable = False
                 self._windows = table
