@@ -145,7 +145,7 @@ class BlockCells:
         self._rows_cache = None
         self.direct = self.table_bytes > self.budget if direct is None else bool(direct)
         self._tensors: dict[int, tuple | None] = {}
-        self._windows: np.ndarray | None | bool = False  # not built yet
+        self._windows: tuple | None | bool = False  # window_table: not built yet
         self._whole = False  # not looked for yet
         # a full tensor grid's T-mesh: the quintuples per anchor column and row
         # (TMesh.grid_knot_indices) instead of per anchor; per-anchor rows only on demand
@@ -512,7 +512,8 @@ class BlockCells:
         ``r`` in s and cell ``b`` in t, the Bernstein coefficients of
         ``sum_j Bt_j (w P, w)_rj`` on that cell (``T[r n_v + b, q] = sum_j t_coef[b, j, q]
         (w P, w)[r, t_index[b, j]]``), shape (I n_v, 4, k); None when it would exceed
-        ``WINDOW_BYTES``.
+        ``WINDOW_BYTES``. Returned with the first table row of each ``s_index`` entry
+        (``s_index n_v``, (columns, ws)).
 
         With it a point reads the ``ws`` rows of its cell, ``4 k`` contiguous floats each
         (:func:`window_contract`), instead of ``ws wt`` scattered control points; built
@@ -534,7 +535,9 @@ class BlockCells:
                     np.matmul(coef, hom.take(t_index, axis=1), out=table[r0:r1])
                 table = table.reshape(n_s * n_v, 4, k)
                 table.flags.writeable = False
-                self._windows = table
+                # the table rows of the grid rows covering each column: s_index n_v
+                it = np.int32 if len(table) < 2 ** 31 - 1 else np.int64
+                self._windows = (table, (whole[1] * n_v).astype(it))
         return self._windows
 
     def _parts(self, p, idx, ca, cb):
@@ -643,7 +646,8 @@ def window_contract(tensor, windows, a, x, hu, b, y, hv, order: int) -> list[np.
     (scipy's CSR-times-dense loop, ``ws`` entries per point, each reading ``4 k``
     contiguous floats), then ``sum_q b_q(y) R_q``; the partial in t reuses ``R``. Equal
     to :func:`tensor_contract` up to rounding (the same sums, in another order)."""
-    _, s_index, s_coef, t_index, _ = tensor
+    s_coef = tensor[2]
+    windows, s_rows = windows
     if order:
         bu, dbu = bernstein(x, derivative=True)
         bv, dbv = bernstein(y, derivative=True)
@@ -653,13 +657,10 @@ def window_contract(tensor, windows, a, x, hu, b, y, hv, order: int) -> list[np.
     Bs = _dot4(cs, bu)
     m, ws = len(a), Bs.shape[1]
     n_rows, _, k = windows.shape
-    n_v = len(t_index)
-    it = np.int32 if n_rows < 2 ** 31 - 1 else np.int64
-    cols = s_index.take(a, axis=0).astype(it)
-    cols *= n_v
-    cols += b.astype(it)[:, None]
+    cols = s_rows.take(a, axis=0)
+    cols += b.astype(cols.dtype)[:, None]
     cols = cols.reshape(-1)
-    ptr = np.arange(0, ws * m + 1, ws, dtype=it)
+    ptr = np.arange(0, ws * m + 1, ws, dtype=cols.dtype)
     flat = windows.reshape(n_rows, 4 * k)
 
     def rows(u):
