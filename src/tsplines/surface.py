@@ -163,7 +163,7 @@ def _inside(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
 def _put(out: np.ndarray, rows, values: np.ndarray) -> None:
     """``out[rows] = values`` for a slice or an index array ``rows``; with an index array,
     column by column when there are few columns (a 1D scatter per column is about three
-    times faster than numpy's 2D one)."""
+    times faster than numpy's 2D one at 10^6 rows of 3)."""
     if isinstance(rows, slice) or out.shape[1] > 8:
         out[rows] = values
         return
