@@ -222,3 +222,23 @@ def test_window_table_path_matches_the_reference_and_the_16_column_kernel(seed, 
     other = assert_close_to_reference(surface, plain, p)
     size = 64 * EPS * float(np.abs(surface.homogeneous_control_points).max())
     assert np.abs(got[0] - other[0]).max() <= size  # values: a few ulp of the coordinates
+
+
+def test_window_table_of_a_grid_whose_anchors_are_not_in_grid_order():
+    """The anchors of a B-spline given in a shuffled order: the whole tensor grid is found
+    through a gather (not the identity), and the window path gives the same values and
+    partials as the anchors in order, up to rounding."""
+    surface = random_bspline(9, 8, 3, seed=5, rational=True)
+    si, ti = surface.tmesh.anchor_knot_indices
+    order = np.random.default_rng(5).permutation(len(si))
+    shuffled = BlockCells(surface.tmesh.s_knots, surface.tmesh.t_knots, si[order], ti[order],
+                          surface.control_points[order], surface.weights[order],
+                          budget=0, direct=True)
+    whole = shuffled.whole_tensor()
+    assert whole is not None and not whole[0].identity
+    assert shuffled.window_table(whole) is not None
+    p = sample_params(surface, 200, seed=5)
+    got = assert_close_to_reference(surface, shuffled, p)
+    plain = cells_of(surface, budget=0, direct=True).contract(p, 1)
+    for g, e, tol in zip(got, plain, tolerances(surface, surface.homogeneous_control_points)):
+        assert np.abs(g - e).max() <= tol
