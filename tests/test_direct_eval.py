@@ -198,3 +198,47 @@ def test_grid_mode_equals_per_anchor_set_up(seed):
                 assert np.array_equal(g, e)
         assert c.min_weight_coefficient() == full.min_weight_coefficient()
     assert_close_to_reference(surface, c, p)
+
+
+@pytest.mark.parametrize("copy", COPIES)
+@pytest.mark.parametrize("seed", range(2))
+def test_window_table_path_matches_the_reference_and_the_16_column_kernel(seed, copy,
+                                                                         monkeypatch):
+    """A whole tensor grid evaluates through its window table (the grid contracted in t,
+    tsplines.cells.window_contract); with the table refused (WINDOW_BYTES 0)
+    through the 16-column kernel: both match the naive reference, values and partials,
+    rational included, on translated and rescaled copies, and their values each other up
+    to a few ulp of the coordinates."""
+    shift, scale = copy
+    base = random_bspline(10, 9, 3, seed=seed, rational=seed % 2 == 1)
+    surface = copy_of(base, shift, scale)
+    p = sample_params(surface, 150, seed=seed)
+    windowed = cells_of(surface, budget=0, direct=True)
+    assert windowed.window_table(windowed.whole_tensor()) is not None
+    got = assert_close_to_reference(surface, windowed, p)
+    monkeypatch.setattr(tsplines.cells, "WINDOW_BYTES", 0)
+    plain = cells_of(surface, budget=0, direct=True)
+    assert plain.window_table(plain.whole_tensor()) is None
+    other = assert_close_to_reference(surface, plain, p)
+    size = 64 * EPS * float(np.abs(surface.homogeneous_control_points).max())
+    assert np.abs(got[0] - other[0]).max() <= size  # values: a few ulp of the coordinates
+
+
+def test_window_table_of_a_grid_whose_anchors_are_not_in_grid_order():
+    """The anchors of a B-spline given in a shuffled order: the whole tensor grid is found
+    through a gather (not the identity), and the window path gives the same values and
+    partials as the anchors in order, up to rounding."""
+    surface = random_bspline(9, 8, 3, seed=5, rational=True)
+    si, ti = surface.tmesh.anchor_knot_indices
+    order = np.random.default_rng(5).permutation(len(si))
+    shuffled = BlockCells(surface.tmesh.s_knots, surface.tmesh.t_knots, si[order], ti[order],
+                          surface.control_points[order], surface.weights[order],
+                          budget=0, direct=True)
+    whole = shuffled.whole_tensor()
+    assert whole is not None and not whole[0].identity
+    assert shuffled.window_table(whole) is not None
+    p = sample_params(surface, 200, seed=5)
+    got = assert_close_to_reference(surface, shuffled, p)
+    plain = cells_of(surface, budget=0, direct=True).contract(p, 1)
+    for g, e, tol in zip(got, plain, tolerances(surface, surface.homogeneous_control_points)):
+        assert np.abs(g - e).max() <= tol

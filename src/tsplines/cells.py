@@ -22,7 +22,13 @@ rows and a set of t rows (a local tensor grid; a B-spline is one), a point is su
 straight from the 1D basis values and the control points, ``sum_ij Bs_i(s) Bt_j(t)
 (w P, w)_ij`` (:func:`tensor_contract`), with no per-cell coefficients at all; other
 blocks take the Bézier path. It equals the Bézier path up to rounding (a few ulp of the
-coefficients' size, tests/test_direct_eval.py), not bit for bit.
+coefficients' size, tests/test_direct_eval.py), not bit for bit. A whole tensor grid (a
+B-spline) evaluated at many points keeps its homogeneous control points contracted in t
+(:meth:`BlockCells.window_table`: per grid row in s and cell in t, 4 Bernstein
+coefficients of ``dim + 1`` floats, about 4 (dim + 1) floats per anchor, up to
+``WINDOW_BYTES``), so that a point reads 4 contiguous runs instead of 16 scattered
+control points (:func:`window_contract`; docs/performance.md "Evaluation once set up,
+session 7").
 
 Values of the Bézier path do not depend on the blocking: a block's coefficients are the
 rows of the whole-grid extraction for its cells (same 1D rows, the same anchors summed in
@@ -46,6 +52,10 @@ FEW = 8
 #: a surface whose coefficients (16 (dim + 1) floats per cell) exceed it rebuilds the
 #: blocks it does not keep on every large evaluation (docs/performance.md, "Lean set-up")
 CACHE_BYTES = 1 << 25
+#: largest window table (:meth:`BlockCells.window_table`, ``4 k`` floats per grid row and
+#: cell in t of a whole tensor grid, 128 MB for a 1000 x 1000 surface in 3D) that direct
+#: evaluation builds; a larger grid takes the slower 16-column kernel (:func:`tensor_contract`)
+WINDOW_BYTES = 1 << 28
 
 
 def anchor_quintuples(tmesh, chunk: int = 1 << 16) -> tuple[np.ndarray, np.ndarray]:
@@ -135,6 +145,7 @@ class BlockCells:
         self._rows_cache = None
         self.direct = self.table_bytes > self.budget if direct is None else bool(direct)
         self._tensors: dict[int, tuple | None] = {}
+        self._windows: tuple | None | bool = False  # window_table: not built yet
         self._whole = False  # not looked for yet
         # a full tensor grid's T-mesh: the quintuples per anchor column and row
         # (TMesh.grid_knot_indices) instead of per anchor; per-anchor rows only on demand
@@ -484,9 +495,50 @@ class BlockCells:
         reads stay in cache."""
         n = len(p)
         perm = _stable_order(bid, self.n_blocks) if self.n_blocks > 1 else np.arange(n)
+        size = whole[0].shape[0] * whole[0].shape[1]
+        # the table costs O(grid): built by the first call with points for a quarter of it
+        # (a few points on a fresh surface take the 16-column kernel), then kept
+        windows = self.window_table(whole) if self._windows is not False or 4 * n >= size \
+            else None
         for sel, a, b, x, hu, y, hv in self._parts(p, perm, ca, cb):
-            finish(sel, tensor_contract(whole, self.points, self._hom_weights,
-                                        a, x, hu, b, y, hv, order))
+            if windows is not None:
+                finish(sel, window_contract(whole, windows, a, x, hu, b, y, hv, order))
+            else:
+                finish(sel, tensor_contract(whole, self.points, self._hom_weights,
+                                            a, x, hu, b, y, hv, order))
+
+    def window_table(self, whole):
+        """The whole tensor grid (:meth:`whole_tensor`) contracted in t: per grid row
+        ``r`` in s and cell ``b`` in t, the Bernstein coefficients of
+        ``sum_j Bt_j (w P, w)_rj`` on that cell (``T[r n_v + b, q] = sum_j t_coef[b, j, q]
+        (w P, w)[r, t_index[b, j]]``), shape (I n_v, 4, k); None when it would exceed
+        ``WINDOW_BYTES``. Returned with the first table row of each ``s_index`` entry
+        (``s_index n_v``, (columns, ws)).
+
+        With it a point reads the ``ws`` rows of its cell, ``4 k`` contiguous floats each
+        (:func:`window_contract`), instead of ``ws wt`` scattered control points; built
+        once (a block of grid rows at a time), kept."""
+        if self._windows is False:
+            grid, _, _, t_index, t_coef = whole
+            (n_s, J), n_v, k = grid.shape, len(t_index), self.k
+            self._windows = None
+            if n_s * n_v * 4 * k * 8 <= WINDOW_BYTES:
+                table = np.empty((n_s, n_v, 4, k))
+                coef = np.ascontiguousarray(t_coef.transpose(0, 2, 1))  # (b, q, j)
+                for r0 in range(0, n_s, 64):
+                    r1 = min(r0 + 64, n_s)
+                    K = (np.arange(r0 * J, r1 * J) if grid.identity
+                         else grid.flat[r0 * J:r1 * J].astype(np.int64))
+                    hom = self.homogeneous(K).reshape(r1 - r0, J, k)
+                    # (rows, b, j, k) gathered rows times the coefficients in t (a
+                    # batched matmul: twice as fast as the einsum here)
+                    np.matmul(coef, hom.take(t_index, axis=1), out=table[r0:r1])
+                table = table.reshape(n_s * n_v, 4, k)
+                table.flags.writeable = False
+                # the table rows of the grid rows covering each column: s_index n_v
+                it = np.int32 if len(table) < 2 ** 31 - 1 else np.int64
+                self._windows = (table, (whole[1] * n_v).astype(it))
+        return self._windows
 
     def _parts(self, p, idx, ca, cb):
         """The parameters ``p[idx]`` in parts of at most ``CHUNK``: ``(sel, a, b, x, hu,
@@ -568,20 +620,57 @@ def tensor_contract(tensor, points, weights, a, x, hu, b, y, hv, order: int) -> 
     ptr = np.arange(0, ws * wt * m + 1, ws * wt, dtype=cols.dtype)
     shape = (m, len(points))
     dim = points.shape[1]
-    ones = np.ones(ws * wt)
+    ones = np.ones(max(ws * wt, 4))
 
     def product(u, v):
-        data = (u[:, :, None] * v[:, None, :]).reshape(m, ws * wt)
+        # einsum's outer product: about twice as fast as broadcasting on these short axes
+        data = np.einsum("mi,mj->mij", u, v).reshape(m, ws * wt)
+        res = np.empty((m, dim + 1))
         if w is not None:
             data *= w
-        res = np.empty((m, dim + 1))
+            np.matmul(data, ones[:ws * wt], out=res[:, dim])
+        else:  # sum_ij u_i v_j = (sum_i u_i)(sum_j v_j): two short sums, not 16 per point
+            np.multiply(u @ ones[:ws], v @ ones[:wt], out=res[:, dim])
         res[:, :dim] = sp.csr_array((data.reshape(-1), cols, ptr), shape=shape) @ points
-        np.matmul(data, ones, out=res[:, dim])
         return res
     out = [product(Bs, Bt)]
     if order:
         out.append(product(_dot4(cs, dbu), Bt) / hu[:, None])
         out.append(product(Bs, _dot4(ct, dbv)) / hv[:, None])
+    return out
+
+
+def window_contract(tensor, windows, a, x, hu, b, y, hv, order: int) -> list[np.ndarray]:
+    """:func:`tensor_contract` through the grid contracted in t
+    (:meth:`BlockCells.window_table`): ``R_q = sum_i Bs_i T[s_index[a, i] n_v + b, q]``
+    (scipy's CSR-times-dense loop, ``ws`` entries per point, each reading ``4 k``
+    contiguous floats), then ``sum_q b_q(y) R_q``; the partial in t reuses ``R``. Equal
+    to :func:`tensor_contract` up to rounding (the same sums, in another order)."""
+    s_coef = tensor[2]
+    windows, s_rows = windows
+    if order:
+        bu, dbu = bernstein(x, derivative=True)
+        bv, dbv = bernstein(y, derivative=True)
+    else:
+        bu, bv = bernstein(x), bernstein(y)
+    cs = s_coef.take(a, axis=0)
+    Bs = _dot4(cs, bu)
+    m, ws = len(a), Bs.shape[1]
+    n_rows, _, k = windows.shape
+    cols = s_rows.take(a, axis=0)
+    cols += b.astype(cols.dtype)[:, None]
+    cols = cols.reshape(-1)
+    ptr = np.arange(0, ws * m + 1, ws, dtype=cols.dtype)
+    flat = windows.reshape(n_rows, 4 * k)
+
+    def rows(u):
+        mat = sp.csr_array((u.reshape(-1), cols, ptr), shape=(m, n_rows))
+        return (mat @ flat).reshape(m, 4, k)
+    R = rows(Bs)
+    out = [np.einsum("mq,mqc->mc", bv, R)]
+    if order:
+        out.append(np.einsum("mq,mqc->mc", bv, rows(_dot4(cs, dbu))) / hu[:, None])
+        out.append(np.einsum("mq,mqc->mc", dbv, R) / hv[:, None])
     return out
 
 
