@@ -42,7 +42,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .extraction import CHUNK, CellAxis, bernstein, contract_cells, extraction_rows, row_pairs
+from .extraction import (CHUNK, CellAxis, bernstein_pair, contract_cells, contract_rows,
+                         extraction_rows, row_pairs)
 
 #: cells per block side (a block of a 3D surface: 32 x 32 cells x 64 floats = 512 KB)
 BLOCK = 32
@@ -607,11 +608,7 @@ def tensor_contract(tensor, points, weights, a, x, hu, b, y, hv, order: int) -> 
     compiled CSR-times-dense loop, here straight on the control points (no gathered or
     homogeneous copy of them): ``sum (W_ij w_ij) P_ij`` and ``sum W_ij w_ij``."""
     grid, s_index, s_coef, t_index, t_coef = tensor
-    if order:
-        bu, dbu = bernstein(x, derivative=True)
-        bv, dbv = bernstein(y, derivative=True)
-    else:
-        bu, bv = bernstein(x), bernstein(y)
+    bu, dbu, bv, dbv = bernstein_pair(x, y, order)
     cs, ct = s_coef.take(a, axis=0), t_coef.take(b, axis=0)  # (m, w, 4)
     Bs, Bt = _dot4(cs, bu), _dot4(ct, bv)
     m, ws, wt = len(a), Bs.shape[1], Bt.shape[1]
@@ -648,11 +645,7 @@ def window_contract(tensor, windows, a, x, hu, b, y, hv, order: int) -> list[np.
     to :func:`tensor_contract` up to rounding (the same sums, in another order)."""
     s_coef = tensor[2]
     windows, s_rows = windows
-    if order:
-        bu, dbu = bernstein(x, derivative=True)
-        bv, dbv = bernstein(y, derivative=True)
-    else:
-        bu, bv = bernstein(x), bernstein(y)
+    bu, dbu, bv, dbv = bernstein_pair(x, y, order)
     cs = s_coef.take(a, axis=0)
     Bs = _dot4(cs, bu)
     m, ws = len(a), Bs.shape[1]
@@ -661,17 +654,8 @@ def window_contract(tensor, windows, a, x, hu, b, y, hv, order: int) -> list[np.
     cols += b.astype(cols.dtype)[:, None]
     cols = cols.reshape(-1)
     ptr = np.arange(0, ws * m + 1, ws, dtype=cols.dtype)
-    flat = windows.reshape(n_rows, 4 * k)
-
-    def rows(u):
-        mat = sp.csr_array((u.reshape(-1), cols, ptr), shape=(m, n_rows))
-        return (mat @ flat).reshape(m, 4, k)
-    R = rows(Bs)
-    out = [np.einsum("mq,mqc->mc", bv, R)]
-    if order:
-        out.append(np.einsum("mq,mqc->mc", bv, rows(_dot4(cs, dbu))) / hu[:, None])
-        out.append(np.einsum("mq,mqc->mc", dbv, R) / hv[:, None])
-    return out
+    return contract_rows(windows.reshape(n_rows, 4 * k), cols, ptr, Bs,
+                         _dot4(cs, dbu) if order else None, bv, dbv, hu, hv)
 
 
 class _Grid:

@@ -358,6 +358,41 @@ def build_extraction(s_knots, t_knots, si: np.ndarray, ti: np.ndarray) -> CellEx
     return CellExtraction(u, v, mat, (cell.astype(np.int64), owner, rows_s, rows_t))
 
 
+def bernstein_pair(x: np.ndarray, y: np.ndarray, order: int):
+    """``(bu, dbu, bv, dbv)``: the cubic Bernstein values at local coordinates ``x`` (in
+    s) and ``y`` (in t), with ``order=1`` their derivatives (else ``None``)."""
+    if order:
+        bu, dbu = bernstein(x, derivative=True)
+        bv, dbv = bernstein(y, derivative=True)
+        return bu, dbu, bv, dbv
+    return bernstein(x), None, bernstein(y), None
+
+
+def contract_rows(flat: np.ndarray, cols: np.ndarray, ptr: np.ndarray, wu: np.ndarray,
+                  dwu, bv: np.ndarray, dbv, hu: np.ndarray, hv: np.ndarray,
+                  outs=None) -> list[np.ndarray]:
+    """Per parameter ``n``: ``R_n = sum_i wu[n, i] flat[cols[ptr[n] + i]]`` (scipy's
+    compiled CSR-times-dense loop; a row of ``flat`` is 4 Bernstein coefficients in t of
+    ``k`` values), then ``sum_q bv[n, q] R_nq``; with ``dwu`` (the derivatives of ``wu``
+    in s) also the two partials, the one in t reusing ``R``, divided by the cell widths
+    ``hu``, ``hv``. The contraction of :func:`contract_cells` and of
+    :func:`tsplines.cells.window_contract`; ``outs`` (optional) receives the results."""
+    m, k = len(bv), flat.shape[1] // 4
+    order = dwu is not None
+    if outs is None:
+        outs = [np.empty((m, k)) for _ in range(1 + 2 * order)]
+    shape = (m, flat.shape[0])
+    rows = (sp.csr_array((wu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
+    np.einsum("nq,nqc->nc", bv, rows, out=outs[0])
+    if order:
+        drows = (sp.csr_array((dwu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
+        np.einsum("nq,nqc->nc", bv, drows, out=outs[1])
+        outs[1] /= hu[:, None]
+        np.einsum("nq,nqc->nc", dbv, rows, out=outs[2])
+        outs[2] /= hv[:, None]
+    return outs
+
+
 def contract_cells(table: np.ndarray, cell: np.ndarray, x: np.ndarray, y: np.ndarray,
                    hu: np.ndarray, hv: np.ndarray, order: int, outs=None) -> list[np.ndarray]:
     """``sum_pq b_p(x) b_q(y) table[cell, p, q, :]`` per parameter (local coordinates
@@ -369,23 +404,8 @@ def contract_cells(table: np.ndarray, cell: np.ndarray, x: np.ndarray, y: np.nda
     k = table.shape[2] // 4
     flat = table.reshape(4 * n_cells, 4 * k)
     m = len(cell)
-    if outs is None:
-        outs = [np.empty((m, k)) for _ in range(1 + 2 * order)]
     itype = np.int32 if 4 * n_cells < 2 ** 31 - 1 else np.int64
     cols = ((4 * cell).astype(itype)[:, None] + np.arange(4, dtype=itype)).reshape(-1)
     ptr = np.arange(0, 4 * m + 1, 4, dtype=itype)
-    if order:
-        bu, dbu = bernstein(x, derivative=True)
-        bv, dbv = bernstein(y, derivative=True)
-    else:
-        bu, bv = bernstein(x), bernstein(y)
-    shape = (m, 4 * n_cells)
-    rows = (sp.csr_array((bu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
-    np.einsum("nq,nqc->nc", bv, rows, out=outs[0])
-    if order:
-        drows = (sp.csr_array((dbu.reshape(-1), cols, ptr), shape=shape) @ flat).reshape(m, 4, k)
-        np.einsum("nq,nqc->nc", bv, drows, out=outs[1])
-        outs[1] /= hu[:, None]
-        np.einsum("nq,nqc->nc", dbv, rows, out=outs[2])
-        outs[2] /= hv[:, None]
-    return outs
+    bu, dbu, bv, dbv = bernstein_pair(x, y, order)
+    return contract_rows(flat, cols, ptr, bu, dbu, bv, dbv, hu, hv, outs)
