@@ -30,7 +30,7 @@ from .inference import SENTINEL, quintuples, with_sentinels
 from .rope import Rope
 from . import mesh_arrays
 from .mesh_arrays import AnchorSplice, locate_sorted, patch_window, point_flags
-from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_mask, vertex_mask
+from .validity import DOWN, LEFT, RIGHT, UP, anchor_region_ij, anchor_region_mask, vertex_mask
 
 SHIFT = 31
 MASK = (1 << SHIFT) - 1
@@ -68,10 +68,14 @@ def _labels(count: int) -> np.ndarray:
     return out
 
 
-def _with_sentinels(keys: np.ndarray) -> Rope:
-    table = with_sentinels(keys)
+def _frozen_rope(table: np.ndarray) -> Rope:
+    """``table`` (a new array) made read-only, as a one-piece rope sharing it."""
     table.flags.writeable = False
     return Rope.of(table, share=True)
+
+
+def _with_sentinels(keys: np.ndarray) -> Rope:
+    return _frozen_rope(with_sentinels(keys))
 
 
 def _sentinel_grids(major: np.ndarray, minor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,9 +102,7 @@ def _anchor_mask(grid: np.ndarray, m: int, n: int) -> np.ndarray:
 
 def _selected(table: np.ndarray, select: np.ndarray) -> Rope:
     """``table[select]`` as a read-only one-piece rope (see :func:`_sentinel_grids`)."""
-    out = table[select]
-    out.flags.writeable = False
-    return Rope.of(out, share=True)
+    return _frozen_rope(table[select])
 
 
 def _patch(rope: Rope, keys: np.ndarray, keep: np.ndarray) -> Rope:
@@ -256,7 +258,7 @@ class LocalTables:
             ckeys = (cl[i] << SHIFT) | rl[j]
             order = np.argsort((j << SHIFT) | i)
             rkeys, rfl = (ckeys[order] & MASK) << SHIFT | (ckeys[order] >> SHIFT), fl[order]
-            anc = vertex_mask(fl) & (i >= 2) & (i <= m - 2) & (j >= 2) & (j <= n - 2)
+            anc = vertex_mask(fl) & anchor_region_ij(i, j, m, n)
             akeys = ckeys[anc]
             hcol = _with_sentinels(ckeys[(fl & (LEFT | RIGHT)) != 0])
             onv = (rfl & (UP | DOWN)) != 0
