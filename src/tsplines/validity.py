@@ -85,8 +85,19 @@ def points_into_strip(i: int, j: int, bits: int, m: int, n: int) -> bool:
     if _VALENCE[bits] != 3:
         return False
     missing = 15 & ~bits
-    return ((missing, i) in ((LEFT, 3), (RIGHT, m - 3), (RIGHT, 2), (LEFT, m - 2))
-            or (missing, j) in ((DOWN, 3), (UP, n - 3), (UP, 2), (DOWN, n - 2)))
+    return any(missing == edge and (i, j)[axis] == _strip_line(at, (m, n)[axis])
+               for edge, axis, at in _STRIP_ENDS)
+
+
+# the T-junctions that point into a boundary strip: (missing edge, axis of the line the
+# point lies on, 0 for a column i, 1 for a row j, and that line: counted from the start
+# when >= 0, from the end M or N when negative)
+_STRIP_ENDS = ((LEFT, 0, 3), (LEFT, 0, -2), (RIGHT, 0, -3), (RIGHT, 0, 2),
+               (DOWN, 1, 3), (DOWN, 1, -2), (UP, 1, -3), (UP, 1, 2))
+
+
+def _strip_line(at: int, end: int) -> int:
+    return at if at >= 0 else end + at
 
 
 def point_defect(i: int, j: int, bits: int, m: int, n: int) -> str | None:
@@ -116,10 +127,10 @@ def defect_mask(i: np.ndarray, j: np.ndarray, bits: np.ndarray, m: int, n: int) 
     val = POPCOUNT[bits]
     corner = np.isin(bits, L_CORNERS) & ~(((i == 0) | (i == m)) & ((j == 0) | (j == n)))
     missing = 15 & ~bits
-    strip = (val == 3) & (((missing == LEFT) & ((i == 3) | (i == m - 2)))
-                          | ((missing == RIGHT) & ((i == m - 3) | (i == 2)))
-                          | ((missing == DOWN) & ((j == 3) | (j == n - 2)))
-                          | ((missing == UP) & ((j == n - 3) | (j == 2))))
+    strip = np.zeros(np.shape(bits), dtype=bool)
+    for edge, axis, at in _STRIP_ENDS:  # points_into_strip's table
+        strip |= (missing == edge) & ((i, j)[axis] == _strip_line(at, (m, n)[axis]))
+    strip &= val == 3
     return (val == 1) | corner | strip
 
 
