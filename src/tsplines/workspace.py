@@ -220,7 +220,7 @@ class Workspace:
         if got is None:
             if len(memo) >= _BASE_MEMO_POINTS:
                 memo.clear()
-            got = memo[(i, j)] = (2 <= i <= self.M - 2 and 2 <= j <= self.N - 2
+            got = memo[(i, j)] = (in_anchor_region(i, j, self.M, self.N)
                                   and is_vertex(self.flags(i, j)))
         return got
 
