@@ -341,13 +341,14 @@ class TMesh:
         """Index of the last horizontal line."""
         return len(self._t) - 1
 
+    @_Table
+    def _knot_floats(self) -> tuple[np.ndarray, np.ndarray]:
+        return knot_floats(self._s), knot_floats(self._t)
+
     def knot_floats(self) -> tuple[np.ndarray, np.ndarray]:
         """Internal: ``float`` of every knot of ``S`` and of ``T`` (``inf`` beyond the
         float range), read-only arrays, computed once (or taken from the float input)."""
-        floats = self.__dict__.get("_knot_floats")
-        if floats is None:
-            floats = self.__dict__["_knot_floats"] = (knot_floats(self._s), knot_floats(self._t))
-        return floats
+        return self._knot_floats
 
     def _is_full_grid(self) -> bool:
         """Every index line is one segment over the whole index range (as
