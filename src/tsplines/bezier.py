@@ -396,7 +396,7 @@ def bezier_extraction(obj) -> BezierExtraction:
     return out
 
 
-def _positive_faces(tmesh: TMesh, extended: TMesh, rs: np.ndarray, rt: np.ndarray):
+def _positive_faces(extended: TMesh, rs: np.ndarray, rt: np.ndarray):
     """The faces of the extended T-mesh with positive area: index boxes and value-rank
     boxes, each (n, 4)."""
     faces = _faces(extended)
@@ -463,9 +463,7 @@ def _positive_face_count(extended: TMesh, rs: np.ndarray, rt: np.ndarray) -> int
     """``len(_positive_faces(...)[0])``."""
     grids = _rectangle_faces(extended)
     if grids is None:
-        faces = _faces(extended)
-        return int(((rs[faces[:, 1]] > rs[faces[:, 0]])
-                    & (rt[faces[:, 3]] > rt[faces[:, 2]])).sum())
+        return len(_positive_faces(extended, rs, rt)[0])
     corner, right, above = grids
     m, n = corner.shape
     return int((corner & (rs.take(right) > rs[:m, None]) & (rt.take(above) > rt[None, :n])).sum())
@@ -491,7 +489,7 @@ def element_count(obj) -> int:
         if rs is not None and rt is not None:
             return _positive_face_count(extended_tmesh(tmesh), rs, rt)
     rs, rt = _value_ranks(tmesh.s_knots), _value_ranks(tmesh.t_knots)
-    faces, fr = _positive_faces(tmesh, extended_tmesh(tmesh), rs, rt)
+    faces, fr = _positive_faces(extended_tmesh(tmesh), rs, rt)
     if tmesh.is_analysis_suitable():
         return len(fr)
     return len(_element_boxes(tmesh, faces, fr, rs, rt)[0])
@@ -534,7 +532,7 @@ def _build(tmesh: TMesh) -> BezierExtraction:
     vs = sorted(set(S))
     vt = sorted(set(T))
     extended = extended_tmesh(tmesh)
-    faces, fr = _positive_faces(tmesh, extended, rs, rt)
+    faces, fr = _positive_faces(extended, rs, rt)
     boxes, n_split = _element_boxes(tmesh, faces, fr, rs, rt)
     si, ti = tmesh.knot_indices()
     ks, kt = rs[si], rt[ti]
