@@ -207,18 +207,11 @@ def _window_rejects(S, T, groups, rows_old, rows_fixed, su, tv, u, v, point,
 
 
 def _window_values(S, T, groups, su, tv) -> list[np.ndarray]:
-    """:func:`_values` of a few groups of functions on a small grid, in one 1D evaluation
-    per direction (no search for shared quintuples: there are few functions)."""
-    from .bspline import cubic_basis
+    """:func:`_values` of a few groups of functions on a small grid, evaluated together
+    (no search for shared quintuples: there are few functions)."""
     sizes = [len(si) for si, _ in groups]
-    si = np.concatenate([g[0] for g in groups])
-    ti = np.concatenate([g[1] for g in groups])
-    n_f, n_s = len(si), len(si) * len(su)
-    both = cubic_basis(np.concatenate([np.repeat(S[si], len(su), axis=0),
-                                       np.repeat(T[ti], len(tv), axis=0)]),
-                       np.concatenate([np.tile(su, n_f), np.tile(tv, n_f)]))
-    ns, nt = both[:n_s].reshape(n_f, -1), both[n_s:].reshape(n_f, -1)
-    full = (ns.T[:, None, :] * nt.T[None, :, :]).reshape(len(su) * len(tv), n_f)
+    full = _values(S, T, np.concatenate([g[0] for g in groups]),
+                   np.concatenate([g[1] for g in groups]), su, tv)
     return np.split(full, np.cumsum(sizes)[:-1], axis=1)
 
 
