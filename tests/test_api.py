@@ -195,6 +195,58 @@ def test_the_private_import_check_can_fail(tmp_path, monkeypatch):
     assert _private_imports() == [(str(pathlib.Path("tsplines", "a.py")), 1, "_hidden")]
 
 
+
+def _private_uses(root=None):
+    """``(file, line, name)`` of every ``x._name`` in the package whose module defines
+    no ``_name`` itself (a function, class, assignment, attribute, argument or slot), and
+    whose receiver is not ``self``/``cls`` (a subclass may use its base's)."""
+    import ast
+    import pathlib
+    root = pathlib.Path(tsplines.__file__).parent if root is None else root
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text(), str(path))
+        own = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                own.add(node.name)
+            elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+                own.add(node.id)
+            elif isinstance(node, ast.Attribute) and isinstance(node.ctx, (ast.Store, ast.Del)):
+                own.add(node.attr)
+            elif isinstance(node, ast.arg):
+                own.add(node.arg)
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+                own.add(node.value)  # __slots__, getattr and __dict__ keys
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Attribute) or not node.attr.startswith("_") \
+                    or node.attr.endswith("__") or node.attr in own \
+                    or node.attr in ("_asdict", "_replace", "_fields", "_make"):
+                continue
+            if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+                continue
+            found.append((str(path.relative_to(root.parent)), node.lineno, node.attr))
+    return found
+
+
+def test_no_module_uses_another_modules_private_attributes():
+    """Nor through attributes: ``TSpline._trusted`` from simplification, say, goes
+    through ``tsplines.surface.trusted_surface`` (each module's docstring lists its
+    internal interface)."""
+    assert _private_uses() == []
+
+
+def test_the_private_attribute_check_can_fail(tmp_path):
+    """The check above sees a foreign underscore attribute and passes over a module's
+    own ones and ``self``'s."""
+    import pathlib
+    pkg = tmp_path / "tsplines"
+    pkg.mkdir()
+    (pkg / "a.py").write_text("from .b import Thing\n\ndef f(x):\n    return Thing._fast(x)\n")
+    (pkg / "b.py").write_text("class Thing:\n    def _fast(self, x):\n        return x\n\n"
+                              "    def g(self):\n        return self._fast(1), self._base()\n")
+    assert _private_uses(pkg) == [(str(pathlib.Path("tsplines", "a.py")), 4, "_fast")]
+
 def _public_callables():
     """``(name, function)`` of every function in ``tsplines.__all__`` and every public
     method, property and cached property of its classes (errors aside)."""

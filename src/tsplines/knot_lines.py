@@ -49,8 +49,8 @@ from .hints import KnotValue
 from .knots import to_knot
 from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
                       residues_are_roundoff)
-from .surface import Anchor, TSpline
-from .tmesh import TMesh
+from .surface import Anchor, TSpline, trusted_surface
+from .tmesh import TMesh, trusted_mesh
 
 __all__ = ["remove_knot_line", "remove_line_at", "line_of_anchors", "complete_lines"]
 
@@ -205,7 +205,7 @@ def _grid(S, T) -> TMesh:
     m, n = len(S) - 1, len(T) - 1
     h = np.column_stack([np.arange(n + 1), np.zeros(n + 1, int), np.full(n + 1, m)])
     v = np.column_stack([np.arange(m + 1), np.zeros(m + 1, int), np.full(m + 1, n)])
-    return TMesh._trusted(S, T, h.astype(np.int64), v.astype(np.int64))
+    return trusted_mesh(S, T, h.astype(np.int64), v.astype(np.int64))
 
 
 def _removal_rows(U, r: int) -> tuple[int, int, np.ndarray, list, int]:
@@ -331,8 +331,8 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
         U_new = U[:r] + U[r + 1:]
         new_mesh = _grid(U_new, T) if axis == 0 else _grid(S, U_new)
         # trusted: a tensor grid on valid knot vectors; finite points, positive weights
-        return TSpline._trusted(new_mesh, new_cp.reshape(-1, surface.dim), new_w.reshape(-1),
-                                copy=False)
+        return trusted_surface(new_mesh, new_cp.reshape(-1, surface.dim), new_w.reshape(-1),
+                               copy=False)
 
     return Removal(True, build, main, tuple(terms), bound, (), name, cands, None, removed)
 

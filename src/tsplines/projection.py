@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import InternalError
 from .exactness import fit_allowance, fit_is_exact
-from .surface import TSpline
+from .surface import TSpline, trusted_surface
 from .workspace import Workspace
 
 _TAU4 = np.array([1.0, 3.0, 5.0, 7.0]) / 8.0
@@ -471,8 +471,8 @@ def project_edit(surface: TSpline, ws: Workspace, *, max_unknowns: int, compact:
     w[~changed] = surface.weights[to_old[~changed]]
     w[unknown] = sol[:, -1]
     cp[unknown] = sol[:, :-1] / sol[:, -1:] + centre
-    new = TSpline._trusted(new_mesh.without_empty_lines() if compact else new_mesh, cp, w,
-                           copy=False)
+    new = trusted_surface(new_mesh.without_empty_lines() if compact else new_mesh, cp, w,
+                          copy=False)
     # old - new is a bicubic per cell, known at the 4 x 4 fitted points of each cell: its
     # size is at most the Lebesgue constant (6 per direction for these points) times
     # theirs; x_new stays in the hull of the control points on the box

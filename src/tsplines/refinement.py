@@ -37,7 +37,7 @@ from .blending import Key, Terms
 from .errors import InternalError, RefinementError
 from .hints import KnotValue
 from .knots import knot_vector_defects, to_knot
-from .surface import Anchor, TSpline
+from .surface import Anchor, TSpline, rope_of, surface_from_ropes
 from .mesh_arrays import AnchorSplice
 from .tmesh import TMesh
 from .workspace import Workspace
@@ -104,7 +104,7 @@ class Refiner:
         self.S, self.T = self.base.s_knots, self.base.t_knots
         self.terms = Terms()
         self.active: set[int] = set()
-        self.tables = ws._tables  # the base mesh's local tables
+        self.tables = ws.base.local_tables()
         # which knot a term missing both is given first: s (insertion), or t (the other
         # order, which refinement_matrix tries when s first leaves a stray term)
         self.t_first = False
@@ -248,7 +248,7 @@ class Refiner:
         b = int(max(w_hi, act_new.max(initial=w_hi - 1) + 1))
         orig = splice.origins(a, b)
         plain = (orig >= 0) & ~np.isin(orig, act)
-        h_old = old._rope("homogeneous_control_points")
+        h_old = rope_of(old, "homogeneous_control_points")
         mid = np.zeros((b - a,) + h_old.row_shape)
         mid[plain] = h_old.take(orig[plain])
         used = set()
@@ -302,7 +302,7 @@ class _Assembled:
     kept: tuple[np.ndarray, np.ndarray]      # rows of mid that are old point k unchanged
 
     def homogeneous(self) -> np.ndarray:
-        return self.old._rope("homogeneous_control_points").spliced(
+        return rope_of(self.old, "homogeneous_control_points").spliced(
             self.a, self.b_old, self.mid).array()
 
     def first_bad_weight(self) -> int | None:
@@ -318,13 +318,13 @@ class _Assembled:
         w_mid = self.mid[:, -1]
         cp_mid = self.mid[:, :-1] / w_mid[:, None]
         rows, src = self.kept
-        cp = old._rope("control_points")
+        cp = rope_of(old, "control_points")
         cp_mid[rows] = cp.take(src)  # not w * x / w
         # the rows outside the window are shared with the old surface, not copied
-        return TSpline._from_ropes(
+        return surface_from_ropes(
             mesh, cp.spliced(a, b, cp_mid),
-            old._rope("weights").spliced(a, b, w_mid),
-            old._rope("homogeneous_control_points").spliced(a, b, self.mid))
+            rope_of(old, "weights").spliced(a, b, w_mid),
+            rope_of(old, "homogeneous_control_points").spliced(a, b, self.mid))
 
     def matrix(self) -> sp.csr_array:
         """``new_homogeneous = matrix @ old_homogeneous`` (as floats)."""

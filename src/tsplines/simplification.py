@@ -46,8 +46,9 @@ added, where the sweep stops short:
    dangling or bent into L-shaped corners (the stems that end on an inserted piece),
    those are retracted up to their next vertex too, and again until the mesh is valid
    (an L-shaped corner can lose either arm: both are tried; at most 6 retractions and
-   24 variants per piece; ``tsplines.removal._repairs``), so one candidate takes back
-   an inserted piece with the short edges of the other direction that came with it.
+   24 variants per piece; ``tsplines.removal_steps.repaired_unit_edits``), so one
+   candidate takes back an inserted piece with the short edges of the other direction
+   that came with it.
    Each distinct edit is checked once per mesh. A success refills the worklist, and
    the skeleton (with its levels) is tried again on the new mesh.
    Group candidates that the paper's fixed point does not show removable get a second
@@ -81,7 +82,7 @@ from .removal_steps import (PROJECT_MAX, Removal, bound_parts, check_as_input,
                             check_tolerance, edit_key, partial_line_levels, remove_edit,
                             remove_lines, remove_one, remove_partial_lines, remove_units,
                             repaired_unit_edits, segment_removals)
-from .surface import Anchor, TSpline
+from .surface import Anchor, TSpline, trusted_surface
 from .testing import sample_params
 from .threads import single_blas_thread
 from .validity import POPCOUNT
@@ -224,7 +225,7 @@ def simplify(surface: TSpline, *, tol: float | None = None, strategy: str = "wor
         else:
             state.worklist()
     final = state.surface
-    final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points, final.weights)
+    final = trusted_surface(final.tmesh.without_empty_lines(), final.control_points, final.weights)
     params = sample_params(surface, 4000, seed=0)
     dev = float(np.linalg.norm(surface.evaluate(params) - final.evaluate(params), axis=1).max())
     return Simplification(final, tuple(state.removed), tuple(state.added), tuple(state.rounds),
@@ -771,8 +772,8 @@ def _removal_path(best: _Best, progress) -> None:
     state._round = "removal"
     state.worklist()
     final = state.surface
-    final = TSpline._trusted(final.tmesh.without_empty_lines(), final.control_points,
-                             final.weights)
+    final = trusted_surface(final.tmesh.without_empty_lines(), final.control_points,
+                            final.weights)
     best.offer(final, "removal", state.bound, (state._checked, time.perf_counter() - t1))
 
 

@@ -2,6 +2,13 @@
 
 In homogeneous form ``P_k = (w_k x_k, w_k y_k, w_k z_k, w_k)`` and
 ``P(s, t) = sum_k P_k B_k(s, t)``; the Cartesian point divides by the last coordinate.
+
+Internal interface (names without an underscore but not public API, not in
+``tsplines.__all__``), for the modules that make surfaces by local edits or from arrays
+they already checked: :func:`trusted_surface` (no checks; the arrays copied or adopted),
+:func:`surface_from_ropes` (arrays built from ropes on first use) and :func:`rope_of` (a
+surface's array as a rope, without building it). No other module calls this module's
+underscore names.
 """
 
 from __future__ import annotations
@@ -615,6 +622,12 @@ class TSpline:
         """A new surface on the same mesh with other control points (and weights)."""
         return dataclasses.replace(self, control_points=control_points,
                                    weights=self.weights if weights is None else weights)
+
+
+# the internal interface (module docstring)
+trusted_surface = TSpline._trusted
+surface_from_ropes = TSpline._from_ropes
+rope_of = TSpline._rope
 
 
 class _FromRopes:

@@ -39,6 +39,12 @@ from the parent's arrays).
 The array primitives it shares with its tables (unit edges, the point pass, sorted-key
 windows, the anchor splice) are in :mod:`tsplines.mesh_arrays`; the edge-flag bits and
 the validity rules in :mod:`tsplines.validity`.
+
+Internal interface (names without an underscore but not public API, not in
+``tsplines.__all__``): :func:`trusted_mesh` (a mesh from checked segments, for
+:mod:`tsplines.knot_lines`) and :func:`edited_mesh` (a mesh edited at given points, its
+local tables derived from its parent's, for :mod:`tsplines.workspace`). No other module
+calls this module's underscore names.
 """
 
 from __future__ import annotations
@@ -832,3 +838,8 @@ class TMesh:
         h.flags.writeable = False
         v.flags.writeable = False
         return h, v
+
+
+# the internal interface (module docstring)
+trusted_mesh = TMesh._trusted
+edited_mesh = TMesh._edited

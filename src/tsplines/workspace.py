@@ -21,7 +21,7 @@ from .errors import InternalError
 from .inference import walk
 from .tables import SHIFT
 from .mesh_arrays import AnchorSplice
-from .tmesh import TMesh
+from .tmesh import TMesh, edited_mesh
 from .validity import DOWN, LEFT, RIGHT, UP, across_strip, in_anchor_region, is_vertex
 
 
@@ -378,5 +378,5 @@ class Workspace:
         tables patched at the edited points; the arrays follow on first use)."""
         pts = sorted(self.modified_points)
         bits = [self.flags(i, j) for i, j in pts]
-        return self.base._edited(pts, bits, {j: self._rows[j] for j in self.mod_rows},
-                                 {i: self._cols[i] for i in self.mod_cols})
+        return edited_mesh(self.base, pts, bits, {j: self._rows[j] for j in self.mod_rows},
+                           {i: self._cols[i] for i in self.mod_cols})
