@@ -6,6 +6,7 @@ import copy
 import json
 import os
 import re
+import tempfile
 from fractions import Fraction
 from pathlib import Path
 
@@ -515,7 +516,7 @@ def test_write_permission_denied_simulated(tmp_path, monkeypatch):
     def denied(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(tsplines.io.tempfile, "mkstemp", denied)
+    monkeypatch.setattr(tempfile, "mkstemp", denied)
     with pytest.raises(WriteError, match=r"cannot write .*x\.json: permission denied in directory"):
         tsplines.write(small_surface(), tmp_path / "x.json")
     assert list(tmp_path.iterdir()) == []

@@ -592,7 +592,7 @@ _FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 
 def _save(fig, path, dpi):
     from .errors import WriteError
-    from .export.mesh_formats import atomic_path
+    from .atomic import atomic_path
     ext = Path(os.fspath(path)).suffix.lower()
     fmt = _FORMATS.get(ext)
     if fmt is None:

@@ -12,7 +12,8 @@ Exit codes (documented in ``docs/cli.md``):
 
 Outputs are *staged*: every output file is first written (by the library's own atomic
 writers) to a temporary file next to its target, and all of them are moved into place
-only when the command has succeeded (:class:`Staging`). A failing command therefore
+only when the command has succeeded (:class:`Staging`, on the steps of
+:mod:`tsplines.atomic`). A failing command therefore
 leaves no partial file and never touches an existing file, in particular not its input.
 """
 
@@ -29,6 +30,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from ..atomic import move_into_place, temporary_path
 from ..errors import InternalError, RefinementError, RemovalError, TSplineError, WriteError
 
 EXIT_OK = 0
@@ -248,12 +250,6 @@ def _same_file(a: str, b: str) -> bool:
         return os.path.abspath(a) == os.path.abspath(b)
 
 
-def _default_mode() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 # the targets moved into place during this run, in order (set by ``main`` for its
 # Ctrl-C message: an output already in place is complete, the others were not written)
 WRITTEN: list = []
@@ -274,14 +270,10 @@ class Staging:
     def path(self, target: str) -> str:
         """A fresh temporary path in ``target``'s directory with ``target``'s extension."""
         target = os.fspath(target)
-        folder = os.path.dirname(os.path.abspath(target))
-        base = os.path.basename(target)
-        ext = Path(target).suffix
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".tmp{ext}", dir=folder)
-            os.close(fd)
-        except OSError as exc:
-            raise CliError(f"cannot write {target}: {exc.strerror or exc}", EXIT_WRITE) from None
+            tmp = temporary_path(target, suffix=f".tmp{Path(target).suffix}")
+        except WriteError as exc:
+            raise CliError(str(exc), EXIT_WRITE) from None
         self._items.append((tmp, target))
         return tmp
 
@@ -291,12 +283,9 @@ class Staging:
                 if not os.path.isfile(tmp) or (os.path.getsize(tmp) == 0):
                     raise CliError(f"cannot write {target}: the writer produced no data",
                                    EXIT_WRITE)
-                try:
-                    mode = os.stat(target).st_mode & 0o7777
-                except OSError:
-                    mode = _default_mode()
-                os.chmod(tmp, mode)
-                os.replace(tmp, target)
+                move_into_place(tmp, target)
+            except WriteError as exc:
+                raise CliError(str(exc), EXIT_WRITE) from None
             except OSError as exc:
                 raise CliError(f"cannot write {target}: {exc.strerror or exc}",
                                EXIT_WRITE) from None

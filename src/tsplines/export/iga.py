@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..bezier import bezier_extraction
 from ..errors import DomainError, ReadError, UnsupportedModelError, WriteError
-from .mesh_formats import atomic_path
 
 __all__ = ["IgaData", "IgaDomain", "IgaElement", "SIDE_SETS", "evaluate_iga", "read_iga",
            "write_iga"]

@@ -2,9 +2,9 @@
 
 All writers are small and self-contained (no optional dependency); meshio is only used by
 the tests to read the files back. Every write is atomic: the data goes to a temporary file
-in the target directory which then replaces the target (:func:`atomic_path`), so a failed
-write never leaves a truncated file. Errors are :class:`tsplines.WriteError` with a
-one-line message naming the file.
+in the target directory which then replaces the target (:func:`tsplines.atomic.atomic_path`,
+re-exported here), so a failed write never leaves a truncated file. Errors are
+:class:`tsplines.WriteError` with a one-line message naming the file.
 
 Precision: ASCII formats write the shortest repr of every float64 (exact round trip);
 binary PLY stores float64; binary STL is float32 by definition of the format (relative
@@ -17,66 +17,18 @@ STL carries one facet normal per triangle (the geometric normal).
 
 from __future__ import annotations
 
-import contextlib
 import os
 import struct
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..errors import WriteError
-from ..io import new_file_mode
 from .tessellation import TriangleMesh, tessellate
 
 __all__ = ["MESH_FORMATS", "atomic_path", "write_mesh", "write_obj", "write_ply", "write_stl",
            "write_vtk", "write_vtu"]
-
-
-# ---------------------------------------------------------------- atomic writes
-@contextlib.contextmanager
-def atomic_path(path):
-    """Context manager yielding a temporary path next to ``path``; on success it replaces
-    ``path`` atomically (``os.replace``), on failure it is removed.
-
-    Raises
-    ------
-    WriteError
-        If the directory does not exist, the temporary file cannot be created or replaced,
-        or the body raises ``OSError``.
-    """
-    target = Path(os.fspath(path))
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise WriteError(f"cannot write {target}: directory {folder} does not exist")
-    if target.is_dir():
-        raise WriteError(f"cannot write {target}: it is a directory")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-        os.close(fd)
-    except OSError as exc:
-        raise WriteError(f"cannot write {target}: {exc.strerror or exc}") from None
-    try:
-        yield tmp
-        mode = new_file_mode(os.fspath(target))
-        with open(tmp, "rb") as stream:
-            os.fsync(stream.fileno())  # the content is on disk before the rename
-        os.chmod(tmp, mode)  # mkstemp creates 0o600; keep the usual permissions
-        os.replace(tmp, target)
-    except WriteError:
-        _remove(tmp)
-        raise
-    except OSError as exc:
-        _remove(tmp)
-        raise WriteError(f"cannot write {target}: {exc.strerror or exc}") from None
-    except BaseException:
-        _remove(tmp)
-        raise
-
-
-def _remove(tmp: str) -> None:
-    with contextlib.suppress(OSError):
-        os.remove(tmp)
 
 
 def _write_bytes(path, data: bytes) -> None:

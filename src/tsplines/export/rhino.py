@@ -19,9 +19,9 @@ import os
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..bezier import bezier_extraction
 from ..errors import WriteError
-from .mesh_formats import atomic_path
 
 __all__ = ["UNIT_WEIGHT_TOL", "nurbs_surface", "write_3dm"]
 

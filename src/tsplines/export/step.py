@@ -27,9 +27,9 @@ import os
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..bezier import bezier_extraction
 from ..errors import WriteError
-from .mesh_formats import atomic_path
 from .rhino import pad_homogeneous
 
 __all__ = ["is_tensor_grid", "step_bytes", "write_step"]

@@ -7,8 +7,8 @@
   (the path as given) names the file in error messages;
 * ``writer(surface, stream, **options)``: write to an open stream (binary or text, as the
   format declares). :func:`write` owns the file: it writes a temporary file in the target
-  directory and moves it into place with :func:`os.replace`, so a failure never leaves a
-  partial file and never clobbers an existing one.
+  directory and moves it into place with :func:`os.replace` (:mod:`tsplines.atomic`), so
+  a failure never leaves a partial file and never clobbers an existing one.
 
 Formats: ``.json`` (:mod:`tsplines.io.json_format`, documented in ``docs/format.md``);
 ``.tsm`` (:mod:`tsplines.io.tsm`, T-Splines for Rhino, one rectangular region; ``docs/exports.md``);
@@ -24,15 +24,14 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import importlib.resources
 import inspect
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from ..atomic import write_atomically
 from ..errors import ReadError, WriteError
 from ..surface import TSpline
 
@@ -83,7 +82,7 @@ def formats() -> dict[str, Format]:
 
 def checked_fspath(path, error) -> str:
     """``os.fspath(path)``; ``error`` (a :class:`~tsplines.TSplineError` class) when ``path``
-    is no path. Internal (the format modules use it), like :func:`new_file_mode`."""
+    is no path. Internal (the format modules use it)."""
     try:
         return os.fspath(path)
     except TypeError:
@@ -193,55 +192,8 @@ def write(surface: TSpline, path: str | os.PathLike[str], *, file_format: str | 
         inspect.signature(fmt.writer).bind(surface, None, **options)
     except TypeError as exc:
         raise WriteError(f"{path}: format {fmt.name!r}: {exc}") from None
-    _atomic_write(path, lambda stream: fmt.writer(surface, stream, **options), binary=fmt.binary)
-
-
-def new_file_mode(path: str) -> int:
-    """Mode for the written file: the existing file's, else 0o666 minus the umask."""
-    try:
-        return os.stat(path).st_mode & 0o7777
-    except OSError:
-        pass
-    mask = os.umask(0)  # the only portable way to read the umask
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def _atomic_write(path: str, write_to: Callable, *, binary: bool) -> None:
-    """Write through ``write_to(stream)`` into a temporary file, then ``os.replace`` it."""
-    directory = os.path.dirname(os.path.abspath(path))
-    if os.path.isdir(path):
-        raise WriteError(f"cannot write {path}: it is a directory")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp",
-                                   dir=directory)
-    except FileNotFoundError:
-        raise WriteError(f"cannot write {path}: directory {directory} does not exist") from None
-    except NotADirectoryError:
-        raise WriteError(f"cannot write {path}: {directory} is not a directory") from None
-    except PermissionError:
-        raise WriteError(f"cannot write {path}: permission denied in directory "
-                         f"{directory}") from None
-    except OSError as exc:
-        raise WriteError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        mode = new_file_mode(path)
-        if binary:
-            stream = os.fdopen(fd, "wb")
-        else:
-            stream = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-        with stream:
-            write_to(stream)
-            stream.flush()
-            os.fsync(stream.fileno())  # the content is on disk before the rename
-        os.chmod(tmp, mode)  # mkstemp creates 0o600
-        os.replace(tmp, path)
-    except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise WriteError(f"cannot write {path}: {exc.strerror or exc}") from exc
-        raise
+    write_atomically(path, lambda stream: fmt.writer(surface, stream, **options),
+                     binary=fmt.binary)
 
 
 # ---------------------------------------------------------------------- bundled data
