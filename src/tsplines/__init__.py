@@ -9,7 +9,8 @@ from typing import TYPE_CHECKING
 from .errors import (AnchorError, DomainError, FitError, GeometryError, InternalError,
                      KnotError, ParameterError, ReadError, RefinementError, RemovalError,
                      TMeshError, TSplineError, UnsupportedModelError, WriteError)
-from .surface import Anchor, TSpline
+from .anchor import Anchor
+from .surface import TSpline
 from .tmesh import Defect, Extension, TMesh
 from .io import read, write
 from .refinement import Insertion, insert, insert_knot_line, refinement_matrix

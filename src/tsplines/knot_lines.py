@@ -49,7 +49,8 @@ from .hints import KnotValue
 from .knots import to_knot
 from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
                       residues_are_roundoff)
-from .surface import Anchor, TSpline, trusted_surface
+from .anchor import Anchor
+from .surface import TSpline, trusted_surface
 from .tmesh import TMesh, trusted_mesh
 
 __all__ = ["remove_knot_line", "remove_line_at", "line_of_anchors", "complete_lines"]

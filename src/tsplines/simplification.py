@@ -82,7 +82,8 @@ from .removal_steps import (PROJECT_MAX, Removal, bound_parts, check_as_input,
                             check_tolerance, edit_key, partial_line_levels, remove_edit,
                             remove_lines, remove_one, remove_partial_lines, remove_units,
                             repaired_unit_edits, segment_removals)
-from .surface import Anchor, TSpline, trusted_surface
+from .anchor import Anchor
+from .surface import TSpline, trusted_surface
 from .testing import sample_params
 from .threads import single_blas_thread
 from .validity import POPCOUNT

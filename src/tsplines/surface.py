@@ -8,7 +8,8 @@ Internal interface (names without an underscore but not public API, not in
 they already checked: :func:`trusted_surface` (no checks; the arrays copied or adopted),
 :func:`surface_from_ropes` (arrays built from ropes on first use) and :func:`rope_of` (a
 surface's array as a rope, without building it). No other module calls this module's
-underscore names.
+underscore names. :class:`Anchor` lives in :mod:`tsplines.anchor` (so that
+:mod:`tsplines.hints` need not import this module) and is re-exported here.
 """
 
 from __future__ import annotations
@@ -21,11 +22,12 @@ import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
-from typing import Callable, NamedTuple, ParamSpec, TypeVar
+from typing import Callable, ParamSpec, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
 
+from .anchor import Anchor
 from .errors import (AnchorError, DomainError, GeometryError, KnotError, ParameterError,
                      TMeshError)
 from .cells import BlockCells, surface_cells
@@ -37,13 +39,6 @@ from .tmesh import TMesh
 
 P = ParamSpec("P")
 R = TypeVar("R")
-
-
-class Anchor(NamedTuple):
-    """An anchor: its index point ``(i, j)`` and exact knot values ``(s, t) = (S[i], T[j])``."""
-
-    index: tuple[int, int]
-    knots: tuple[Fraction, Fraction]
 
 
 def _float_array(value, *, name: str) -> np.ndarray:
