@@ -35,6 +35,11 @@ of one line share their s-function ``N_c`` and their t-functions sum to one, so
 largest ``|x - c|`` of the old and new control points there and ``min w_old`` the
 smallest old weight there (the same argument as :mod:`tsplines.removal`, centred so
 that it does not depend on where the model sits).
+
+Internal interface (not in ``tsplines.__all__``): :func:`remove_line_at` and
+:func:`line_of_anchors` for :func:`tsplines.remove_many`; :func:`grid_lines` and
+:func:`remove_grid_line` (a whole line of a tensor grid with empty index lines, in the
+surface's own index space) for :func:`tsplines.simplify` (docs/theory.md section 13.12).
 """
 
 from __future__ import annotations
@@ -47,13 +52,14 @@ import numpy as np
 from .errors import KnotError, RemovalError
 from .hints import KnotValue
 from .knots import to_knot
-from .removal import (Removal, ResidueTerm, check_tolerance, remove_index_line,
-                      residues_are_roundoff)
+from .removal import (Removal, ResidueTerm, bound_parts, check_tolerance,
+                      remove_index_line, residues_are_roundoff)
 from .anchor import Anchor
 from .surface import TSpline, trusted_surface
 from .tmesh import TMesh, trusted_mesh
 
-__all__ = ["remove_knot_line", "remove_line_at", "line_of_anchors", "complete_lines"]
+__all__ = ["remove_knot_line", "remove_line_at", "line_of_anchors", "complete_lines",
+           "grid_lines", "remove_grid_line"]
 
 TOPOLOGY = "knot-line"
 _COMPLETION = 512  # unknowns of the local projection (the general path's exact fallback)
@@ -249,8 +255,71 @@ def _removal_rows(U, r: int) -> tuple[int, int, np.ndarray, list, int]:
     return first, last, C.reshape(nq, n_loc), rho, c
 
 
-def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
-    """The direct path: 1D knot removal per row of homogeneous control points."""
+
+def grid_lines(mesh: TMesh) -> tuple[list[int], list[int]] | None:
+    """``(columns, rows)`` that carry edges when every edge of ``mesh`` lies on a complete
+    index line (a tensor grid up to empty index lines, as a simplification leaves it),
+    else ``None``."""
+    h, v = mesh.horizontal, mesh.vertical
+    if not (np.all(h[:, 1] == 0) and np.all(h[:, 2] == mesh.M)
+            and np.all(v[:, 1] == 0) and np.all(v[:, 2] == mesh.N)):
+        return None
+    return sorted(v[:, 0].tolist()), sorted(h[:, 0].tolist())
+
+
+def remove_grid_line(surface: TSpline, axis: int, line: int) -> Removal | None:
+    """Exact removal of the complete interior index line ``line`` (``axis`` 0: a column)
+    of a surface on a tensor grid with empty index lines, in the surface's own index
+    space: the line's edges go, the line stays as an empty index line (internal interface
+    of :func:`tsplines.simplify`'s whole-line step).
+
+    The same removal as taking the line's edges away and deciding by the paper's fixed
+    point (``removal_steps.remove_units``), by the direct path instead: per row, B-spline
+    knot removal on the grid without its empty lines (module docstring), the result put
+    back into the index space. ``None`` when the direct path does not apply: the mesh is
+    no such grid, the line's knot is repeated among the lines in use, or a new weight
+    would not be positive (the fixed point names that anchor in the surface's index
+    space).
+    """
+    mesh = surface.tmesh
+    used = grid_lines(mesh)
+    if used is None:
+        return None
+    cols, rows = used
+    lines = cols if axis == 0 else rows
+    knots = mesh.s_knots if axis == 0 else mesh.t_knots
+    if line not in lines or sum(knots[x] == knots[line] for x in lines) != 1:
+        return None
+    grid = _grid([mesh.s_knots[i] for i in cols], [mesh.t_knots[j] for j in rows])
+    # the same anchors in the same order: anchor k of the grid is anchor k of the surface
+    compact = trusted_surface(grid, surface.control_points, surface.weights, copy=False)
+    got = _remove_tensor_line(compact, axis, lines.index(line), None,
+                              index_of=lambda p: (cols[p[0]], rows[p[1]]))
+    if not got.removable:
+        if "weight" in (got.reason or ""):  # named in the grid's new index space
+            return None
+        return got
+    h = mesh.horizontal
+    v = mesh.vertical
+    if axis == 0:
+        v = v[v[:, 0] != line]
+    else:
+        h = h[h[:, 0] != line]
+    new_mesh = trusted_mesh(mesh.s_knots, mesh.t_knots, h.copy(), v.copy())
+
+    def build() -> TSpline:
+        new = got.surface
+        return trusted_surface(new_mesh, new.control_points, new.weights, copy=False)
+
+    return Removal(True, build, got.residue, got.residue_terms, lambda: got.deviation_bound,
+                   (), got.topology, got.candidates, None, got.removed,
+                   lambda: bound_parts(got))
+
+def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v,
+                        index_of=lambda p: p) -> Removal:
+    """The direct path: 1D knot removal per row of homogeneous control points.
+    ``index_of`` maps the grid's index points to the caller's (the removed anchors and
+    the residue terms' centres are given in the caller's index space)."""
     mesh = surface.tmesh
     S, T = mesh.s_knots, mesh.t_knots
     nu, nv = mesh.M - 3, mesh.N - 3
@@ -273,7 +342,7 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
     R = np.einsum("k,krd->rd", rho_f, P)
     line_pts = [(r, j) for j in range(2, mesh.N - 1)] if axis == 0 else \
         [(i, r) for i in range(2, mesh.M - 1)]
-    removed = tuple(Anchor(p, (S[p[0]], T[p[1]])) for p in line_pts)
+    removed = tuple(Anchor(index_of(p), (S[p[0]], T[p[1]])) for p in line_pts)
     nz = [(k, x) for k, x in enumerate(rho) if x]
     along = tuple(U[c:c + 5])
     across = T if axis == 0 else S
@@ -285,7 +354,7 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
             center, ks = (c + 2, b + 2), (along, other)
         else:
             center, ks = (b + 2, c + 2), (other, along)
-        terms.append(ResidueTerm(center, ks, {row[k]: x for k, x in nz}, R[b]))
+        terms.append(ResidueTerm(index_of(center), ks, {row[k]: x for k, x in nz}, R[b]))
     norms = np.linalg.norm(R, axis=1)
     main = R[int(np.argmax(norms))] if len(norms) else np.zeros(d1)
     cands = (TOPOLOGY,)
@@ -335,11 +404,17 @@ def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v) -> Removal:
         return trusted_surface(new_mesh, new_cp.reshape(-1, surface.dim), new_w.reshape(-1),
                                copy=False)
 
-    return Removal(True, build, main, tuple(terms), bound, (), name, cands, None, removed)
+    def parts() -> tuple[float, float]:
+        return _line_bound_parts(surface, pos, Q, R, c)[:2]
+
+    return Removal(True, build, main, tuple(terms), bound, (), name, cands, None, removed,
+                   parts)
 
 
-def _line_bound(surface, pos, Q, R, c) -> float:
-    """Guaranteed deviation of the direct path (module docstring)."""
+def _line_bound_parts(surface, pos, Q, R, c) -> tuple[float, float, float]:
+    """``(numerator, weight, floor)`` of the direct path's guaranteed deviation
+    ``numerator / floor`` (module docstring); ``weight = max |R_w|`` bounds how far the
+    removal moves the denominator (:func:`tsplines.removal.bound_parts`)."""
     # old and new functions that overlap the support of N_c: old indices c-3..c+3, and
     # the new ones are old ones shifted by at most one (or Q): c-4..c+5 holds them all
     lo, hi = max(c - 4, 0), min(c + 6, pos.shape[0])
@@ -351,6 +426,12 @@ def _line_bound(surface, pos, Q, R, c) -> float:
     X = float(np.linalg.norm(both - centre, axis=1).max())
     floor = float(surface.weights[near].min())
     r_xyz = R[:, :-1] - centre[None, :] * R[:, -1:]
-    top = float(np.linalg.norm(r_xyz, axis=1).max(initial=0.0)) \
-        + X * float(np.abs(R[:, -1]).max(initial=0.0))
+    weight = float(np.abs(R[:, -1]).max(initial=0.0))
+    top = float(np.linalg.norm(r_xyz, axis=1).max(initial=0.0)) + X * weight
+    return top, weight, floor
+
+
+def _line_bound(surface, pos, Q, R, c) -> float:
+    """Guaranteed deviation of the direct path (module docstring)."""
+    top, _, floor = _line_bound_parts(surface, pos, Q, R, c)
     return top / floor if floor > 0 else math.inf  # max N_c <= 1

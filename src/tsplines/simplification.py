@@ -28,7 +28,10 @@ added, where the sweep stops short:
    of crossing lines are only removable together. With ``tol > 0`` the levels are
    decided by the paper's fixed point and the deviation bound instead.
 2. *Whole lines.* Then every complete interior index line as one group (tensor-product
-   knot removal): one check per line instead of one per point.
+   knot removal): one check per line instead of one per point. On a tensor grid (with the
+   empty index lines earlier removals left) an exact check takes the direct path of
+   B-spline knot removal (:func:`tsplines.knot_lines.remove_grid_line`; docs/theory.md
+   section 13.12), the same removal as the paper's fixed point on the line's edges.
 3. *Worklist of single removals.* Every anchor is checked once; after a removal only
    the anchors whose support overlaps the removed function's support are checked again
    (their blending functions are the only ones that can have changed), so the cost
@@ -77,6 +80,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from .errors import RemovalError
+from .knot_lines import remove_grid_line
 # the removal steps simplification composes (their module's docstring)
 from .removal_steps import (PROJECT_MAX, Removal, bound_parts, check_as_input,
                             check_tolerance, edit_key, partial_line_levels, remove_edit,
@@ -324,9 +328,14 @@ class _State:
                 on = segs[segs[:, 0] == k]
                 if len(on) == 1 and on[0, 1] == 0 and on[0, 2] == other:
                     self._checked += 1
-                    # the column (axis 0) is a vertical line: remove_units works on columns
-                    res = remove_units(self.surface, 1 - axis, k, 0, other, self._tol_left(),
-                                        compact=False)
+                    # exact on a tensor grid: B-spline knot removal, the same removal as
+                    # the fixed point's on the line's edges (knot_lines.remove_grid_line)
+                    res = remove_grid_line(self.surface, axis, k) if self.tol is None \
+                        else None
+                    if res is None:
+                        # the column (axis 0) is a vertical line: remove_units works on columns
+                        res = remove_units(self.surface, 1 - axis, k, 0, other,
+                                            self._tol_left(), compact=False)
                     self._report(0)
                     if self._accept(res):
                         self._take(res)
