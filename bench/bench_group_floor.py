@@ -23,7 +23,8 @@ the medians are reported: a shared machine's load moves CPU times by tens of per
 between minutes, and the ratio to the median depends on both.
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_group_floor.py`` (``--case``:
-a ``bench_slow_cases`` name, default ``tees``; ``--sizes``: the scale rows).
+a ``bench_slow_cases`` name, default ``tees``; ``--also``: more cases, as they are;
+``--sizes``: the scale rows).
 """
 
 from __future__ import annotations
@@ -88,6 +89,8 @@ def main(argv=None) -> None:
         return _child(argv[1], argv[2], int(argv[3]))
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--case", default="tees")
+    ap.add_argument("--also", nargs="*", default=[],
+                    help="more bench_slow_cases names, run as they are (variant 'as is')")
     ap.add_argument("--sizes", type=int, nargs="*", default=[1000, 10000])
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS))
     ap.add_argument("--repeats", type=int, default=2)
@@ -100,38 +103,47 @@ def main(argv=None) -> None:
     print(f"# library: the working tree at {head}")
     t0 = time.perf_counter()
     scale: dict[int, list[dict]] = {n: [] for n in args.sizes}
-    runs: dict[str, list[dict]] = {v: [] for v in args.variants}
+    runs: dict[str, list[dict]] = {}
     for k in range(args.repeats):  # scale rows and variants interleaved, under one load
         for n in args.sizes:
             r = _run(f"scale {n}", "as is", args.seed)
             scale[n].append(r)
             print(f"# repeat {k + 1}, scale {n}: {r['anchors']} anchors, cpu {r['cpu_s']:.3f} s, "
                   f"{1e3 * r['per_anchor_s']:.3f} ms per anchor", flush=True)
-        for variant in args.variants:
-            r = _run(args.case, variant, args.seed)
-            runs[variant].append(r)
-            print(f"# repeat {k + 1}, {args.case}, {variant}: cpu {r['cpu_s']:.3f} s, "
+        for case, variant in [(args.case, v) for v in args.variants] + \
+                [(c, "as is") for c in args.also]:
+            r = _run(case, variant, args.seed)
+            runs.setdefault(f"{case}: {variant}", []).append(r)
+            print(f"# repeat {k + 1}, {case}, {variant}: cpu {r['cpu_s']:.3f} s, "
                   f"digest {r['digest']}", flush=True)
     per_anchor = [statistics.median(r["per_anchor_s"] for r in rs) for rs in scale.values()]
     median = statistics.median(per_anchor)
     print(f"\n# median per anchor of the scale rows (median over {args.repeats} repeats per "
           f"size): {1e3 * median:.3f} ms (limit 10x: {1e4 * median:.2f} ms per anchor)\n")
-    print("| variant | anchors | cpu (runs) | checks | removed | cpu per anchor | / median "
-          "| digest | rounds of the first run (checks, s) |")
-    print("|---|---:|---|---:|---:|---:|---:|---|---|")
-    for variant, rs in runs.items():
+    print("| case: variant | anchors | cpu (runs) | checks | removed | cpu per anchor "
+          "| / median | cpu per check | digest | rounds of the first run (checks, s) |")
+    print("|---|---:|---|---:|---:|---:|---:|---:|---|---|")
+    for name, rs in runs.items():
         r = rs[0]
         cpu = statistics.median(x["cpu_s"] for x in rs)
         per = cpu / r["anchors"]
-        rounds = ", ".join(f"{name} {c} ({s:.2f})" for name, c, _, s in r["rounds"])
+        rounds = ", ".join(f"{n} {c} ({s:.2f})" for n, c, _, s in r["rounds"])
         digests = ", ".join(sorted({x["digest"] for x in rs}))
-        print(f"| {variant} | {r['anchors']} | {cpu:.2f} s ("
+        print(f"| {name} | {r['anchors']} | {cpu:.2f} s ("
               + ", ".join(f"{x['cpu_s']:.2f}" for x in rs)
               + f") | {r['checked']} | {r['removed']} | {1e3 * per:.2f} ms | {per / median:.1f} "
-              f"| {digests} | {rounds} |", flush=True)
-        emit({"bench": "group_floor", "record": "case", "case": args.case, "variant": variant,
+              f"| {1e3 * cpu / r['checked']:.2f} ms | {digests} | {rounds} |", flush=True)
+        emit({"bench": "group_floor", "record": "case", "case": name,
               "median_per_anchor_s": median, "cpu_s_runs": [x["cpu_s"] for x in rs],
               "ratio": per / median, **r})
+    for n, rs in scale.items():
+        r = rs[0]
+        cpu = statistics.median(x["cpu_s"] for x in rs)
+        print(f"| scale {n} | {r['anchors']} | {cpu:.2f} s ("
+              + ", ".join(f"{x['cpu_s']:.2f}" for x in rs)
+              + f") | {r['checked']} | {r['removed']} | {1e3 * cpu / r['anchors']:.3f} ms | "
+              f"{cpu / r['anchors'] / median:.1f} | {1e3 * cpu / r['checked']:.2f} ms | "
+              f"{r['digest']} | |")
     print_json("group_floor")
     print(f"(bench_group_floor finished in {time.perf_counter() - t0:.1f} s)")
 
