@@ -500,7 +500,7 @@ class TestTolerance:
     @pytest.mark.parametrize("tol", BAD, ids=repr)
     def test_rejected_everywhere(self, refined, tol):
         import tsplines
-        from tsplines.removal import remove_many
+        from tsplines import remove_many
         before = (refined.control_points.copy(), refined.weights.copy(), refined.tmesh)
         anchor = (5, 4)
         for fn, args in ((tsplines.remove, (refined, anchor)), (tsplines.is_removable, (refined, anchor)),

@@ -24,7 +24,8 @@ from hypothesis import given, settings, strategies as st
 import tsplines
 from reference import reference_surface
 from tsplines.refinement import insert, insert_knot_line
-from tsplines.removal import remove, remove_many
+from tsplines import remove_many
+from tsplines.removal import remove
 from tsplines.simplification import simplify
 from tsplines.testing import (random_bspline, random_insertion_case, random_tspline,
                               sample_params)

@@ -122,15 +122,17 @@ def test_module_level_imports_have_no_circle():
     assert _circles(_import_graph()) == []
 
 
-def test_with_lazy_and_type_checking_imports_the_only_circle_is_knot_lines_removal():
+def test_with_lazy_and_type_checking_imports_there_is_no_circle_either():
     """Counting the imports inside functions and under ``if TYPE_CHECKING:`` too (the
-    structure ``farm-studio look`` draws), the one circle left is knot_lines <-> removal,
-    and it is only a lazy import: ``removal.remove_many`` imports ``knot_lines`` inside
-    the function, while ``knot_lines`` imports ``removal`` at module level. (Before the
-    atomic writer moved to ``tsplines.atomic`` and ``Anchor`` to ``tsplines.anchor`` this
-    way of counting also found io/export and hints/surface/tmesh.)"""
+    structure ``farm-studio look`` draws), there is no circle either. (Before the atomic
+    writer moved to ``tsplines.atomic``, ``Anchor`` to ``tsplines.anchor`` and the public
+    ``remove_many`` to ``tsplines.simultaneous``, this way of counting found io/export,
+    hints/surface/tmesh and knot_lines/removal.)"""
     graph = _import_graph(lazy=True, type_checking=True)
-    assert _circles(graph) == [["tsplines.knot_lines", "tsplines.removal"]]
+    assert _circles(graph) == []
+    # the group removal sits above both of the modules it chooses between
+    assert {"tsplines.knot_lines", "tsplines.removal"} <= graph["tsplines.simultaneous"]
+    assert "tsplines.knot_lines" not in graph["tsplines.removal"]
 
 
 def test_the_circle_check_can_fail(tmp_path):

@@ -14,8 +14,8 @@ from .surface import TSpline
 from .tmesh import Defect, Extension, TMesh
 from .io import read, write
 from .refinement import Insertion, insert, insert_knot_line, refinement_matrix
-from .removal import (Removal, ResidueTerm, is_removable, removal_candidates, remove,
-                      remove_many)
+from .removal import Removal, ResidueTerm, is_removable, removal_candidates, remove
+from .simultaneous import remove_many
 from .deviation import DeviationBound, deviation_bound
 from .knot_lines import remove_knot_line
 from .simplification import Progress, Round, Simplification, simplify

@@ -43,7 +43,9 @@ composes) :func:`remove_one`, :func:`edit_key`, :func:`bound_parts`,
 helpers :func:`finish_removal`, :func:`project_removal`, :func:`topology_defect`,
 :func:`repairs`, :func:`drop_frame_stubs`, :func:`lost_anchors`, :func:`take_lines_away`,
 :func:`anchors_at`;
-for :mod:`tsplines.knot_lines`, :func:`remove_index_line`, :func:`residues_are_roundoff`.
+for :mod:`tsplines.knot_lines`, :func:`remove_index_line`, :func:`residues_are_roundoff`;
+for :mod:`tsplines.simultaneous` (the public ``remove_many``), :func:`resolve_anchors`,
+:func:`remove_given_edges`, :func:`remove_points` and :func:`not_as_suitable`.
 No other module uses this module's underscore names.
 """
 
@@ -603,8 +605,7 @@ def _remove_with(surface: TSpline, r, name: str, tol: float | None, cands, *,
         _apply_topology(ws, r, name)
         res = _finish_removal(surface, ws, base_ws, _gone(surface.tmesh, r), name, tol, cands,
                               compact, completion)
-        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
-            res = _not_as(res)
+        res = not_as_suitable(res, keep_as)
         return res
     first = None
     for drop in (True, False):
@@ -614,8 +615,7 @@ def _remove_with(surface: TSpline, r, name: str, tol: float | None, cands, *,
         fallback = completion or (PROJECT_MAX if tol is None and
                                   len(gone) > len(_gone(surface.tmesh, r)) else 0)
         res = _finish_removal(surface, ws, base_ws, gone, name, tol, cands, compact, fallback)
-        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
-            res = _not_as(res)
+        res = not_as_suitable(res, keep_as)
         if res.removable:
             return res
         first = first or res
@@ -1181,8 +1181,7 @@ def _remove_line_piece(surface: TSpline, r, tol_v, cands=(), *, compact: bool = 
             res = _finish_removal(surface, edit[1], edit[0], gone,
                                   name + (" with crossing pieces" if extra else ""),
                                   tol_v, cands, compact, completion or PROJECT_MAX)
-            if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
-                res = _not_as(res)
+            res = not_as_suitable(res, keep_as)
             if res.removable:
                 return res
             break
@@ -1218,69 +1217,36 @@ def is_removable(surface: TSpline, anchor: AnchorRef, *, tol: float | None = Non
     return remove(surface, anchor, tol=tol).removable
 
 
-def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | None = None,
-                keep_analysis_suitable: bool = False,
-                edges: Iterable[tuple[tuple[int, int], tuple[int, int]]] | None = None) -> Removal:
-    """Remove several control points simultaneously (the paper's section 4).
-
-    The topology update makes every given anchor (and, on the boundary, its partner
-    across the strip) a non-vertex by taking edges away; the residue then has one term
-    per removed point and all must vanish (or the total deviation bound stay within
-    ``tol``). This removes groups that no single removal can, e.g. the two ends of a
-    one-face edge, or every point an insertion added.
-
-    The edits tried first (ours): at each given anchor keep nothing, its horizontal pair
-    or its vertical pair of edges and take the others away up to their next vertices,
-    consistently between neighbouring given anchors, such that every other anchor stays
-    one; bare boundary stubs go too (as in :func:`remove`). They are tried in the order
-    of fewest edges taken away, then shortest total length (the pieces an insertion
-    brought are short), the first removable one wins; a group of more than one
-    point that the paper's fixed point does not show removable gets the exact local
-    projection as a fallback. When no such edit is removable, the sequential choice of
-    each anchor's first candidate topology (as before) is tried.
-
-    ``keep_analysis_suitable=True``: only an analysis-suitable result is taken (the
-    input must be AS), see :func:`remove`.
-
-    When ``anchors`` are exactly the anchors of one complete interior index line, that
-    line is removed as :func:`tsplines.remove_knot_line` does (its boundary anchors
-    included).
-
-    ``edges``: the edit given instead of searched, as edge segments ``((i0, j0), (i1,
-    j1))`` of the mesh to take away (e.g. :attr:`tsplines.Insertion.added_edges`, the
-    undo of an insertion); exactly the given anchors (and their boundary partners) must
-    leave the mesh by it. The fixed point, with the exact projection as the fallback,
-    decides as for a searched edit. An insertion's own edges give back its original
-    T-mesh, which the surface alone does not determine: the refinement can fill a gap of
-    a line, and the same mesh comes from the original with that unit edge
-    (docs/removal.md, "Which T-mesh comes back").
-
-    Returns a :class:`Removal` whose ``removed`` lists every removed anchor.
-
-    Raises :class:`~tsplines.errors.RemovalError` for an ``edges`` item that is not a
-    segment of the mesh.
-    """
-    tol_v = check_tolerance(tol)
-    rs = []
+def resolve_anchors(surface: TSpline, anchors: Iterable[AnchorRef]) -> list[tuple[int, int]]:
+    """The distinct index points of ``anchors`` (each checked as by :func:`remove`), in
+    order; :class:`~tsplines.errors.RemovalError` when there is none."""
+    rs: list[tuple[int, int]] = []
     for a in anchors:
         r = _resolve(surface, a)
         if r not in rs:
             rs.append(r)
     if not rs:
         raise RemovalError("remove_many needs at least one anchor")
-    keep_as = check_as_input(surface, keep_analysis_suitable)
-    if edges is not None:
-        res = _remove_given_edges(surface, rs, _check_edges(surface.tmesh, edges), tol_v)
-        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
-            res = _not_as(res)
-        return res
-    from .knot_lines import line_of_anchors, remove_line_at  # (it imports this module)
-    line = line_of_anchors(surface.tmesh, rs)
-    if line is not None:  # all anchors of a complete line: the knot-line removal
-        res = remove_line_at(surface, line[0], [line[1]], tol_v)
-        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
-            res = _not_as(res)
-        return res
+    return rs
+
+
+def remove_given_edges(surface: TSpline, rs, edges, tol_v, keep_as: bool) -> Removal:
+    """:func:`tsplines.remove_many` with ``edges`` given (checked here)."""
+    res = _remove_given_edges(surface, rs, _check_edges(surface.tmesh, edges), tol_v)
+    res = not_as_suitable(res, keep_as)
+    return res
+
+
+def not_as_suitable(res: Removal, keep_as: bool) -> Removal:
+    """``res``, refused when ``keep_as`` and its result is not analysis-suitable."""
+    if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
+        return _not_as(res)
+    return res
+
+
+def remove_points(surface: TSpline, rs, tol_v, keep_as: bool) -> Removal:
+    """:func:`tsplines.remove_many` of the resolved points ``rs`` by a searched edit (they
+    are not the anchors of one complete line)."""
     mesh = surface.tmesh
     gone = tuple(sorted({g for r in rs for g in _gone(mesh, r)}))
     first = None
@@ -1290,14 +1256,12 @@ def remove_many(surface: TSpline, anchors: Iterable[AnchorRef], *, tol: float | 
         # its exact projection may be twice as large (seed 177 of the round trips: 50)
         res = _finish_removal(surface, ws, base_ws, gone, "edges", tol_v, (), True,
                               2 * completion if k == 0 else completion)
-        if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
-            res = _not_as(res)
+        res = not_as_suitable(res, keep_as)
         if res.removable:
             return _prefer_reinsertion(surface, rs, res, keep_as)
         first = first or res
     res = _remove_group(surface, rs, tol_v)
-    if keep_as and res.removable and not res.surface.tmesh.is_analysis_suitable():
-        res = _not_as(res)
+    res = not_as_suitable(res, keep_as)
     if res.removable:
         return _prefer_reinsertion(surface, rs, res, keep_as)
     return res if first is None else first

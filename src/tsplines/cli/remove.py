@@ -92,7 +92,8 @@ Examples:
 @json_option
 def command(file, anchors, at, knot_line, tol, topology, keep_as, output, in_place, force,
             as_json):
-    from ..removal import remove, remove_many
+    from ..removal import remove
+    from ..simultaneous import remove_many
     if knot_line is not None and (anchors or at):
         raise click.UsageError("--knot-line removes a whole line: give it without --anchor/--at")
     if knot_line is not None and topology != "auto":
