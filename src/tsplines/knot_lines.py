@@ -56,7 +56,7 @@ from .removal import (Removal, ResidueTerm, bound_parts, check_tolerance,
                       remove_index_line, residues_are_roundoff)
 from .anchor import Anchor
 from .surface import TSpline, trusted_surface
-from .tmesh import TMesh, trusted_mesh
+from .tmesh import TMesh, is_full_grid, trusted_mesh
 
 __all__ = ["remove_knot_line", "remove_line_at", "line_of_anchors", "complete_lines",
            "grid_lines", "remove_grid_line"]
@@ -118,7 +118,7 @@ def remove_line_at(surface: TSpline, axis: int, lines, tol_v: float | None,
     removable (internal interface, also of :func:`tsplines.remove_many`)."""
     mesh = surface.tmesh
     knots = mesh.s_knots if axis == 0 else mesh.t_knots
-    if _is_tensor_grid(mesh):  # the result is a tensor grid too: analysis-suitable
+    if is_full_grid(mesh):  # the result is a tensor grid too: analysis-suitable
         return _remove_tensor_line(surface, axis, lines[0], tol_v)
     else:
         res = None
@@ -200,13 +200,6 @@ def line_of_anchors(mesh: TMesh, points) -> tuple[int, int] | None:
     return None
 
 
-def _is_tensor_grid(mesh: TMesh) -> bool:
-    h, v = mesh.horizontal, mesh.vertical
-    return (len(h) == mesh.N + 1 and len(v) == mesh.M + 1
-            and bool(np.all(h[:, 1] == 0) and np.all(h[:, 2] == mesh.M)
-                     and np.all(v[:, 1] == 0) and np.all(v[:, 2] == mesh.N)))
-
-
 def _grid(S, T) -> TMesh:
     """The tensor grid on exact knot vectors that come from a valid mesh (trusted)."""
     m, n = len(S) - 1, len(T) - 1
@@ -253,7 +246,6 @@ def _removal_rows(U, r: int) -> tuple[int, int, np.ndarray, list, int]:
            for x, y, z in zip(unit(c), q[c], q[c - 1])]
     C = np.array([[float(x) for x in q[a]] for a in range(first, last)], dtype=float)
     return first, last, C.reshape(nq, n_loc), rho, c
-
 
 
 def grid_lines(mesh: TMesh) -> tuple[list[int], list[int]] | None:
@@ -314,6 +306,7 @@ def remove_grid_line(surface: TSpline, axis: int, line: int) -> Removal | None:
     return Removal(True, build, got.residue, got.residue_terms, lambda: got.deviation_bound,
                    (), got.topology, got.candidates, None, got.removed,
                    lambda: bound_parts(got))
+
 
 def _remove_tensor_line(surface: TSpline, axis: int, r: int, tol_v,
                         index_of=lambda p: p) -> Removal:

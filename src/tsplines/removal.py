@@ -605,8 +605,7 @@ def _remove_with(surface: TSpline, r, name: str, tol: float | None, cands, *,
         _apply_topology(ws, r, name)
         res = _finish_removal(surface, ws, base_ws, _gone(surface.tmesh, r), name, tol, cands,
                               compact, completion)
-        res = not_as_suitable(res, keep_as)
-        return res
+        return not_as_suitable(res, keep_as)
     first = None
     for drop in (True, False):
         base_ws, ws, gone, stubs = _topology_edit(surface.tmesh, r, name, drop_stubs=drop)
@@ -1233,8 +1232,7 @@ def resolve_anchors(surface: TSpline, anchors: Iterable[AnchorRef]) -> list[tupl
 def remove_given_edges(surface: TSpline, rs, edges, tol_v, keep_as: bool) -> Removal:
     """:func:`tsplines.remove_many` with ``edges`` given (checked here)."""
     res = _remove_given_edges(surface, rs, _check_edges(surface.tmesh, edges), tol_v)
-    res = not_as_suitable(res, keep_as)
-    return res
+    return not_as_suitable(res, keep_as)
 
 
 def not_as_suitable(res: Removal, keep_as: bool) -> Removal:

@@ -80,7 +80,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from .errors import RemovalError
-from .knot_lines import remove_grid_line
+from .knot_lines import grid_lines, remove_grid_line
 # the removal steps simplification composes (their module's docstring)
 from .removal_steps import (PROJECT_MAX, Removal, bound_parts, check_as_input,
                             check_tolerance, edit_key, partial_line_levels, remove_edit,
@@ -367,9 +367,8 @@ class _State:
         if mesh is self._skeleton_tried:
             return False  # already tried on this very mesh
         self._skeleton_tried = mesh
-        if not any(a != 0 or b != mesh.M for _, a, b in mesh.horizontal.tolist()) and \
-                not any(a != 0 or b != mesh.N for _, a, b in mesh.vertical.tolist()):
-            return False  # a tensor grid already
+        if grid_lines(mesh) is not None:
+            return False  # a tensor grid already (up to empty index lines)
         self._checked += 1
         # beyond _SKELETON_FIT unknowns only the paper's fixed point decides
         res = remove_partial_lines(self.surface, self._tol_left(), compact=False,

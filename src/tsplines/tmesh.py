@@ -42,9 +42,11 @@ the validity rules in :mod:`tsplines.validity`.
 
 Internal interface (names without an underscore but not public API, not in
 ``tsplines.__all__``): :func:`trusted_mesh` (a mesh from checked segments, for
-:mod:`tsplines.knot_lines`) and :func:`edited_mesh` (a mesh edited at given points, its
-local tables derived from its parent's, for :mod:`tsplines.workspace`). No other module
-calls this module's underscore names.
+:mod:`tsplines.knot_lines`), :func:`edited_mesh` (a mesh edited at given points, its
+local tables derived from its parent's, for :mod:`tsplines.workspace`) and
+:func:`is_full_grid` (every index line one complete segment: a B-spline's tensor grid,
+for knot-line removal and STEP export). No other module calls this module's underscore
+names.
 """
 
 from __future__ import annotations
@@ -843,3 +845,4 @@ class TMesh:
 # the internal interface (module docstring)
 trusted_mesh = TMesh._trusted
 edited_mesh = TMesh._edited
+is_full_grid = TMesh._is_full_grid

@@ -116,8 +116,8 @@ def _tolerance(surface) -> float:
 def is_tensor_grid(mesh) -> bool:
     """Whether a T-mesh is a full tensor-product grid (no T-junctions): then the surface is
     one B-spline surface on the mesh's knot vectors."""
-    from ..tmesh import TMesh
-    return mesh == TMesh.from_grid(mesh.s_knots, mesh.t_knots)
+    from ..tmesh import is_full_grid
+    return is_full_grid(mesh)
 
 
 def _shape(surface):
